@@ -1,0 +1,41 @@
+//! Generates the raw MuJoCo 2.2.2 bindings with bindgen and links Debian's libmujoco.
+//!
+//! The headers come from Debian's `libmujoco-dev` (installed by `scripts/setup.sh`); the
+//! bindings land in `$OUT_DIR/mujoco_sys.rs` and are included by the private module
+//! `src/mujoco/sys.rs`. Nothing else in the crate sees them.
+
+use std::env;
+use std::path::{Path, PathBuf};
+
+fn main() {
+    let include_dir = env::var("MUJOCO_INCLUDE_DIR").unwrap_or_else(|_| "/usr/include".to_string());
+    let header = Path::new(&include_dir).join("mujoco/mujoco.h");
+    if !header.exists() {
+        panic!(
+            "MuJoCo headers not found at {} — install Debian's libmujoco-dev (run scripts/setup.sh), \
+             or point MUJOCO_INCLUDE_DIR at the folder that holds mujoco/mujoco.h",
+            header.display()
+        );
+    }
+    println!("cargo:rerun-if-changed=build.rs");
+    println!("cargo:rerun-if-env-changed=MUJOCO_INCLUDE_DIR");
+    println!("cargo:rerun-if-changed={}", header.display());
+    println!("cargo:rustc-link-lib=dylib=mujoco");
+
+    let bindings = bindgen::Builder::default()
+        .header(header.to_string_lossy())
+        .clang_arg(format!("-I{include_dir}"))
+        // Without an allowlist math.h macros collide; these cover the whole public API.
+        .allowlist_function("mj_.*|mju_.*|mjv_.*|mjd_.*")
+        .allowlist_type("mj.*")
+        .allowlist_var("mj.*|mjcb_.*|mju_user_.*")
+        .derive_default(true)
+        .layout_tests(false)
+        .generate_comments(false)
+        .parse_callbacks(Box::new(bindgen::CargoCallbacks::new()))
+        .generate()
+        .expect("bindgen failed on the MuJoCo headers");
+
+    let out = PathBuf::from(env::var("OUT_DIR").unwrap()).join("mujoco_sys.rs");
+    bindings.write_to_file(&out).expect("could not write the MuJoCo bindings");
+}

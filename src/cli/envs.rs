@@ -1,0 +1,95 @@
+//! `ferrogym envs`: what can be simulated, with specs and config fields.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use ferrogym::envs::{registry, EnvContext, EnvSpec, TensorSpec};
+
+/// Arguments of `ferrogym envs`.
+#[derive(Args, Debug)]
+pub struct EnvsArgs {
+    /// Models directory the envs load user models from.
+    #[arg(long, default_value = "models")]
+    pub models_dir: PathBuf,
+    /// Print one JSON document instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn bounds(t: &TensorSpec, offset: usize, len: usize) -> String {
+    let lo = t.low[offset..offset + len].iter().cloned().fold(f32::INFINITY, f32::min);
+    let hi = t.high[offset..offset + len].iter().cloned().fold(f32::NEG_INFINITY, f32::max);
+    if len == 0 {
+        "—".into()
+    } else {
+        format!("[{lo}, {hi}]")
+    }
+}
+
+fn print_tensor(t: &TensorSpec) {
+    println!("  {} {:?}:", t.name, t.shape);
+    for f in &t.fields {
+        println!(
+            "    {:<14} [{:>3}..{:>3})  {:<16} {}",
+            f.name,
+            f.offset,
+            f.offset + f.len,
+            bounds(t, f.offset, f.len),
+            f.doc
+        );
+    }
+}
+
+fn print_spec(spec: &EnvSpec) {
+    print_tensor(&spec.observation);
+    print_tensor(&spec.action);
+    println!("  info:");
+    for i in &spec.info {
+        let unit = if i.unit.is_empty() { String::new() } else { format!(" [{}]", i.unit) };
+        let tag = if i.reward_term { " (reward term)" } else { "" };
+        println!("    {:<22} {}{unit}{tag}", i.name, i.doc);
+    }
+    println!(
+        "  control period {} s ({} physics steps), episode limit {} steps",
+        spec.control_period_s, spec.physics_steps_per_step, spec.max_episode_steps
+    );
+}
+
+/// Runs the command.
+pub fn run(args: EnvsArgs) -> anyhow::Result<()> {
+    let ctx = EnvContext::new(&args.models_dir);
+    let mut docs = Vec::new();
+    for entry in registry() {
+        // The spec can depend on the config (e.g. the model); show it for the defaults.
+        let spec = (entry.make)(&ctx, &serde_json::Value::Null).map(|env| env.spec().clone());
+        let schema = (entry.config_schema)();
+        if args.json {
+            docs.push(serde_json::json!({
+                "id": entry.id,
+                "summary": entry.summary,
+                "config": schema,
+                "default_spec": spec.as_ref().ok(),
+                "default_spec_error": spec.as_ref().err().map(|e| e.to_string()),
+            }));
+            continue;
+        }
+        println!("{} — {}", entry.id, entry.summary);
+        match &spec {
+            Ok(spec) => {
+                println!("  spec with the default config:");
+                print_spec(spec);
+            }
+            Err(e) => println!("  (spec with the default config unavailable: {e})"),
+        }
+        println!("  config fields:");
+        for f in schema {
+            println!("    {:<20} {:<8} default {:<24} [{}]", f.name, f.type_name, f.default.to_string(), f.unit);
+            println!("        {}", f.doc);
+        }
+        println!();
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&docs)?);
+    }
+    Ok(())
+}

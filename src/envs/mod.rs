@@ -1,0 +1,145 @@
+//! The environment contract, its spec types, the registry, and one file per environment.
+//!
+//! An [`Env`] is a spec, a reset and a step. It writes observations and info into buffers the
+//! caller owns (the batch engine's contiguous arrays), so stepping allocates nothing. Randomness
+//! comes only from the [`EnvRng`] the caller passes in, so a seed fixes a trajectory.
+//! Terminated (the task ended) and truncated (time limit, or the physics blew up) are kept apart:
+//! learners bootstrap on truncation and not on termination.
+
+pub mod config;
+pub mod mjcf;
+pub mod registry;
+pub mod spec;
+
+pub use config::{parse_config, ConfigField, EnvConfig};
+pub use registry::{lookup, make, registry, EnvContext, EnvEntry};
+pub use spec::{EnvSpec, FieldSpec, InfoSpec, TensorSpec};
+
+use rand::SeedableRng;
+
+use crate::mujoco::{Data, Warning};
+use crate::Result;
+
+/// The random number generator every env draws from (ChaCha8: fast, portable, reproducible).
+pub type EnvRng = rand_chacha::ChaCha8Rng;
+
+/// The RNG for a seed.
+pub fn seeded_rng(seed: u64) -> EnvRng {
+    EnvRng::seed_from_u64(seed)
+}
+
+/// Why an episode ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EndReason {
+    /// The task reached a terminal state (success or failure); named by the env.
+    Terminated(&'static str),
+    /// The episode reached `max_episode_steps`.
+    TimeLimit,
+    /// MuJoCo found NaN/Inf/huge values and reset the state; the episode is truncated.
+    Unstable(Warning),
+}
+
+impl EndReason {
+    /// Short stable name, e.g. "time_limit" or "unstable:bad_qacc".
+    pub fn describe(&self) -> String {
+        match self {
+            EndReason::Terminated(why) => format!("terminated:{why}"),
+            EndReason::TimeLimit => "time_limit".into(),
+            EndReason::Unstable(w) => format!("unstable:{}", w.name()),
+        }
+    }
+}
+
+/// What one env step produced besides the observation and info.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepOutcome {
+    /// Reward of the transition.
+    pub reward: f32,
+    /// The task reached a terminal state: do not bootstrap.
+    pub terminated: bool,
+    /// The episode was cut short (time limit, physics blow-up): bootstrap.
+    pub truncated: bool,
+    /// Why the episode ended, when it did.
+    pub end: Option<EndReason>,
+}
+
+/// A simulated task.
+///
+/// Buffers: `obs` has `spec().observation.size()` elements, `info` has `spec().info.len()`.
+/// `step` must be called after `reset`; after an outcome with `terminated` or `truncated`, call
+/// `reset` before stepping again (the batch engine's autoreset does this).
+pub trait Env: Send {
+    /// What this instance observes, accepts and reports.
+    fn spec(&self) -> &EnvSpec;
+
+    /// Starts an episode, drawing the start state from `rng`; writes the first observation and
+    /// an info row (reward terms zero).
+    ///
+    /// # Errors
+    /// Env-specific failures (none for well-formed envs); buffers of the wrong size panic.
+    fn reset(&mut self, rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<()>;
+
+    /// Applies `action` for one control period.
+    ///
+    /// # Errors
+    /// [`crate::Error::InvalidAction`] for a wrong length or a non-finite value; the env's state
+    /// is then unchanged. Values outside the action bounds are clipped to them.
+    fn step(
+        &mut self,
+        action: &[f32],
+        rng: &mut EnvRng,
+        obs: &mut [f32],
+        info: &mut [f32],
+    ) -> Result<StepOutcome>;
+}
+
+/// Counts env steps in an episode and says when the time limit is reached.
+#[derive(Clone, Copy, Debug)]
+pub struct EpisodeClock {
+    steps: u32,
+    limit: u32,
+}
+
+impl EpisodeClock {
+    /// A clock that truncates after `limit` steps.
+    pub fn new(limit: u32) -> Self {
+        EpisodeClock { steps: 0, limit }
+    }
+    /// Back to step 0.
+    pub fn restart(&mut self) {
+        self.steps = 0;
+    }
+    /// Counts one step; true when the limit is reached with it.
+    pub fn tick(&mut self) -> bool {
+        self.steps += 1;
+        self.steps >= self.limit
+    }
+    /// Steps taken in this episode.
+    pub fn steps(&self) -> u32 {
+        self.steps
+    }
+}
+
+/// Runs `n` physics steps, calling `before_each` ahead of each (to apply controls or forces that
+/// depend on the current state). Stops at the first step after which MuJoCo reset a blown-up
+/// state and returns that warning.
+pub fn run_substeps(
+    data: &mut Data,
+    n: u32,
+    mut before_each: impl FnMut(&mut Data),
+) -> Option<Warning> {
+    for _ in 0..n {
+        before_each(data);
+        if let Some(bad) = data.step().instability() {
+            return Some(bad);
+        }
+    }
+    None
+}
+
+/// Maps actions in [-1, 1] to a range `(low, high)`: -1 → low, 1 → high; values outside
+/// [-1, 1] are clipped first.
+pub fn scale_action(a: f32, low: f64, high: f64) -> f64 {
+    let a = f64::from(a.clamp(-1.0, 1.0));
+    0.5 * (high + low) + 0.5 * (high - low) * a
+}

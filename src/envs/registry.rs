@@ -1,0 +1,137 @@
+//! The registry of env ids, and the context envs are made in (models directory, model cache).
+
+use std::collections::HashMap;
+use std::path::{Component, Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use super::{ConfigField, Env};
+use crate::mujoco::{LoadOptions, MjError, Model};
+use crate::{Error, Result};
+
+/// A registered env: its id, a one-line summary, its config schema and its constructor.
+pub struct EnvEntry {
+    /// The id clients name, e.g. "mjcf".
+    pub id: &'static str,
+    /// One line on what it is.
+    pub summary: &'static str,
+    /// The config fields with defaults and docs.
+    pub config_schema: fn() -> Vec<ConfigField>,
+    /// Makes one instance from a JSON config (missing keys take defaults, unknown keys fail).
+    pub make: fn(&EnvContext, &serde_json::Value) -> Result<Box<dyn Env>>,
+}
+
+static REGISTRY: &[EnvEntry] = &[super::mjcf::ENTRY];
+
+/// All registered envs.
+pub fn registry() -> &'static [EnvEntry] {
+    REGISTRY
+}
+
+/// The entry for `id`.
+///
+/// # Errors
+/// [`Error::UnknownEnv`] listing the registered ids.
+pub fn lookup(id: &str) -> Result<&'static EnvEntry> {
+    REGISTRY.iter().find(|e| e.id == id).ok_or_else(|| Error::UnknownEnv {
+        id: id.to_string(),
+        known: REGISTRY.iter().map(|e| e.id.to_string()).collect(),
+    })
+}
+
+/// Makes one instance of env `id` with `config`.
+///
+/// # Errors
+/// Unknown id, invalid config, or a model that fails to load.
+pub fn make(ctx: &EnvContext, id: &str, config: &serde_json::Value) -> Result<Box<dyn Env>> {
+    (lookup(id)?.make)(ctx, config)
+}
+
+/// Where envs are made: the models directory users may name files in, the buffer caps for
+/// loading, and a cache so that the envs of one batch share one compiled model.
+pub struct EnvContext {
+    models_dir: PathBuf,
+    load_options: LoadOptions,
+    cache: Mutex<HashMap<String, Arc<Model>>>,
+}
+
+impl EnvContext {
+    /// A context over `models_dir` with default [`LoadOptions`].
+    pub fn new(models_dir: impl Into<PathBuf>) -> Self {
+        EnvContext {
+            models_dir: models_dir.into(),
+            load_options: LoadOptions::default(),
+            cache: Mutex::new(HashMap::new()),
+        }
+    }
+
+    /// Replaces the load options (applies to models loaded afterwards).
+    pub fn with_load_options(mut self, options: LoadOptions) -> Self {
+        self.load_options = options;
+        self
+    }
+
+    /// The models directory.
+    pub fn models_dir(&self) -> &Path {
+        &self.models_dir
+    }
+
+    /// The load options in effect.
+    pub fn load_options(&self) -> &LoadOptions {
+        &self.load_options
+    }
+
+    /// Resolves a user-given model path inside the models directory.
+    ///
+    /// # Errors
+    /// [`Error::PathEscape`] for absolute paths, `..`, or a symlink that leads outside;
+    /// [`MjError::FileNotFound`] when there is no such file.
+    pub fn resolve_model_path(&self, relative: &str) -> Result<PathBuf> {
+        let escape = || Error::PathEscape {
+            path: relative.to_string(),
+            models_dir: self.models_dir.clone(),
+        };
+        let rel = Path::new(relative);
+        if relative.is_empty() || !rel.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir)) {
+            return Err(escape());
+        }
+        let joined = self.models_dir.join(rel);
+        if !joined.is_file() {
+            return Err(MjError::FileNotFound { path: joined }.into());
+        }
+        let root = self.models_dir.canonicalize().map_err(|source| Error::Io {
+            context: format!("models directory {}", self.models_dir.display()),
+            source,
+        })?;
+        let real = joined.canonicalize().map_err(|source| Error::Io {
+            context: format!("model path {}", joined.display()),
+            source,
+        })?;
+        if !real.starts_with(&root) {
+            return Err(escape());
+        }
+        Ok(real)
+    }
+
+    /// Loads (once per context) the model at `relative` inside the models directory.
+    ///
+    /// # Errors
+    /// As [`EnvContext::resolve_model_path`], or MuJoCo's compile error.
+    pub fn model(&self, relative: &str) -> Result<Arc<Model>> {
+        let path = self.resolve_model_path(relative)?;
+        let key = format!("file:{}", path.display());
+        self.cached(&key, || Model::from_xml(&path, &self.load_options).map_err(Into::into))
+    }
+
+    /// Returns the model cached under `key`, building it with `build` the first time.
+    ///
+    /// # Errors
+    /// Whatever `build` returns.
+    pub fn cached(&self, key: &str, build: impl FnOnce() -> Result<Model>) -> Result<Arc<Model>> {
+        if let Some(m) = self.cache.lock().unwrap_or_else(|e| e.into_inner()).get(key) {
+            return Ok(Arc::clone(m));
+        }
+        let model = Arc::new(build()?);
+        let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
+        Ok(Arc::clone(cache.entry(key.to_string()).or_insert(model)))
+    }
+}

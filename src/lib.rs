@@ -1,0 +1,14 @@
+//! ferrogym — a MuJoCo 2.2.2 simulation server for robot reinforcement learning.
+//!
+//! Layers, bottom up: [`mujoco`] (the only `unsafe`: safe bindings over libmujoco), [`envs`] (the
+//! environment contract, the registry and one file per environment). The binary `ferrogym`
+//! (src/main.rs, src/cli/) puts a command line on top.
+#![warn(missing_docs)]
+#![deny(unsafe_op_in_unsafe_fn)]
+
+pub mod envs;
+mod error;
+pub mod mujoco;
+pub mod sysinfo;
+
+pub use error::{Error, Result};
