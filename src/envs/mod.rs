@@ -123,6 +123,10 @@ impl EpisodeClock {
 /// Runs `n` physics steps, calling `before_each` ahead of each (to apply controls or forces that
 /// depend on the current state). Stops at the first step after which MuJoCo reset a blown-up
 /// state and returns that warning.
+///
+/// Afterwards body and site poses are recomputed from the final qpos (`mj_kinematics`): after
+/// `mj_step` MuJoCo's poses describe the start of the last step, and observations and rewards
+/// built from them would lag qpos by one physics step.
 pub fn run_substeps(
     data: &mut Data,
     n: u32,
@@ -134,6 +138,7 @@ pub fn run_substeps(
             return Some(bad);
         }
     }
+    data.kinematics();
     None
 }
 

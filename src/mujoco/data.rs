@@ -154,6 +154,14 @@ impl Data {
         self.collect_warnings(before, messages)
     }
 
+    /// Recomputes body, geom and site poses (xpos, xquat, xmat, xipos, site_xpos, …) from the
+    /// current qpos (`mj_kinematics`). After [`Data::step`] those poses still describe the state
+    /// at the start of the step; call this to make them match qpos again.
+    pub fn kinematics(&mut self) {
+        // SAFETY: as in `step`.
+        unsafe { sys::mj_kinematics(self.model.as_ptr(), self.raw.as_ptr()) };
+    }
+
     /// Resets the state to the model's reference configuration (`mj_resetData`) and recomputes
     /// derived quantities. Cumulative warning totals kept by this wrapper are not cleared.
     pub fn reset(&mut self) {

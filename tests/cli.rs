@@ -1,0 +1,67 @@
+//! The `ferrogym` command line, run as a real process.
+
+mod common;
+
+use std::process::Command;
+
+fn ferrogym(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_ferrogym"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run ferrogym")
+}
+
+#[test]
+fn every_command_has_help() {
+    for args in [vec!["--help"], vec!["envs", "--help"], vec!["check", "--help"]] {
+        let out = ferrogym(&args);
+        assert!(out.status.success(), "{args:?}");
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains("Usage"), "{args:?}: {text}");
+    }
+}
+
+#[test]
+fn envs_lists_specs_and_config_fields() {
+    let out = ferrogym(&["envs", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let mjcf = doc.as_array().unwrap().iter().find(|e| e["id"] == "mjcf").expect("mjcf listed");
+    assert_eq!(mjcf["default_spec"]["observation"]["shape"][0], 4);
+    let fields: Vec<&str> = mjcf["config"].as_array().unwrap().iter().map(|f| f["name"].as_str().unwrap()).collect();
+    assert!(fields.contains(&"frame_skip") && fields.contains(&"model"), "{fields:?}");
+    let text = ferrogym(&["envs"]);
+    assert!(String::from_utf8_lossy(&text.stdout).contains("frame_skip"));
+}
+
+#[test]
+fn check_reports_counts_memory_and_speed() {
+    let out = ferrogym(&["check", "models/examples/cartpole.xml", "--steps", "2000", "--threads", "2", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(r["counts"]["nbody"], 3);
+    assert_eq!(r["counts"]["nu"], 1);
+    assert_eq!(r["threads"], 2);
+    assert!(r["steps_per_s_total"].as_f64().unwrap() > 0.0);
+    assert!(r["reserved_mb_per_data"].as_f64().unwrap() < 60.0);
+    let text = ferrogym(&["check", "models/examples/cartpole.xml", "--steps", "100"]);
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(text.contains("steps/s") && text.contains("MB reserved per mjData"), "{text}");
+}
+
+#[test]
+fn check_fails_cleanly_on_bad_models() {
+    let out = ferrogym(&["check", "no/such/model.xml"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/model.xml"));
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.xml");
+    std::fs::write(&bad, "<mujoco><worldbody><geom type=\"box\"/></mujoco>").unwrap();
+    let out = ferrogym(&["check", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("MuJoCo could not load") && err.contains("XML"), "{err}");
+    let out = ferrogym(&["check", "models/examples/cartpole.xml", "--threads", "0"]);
+    assert!(!out.status.success());
+}
