@@ -191,6 +191,10 @@ impl Env for MjcfEnv {
         &self.spec
     }
 
+    fn physics_model(&self) -> &Arc<Model> {
+        self.data.model()
+    }
+
     fn reset(&mut self, rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<()> {
         self.data.reset();
         let s = self.config.reset_noise_scale;

@@ -8,6 +8,7 @@
 
 pub mod config;
 pub mod mjcf;
+pub mod panda_reach;
 pub mod registry;
 pub mod spec;
 
@@ -17,7 +18,9 @@ pub use spec::{EnvSpec, FieldSpec, InfoSpec, TensorSpec};
 
 use rand::SeedableRng;
 
-use crate::mujoco::{Data, Warning};
+use std::sync::Arc;
+
+use crate::mujoco::{Data, Model, Warning};
 use crate::Result;
 
 /// The random number generator every env draws from (ChaCha8: fast, portable, reproducible).
@@ -71,6 +74,10 @@ pub struct StepOutcome {
 pub trait Env: Send {
     /// What this instance observes, accepts and reports.
     fn spec(&self) -> &EnvSpec;
+
+    /// The MuJoCo model this env steps, for benchmarks that time raw `mj_step` on the very same
+    /// model beside the env (the physical limit).
+    fn physics_model(&self) -> &Arc<Model>;
 
     /// Starts an episode, drawing the start state from `rng`; writes the first observation and
     /// an info row (reward terms zero).
@@ -135,6 +142,30 @@ pub fn run_substeps(
     for _ in 0..n {
         before_each(data);
         if let Some(bad) = data.step().instability() {
+            return Some(bad);
+        }
+    }
+    data.kinematics();
+    None
+}
+
+/// Runs `n` physics steps split as MuJoCo's `mj_step1` / `mj_step2`, calling `control` in
+/// between: `control` sees poses, centres of mass and bias forces of the *current* state (not
+/// the previous step's) and sets ctrl / qfrc_applied / xfrc_applied for this step. This is
+/// MuJoCo's documented way to run state-feedback controllers; it requires the Euler integrator
+/// (MuJoCo falls back to Euler otherwise). Stops at the first blow-up as [`run_substeps`] does,
+/// and recomputes poses from the final qpos at the end.
+pub fn run_controlled_substeps(
+    data: &mut Data,
+    n: u32,
+    mut control: impl FnMut(&mut Data),
+) -> Option<Warning> {
+    for _ in 0..n {
+        if let Some(bad) = data.step1().instability() {
+            return Some(bad);
+        }
+        control(data);
+        if let Some(bad) = data.step2().instability() {
             return Some(bad);
         }
     }

@@ -144,6 +144,27 @@ impl Data {
         self.collect_warnings(before, messages)
     }
 
+    /// First half of a step (`mj_step1`): positions, velocities and everything that depends on
+    /// them (poses, com, bias forces) for the current state. Set controls or applied forces that
+    /// depend on this state, then call [`Data::step2`]. With the Euler integrator the pair equals
+    /// one `mj_step`; MuJoCo falls back to Euler for RK4 models.
+    pub fn step1(&mut self) -> Warnings {
+        let before = self.warning_numbers();
+        let messages = thread_warning_messages();
+        // SAFETY: as in `step`.
+        unsafe { sys::mj_step1(self.model.as_ptr(), self.raw.as_ptr()) };
+        self.collect_warnings(before, messages)
+    }
+
+    /// Second half of a step (`mj_step2`): actuation, acceleration, constraints, integration.
+    pub fn step2(&mut self) -> Warnings {
+        let before = self.warning_numbers();
+        let messages = thread_warning_messages();
+        // SAFETY: as in `step`.
+        unsafe { sys::mj_step2(self.model.as_ptr(), self.raw.as_ptr()) };
+        self.collect_warnings(before, messages)
+    }
+
     /// Recomputes all derived quantities (positions, velocities, forces) without advancing time
     /// (`mj_forward`). Returns the warnings raised.
     pub fn forward(&mut self) -> Warnings {
@@ -262,6 +283,15 @@ impl Data {
     data_array_ro!(
         /// Body centre-of-mass positions, world frame (nbody × 3).
         xipos, xipos: f64, nbody * 3);
+    data_array_ro!(
+        /// Joint anchor positions, world frame (njnt × 3).
+        xanchor, xanchor: f64, njnt * 3);
+    data_array_ro!(
+        /// Joint axes, world frame (njnt × 3).
+        xaxis, xaxis: f64, njnt * 3);
+    data_array_ro!(
+        /// Centre of mass of the subtree rooted at each body, world frame (nbody × 3).
+        subtree_com, subtree_com: f64, nbody * 3);
     data_array_ro!(
         /// Site positions, world frame (nsite × 3).
         site_xpos, site_xpos: f64, nsite * 3);

@@ -21,7 +21,7 @@ use std::sync::OnceLock;
 pub use data::{Contact, Data};
 pub use error::MjError;
 pub use ids::{ActuatorId, BodyId, GeomId, JointId, ObjKind, SensorId, SiteId};
-pub use model::{LoadOptions, Model, ModelCounts};
+pub use model::{JointKind, LoadOptions, Model, ModelCounts};
 
 /// The MuJoCo version of the headers the crate was built with (`mjVERSION_HEADER`, e.g. 222).
 pub const HEADER_VERSION: i32 = sys::mjVERSION_HEADER as i32;

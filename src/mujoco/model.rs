@@ -37,6 +37,19 @@ impl Default for LoadOptions {
     }
 }
 
+/// The kind of a joint (`mjtJoint`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JointKind {
+    /// 6-dof free joint (7 qpos).
+    Free,
+    /// 3-dof ball joint (4 qpos).
+    Ball,
+    /// 1-dof translation.
+    Slide,
+    /// 1-dof rotation.
+    Hinge,
+}
+
 /// How many objects of each kind a model has.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct ModelCounts {
@@ -462,6 +475,19 @@ impl Model {
     pub fn joint_is_free(&self, j: JointId) -> bool {
         self.jnt_type()[j.0] == sys::mjtJoint__mjJNT_FREE as i32
     }
+    /// The kind of a joint.
+    pub fn joint_kind(&self, j: JointId) -> JointKind {
+        match self.jnt_type()[j.0] as u32 {
+            sys::mjtJoint__mjJNT_FREE => JointKind::Free,
+            sys::mjtJoint__mjJNT_BALL => JointKind::Ball,
+            sys::mjtJoint__mjJNT_SLIDE => JointKind::Slide,
+            _ => JointKind::Hinge,
+        }
+    }
+    /// The body a joint moves.
+    pub fn joint_body(&self, j: JointId) -> BodyId {
+        BodyId(self.jnt_bodyid()[j.0] as usize)
+    }
     /// Mass of a body (kg).
     pub fn body_mass(&self, b: BodyId) -> f64 {
         self.body_mass_all()[b.0]
@@ -491,6 +517,9 @@ impl Model {
     model_array!(
         /// Body masses in kg (nbody).
         body_mass_all, body_mass: f64, nbody * 1);
+    model_array!(
+        /// Mass of the subtree rooted at each body, kg (nbody).
+        body_subtreemass, body_subtreemass: f64, nbody * 1);
     model_array!(
         /// Parent of each body (nbody).
         body_parentid, body_parentid: i32, nbody * 1);
