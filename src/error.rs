@@ -38,6 +38,16 @@ pub enum Error {
     /// An action has the wrong length or a non-finite value.
     #[error("invalid action: {0}")]
     InvalidAction(String),
+    /// A request that does not fit the batch (wrong shapes, env ids out of range, …).
+    #[error("invalid argument: {0}")]
+    InvalidArgument(String),
+    /// A call in the wrong state: step before reset, stepping a finished episode with autoreset
+    /// disabled, a second step for an env whose step is still in flight.
+    #[error("failed precondition: {0}")]
+    FailedPrecondition(String),
+    /// Something broke inside ferrogym (e.g. an env panicked); the rest keeps working.
+    #[error("internal error: {0}")]
+    Internal(String),
     /// A required external asset (e.g. robosuite's Panda MJCF) is missing.
     #[error("asset not found: {0}")]
     AssetMissing(String),

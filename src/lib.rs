@@ -7,6 +7,7 @@
 #![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod assets;
+pub mod batch;
 pub mod control;
 pub mod envs;
 mod error;

@@ -1,0 +1,211 @@
+//! The batch engine: determinism across workers and async order, autoreset modes, partial
+//! reset, seeding, bad input.
+
+mod common;
+
+use ferrogym::batch::{AutoresetMode, Batch, BatchOptions};
+use ferrogym::envs::EnvContext;
+use ferrogym::Error;
+use serde_json::{json, Value};
+
+fn batch(env: &str, config: Value, n: usize, threads: usize, autoreset: AutoresetMode) -> Batch {
+    let ctx = EnvContext::new(common::models_dir());
+    Batch::new(&ctx, env, &config, n, BatchOptions { threads, autoreset }).unwrap()
+}
+
+fn actions(n: usize, a: usize, t: usize) -> Vec<f32> {
+    (0..n * a).map(|k| (((t * 31 + k * 7) % 19) as f32 / 9.0 - 1.0)).collect()
+}
+
+/// (obs, reward, terminated, truncated, info) of every row over `steps`, sync.
+fn trajectory(b: &mut Batch, seed: u64, steps: usize) -> Vec<Vec<f32>> {
+    let a = b.spec().action.size();
+    let n = b.num_envs();
+    let mut out = vec![b.reset(None, Some(seed)).unwrap().obs.clone()];
+    for t in 0..steps {
+        let o = b.step(&actions(n, a, t)).unwrap();
+        let mut row = o.obs.clone();
+        row.extend(&o.reward);
+        row.extend(o.terminated.iter().chain(&o.truncated).map(|&x| x as u8 as f32));
+        row.extend(&o.info);
+        out.push(row);
+    }
+    out
+}
+
+#[test]
+fn results_do_not_depend_on_worker_count() {
+    for (env, config, steps) in [
+        ("mjcf", json!({"max_episode_steps": 40}), 150),
+        ("panda-reach", json!({"max_episode_steps": 8, "gravity_compensation": false}), 20),
+    ] {
+        let reference = trajectory(&mut batch(env, config.clone(), 5, 1, AutoresetMode::NextStep), 42, steps);
+        for threads in [2, 3, 5] {
+            let t = trajectory(&mut batch(env, config.clone(), 5, threads, AutoresetMode::NextStep), 42, steps);
+            assert_eq!(t, reference, "{env} with {threads} workers");
+        }
+    }
+}
+
+#[test]
+fn async_send_recv_matches_sync_per_env() {
+    let config = json!({"max_episode_steps": 25});
+    let n = 6;
+    let steps = 60;
+    let mut sync = batch("mjcf", config.clone(), n, 2, AutoresetMode::NextStep);
+    sync.reset(None, Some(9)).unwrap();
+    let a = sync.spec().action.size();
+    let o = sync.spec().observation.size();
+    // per env: the sequence of observations
+    let mut want = vec![Vec::new(); n];
+    for t in 0..steps {
+        let out = sync.step(&actions(n, a, t)).unwrap();
+        for i in 0..n {
+            want[i].extend_from_slice(&out.obs[i * o..(i + 1) * o]);
+            want[i].push(out.reward[i]);
+        }
+    }
+    let mut asyn = batch("mjcf", config, n, 2, AutoresetMode::NextStep);
+    asyn.reset(None, Some(9)).unwrap();
+    let mut got = vec![Vec::new(); n];
+    let mut t_of = vec![0usize; n];
+    let all: Vec<usize> = (0..n).collect();
+    let act_for = |i: usize, t: usize| actions(n, a, t)[i * a..(i + 1) * a].to_vec();
+    let first: Vec<f32> = all.iter().flat_map(|&i| act_for(i, 0)).collect();
+    asyn.send(&all, &first).unwrap();
+    let mut remaining = n * steps;
+    while remaining > 0 {
+        let k = asyn.in_flight().min(4);
+        let out = asyn.recv(k).unwrap().clone();
+        remaining -= k;
+        let mut resend = Vec::new();
+        let mut resend_actions = Vec::new();
+        for r in 0..out.rows {
+            let i = out.env_ids[r] as usize;
+            got[i].extend_from_slice(&out.obs[r * o..(r + 1) * o]);
+            got[i].push(out.reward[r]);
+            t_of[i] += 1;
+            if t_of[i] < steps {
+                resend.push(i);
+                resend_actions.extend(act_for(i, t_of[i]));
+            }
+        }
+        if !resend.is_empty() {
+            asyn.send(&resend, &resend_actions).unwrap();
+        }
+    }
+    assert_eq!(got, want, "bit-identical per env whatever the completion order");
+}
+
+fn single_env_reference(steps: usize) -> (Vec<Vec<f32>>, Vec<f32>) {
+    // One env, autoreset disabled, explicit reset without seed after the end: what both
+    // autoreset modes must reproduce.
+    let mut b = batch("mjcf", json!({"max_episode_steps": 3}), 1, 1, AutoresetMode::Disabled);
+    let mut obs = vec![b.reset(None, Some(5)).unwrap().obs[..4].to_vec()];
+    for t in 0..steps {
+        obs.push(b.step(&actions(1, 1, t)).unwrap().obs[..4].to_vec());
+    }
+    let after_reset = b.reset(None, None).unwrap().obs[..4].to_vec();
+    (obs, after_reset)
+}
+
+#[test]
+fn next_step_autoreset_consumes_the_action_after_the_end() {
+    let (reference, after_reset) = single_env_reference(3);
+    let mut b = batch("mjcf", json!({"max_episode_steps": 3}), 1, 1, AutoresetMode::NextStep);
+    assert_eq!(b.reset(None, Some(5)).unwrap().obs[..4], reference[0][..]);
+    for t in 0..3 {
+        let o = b.step(&actions(1, 1, t)).unwrap();
+        assert_eq!(o.obs[..4], reference[t + 1][..]);
+        assert_eq!(o.truncated[0], t == 2);
+        assert!(!o.is_first[0]);
+    }
+    assert_eq!(b.output().episode_length[0], 3);
+    let o = b.step(&[0.9]).unwrap();
+    assert!(o.is_first[0], "the step after the end is the reset");
+    assert_eq!(o.reward[0], 0.0);
+    assert!(!o.truncated[0] && !o.terminated[0]);
+    assert_eq!(o.obs[..4], after_reset[..], "the reset obs; the action was ignored");
+    assert_eq!(o.episode_length[0], 0);
+    let o = b.step(&[0.0]).unwrap();
+    assert!(!o.is_first[0]);
+    assert_eq!(o.episode_length[0], 1);
+}
+
+#[test]
+fn same_step_autoreset_keeps_the_final_observation() {
+    let (reference, after_reset) = single_env_reference(3);
+    let mut b = batch("mjcf", json!({"max_episode_steps": 3}), 1, 1, AutoresetMode::SameStep);
+    b.reset(None, Some(5)).unwrap();
+    for t in 0..3 {
+        let o = b.step(&actions(1, 1, t)).unwrap();
+        if t < 2 {
+            assert!(!o.has_final[0]);
+            assert_eq!(o.obs[..4], reference[t + 1][..]);
+        } else {
+            assert!(o.truncated[0] && o.has_final[0]);
+            assert_eq!(o.final_obs[..4], reference[3][..], "final obs = the episode's last");
+            assert_eq!(o.obs[..4], after_reset[..], "obs = the next episode's first");
+            assert_eq!(o.episode_length[0], 3, "the finished episode's length");
+        }
+    }
+    let o = b.step(&[0.0]).unwrap();
+    assert!(!o.has_final[0] && !o.is_first[0]);
+    assert_eq!(o.episode_length[0], 1);
+}
+
+#[test]
+fn disabled_autoreset_needs_explicit_partial_resets() {
+    let mut b = batch("mjcf", json!({"max_episode_steps": 2}), 3, 2, AutoresetMode::Disabled);
+    b.reset(None, Some(1)).unwrap();
+    b.step(&[0.0; 3]).unwrap();
+    let o = b.step(&[0.0; 3]).unwrap();
+    assert_eq!(o.truncated, vec![true; 3]);
+    let err = b.step(&[0.0; 3]).unwrap_err();
+    assert!(matches!(err, Error::FailedPrecondition(_)), "{err}");
+    // Partial reset: rows are the reset envs, seeded with seed + env id.
+    let o = b.reset(Some(&[2, 0]), Some(100)).unwrap();
+    assert_eq!(o.rows, 2);
+    assert_eq!(&o.env_ids[..2], &[2, 0]);
+    let reset_obs_env2 = o.obs[..4].to_vec();
+    let err = b.step(&[0.0; 3]).unwrap_err();
+    assert!(err.to_string().contains("[1]"), "env 1 is still finished: {err}");
+    b.reset(Some(&[1]), None).unwrap();
+    b.step(&[0.0; 3]).unwrap();
+    // env 2 seeded with 102 equals env 0 of a batch seeded with 102.
+    let mut other = batch("mjcf", json!({"max_episode_steps": 2}), 1, 1, AutoresetMode::Disabled);
+    assert_eq!(other.reset(None, Some(102)).unwrap().obs[..4], reset_obs_env2[..]);
+}
+
+#[test]
+fn env_i_is_seeded_with_seed_plus_i() {
+    let mut b = batch("mjcf", json!({}), 4, 2, AutoresetMode::NextStep);
+    let o = b.reset(None, Some(10)).unwrap().obs.clone();
+    let mut c = batch("mjcf", json!({}), 2, 1, AutoresetMode::NextStep);
+    let p = c.reset(None, Some(12)).unwrap().obs.clone();
+    assert_eq!(o[8..16], p[..8], "envs 2, 3 of seed 10 = envs 0, 1 of seed 12");
+    assert_ne!(o[..4], o[4..8]);
+}
+
+#[test]
+fn bad_requests_fail_cleanly_and_change_nothing() {
+    let mut b = batch("mjcf", json!({}), 2, 2, AutoresetMode::NextStep);
+    let err = b.step(&[0.0, 0.0]).unwrap_err();
+    assert!(matches!(err, Error::FailedPrecondition(_)), "step before reset: {err}");
+    b.reset(None, Some(0)).unwrap();
+    let mut reference = batch("mjcf", json!({}), 2, 1, AutoresetMode::NextStep);
+    reference.reset(None, Some(0)).unwrap();
+    for bad in [vec![0.0], vec![0.0; 3], vec![0.0, f32::NAN], vec![f32::INFINITY, 0.0]] {
+        assert!(matches!(b.step(&bad).unwrap_err(), Error::InvalidAction(_)));
+    }
+    assert!(matches!(b.reset(Some(&[5]), None).unwrap_err(), Error::InvalidArgument(_)));
+    assert!(matches!(b.reset(Some(&[1, 1]), None).unwrap_err(), Error::InvalidArgument(_)));
+    assert!(matches!(b.recv(1).unwrap_err(), Error::InvalidArgument(_)));
+    b.send(&[0], &[0.5]).unwrap();
+    assert!(matches!(b.send(&[0], &[0.5]).unwrap_err(), Error::FailedPrecondition(_)));
+    assert!(matches!(b.step(&[0.5, 0.5]).unwrap_err(), Error::FailedPrecondition(_)));
+    assert!(matches!(b.recv(2).unwrap_err(), Error::InvalidArgument(_)));
+    let got = b.recv(1).unwrap().obs[..4].to_vec();
+    let want = reference.step(&[0.5, 0.2]).unwrap().obs[..4].to_vec();
+    assert_eq!(got, want, "the rejected calls changed nothing");
+}
