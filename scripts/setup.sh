@@ -43,11 +43,20 @@ STAMP="$VENV/.ferrogym-requirements"
 WANT="$(cat scripts/requirements.txt; echo robosuite==1.5.2; cat clients/python/pyproject.toml 2>/dev/null || true)"
 WANT_HASH="$(printf '%s' "$WANT" | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$STAMP" 2>/dev/null)" != "$WANT_HASH" ]; then
-  log "installing pinned Python packages into .venv"
-  "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r scripts/requirements.txt
-  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps robosuite==1.5.2
+  log "installing pinned Python packages into .venv (log: .venv/pip.log)"
+  pip_install() {
+    # robosuite is installed without its dependencies on purpose (only its assets are used), so
+    # pip's resolver warns about them; keep its output in the log unless the install fails.
+    if ! "$VENV/bin/python" -m pip install --disable-pip-version-check "$@" >>"$VENV/pip.log" 2>&1; then
+      tail -n 30 "$VENV/pip.log" >&2
+      echo "[setup] error: pip install $* failed" >&2
+      exit 1
+    fi
+  }
+  pip_install -r scripts/requirements.txt
+  pip_install --no-deps robosuite==1.5.2
   if [ -f clients/python/pyproject.toml ]; then
-    "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps -e clients/python
+    pip_install --no-deps -e clients/python
   fi
   echo "$WANT_HASH" > "$STAMP"
 fi

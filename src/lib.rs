@@ -12,6 +12,7 @@ pub mod control;
 pub mod envs;
 mod error;
 pub mod mujoco;
+pub mod npz;
 pub mod sysinfo;
 
 pub use error::{Error, Result};

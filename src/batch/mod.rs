@@ -233,6 +233,15 @@ impl Batch {
         self.in_flight_count
     }
 
+    /// A copy of env `i`'s MuJoCo state (for benchmarks that replay raw physics from it).
+    pub fn physics_snapshot(&self, i: usize) -> crate::mujoco::Data {
+        let slot = lock(&self.pool.shared.slots[i]);
+        let src = slot.env.physics_data();
+        let mut d = crate::mujoco::Data::new(src.model().clone());
+        d.copy_from(src).expect("same model");
+        d
+    }
+
     /// The MuJoCo model of env `i` (for benchmarks).
     pub fn physics_model(&self, i: usize) -> std::sync::Arc<crate::mujoco::Model> {
         lock(&self.pool.shared.slots[i]).env.physics_model().clone()

@@ -1,7 +1,10 @@
 //! The `ferrogym` command line: one file per command.
 
+pub mod bench;
 pub mod check;
+pub mod common;
 pub mod envs;
+pub mod rollout;
 
 use clap::{Parser, Subcommand};
 
@@ -21,6 +24,10 @@ pub enum Command {
     Envs(envs::EnvsArgs),
     /// Load an MJCF file; print its counts, memory per mjData and raw mj_step speed on K threads.
     Check(check::CheckArgs),
+    /// Run a batch headless with a zero or random policy and write everything to an .npz file.
+    Rollout(rollout::RolloutArgs),
+    /// Env steps/s of a batch beside raw mj_step on the same model and threads (the limit).
+    Bench(bench::BenchArgs),
 }
 
 /// Runs the parsed command.
@@ -28,5 +35,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Envs(args) => envs::run(args),
         Command::Check(args) => check::run(args),
+        Command::Rollout(args) => rollout::run(args),
+        Command::Bench(args) => bench::run(args),
     }
 }

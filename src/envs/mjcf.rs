@@ -191,8 +191,8 @@ impl Env for MjcfEnv {
         &self.spec
     }
 
-    fn physics_model(&self) -> &Arc<Model> {
-        self.data.model()
+    fn physics_data(&self) -> &Data {
+        &self.data
     }
 
     fn reset(&mut self, rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<()> {

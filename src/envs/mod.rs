@@ -75,9 +75,14 @@ pub trait Env: Send {
     /// What this instance observes, accepts and reports.
     fn spec(&self) -> &EnvSpec;
 
-    /// The MuJoCo model this env steps, for benchmarks that time raw `mj_step` on the very same
-    /// model beside the env (the physical limit).
-    fn physics_model(&self) -> &Arc<Model>;
+    /// The MuJoCo state this env steps (read-only), for benchmarks that replay raw `mj_step`
+    /// from the very same state beside the env (the physical limit) and for tests.
+    fn physics_data(&self) -> &Data;
+
+    /// The MuJoCo model this env steps.
+    fn physics_model(&self) -> &Arc<Model> {
+        self.physics_data().model()
+    }
 
     /// Starts an episode, drawing the start state from `rng`; writes the first observation and
     /// an info row (reward terms zero).

@@ -386,8 +386,8 @@ impl Env for PandaReachEnv {
         &self.spec
     }
 
-    fn physics_model(&self) -> &Arc<Model> {
-        self.data.model()
+    fn physics_data(&self) -> &Data {
+        &self.data
     }
 
     fn reset(&mut self, rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<()> {

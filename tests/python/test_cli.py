@@ -53,3 +53,40 @@ def test_check_unknown_file_exits_nonzero_with_message():
 
 if __name__ == "__main__":
     sys.exit(pytest.main([__file__, "-q"]))
+
+
+def test_rollout_npz_reads_with_numpy(tmp_path):
+    import numpy as np
+
+    out = tmp_path / "roll.npz"
+    res = run("rollout", "panda-reach", "--num-envs", "3", "--steps", "505", "--policy", "random",
+              "--seed", "4", "--threads", "2", "--set", "gravity_compensation=false", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    d = np.load(out)
+    assert d["obs"].shape == (506, 3, 14) and d["obs"].dtype == np.float32
+    assert d["actions"].shape == (505, 3, 7)
+    assert ((d["obs"] >= 0) & (d["obs"] <= 1)).all(), "paper-scaled observations"
+    names = list(d["info_names"])
+    assert names == ["reward_tanh", "reward_bonus", "distance_m"]
+    terms = d["info"][..., 0] + d["info"][..., 1]
+    np.testing.assert_allclose(terms, d["rewards"], rtol=1e-6)
+    # 500-step episodes: truncated at step index 499, then the next-step reset row.
+    assert d["truncated"][499].all() and not d["truncated"][:499].any()
+    assert d["is_first"][500].all() and (d["rewards"][500] == 0).all()
+    assert (d["episode_length"][499] == 500).all()
+    np.testing.assert_allclose(d["episode_return"][499], d["rewards"][:500].sum(axis=0), rtol=1e-4)
+
+
+def test_bench_json_reports_the_limit_beside_the_measurement():
+    res = run("bench", "mjcf", "--num-envs", "4", "--threads", "2", "--steps", "20", "--rounds", "1", "--json")
+    assert res.returncode == 0, res.stderr
+    r = json.loads(res.stdout)
+    for key in ("env_steps_per_s", "physics_steps_per_s", "limit_physics_steps_per_s", "ratio", "rss_mb"):
+        assert r[key] > 0, key
+    assert abs(r["ratio"] - r["physics_steps_per_s"] / r["limit_physics_steps_per_s"]) < 0.5
+
+
+def test_bad_config_is_a_clear_cli_error():
+    res = run("rollout", "panda-reach", "--set", "task=task9", "--steps", "1", "--out", "/tmp/never.npz")
+    assert res.returncode == 1
+    assert "task1" in res.stderr and "task9" in res.stderr

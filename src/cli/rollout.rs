@@ -1,0 +1,125 @@
+//! `ferrogym rollout`: headless batch rollouts written to an .npz archive.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use ferrogym::batch::AutoresetMode;
+use ferrogym::envs::seeded_rng;
+use ferrogym::npz::NpzWriter;
+use indicatif::{ProgressBar, ProgressStyle};
+use rand::Rng;
+
+use super::common::EnvArgs;
+
+/// Which actions to take.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum PolicyKind {
+    /// All zeros.
+    Zero,
+    /// Uniform within the action bounds, from a seeded RNG.
+    Random,
+}
+
+/// Arguments of `ferrogym rollout`.
+#[derive(Args, Debug)]
+pub struct RolloutArgs {
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Env steps per env.
+    #[arg(long, default_value_t = 500)]
+    pub steps: usize,
+    /// Policy.
+    #[arg(long, value_enum, default_value_t = PolicyKind::Random)]
+    pub policy: PolicyKind,
+    /// Seed: env i is seeded with SEED + i; random actions use a stream derived from it.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Autoreset mode: next-step, same-step or disabled (with disabled, finished envs are reset
+    /// by the rollout loop itself).
+    #[arg(long, default_value = "next-step")]
+    pub autoreset: AutoresetMode,
+    /// Output archive (.npz).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Runs the command.
+pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.steps >= 1, "--steps must be at least 1");
+    let mut batch = args.env.batch(args.autoreset)?;
+    let spec = batch.spec().clone();
+    let (n, o, a, k, t) = (
+        batch.num_envs(),
+        spec.observation.size(),
+        spec.action.size(),
+        spec.info.len(),
+        args.steps,
+    );
+    let mut obs = Vec::with_capacity((t + 1) * n * o);
+    let mut actions = vec![0.0f32; t * n * a];
+    let (mut rewards, mut info) = (Vec::with_capacity(t * n), Vec::with_capacity(t * n * k));
+    let (mut terminated, mut truncated, mut is_first) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut has_final, mut final_obs) = (Vec::new(), Vec::new());
+    let (mut ep_return, mut ep_length) = (Vec::new(), Vec::new());
+    obs.extend_from_slice(&batch.reset(None, Some(args.seed))?.obs);
+    let mut rng = seeded_rng(args.seed ^ 0x5EED_AC71_0000_0001);
+    let bar = ProgressBar::new(t as u64).with_style(
+        ProgressStyle::with_template("{spinner} rollout {bar:40} {pos}/{len} steps  {per_sec}  eta {eta}")
+            .expect("valid template"),
+    );
+    for step in 0..t {
+        let act = &mut actions[step * n * a..(step + 1) * n * a];
+        if let PolicyKind::Random = args.policy {
+            for (j, v) in act.iter_mut().enumerate() {
+                *v = rng.gen_range(spec.action.low[j % a]..=spec.action.high[j % a]);
+            }
+        }
+        let out = batch.step(act)?;
+        obs.extend_from_slice(&out.obs);
+        rewards.extend_from_slice(&out.reward);
+        info.extend_from_slice(&out.info);
+        terminated.extend_from_slice(&out.terminated);
+        truncated.extend_from_slice(&out.truncated);
+        is_first.extend_from_slice(&out.is_first);
+        if args.autoreset == AutoresetMode::SameStep {
+            has_final.extend_from_slice(&out.has_final);
+            final_obs.extend_from_slice(&out.final_obs);
+        }
+        ep_return.extend(out.episode_return.iter().map(|&r| r as f32));
+        ep_length.extend_from_slice(&out.episode_length);
+        if args.autoreset == AutoresetMode::Disabled {
+            let done: Vec<usize> = (0..n).filter(|&i| out.terminated[i] || out.truncated[i]).collect();
+            if !done.is_empty() {
+                batch.reset(Some(&done), None)?;
+            }
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let file = std::fs::File::create(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let mut npz = NpzWriter::new(std::io::BufWriter::new(file));
+    npz.add("obs", &[t + 1, n, o], &obs)?;
+    npz.add("actions", &[t, n, a], &actions)?;
+    npz.add("rewards", &[t, n], &rewards)?;
+    npz.add("terminated", &[t, n], &terminated)?;
+    npz.add("truncated", &[t, n], &truncated)?;
+    npz.add("is_first", &[t, n], &is_first)?;
+    npz.add("info", &[t, n, k], &info)?;
+    npz.add_strings("info_names", &spec.info.iter().map(|i| i.name.clone()).collect::<Vec<_>>())?;
+    npz.add("episode_return", &[t, n], &ep_return)?;
+    npz.add("episode_length", &[t, n], &ep_length)?;
+    if args.autoreset == AutoresetMode::SameStep {
+        npz.add("has_final", &[t, n], &has_final)?;
+        npz.add("final_obs", &[t, n, o], &final_obs)?;
+    }
+    npz.finish()?;
+    let episodes = terminated.iter().zip(&truncated).filter(|(a, b)| **a || **b).count();
+    let mean_r = rewards.iter().map(|&r| f64::from(r)).sum::<f64>() / rewards.len() as f64;
+    eprintln!(
+        "wrote {} ({t} steps × {n} envs of {}; {episodes} episodes ended; mean reward per step {mean_r:.4})",
+        args.out.display(),
+        spec.id
+    );
+    Ok(())
+}
