@@ -1,4 +1,5 @@
-//! Generates the raw MuJoCo 2.2.2 bindings with bindgen and links Debian's libmujoco.
+//! Generates the raw MuJoCo 2.2.2 bindings with bindgen, links Debian's libmujoco, and compiles
+//! the gRPC protocol in proto/.
 //!
 //! The headers come from Debian's `libmujoco-dev` (installed by `scripts/setup.sh`); the
 //! bindings land in `$OUT_DIR/mujoco_sys.rs` and are included by the private module
@@ -36,6 +37,16 @@ fn main() {
         .generate()
         .expect("bindgen failed on the MuJoCo headers");
 
-    let out = PathBuf::from(env::var("OUT_DIR").unwrap()).join("mujoco_sys.rs");
-    bindings.write_to_file(&out).expect("could not write the MuJoCo bindings");
+    let out_dir = PathBuf::from(env::var("OUT_DIR").unwrap());
+    bindings
+        .write_to_file(out_dir.join("mujoco_sys.rs"))
+        .expect("could not write the MuJoCo bindings");
+
+    // The gRPC protocol (protoc from Debian's protobuf-compiler), plus a descriptor set for
+    // server reflection.
+    println!("cargo:rerun-if-changed=proto");
+    tonic_prost_build::configure()
+        .file_descriptor_set_path(out_dir.join("ferrogym_descriptor.bin"))
+        .compile_protos(&["proto/ferrogym/v1/ferrogym.proto"], &["proto"])
+        .expect("protoc failed on proto/ferrogym/v1/ferrogym.proto (install protobuf-compiler)");
 }

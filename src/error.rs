@@ -38,6 +38,12 @@ pub enum Error {
     /// An action has the wrong length or a non-finite value.
     #[error("invalid action: {0}")]
     InvalidAction(String),
+    /// No session with that id (never created, closed, or reclaimed after its idle timeout).
+    #[error("unknown session {0:?}: it was never created, was closed, or was reclaimed after the idle timeout")]
+    UnknownSession(String),
+    /// A server cap (sessions, envs, message size) would be exceeded.
+    #[error("limit exceeded: {0}")]
+    LimitExceeded(String),
     /// A request that does not fit the batch (wrong shapes, env ids out of range, …).
     #[error("invalid argument: {0}")]
     InvalidArgument(String),

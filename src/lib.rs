@@ -13,6 +13,8 @@ pub mod envs;
 mod error;
 pub mod mujoco;
 pub mod npz;
+pub mod proto;
+pub mod server;
 pub mod sysinfo;
 
 pub use error::{Error, Result};

@@ -5,6 +5,7 @@ pub mod check;
 pub mod common;
 pub mod envs;
 pub mod rollout;
+pub mod serve;
 
 use clap::{Parser, Subcommand};
 
@@ -20,6 +21,8 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Subcommand, Debug)]
 pub enum Command {
+    /// Serve envs over gRPC (loopback by default; health and reflection services included).
+    Serve(serve::ServeArgs),
     /// List the registered envs with their observation/action specs and config fields.
     Envs(envs::EnvsArgs),
     /// Load an MJCF file; print its counts, memory per mjData and raw mj_step speed on K threads.
@@ -33,6 +36,7 @@ pub enum Command {
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Serve(args) => serve::run(args),
         Command::Envs(args) => envs::run(args),
         Command::Check(args) => check::run(args),
         Command::Rollout(args) => rollout::run(args),

@@ -1,0 +1,73 @@
+//! `ferrogym serve`: the gRPC server.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::Args;
+use ferrogym::server::{self, Limits, ServerConfig};
+
+/// Arguments of `ferrogym serve`.
+#[derive(Args, Debug)]
+pub struct ServeArgs {
+    /// Address to listen on (port 0 picks a free one; the chosen address is printed).
+    #[arg(long, default_value = "127.0.0.1:50051")]
+    pub addr: SocketAddr,
+    /// Directory clients may name MJCF files in (for the `mjcf` env); nothing outside it.
+    #[arg(long, default_value = "models")]
+    pub models_dir: PathBuf,
+    /// Token every call must present as `authorization: Bearer TOKEN` (required off loopback).
+    #[arg(long, env = "FERROGYM_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Serve a non-loopback address without a token (anyone who reaches it can use it).
+    #[arg(long)]
+    pub insecure: bool,
+    /// TLS certificate (PEM); needs --tls-key.
+    #[arg(long, requires = "tls_key")]
+    pub tls_cert: Option<PathBuf>,
+    /// TLS private key (PEM); needs --tls-cert.
+    #[arg(long, requires = "tls_cert")]
+    pub tls_key: Option<PathBuf>,
+    /// Most open sessions.
+    #[arg(long, default_value_t = Limits::default().max_sessions)]
+    pub max_sessions: usize,
+    /// Most envs in one session.
+    #[arg(long, default_value_t = Limits::default().max_envs_per_session)]
+    pub max_envs_per_session: usize,
+    /// Most envs over all sessions.
+    #[arg(long, default_value_t = Limits::default().max_total_envs)]
+    pub max_total_envs: usize,
+    /// Largest message in bytes.
+    #[arg(long, default_value_t = Limits::default().max_message_bytes)]
+    pub max_message_bytes: usize,
+    /// Seconds after which an untouched session is closed (its client vanished).
+    #[arg(long, default_value_t = Limits::default().idle_timeout.as_secs_f64())]
+    pub idle_timeout_s: f64,
+    /// Most simulation threads per session (default: the machine's cores).
+    #[arg(long, default_value_t = Limits::default().max_threads_per_session)]
+    pub max_threads_per_session: usize,
+}
+
+/// Runs the server until SIGINT/SIGTERM.
+pub fn run(args: ServeArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.idle_timeout_s.is_finite() && args.idle_timeout_s > 0.0, "--idle-timeout-s must be positive");
+    anyhow::ensure!(args.models_dir.is_dir(), "--models-dir {} is not a directory", args.models_dir.display());
+    let config = ServerConfig {
+        addr: args.addr,
+        models_dir: args.models_dir,
+        token: args.token.filter(|t| !t.is_empty()),
+        insecure: args.insecure,
+        tls: args.tls_cert.zip(args.tls_key),
+        limits: Limits {
+            max_sessions: args.max_sessions,
+            max_envs_per_session: args.max_envs_per_session,
+            max_total_envs: args.max_total_envs,
+            max_message_bytes: args.max_message_bytes,
+            idle_timeout: Duration::from_secs_f64(args.idle_timeout_s),
+            max_threads_per_session: args.max_threads_per_session.max(1),
+        },
+    };
+    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    runtime.block_on(server::serve(config, server::shutdown_signal()))?;
+    Ok(())
+}

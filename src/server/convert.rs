@@ -1,0 +1,174 @@
+//! Conversions between core types and protocol messages: tensors as packed little-endian bytes,
+//! specs, batch results.
+
+use crate::batch::{AutoresetMode, BatchOutput};
+use crate::envs::{ConfigField, EnvSpec, TensorSpec};
+use crate::proto::v1 as pb;
+use crate::{Error, Result};
+
+/// A float32 tensor of `shape` from `data`.
+pub fn tensor_f32(shape: Vec<u32>, data: &[f32]) -> pb::Tensor {
+    let mut bytes = Vec::with_capacity(data.len() * 4);
+    for v in data {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    pb::Tensor { shape, dtype: pb::Dtype::Float32 as i32, data: bytes }
+}
+
+fn tensor_f64(shape: Vec<u32>, data: &[f64]) -> pb::Tensor {
+    let mut bytes = Vec::with_capacity(data.len() * 8);
+    for v in data {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    pb::Tensor { shape, dtype: pb::Dtype::Float64 as i32, data: bytes }
+}
+
+fn tensor_u32(shape: Vec<u32>, data: &[u32]) -> pb::Tensor {
+    let mut bytes = Vec::with_capacity(data.len() * 4);
+    for v in data {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    pb::Tensor { shape, dtype: pb::Dtype::Uint32 as i32, data: bytes }
+}
+
+fn tensor_bool(shape: Vec<u32>, data: &[bool]) -> pb::Tensor {
+    pb::Tensor {
+        shape,
+        dtype: pb::Dtype::Uint8 as i32,
+        data: data.iter().map(|&b| b as u8).collect(),
+    }
+}
+
+/// Decodes a float32 tensor into `out` (reused, so steady-state calls do not allocate), checking
+/// dtype, that the byte count matches the shape, and that the shape is `[rows, inner...]` with
+/// `inner` elements per row.
+///
+/// # Errors
+/// [`Error::InvalidAction`] describing the mismatch.
+pub fn decode_actions(t: &pb::Tensor, rows: usize, inner: usize, out: &mut Vec<f32>) -> Result<()> {
+    if t.dtype != pb::Dtype::Float32 as i32 {
+        return Err(Error::InvalidAction(format!(
+            "actions must be a float32 tensor (dtype {}), got dtype {}",
+            pb::Dtype::Float32 as i32,
+            t.dtype
+        )));
+    }
+    let count: usize = t.shape.iter().map(|&d| d as usize).product();
+    if t.data.len() != count * 4 {
+        return Err(Error::InvalidAction(format!(
+            "actions tensor of shape {:?} needs {} bytes, got {}",
+            t.shape,
+            count * 4,
+            t.data.len()
+        )));
+    }
+    let leading = t.shape.first().copied().unwrap_or(0) as usize;
+    if leading != rows || count != rows * inner {
+        return Err(Error::InvalidAction(format!(
+            "actions must have shape [{rows}, {inner}] (one row per env stepped), got {:?}",
+            t.shape
+        )));
+    }
+    out.clear();
+    out.extend(t.data.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])));
+    Ok(())
+}
+
+fn tensor_spec(t: &TensorSpec) -> pb::TensorSpec {
+    let shape: Vec<u32> = t.shape.iter().map(|&d| d as u32).collect();
+    pb::TensorSpec {
+        name: t.name.clone(),
+        shape: shape.clone(),
+        low: Some(tensor_f32(shape.clone(), &t.low)),
+        high: Some(tensor_f32(shape, &t.high)),
+        fields: t
+            .fields
+            .iter()
+            .map(|f| pb::FieldSpec {
+                name: f.name.clone(),
+                offset: f.offset as u32,
+                len: f.len as u32,
+                doc: f.doc.clone(),
+            })
+            .collect(),
+    }
+}
+
+/// The protocol form of an env spec.
+pub fn env_spec(s: &EnvSpec) -> pb::EnvSpec {
+    pb::EnvSpec {
+        env_id: s.id.clone(),
+        observation: Some(tensor_spec(&s.observation)),
+        action: Some(tensor_spec(&s.action)),
+        info: s
+            .info
+            .iter()
+            .map(|i| pb::InfoSpec {
+                name: i.name.clone(),
+                doc: i.doc.clone(),
+                unit: i.unit.clone(),
+                reward_term: i.reward_term,
+            })
+            .collect(),
+        control_period_s: s.control_period_s,
+        physics_steps_per_step: s.physics_steps_per_step,
+        max_episode_steps: s.max_episode_steps,
+    }
+}
+
+/// The protocol form of a config field.
+pub fn config_field(f: &ConfigField) -> pb::ConfigField {
+    pb::ConfigField {
+        name: f.name.to_string(),
+        type_name: f.type_name.to_string(),
+        default_json: f.default.to_string(),
+        unit: f.unit.to_string(),
+        doc: f.doc.clone(),
+    }
+}
+
+/// Autoreset mode from the protocol (unspecified means next-step).
+pub fn autoreset_from(m: i32) -> Result<AutoresetMode> {
+    match pb::AutoresetMode::try_from(m) {
+        Ok(pb::AutoresetMode::Unspecified | pb::AutoresetMode::NextStep) => Ok(AutoresetMode::NextStep),
+        Ok(pb::AutoresetMode::SameStep) => Ok(AutoresetMode::SameStep),
+        Ok(pb::AutoresetMode::Disabled) => Ok(AutoresetMode::Disabled),
+        Err(_) => Err(Error::InvalidArgument(format!("unknown autoreset mode {m}"))),
+    }
+}
+
+/// Autoreset mode to the protocol.
+pub fn autoreset_to(m: AutoresetMode) -> pb::AutoresetMode {
+    match m {
+        AutoresetMode::NextStep => pb::AutoresetMode::NextStep,
+        AutoresetMode::SameStep => pb::AutoresetMode::SameStep,
+        AutoresetMode::Disabled => pb::AutoresetMode::Disabled,
+    }
+}
+
+/// The protocol form of the valid rows of a batch output.
+pub fn step_result(out: &BatchOutput, spec: &EnvSpec) -> pb::StepResult {
+    let r = out.rows;
+    let o = spec.observation.size();
+    let k = spec.info.len();
+    let mut obs_shape = vec![r as u32];
+    obs_shape.extend(spec.observation.shape.iter().map(|&d| d as u32));
+    pb::StepResult {
+        env_ids: out.env_ids[..r].to_vec(),
+        obs: Some(tensor_f32(obs_shape.clone(), &out.obs[..r * o])),
+        reward: Some(tensor_f32(vec![r as u32], &out.reward[..r])),
+        terminated: Some(tensor_bool(vec![r as u32], &out.terminated[..r])),
+        truncated: Some(tensor_bool(vec![r as u32], &out.truncated[..r])),
+        info: Some(tensor_f32(vec![r as u32, k as u32], &out.info[..r * k])),
+        is_first: Some(tensor_bool(vec![r as u32], &out.is_first[..r])),
+        has_final: Some(tensor_bool(vec![r as u32], &out.has_final[..r])),
+        final_obs: Some(tensor_f32(obs_shape, &out.final_obs[..r * o])),
+        final_info: Some(tensor_f32(vec![r as u32, k as u32], &out.final_info[..r * k])),
+        end_reasons: out.end_reason[..r]
+            .iter()
+            .map(|e| e.map(|e| e.describe()).unwrap_or_default())
+            .collect(),
+        episode_return: Some(tensor_f64(vec![r as u32], &out.episode_return[..r])),
+        episode_length: Some(tensor_u32(vec![r as u32], &out.episode_length[..r])),
+    }
+}

@@ -1,0 +1,189 @@
+//! The gRPC server: thin handlers over sessions of the batch engine.
+//!
+//! * `service.rs` — the handlers (validate → core off the runtime → one error mapping).
+//! * `session.rs` — sessions, caps, idle reclamation.
+//! * `convert.rs` — tensors (shape + packed little-endian bytes), specs, results.
+//! * `error.rs` — `Error` → `Status`, the only place codes are chosen.
+//!
+//! The standard `grpc.health.v1` health service and server reflection are served beside it.
+//! Loopback by default; a non-loopback address needs a token (checked on every call, as
+//! `authorization: Bearer TOKEN`) unless `insecure` is set; TLS is optional.
+
+mod convert;
+pub mod error;
+mod service;
+pub mod session;
+
+use std::future::Future;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use tonic::transport::{Identity, Server, ServerTlsConfig};
+
+pub use convert::{decode_actions, tensor_f32};
+pub use service::{Service, PROTOCOL_VERSION};
+pub use session::{Limits, Sessions};
+
+use crate::proto::v1 as pb;
+use crate::{Error, Result};
+
+/// How to serve.
+#[derive(Clone, Debug)]
+pub struct ServerConfig {
+    /// Address to bind. Default 127.0.0.1:50051 (port 0 picks a free port).
+    pub addr: SocketAddr,
+    /// Directory clients may name models in. Default `models`.
+    pub models_dir: PathBuf,
+    /// Token every call must carry (`authorization: Bearer TOKEN`). Default none.
+    pub token: Option<String>,
+    /// Allow a non-loopback address without a token. Default false.
+    pub insecure: bool,
+    /// TLS certificate and key (PEM files). Default none (plaintext).
+    pub tls: Option<(PathBuf, PathBuf)>,
+    /// Caps.
+    pub limits: Limits,
+}
+
+impl Default for ServerConfig {
+    fn default() -> Self {
+        ServerConfig {
+            addr: "127.0.0.1:50051".parse().expect("valid address"),
+            models_dir: PathBuf::from("models"),
+            token: None,
+            insecure: false,
+            tls: None,
+            limits: Limits::default(),
+        }
+    }
+}
+
+fn check_token(expected: Option<Arc<str>>) -> impl FnMut(tonic::Request<()>) -> Result<tonic::Request<()>, tonic::Status> + Clone {
+    move |req: tonic::Request<()>| {
+        let Some(token) = &expected else { return Ok(req) };
+        let given = req
+            .metadata()
+            .get("authorization")
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.strip_prefix("Bearer "));
+        // Compare without an early exit on the first differing byte.
+        let ok = given.is_some_and(|g| {
+            g.len() == token.len() && g.bytes().zip(token.bytes()).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0
+        });
+        if ok {
+            Ok(req)
+        } else {
+            Err(tonic::Status::unauthenticated(
+                "this server needs a token: send metadata 'authorization: Bearer <token>'",
+            ))
+        }
+    }
+}
+
+/// Binds, prints `ferrogym listening on ADDR` on stdout, serves until `shutdown` resolves, then
+/// lets in-flight calls finish and frees every session.
+///
+/// # Errors
+/// A non-loopback address without token or `insecure`; bind or TLS failures.
+pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Send + 'static) -> Result<()> {
+    crate::mujoco::init()?;
+    if !config.addr.ip().is_loopback() && config.token.is_none() && !config.insecure {
+        return Err(Error::InvalidArgument(format!(
+            "refusing to serve on non-loopback address {} without --token (or pass --insecure to \
+             accept anyone who can reach it)",
+            config.addr
+        )));
+    }
+    let listener = tokio::net::TcpListener::bind(config.addr).await.map_err(|source| Error::Io {
+        context: format!("binding {}", config.addr),
+        source,
+    })?;
+    let local = listener.local_addr().map_err(|source| Error::Io { context: "local address".into(), source })?;
+
+    let sessions = Arc::new(Sessions::new(config.models_dir.clone(), config.limits.clone()));
+    let mut extra = Vec::new();
+    if config.tls.is_some() {
+        extra.push("tls");
+    }
+    if config.token.is_some() {
+        extra.push("token-auth");
+    }
+    let max = config.limits.max_message_bytes;
+    let service = pb::ferro_gym_server::FerroGymServer::new(Service::new(Arc::clone(&sessions), config.models_dir.clone(), &extra))
+        .max_decoding_message_size(max)
+        .max_encoding_message_size(max);
+
+    let (health_reporter, health_service) = tonic_health::server::health_reporter();
+    health_reporter.set_serving::<pb::ferro_gym_server::FerroGymServer<Service>>().await;
+    let reflection = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(pb::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1()
+        .map_err(|e| Error::Internal(format!("reflection service: {e}")))?;
+
+    let mut builder = Server::builder();
+    if let Some((cert, key)) = &config.tls {
+        let read = |p: &PathBuf| std::fs::read(p).map_err(|source| Error::Io { context: format!("reading {}", p.display()), source });
+        let identity = Identity::from_pem(read(cert)?, read(key)?);
+        builder = builder
+            .tls_config(ServerTlsConfig::new().identity(identity))
+            .map_err(|e| Error::InvalidArgument(format!("TLS configuration: {e}")))?;
+    }
+    let token: Option<Arc<str>> = config.token.as_deref().map(Arc::from);
+
+    // Idle reclamation.
+    let reaper_sessions = Arc::clone(&sessions);
+    let period = (config.limits.idle_timeout / 4).clamp(std::time::Duration::from_millis(100), std::time::Duration::from_secs(5));
+    let reaper = tokio::spawn(async move {
+        let mut tick = tokio::time::interval(period);
+        loop {
+            tick.tick().await;
+            let expired = reaper_sessions.reap_idle();
+            if !expired.is_empty() {
+                for s in &expired {
+                    tracing::info!(session = %s.id, "session reclaimed after the idle timeout");
+                }
+                let _ = tokio::task::spawn_blocking(move || drop(expired)).await;
+            }
+        }
+    });
+
+    println!("ferrogym listening on {local}");
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+    tracing::info!(%local, "serving");
+
+    let result = builder
+        .layer(tonic::service::InterceptorLayer::new(check_token(token)))
+        .add_service(health_service)
+        .add_service(reflection)
+        .add_service(service)
+        .serve_with_incoming_shutdown(tokio_stream::wrappers::TcpListenerStream::new(listener), shutdown)
+        .await;
+    reaper.abort();
+    let freed = sessions.drain();
+    let n = freed.len();
+    let _ = tokio::task::spawn_blocking(move || drop(freed)).await;
+    tracing::info!("shut down; {n} sessions freed");
+    eprintln!("ferrogym: shut down, {n} sessions freed");
+    result.map_err(|e| Error::Internal(format!("server error: {e}")))
+}
+
+/// Resolves on SIGINT or SIGTERM.
+pub async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    tokio::select! {
+        _ = ctrl_c => {},
+        _ = term => {},
+    }
+}

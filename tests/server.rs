@@ -1,0 +1,265 @@
+//! The gRPC server as a real process on 127.0.0.1:0, driven by a real tonic client.
+
+mod common;
+
+use common::server::*;
+use ferrogym::batch::{AutoresetMode, Batch, BatchOptions};
+use ferrogym::envs::EnvContext;
+use ferrogym::proto::v1 as pb;
+use tonic::Code;
+
+#[tokio::test]
+async fn round_trip_for_every_registered_env() {
+    let server = ServerProcess::start(&[]);
+    let mut c = server.client().await;
+    let info = c.get_server_info(pb::GetServerInfoRequest {}).await.unwrap().into_inner();
+    assert_eq!(info.protocol_version, 1);
+    assert_eq!(info.mujoco_version, "2.2.2");
+    assert!(info.capabilities.iter().any(|c| c == "async-step"));
+    let envs = c.list_envs(pb::ListEnvsRequest {}).await.unwrap().into_inner().envs;
+    assert!(envs.len() >= 2);
+    for e in &envs {
+        let spec = e.default_spec.as_ref().unwrap_or_else(|| panic!("{}: {}", e.id, e.default_spec_error));
+        assert!(!e.config.is_empty());
+        let s = create(&mut c, &e.id, 2, "", pb::AutoresetMode::NextStep).await.unwrap();
+        assert_eq!(s.spec.as_ref().unwrap(), spec);
+        let a = spec.action.as_ref().unwrap().shape[0];
+        let o = spec.observation.as_ref().unwrap().shape[0] as usize;
+        let r = reset(&mut c, &s.session_id, Some(1)).await.unwrap();
+        assert_eq!(decode_f32(&r.obs).len(), 2 * o);
+        let r = step(&mut c, &s.session_id, 2, a, &vec![0.1; 2 * a as usize]).await.unwrap();
+        assert_eq!(r.env_ids, vec![0, 1]);
+        assert_eq!(decode_f32(&r.reward).len(), 2);
+        assert_eq!(r.info.as_ref().unwrap().shape, vec![2, spec.info.len() as u32]);
+        c.close_session(pb::CloseSessionRequest { session_id: s.session_id.clone() }).await.unwrap();
+        let err = reset(&mut c, &s.session_id, None).await.unwrap_err();
+        assert_eq!(err.code(), Code::NotFound);
+    }
+}
+
+fn in_process(env: &str, config: &str, n: usize, seed: u64, steps: usize, a: usize) -> Vec<Vec<f32>> {
+    let ctx = EnvContext::new(common::models_dir());
+    let cfg: serde_json::Value = serde_json::from_str(config).unwrap();
+    let mut b = Batch::new(&ctx, env, &cfg, n, BatchOptions { threads: 1, autoreset: AutoresetMode::NextStep }).unwrap();
+    let mut out = vec![b.reset(None, Some(seed)).unwrap().obs.clone()];
+    for t in 0..steps {
+        let act: Vec<f32> = (0..n * a).map(|k| ((t + k) as f32 * 0.13).sin()).collect();
+        let o = b.step(&act).unwrap();
+        let mut row = o.obs.clone();
+        row.extend(&o.reward);
+        out.push(row);
+    }
+    out
+}
+
+async fn over_grpc(c: &mut ferrogym::proto::v1::ferro_gym_client::FerroGymClient<tonic::transport::Channel>, env: &str, config: &str, n: usize, seed: u64, steps: usize, a: usize) -> Vec<Vec<f32>> {
+    let s = create(c, env, n as u32, config, pb::AutoresetMode::NextStep).await.unwrap();
+    let mut out = vec![decode_f32(&reset(c, &s.session_id, Some(seed)).await.unwrap().obs)];
+    for t in 0..steps {
+        let act: Vec<f32> = (0..n * a).map(|k| ((t + k) as f32 * 0.13).sin()).collect();
+        let r = step(c, &s.session_id, n as u32, a as u32, &act).await.unwrap();
+        let mut row = decode_f32(&r.obs);
+        row.extend(decode_f32(&r.reward));
+        out.push(row);
+    }
+    out
+}
+
+#[tokio::test]
+async fn grpc_results_are_bit_identical_to_in_process_and_sessions_are_isolated() {
+    let server = ServerProcess::start(&[]);
+    let mut c1 = server.client().await;
+    let mut c2 = server.client().await;
+    let cfg = r#"{"max_episode_steps": 30}"#;
+    let want_a = in_process("mjcf", cfg, 3, 5, 70, 1);
+    let want_b = in_process("panda-reach", r#"{"gravity_compensation": false}"#, 2, 9, 12, 7);
+    // Two sessions stepped concurrently from two clients.
+    let (got_a, got_b) = tokio::join!(
+        over_grpc(&mut c1, "mjcf", cfg, 3, 5, 70, 1),
+        over_grpc(&mut c2, "panda-reach", r#"{"gravity_compensation": false}"#, 2, 9, 12, 7)
+    );
+    assert_eq!(got_a, want_a);
+    assert_eq!(got_b, want_b);
+}
+
+#[tokio::test]
+async fn bad_requests_get_their_status_and_the_server_keeps_serving() {
+    let models = tempfile::tempdir().unwrap();
+    std::fs::copy(common::models_dir().join("examples/cartpole.xml"), models.path().join("cartpole.xml")).unwrap();
+    std::fs::write(models.path().join("broken.xml"), "<mujoco><worldbody><body></mujoco>").unwrap();
+    let dir = models.path().to_str().unwrap().to_string();
+    let server = ServerProcess::start(&["--models-dir", &dir, "--max-envs-per-session", "8", "--max-sessions", "4"]);
+    let mut c = server.client().await;
+    let good = create(&mut c, "mjcf", 2, r#"{"model": "cartpole.xml"}"#, pb::AutoresetMode::NextStep).await.unwrap();
+    let id = good.session_id.clone();
+    let check_good = |c: &mut ferrogym::proto::v1::ferro_gym_client::FerroGymClient<tonic::transport::Channel>| {
+        let mut c = c.clone();
+        let id = id.clone();
+        async move {
+            reset(&mut c, &id, Some(0)).await.expect("a good reset after a bad request");
+            step(&mut c, &id, 2, 1, &[0.1, 0.2]).await.expect("a good step after a bad request");
+        }
+    };
+    let creates: Vec<(&str, u32, &str, Code)> = vec![
+        ("no-such-env", 1, "", Code::NotFound),
+        ("mjcf", 1, "{not json", Code::InvalidArgument),
+        ("mjcf", 1, r#"{"frame_skp": 2}"#, Code::InvalidArgument),
+        ("mjcf", 1, r#"{"frame_skip": 0}"#, Code::InvalidArgument),
+        ("mjcf", 0, r#"{"model": "cartpole.xml"}"#, Code::InvalidArgument),
+        ("mjcf", 9, r#"{"model": "cartpole.xml"}"#, Code::ResourceExhausted),
+        ("mjcf", 1, r#"{"model": "../cartpole.xml"}"#, Code::InvalidArgument),
+        ("mjcf", 1, r#"{"model": "/etc/passwd"}"#, Code::InvalidArgument),
+        ("mjcf", 1, r#"{"model": "missing.xml"}"#, Code::NotFound),
+        ("mjcf", 1, r#"{"model": "broken.xml"}"#, Code::InvalidArgument),
+    ];
+    for (env, n, cfg, code) in creates {
+        let err = create(&mut c, env, n, cfg, pb::AutoresetMode::NextStep).await.unwrap_err();
+        assert_eq!(err.code(), code, "create {env} {n} {cfg}: {}", err.message());
+        assert!(!err.message().is_empty());
+        check_good(&mut c).await;
+    }
+    // Step before reset, on a fresh session.
+    let fresh = create(&mut c, "mjcf", 1, r#"{"model": "cartpole.xml"}"#, pb::AutoresetMode::NextStep).await.unwrap();
+    let err = step(&mut c, &fresh.session_id, 1, 1, &[0.0]).await.unwrap_err();
+    assert_eq!(err.code(), Code::FailedPrecondition, "{}", err.message());
+    check_good(&mut c).await;
+    let steps: Vec<(pb::StepRequest, Code)> = vec![
+        (pb::StepRequest { session_id: "nope".into(), actions: Some(f32_tensor(vec![2, 1], &[0.0, 0.0])), env_ids: vec![], batch_size: None }, Code::NotFound),
+        (pb::StepRequest { session_id: id.clone(), actions: Some(f32_tensor(vec![3, 1], &[0.0; 3])), env_ids: vec![], batch_size: None }, Code::InvalidArgument),
+        (pb::StepRequest { session_id: id.clone(), actions: Some(f32_tensor(vec![2, 1], &[0.0, f32::NAN])), env_ids: vec![], batch_size: None }, Code::InvalidArgument),
+        (pb::StepRequest { session_id: id.clone(), actions: Some(f32_tensor(vec![2, 1], &[f32::INFINITY, 0.0])), env_ids: vec![], batch_size: None }, Code::InvalidArgument),
+        (pb::StepRequest { session_id: id.clone(), actions: Some(pb::Tensor { shape: vec![2, 1], dtype: pb::Dtype::Float64 as i32, data: vec![0; 16] }), env_ids: vec![], batch_size: None }, Code::InvalidArgument),
+        (pb::StepRequest { session_id: id.clone(), actions: Some(pb::Tensor { shape: vec![2, 1], dtype: pb::Dtype::Float32 as i32, data: vec![0; 5] }), env_ids: vec![], batch_size: None }, Code::InvalidArgument),
+        (pb::StepRequest { session_id: id.clone(), actions: None, env_ids: vec![], batch_size: None }, Code::InvalidArgument),
+        (pb::StepRequest { session_id: id.clone(), actions: Some(f32_tensor(vec![1, 1], &[0.0])), env_ids: vec![7], batch_size: None }, Code::InvalidArgument),
+        (pb::StepRequest { session_id: id.clone(), actions: Some(f32_tensor(vec![1, 1], &[0.0])), env_ids: vec![0], batch_size: Some(2) }, Code::InvalidArgument),
+    ];
+    for (req, code) in steps {
+        let what = format!("{req:?}");
+        let err = c.step(req).await.unwrap_err();
+        assert_eq!(err.code(), code, "{what}: {}", err.message());
+        check_good(&mut c).await;
+    }
+    // Caps: sessions.
+    let _s3 = create(&mut c, "mjcf", 1, r#"{"model": "cartpole.xml"}"#, pb::AutoresetMode::NextStep).await.unwrap();
+    let _s4 = create(&mut c, "mjcf", 1, r#"{"model": "cartpole.xml"}"#, pb::AutoresetMode::NextStep).await.unwrap();
+    let err = create(&mut c, "mjcf", 1, r#"{"model": "cartpole.xml"}"#, pb::AutoresetMode::NextStep).await.unwrap_err();
+    assert_eq!(err.code(), Code::ResourceExhausted);
+    check_good(&mut c).await;
+}
+
+#[tokio::test]
+async fn async_steps_and_the_stream_match_sync() {
+    let server = ServerProcess::start(&[]);
+    let mut c = server.client().await;
+    let want = in_process("mjcf", "{}", 2, 3, 6, 1);
+    // Stream: 6 pipelined requests, responses in order.
+    let s = create(&mut c, "mjcf", 2, "{}", pb::AutoresetMode::NextStep).await.unwrap();
+    reset(&mut c, &s.session_id, Some(3)).await.unwrap();
+    let reqs: Vec<pb::StepRequest> = (0..6)
+        .map(|t| {
+            let act: Vec<f32> = (0..2).map(|k| ((t + k) as f32 * 0.13).sin()).collect();
+            pb::StepRequest { session_id: s.session_id.clone(), actions: Some(f32_tensor(vec![2, 1], &act)), env_ids: vec![], batch_size: None }
+        })
+        .collect();
+    let mut stream = c.step_stream(tokio_stream::iter(reqs)).await.unwrap().into_inner();
+    let mut t = 1;
+    while let Some(resp) = stream.message().await.unwrap() {
+        let r = resp.result.unwrap();
+        let mut row = decode_f32(&r.obs);
+        row.extend(decode_f32(&r.reward));
+        assert_eq!(row, want[t], "stream response {t}");
+        t += 1;
+    }
+    assert_eq!(t, 7);
+    // Async: send env 1 alone, then env 0 with batch_size 2.
+    let s = create(&mut c, "mjcf", 2, "{}", pb::AutoresetMode::NextStep).await.unwrap();
+    reset(&mut c, &s.session_id, Some(3)).await.unwrap();
+    let act: Vec<f32> = (0..2).map(|k| (k as f32 * 0.13).sin()).collect();
+    let r = c.step(pb::StepRequest { session_id: s.session_id.clone(), actions: Some(f32_tensor(vec![1, 1], &act[1..])), env_ids: vec![1], batch_size: Some(0) }).await.unwrap().into_inner().result.unwrap();
+    assert!(r.env_ids.is_empty());
+    let r = c.step(pb::StepRequest { session_id: s.session_id.clone(), actions: Some(f32_tensor(vec![1, 1], &act[..1])), env_ids: vec![0], batch_size: Some(2) }).await.unwrap().into_inner().result.unwrap();
+    let obs = decode_f32(&r.obs);
+    for (row, &env) in r.env_ids.iter().enumerate() {
+        assert_eq!(obs[row * 4..row * 4 + 4], want[1][env as usize * 4..env as usize * 4 + 4]);
+    }
+}
+
+#[tokio::test]
+async fn a_vanished_client_has_its_session_reclaimed() {
+    let server = ServerProcess::start(&["--idle-timeout-s", "1"]);
+    {
+        let mut c = server.client().await;
+        let s = create(&mut c, "mjcf", 4, "{}", pb::AutoresetMode::NextStep).await.unwrap();
+        reset(&mut c, &s.session_id, Some(0)).await.unwrap();
+        let info = c.get_server_info(pb::GetServerInfoRequest {}).await.unwrap().into_inner();
+        assert_eq!((info.sessions, info.total_envs), (1, 4));
+    } // the client goes away without closing its session
+    tokio::time::sleep(std::time::Duration::from_millis(2500)).await;
+    let mut c = server.client().await;
+    let info = c.get_server_info(pb::GetServerInfoRequest {}).await.unwrap().into_inner();
+    assert_eq!((info.sessions, info.total_envs), (0, 0), "reclaimed");
+    // And the server still serves.
+    let s = create(&mut c, "mjcf", 1, "{}", pb::AutoresetMode::NextStep).await.unwrap();
+    reset(&mut c, &s.session_id, None).await.unwrap();
+}
+
+#[tokio::test]
+async fn graceful_shutdown_while_a_client_is_stepping() {
+    let mut server = ServerProcess::start(&[]);
+    let mut c = server.client().await;
+    let s = create(&mut c, "panda-reach", 4, "{}", pb::AutoresetMode::NextStep).await.unwrap();
+    reset(&mut c, &s.session_id, Some(0)).await.unwrap();
+    let id = s.session_id.clone();
+    let stepping = tokio::spawn(async move {
+        let mut ok = 0;
+        loop {
+            match step(&mut c, &id, 4, 7, &[0.0; 28]).await {
+                Ok(_) => ok += 1,
+                Err(e) => return (ok, e.code()),
+            }
+        }
+    });
+    tokio::time::sleep(std::time::Duration::from_millis(500)).await;
+    let code = tokio::task::spawn_blocking(move || server.terminate()).await.unwrap();
+    assert_eq!(code, Some(0), "exit code 0 after SIGTERM");
+    let (ok, last) = stepping.await.unwrap();
+    assert!(ok > 0, "steps went through before the shutdown");
+    assert!(matches!(last, Code::Unavailable | Code::Cancelled | Code::Unknown | Code::Internal), "{last:?}");
+}
+
+#[tokio::test]
+async fn tokens_are_checked_on_every_call_and_health_is_served() {
+    let server = ServerProcess::start(&["--token", "s3cret"]);
+    let mut c = server.client().await;
+    let err = c.get_server_info(pb::GetServerInfoRequest {}).await.unwrap_err();
+    assert_eq!(err.code(), Code::Unauthenticated);
+    let mut req = tonic::Request::new(pb::GetServerInfoRequest {});
+    req.metadata_mut().insert("authorization", "Bearer s3cret".parse().unwrap());
+    let info = c.get_server_info(req).await.unwrap().into_inner();
+    assert!(info.capabilities.iter().any(|c| c == "token-auth"));
+    let mut bad = tonic::Request::new(pb::ListEnvsRequest {});
+    bad.metadata_mut().insert("authorization", "Bearer s3creX".parse().unwrap());
+    assert_eq!(c.list_envs(bad).await.unwrap_err().code(), Code::Unauthenticated);
+
+    let open = ServerProcess::start(&[]);
+    let channel = tonic::transport::Channel::from_shared(open.url()).unwrap().connect().await.unwrap();
+    let mut health = tonic_health::pb::health_client::HealthClient::new(channel);
+    let resp = health
+        .check(tonic_health::pb::HealthCheckRequest { service: "ferrogym.v1.FerroGym".into() })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(resp.status, tonic_health::pb::health_check_response::ServingStatus::Serving as i32);
+}
+
+#[test]
+fn non_loopback_needs_a_token() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_ferrogym"))
+        .args(["serve", "--addr", "0.0.0.0:0"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--token"));
+}
