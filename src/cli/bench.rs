@@ -38,6 +38,24 @@ pub struct BenchArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Also measure over gRPC against a running `ferrogym serve` at this address (host:port),
+    /// beside the in-process figure, plus the round-trip overhead per call.
+    #[arg(long, value_name = "ADDR")]
+    pub grpc: Option<String>,
+    /// Token for --grpc, when the server needs one.
+    #[arg(long, env = "FERROGYM_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+}
+
+/// What `bench --grpc --json` adds.
+#[derive(serde::Serialize)]
+pub struct GrpcReport {
+    pub grpc_env_steps_per_s: f64,
+    pub in_process_env_steps_per_s: f64,
+    pub grpc_ratio: f64,
+    pub round_trip_us: f64,
+    pub in_process_step_us: f64,
+    pub overhead_per_call_us: f64,
 }
 
 /// What `bench --json` prints.
@@ -156,8 +174,154 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     })
 }
 
+type Client = ferrogym::proto::v1::ferro_gym_client::FerroGymClient<
+    tonic::service::interceptor::InterceptedService<tonic::transport::Channel, Auth>,
+>;
+
+/// Adds the bearer token to every call.
+#[derive(Clone)]
+pub struct Auth(Option<tonic::metadata::MetadataValue<tonic::metadata::Ascii>>);
+
+impl tonic::service::Interceptor for Auth {
+    fn call(&mut self, mut req: tonic::Request<()>) -> Result<tonic::Request<()>, tonic::Status> {
+        if let Some(v) = &self.0 {
+            req.metadata_mut().insert("authorization", v.clone());
+        }
+        Ok(req)
+    }
+}
+
+async fn connect(addr: &str, token: Option<&str>) -> anyhow::Result<Client> {
+    use anyhow::Context;
+    let url = if addr.contains("://") { addr.to_string() } else { format!("http://{addr}") };
+    let channel = tonic::transport::Channel::from_shared(url)?.connect().await.with_context(|| format!("connecting to {addr}"))?;
+    let auth = Auth(token.map(|t| format!("Bearer {t}").parse()).transpose()?);
+    Ok(ferrogym::proto::v1::ferro_gym_client::FerroGymClient::with_interceptor(channel, auth)
+        .max_decoding_message_size(1 << 30)
+        .max_encoding_message_size(1 << 30))
+}
+
+/// A session over gRPC: create, reset, and time `rounds` × `actions` sync steps.
+async fn grpc_session(
+    client: &mut Client,
+    env: &str,
+    config: &serde_json::Value,
+    n: usize,
+    threads: usize,
+    seed: u64,
+) -> anyhow::Result<(String, usize)> {
+    use ferrogym::proto::v1 as pb;
+    let s = client
+        .create_session(pb::CreateSessionRequest {
+            env_id: env.to_string(),
+            num_envs: n as u32,
+            seed: Some(seed),
+            config_json: config.to_string(),
+            autoreset: pb::AutoresetMode::NextStep as i32,
+            threads: threads as u32,
+        })
+        .await?
+        .into_inner();
+    client.reset(pb::ResetRequest { session_id: s.session_id.clone(), env_ids: vec![], seed: Some(seed) }).await?;
+    let a = s.spec.and_then(|s| s.action).map(|t| t.shape.iter().product::<u32>() as usize).unwrap_or(0);
+    Ok((s.session_id, a))
+}
+
+async fn grpc_steps(client: &mut Client, session: &str, n: usize, a: usize, actions: &[Vec<f32>]) -> anyhow::Result<f64> {
+    use ferrogym::proto::v1 as pb;
+    let t0 = Instant::now();
+    for act in actions {
+        client
+            .step(pb::StepRequest {
+                session_id: session.to_string(),
+                actions: Some(ferrogym::server::tensor_f32(vec![n as u32, a as u32], act)),
+                env_ids: vec![],
+                batch_size: None,
+            })
+            .await?;
+    }
+    Ok(t0.elapsed().as_secs_f64())
+}
+
+/// gRPC beside in-process, same env, config, sizes and actions, rounds interleaved.
+fn measure_grpc(args: &BenchArgs, addr: &str) -> anyhow::Result<GrpcReport> {
+    use ferrogym::proto::v1 as pb;
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let mut batch = args.env.batch(AutoresetMode::NextStep)?;
+    let spec = batch.spec().clone();
+    let (n, a) = (batch.num_envs(), spec.action.size());
+    let config = args.env.config_value()?;
+    let mut rng = seeded_rng(args.seed);
+    let actions: Vec<Vec<f32>> = (0..args.steps)
+        .map(|_| (0..n * a).map(|j| rng.gen_range(spec.action.low[j % a]..=spec.action.high[j % a])).collect())
+        .collect();
+    rt.block_on(async {
+        let mut client = connect(addr, args.token.as_deref()).await?;
+        let (session, _) = grpc_session(&mut client, &args.env.env, &config, n, batch.threads(), args.seed).await?;
+        let (mut grpc_rates, mut local_rates) = (Vec::new(), Vec::new());
+        grpc_steps(&mut client, &session, n, a, &actions[..actions.len().min(3)]).await?;
+        for _ in 0..args.rounds {
+            batch.reset(None, Some(args.seed))?;
+            let t0 = Instant::now();
+            for act in &actions {
+                batch.step(act)?;
+            }
+            local_rates.push((args.steps * n) as f64 / t0.elapsed().as_secs_f64());
+            client.reset(pb::ResetRequest { session_id: session.clone(), env_ids: vec![], seed: Some(args.seed) }).await?;
+            let secs = grpc_steps(&mut client, &session, n, a, &actions).await?;
+            grpc_rates.push((args.steps * n) as f64 / secs);
+        }
+        client.close_session(pb::CloseSessionRequest { session_id: session }).await?;
+        let ratios: Vec<f64> = grpc_rates.iter().zip(&local_rates).map(|(g, l)| g / l).collect();
+
+        // Round-trip overhead on a cheap model: 1 cart-pole env, one physics step per call.
+        let cheap = serde_json::json!({"frame_skip": 1, "max_episode_steps": 1_000_000});
+        let calls = 2000;
+        let zeros = vec![vec![0.0f32]; calls];
+        let (cheap_session, _) = grpc_session(&mut client, "mjcf", &cheap, 1, 1, 0).await?;
+        grpc_steps(&mut client, &cheap_session, 1, 1, &zeros[..50]).await?;
+        let grpc_secs = grpc_steps(&mut client, &cheap_session, 1, 1, &zeros).await?;
+        client.close_session(pb::CloseSessionRequest { session_id: cheap_session }).await?;
+        let ctx = ferrogym::envs::EnvContext::new(&args.env.models_dir);
+        let opts = ferrogym::batch::BatchOptions { threads: 1, autoreset: AutoresetMode::NextStep };
+        let mut local = ferrogym::batch::Batch::new(&ctx, "mjcf", &cheap, 1, opts)?;
+        local.reset(None, Some(0))?;
+        let t0 = Instant::now();
+        for z in &zeros {
+            local.step(z)?;
+        }
+        let local_secs = t0.elapsed().as_secs_f64();
+        let round_trip_us = grpc_secs / calls as f64 * 1e6;
+        let in_process_step_us = local_secs / calls as f64 * 1e6;
+        Ok(GrpcReport {
+            grpc_env_steps_per_s: median(grpc_rates),
+            in_process_env_steps_per_s: median(local_rates),
+            grpc_ratio: median(ratios),
+            round_trip_us,
+            in_process_step_us,
+            overhead_per_call_us: round_trip_us - in_process_step_us,
+        })
+    })
+}
+
 /// Runs the command.
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
+    if let Some(addr) = args.grpc.clone() {
+        let g = measure_grpc(&args, &addr)?;
+        if args.json {
+            println!("{}", serde_json::to_string(&g)?);
+            return Ok(());
+        }
+        println!("{} × {} envs: gRPC to {addr} beside in-process, {} rounds", args.env.env, args.env.num_envs, args.rounds);
+        println!("  in-process       {:>12.0} env steps/s", g.in_process_env_steps_per_s);
+        println!("  gRPC             {:>12.0} env steps/s", g.grpc_env_steps_per_s);
+        println!("  ratio            {:>12.3}", g.grpc_ratio);
+        println!(
+            "  round trip       {:>12.1} µs per Step call (1 cart-pole env, 1 physics step); in-process {:.1} µs; overhead {:.1} µs",
+            g.round_trip_us, g.in_process_step_us, g.overhead_per_call_us
+        );
+        return Ok(());
+    }
     let r = measure(&args)?;
     if args.json {
         println!("{}", serde_json::to_string(&r)?);

@@ -158,7 +158,12 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
         .add_service(health_service)
         .add_service(reflection)
         .add_service(service)
-        .serve_with_incoming_shutdown(tokio_stream::wrappers::TcpListenerStream::new(listener), shutdown)
+        .serve_with_incoming_shutdown(
+            // TCP_NODELAY: without it Nagle's algorithm and delayed ACKs add ~40 ms to every
+            // multi-segment request (measured: a 16-env Step took 43 ms instead of 1).
+            tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
+            shutdown,
+        )
         .await;
     reaper.abort();
     let freed = sessions.drain();

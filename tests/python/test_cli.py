@@ -90,3 +90,10 @@ def test_bad_config_is_a_clear_cli_error():
     res = run("rollout", "panda-reach", "--set", "task=task9", "--steps", "1", "--out", "/tmp/never.npz")
     assert res.returncode == 1
     assert "task1" in res.stderr and "task9" in res.stderr
+
+
+def test_serve_help_lists_security_flags():
+    out = run("serve", "--help")
+    assert out.returncode == 0
+    for flag in ("--addr", "--models-dir", "--token", "--insecure", "--tls-cert", "--idle-timeout-s"):
+        assert flag in out.stdout, flag
