@@ -7,4 +7,4 @@ cd "$ROOT"
 bash scripts/setup.sh
 cargo test --all-targets
 cargo build --quiet
-FERROGYM_BIN="$ROOT/target/debug/ferrogym" .venv/bin/python -m pytest -q tests/python
+FERROGYM_BIN="$ROOT/target/debug/ferrogym" .venv/bin/python -m pytest -q -p no:cacheprovider tests/python clients/python/tests

@@ -1,0 +1,79 @@
+"""`RemoteEnv`: one server env as a gymnasium.Env."""
+from __future__ import annotations
+
+import os
+from typing import Any, Optional
+
+import gymnasium as gym
+import numpy as np
+
+from .client import DEFAULT_ADDRESS, Client
+
+
+def default_address() -> str:
+    """$FERROGYM_ADDRESS, else 127.0.0.1:50051."""
+    return os.environ.get("FERROGYM_ADDRESS", DEFAULT_ADDRESS)
+
+
+def info_dict(names: list[str], row: np.ndarray, end_reason: str = "") -> dict[str, Any]:
+    info = {n: float(v) for n, v in zip(names, row)}
+    if end_reason:
+        info["end_reason"] = end_reason
+    return info
+
+
+class RemoteEnv(gym.Env):
+    """A single env of a ferrogym server.
+
+    Keyword arguments other than `env_id`, `address`, `token`, `client` and `render_mode` are the
+    env's config fields (see `ferrogym envs`), e.g. `RemoteEnv("panda-reach", task="task2")`.
+    Episodes end exactly as on the server (terminated and truncated kept apart); the info dict
+    holds the env's named per-step scalars (reward terms, errors) and `end_reason` when it ended.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, env_id: str = "panda-reach", address: Optional[str] = None, token: Optional[str] = None,
+                 client: Optional[Client] = None, render_mode: Optional[str] = None, **config):
+        if render_mode is not None:
+            raise ValueError("ferrogym envs are headless: render_mode must be None")
+        self._own_client = client is None
+        self.client = client or Client(address or default_address(), token=token)
+        self.session = self.client.create_session(env_id, 1, config=config, autoreset="disabled")
+        spec = self.session.spec
+        self.env_id = env_id
+        self.observation_space = spec.observation_space
+        self.action_space = spec.action_space
+        self.info_names = spec.info_names
+        self.render_mode = None
+        self._first_reset = True
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        if seed is None and self._first_reset:
+            # As Gymnasium: a first reset without a seed starts from a random seed (drawn from
+            # the freshly, randomly seeded np_random); later unseeded resets continue the stream.
+            seed = int(self.np_random.integers(0, 2**63 - 1))
+        self._first_reset = False
+        r = self.session.reset(seed=seed)
+        return r.obs[0].copy(), info_dict(self.info_names, r.info[0])
+
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float32).reshape((1,) + self.action_space.shape)
+        r = self.session.step(action)
+        return (
+            r.obs[0].copy(),
+            float(r.reward[0]),
+            bool(r.terminated[0]),
+            bool(r.truncated[0]),
+            info_dict(self.info_names, r.info[0], r.end_reasons[0]),
+        )
+
+    def close(self):
+        if getattr(self, "session", None) is not None:
+            self.session.close()
+            self.session = None
+        if self._own_client and getattr(self, "client", None) is not None:
+            self.client.close()
+            self.client = None
+        super().close()

@@ -1,0 +1,124 @@
+"""`RemoteVectorEnv`: one server session of N envs as a gymnasium.vector.VectorEnv."""
+from __future__ import annotations
+
+from typing import Optional, Sequence, Union
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from .client import Client
+from .env import default_address
+
+_MODES = {
+    "next-step": AutoresetMode.NEXT_STEP,
+    "same-step": AutoresetMode.SAME_STEP,
+    "disabled": AutoresetMode.DISABLED,
+}
+
+
+def _mode_name(mode) -> str:
+    if isinstance(mode, AutoresetMode):
+        return {v: k for k, v in _MODES.items()}[mode]
+    name = str(mode).lower().replace("_", "-")
+    if name not in _MODES:
+        raise ValueError(f"autoreset_mode must be one of {sorted(_MODES)}, got {mode!r}")
+    return name
+
+
+class RemoteVectorEnv(gym.vector.VectorEnv):
+    """N envs stepped in one batched server session.
+
+    Autoreset follows Gymnasium 1.x and is declared in `metadata["autoreset_mode"]`: next-step
+    (default), same-step (`infos["final_obs"]`/`infos["final_info"]` with their masks) or
+    disabled (reset finished envs with `reset(options={"reset_mask": mask})`). Seeding: an int
+    seed gives env i the seed `seed + i`; a list gives each env its own seed. Other keyword
+    arguments are the env's config fields.
+    """
+
+    def __init__(self, env_id: str = "panda-reach", num_envs: int = 1, address: Optional[str] = None,
+                 token: Optional[str] = None, client: Optional[Client] = None,
+                 autoreset_mode: Union[str, AutoresetMode] = "next-step", threads: int = 0, **config):
+        mode = _mode_name(autoreset_mode)
+        self._own_client = client is None
+        self.client = client or Client(address or default_address(), token=token)
+        self.session = self.client.create_session(env_id, num_envs, config=config, autoreset=mode, threads=threads)
+        spec = self.session.spec
+        self.env_id = env_id
+        self.num_envs = num_envs
+        self.single_observation_space = spec.observation_space
+        self.single_action_space = spec.action_space
+        self.observation_space = batch_space(spec.observation_space, num_envs)
+        self.action_space = batch_space(spec.action_space, num_envs)
+        self.metadata = {"autoreset_mode": _MODES[mode], "render_modes": []}
+        self.render_mode = None
+        self.info_names = spec.info_names
+        self._obs = np.zeros(self.observation_space.shape, dtype=np.float32)
+        self._all = np.ones(num_envs, dtype=bool)
+
+    def _infos(self, info: np.ndarray, mask: np.ndarray) -> dict:
+        infos = {}
+        for k, name in enumerate(self.info_names):
+            infos[name] = info[:, k].copy()
+            infos["_" + name] = mask.copy()
+        return infos
+
+    def reset(self, *, seed: Optional[Union[int, Sequence[int]]] = None, options: Optional[dict] = None):
+        mask = None if options is None else options.get("reset_mask")
+        ids = list(range(self.num_envs)) if mask is None else [int(i) for i in np.flatnonzero(mask)]
+        if isinstance(seed, (list, tuple, np.ndarray)):
+            if len(seed) != self.num_envs:
+                raise ValueError(f"seed list needs {self.num_envs} seeds, got {len(seed)}")
+            # The server seeds env i with s + i: ask for s_i - i so that env i gets exactly s_i.
+            info = np.zeros((self.num_envs, len(self.info_names)), dtype=np.float32)
+            for i in ids:
+                r = self.session.reset(env_ids=[i], seed=(int(seed[i]) - i) % (1 << 64))
+                self._obs[i] = r.obs[0]
+                info[i] = r.info[0]
+        else:
+            if seed is not None:
+                self._np_random_seed = seed
+            r = self.session.reset(env_ids=None if mask is None else ids, seed=seed)
+            info = np.zeros((self.num_envs, len(self.info_names)), dtype=np.float32)
+            self._obs[r.env_ids] = r.obs
+            info[r.env_ids] = r.info
+        reset = np.zeros(self.num_envs, dtype=bool)
+        reset[ids] = True
+        return self._obs.copy(), self._infos(info, reset)
+
+    def step(self, actions):
+        actions = np.asarray(actions, dtype=np.float32).reshape(self.action_space.shape)
+        r = self.session.step(actions)
+        infos = self._infos(r.info, self._all)
+        done = r.terminated | r.truncated
+        if done.any():
+            reasons = np.array(r.end_reasons, dtype=object)
+            infos["end_reason"] = reasons
+            infos["_end_reason"] = done.copy()
+        if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP and r.has_final.any():
+            final_obs = np.empty(self.num_envs, dtype=object)
+            final_info = np.empty(self.num_envs, dtype=object)
+            for i in np.flatnonzero(r.has_final):
+                final_obs[i] = r.final_obs[i].copy()
+                final_info[i] = {n: float(v) for n, v in zip(self.info_names, r.final_info[i])}
+            infos["final_obs"] = final_obs
+            infos["_final_obs"] = r.has_final.copy()
+            infos["final_info"] = final_info
+            infos["_final_info"] = r.has_final.copy()
+        self._obs[:] = r.obs
+        return r.obs.copy(), r.reward.copy(), r.terminated.copy(), r.truncated.copy(), infos
+
+    def __enter__(self) -> "RemoteVectorEnv":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close_extras(self, **kwargs):
+        if getattr(self, "session", None) is not None:
+            self.session.close()
+            self.session = None
+        if self._own_client and getattr(self, "client", None) is not None:
+            self.client.close()
+            self.client = None

@@ -1,0 +1,80 @@
+"""Client: info, specs, tensors, sessions, and server errors as Python exceptions."""
+import grpc
+import numpy as np
+import pytest
+
+import ferrogym
+from ferrogym import ServerError
+
+
+def test_server_info_and_env_list(client):
+    info = client.server_info()
+    assert info["protocol_version"] == 1 and info["mujoco_version"] == "2.2.2"
+    assert "async-step" in info["capabilities"]
+    assert info["limits"]["max_sessions"] > 0
+    envs = {e.id: e for e in client.list_envs()}
+    assert {"mjcf", "panda-reach"} <= set(envs)
+    panda = envs["panda-reach"]
+    assert panda.spec.observation_space.shape == (14,)
+    assert panda.spec.action_space.shape == (7,)
+    assert panda.spec.reward_terms == ["reward_tanh", "reward_bonus"]
+    fields = {f["name"]: f for f in panda.config}
+    assert fields["gravity_compensation"]["default"] is True
+    assert fields["frame_skip"]["default"] == 50 and fields["frame_skip"]["doc"]
+
+
+def test_session_tensors_are_numpy_arrays(client):
+    with client.create_session("panda-reach", 3, config={"append_goal_and_ee": True}) as s:
+        r = s.reset(seed=5)
+        assert r.obs.shape == (3, 20) and r.obs.dtype == np.float32
+        assert list(r.env_ids) == [0, 1, 2]
+        r = s.step(np.zeros((3, 7), dtype=np.float32))
+        assert r.reward.shape == (3,) and r.terminated.dtype == bool
+        assert r.info.shape == (3, 3)
+        np.testing.assert_allclose(r.info[:, 0] + r.info[:, 1], r.reward, rtol=1e-6)
+        # async: send two envs, receive one, then the other
+        s.step(np.zeros((2, 7)), env_ids=[0, 2], batch_size=0)
+        got = s.step(np.zeros((1, 7)), env_ids=[1], batch_size=3)
+        assert sorted(got.env_ids) == [0, 1, 2]
+
+
+@pytest.mark.parametrize(
+    "call, code",
+    [
+        (lambda c: c.create_session("no-such-env"), grpc.StatusCode.NOT_FOUND),
+        (lambda c: c.create_session("mjcf", config={"frame_skp": 1}), grpc.StatusCode.INVALID_ARGUMENT),
+        (lambda c: c.create_session("mjcf", config={"model": "../../etc/passwd"}), grpc.StatusCode.INVALID_ARGUMENT),
+        (lambda c: c.create_session("mjcf", num_envs=100000), grpc.StatusCode.RESOURCE_EXHAUSTED),
+    ],
+)
+def test_create_errors_keep_code_and_message(client, call, code):
+    with pytest.raises(ServerError) as e:
+        call(client)
+    assert e.value.code == code and e.value.details
+    assert client.server_info()["protocol_version"] == 1  # still serving
+
+
+def test_step_errors_keep_code_and_message(client):
+    with client.create_session("mjcf", 2) as s:
+        with pytest.raises(ServerError) as e:
+            s.step(np.zeros((2, 1)))
+        assert e.value.code == grpc.StatusCode.FAILED_PRECONDITION
+        s.reset(seed=0)
+        with pytest.raises(ServerError) as e:
+            s.step(np.zeros((3, 1)))
+        assert e.value.code == grpc.StatusCode.INVALID_ARGUMENT and "[2, 1]" in e.value.details
+        with pytest.raises(ServerError) as e:
+            s.step(np.array([[0.0], [np.nan]]))
+        assert e.value.code == grpc.StatusCode.INVALID_ARGUMENT and "NaN" in e.value.details
+        s.step(np.zeros((2, 1)))  # and the session still works
+    with pytest.raises(ServerError) as e:
+        s.reset()
+    assert e.value.code == grpc.StatusCode.NOT_FOUND  # closed by the context manager
+
+
+def test_token_is_required_when_set():
+    with ferrogym.LocalServer("--token", "t0ken") as srv:
+        with pytest.raises(ServerError) as e:
+            ferrogym.Client(srv.address).server_info()
+        assert e.value.code == grpc.StatusCode.UNAUTHENTICATED
+        assert ferrogym.Client(srv.address, token="t0ken").server_info()["protocol_version"] == 1

@@ -1,0 +1,80 @@
+"""RemoteVectorEnv: one session, Gymnasium's autoreset modes, partial reset, seeding."""
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import ferrogym
+
+
+def venv(address, mode, n=2, **config):
+    return ferrogym.RemoteVectorEnv("mjcf", num_envs=n, address=address, autoreset_mode=mode,
+                                    max_episode_steps=3, **config)
+
+
+def test_make_vec_uses_one_batched_session(address, client):
+    before = client.server_info()["sessions"]
+    v = gym.make_vec("ferrogym/PandaReach-v0", num_envs=8, address=address)
+    assert isinstance(v, ferrogym.RemoteVectorEnv)
+    assert client.server_info()["sessions"] == before + 1
+    obs, infos = v.reset(seed=0)
+    assert obs.shape == (8, 14) and v.observation_space.shape == (8, 14)
+    assert v.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    v.close()
+    assert client.server_info()["sessions"] == before
+
+
+def test_next_step_autoreset(address):
+    with venv(address, "next-step") as v:
+        obs0, _ = v.reset(seed=4)
+        for _ in range(3):
+            obs, rew, term, trunc, infos = v.step(np.full((2, 1), 0.5))
+        assert trunc.all() and not term.any()
+        assert (infos["end_reason"] == "time_limit").all()
+        obs, rew, term, trunc, infos = v.step(np.full((2, 1), 0.5))  # consumed by the reset
+        assert (rew == 0).all() and not (term | trunc).any()
+        # the reset continued each env's stream: not the seeded first observation
+        assert not np.array_equal(obs, obs0)
+
+
+def test_same_step_autoreset_gives_final_obs(address):
+    with venv(address, "same-step") as v, venv(address, "next-step") as ref:
+        assert v.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+        v.reset(seed=4)
+        ref.reset(seed=4)
+        for _ in range(3):
+            obs, rew, term, trunc, infos = v.step(np.full((2, 1), 0.5))
+            robs = ref.step(np.full((2, 1), 0.5))[0]
+        assert trunc.all() and infos["_final_obs"].all()
+        np.testing.assert_array_equal(np.stack(infos["final_obs"]), robs)
+        reset_obs = ref.step(np.zeros((2, 1)))[0]
+        np.testing.assert_array_equal(obs, reset_obs)
+        assert set(infos["final_info"][0]) >= {"reward_forward", "reward_ctrl"}
+
+
+def test_disabled_autoreset_and_partial_reset(address):
+    with venv(address, "disabled", n=3) as v:
+        assert v.metadata["autoreset_mode"] == AutoresetMode.DISABLED
+        obs0, _ = v.reset(seed=7)
+        for _ in range(3):
+            obs, _, _, trunc, _ = v.step(np.zeros((3, 1)))
+        assert trunc.all()
+        with pytest.raises(ferrogym.ServerError):
+            v.step(np.zeros((3, 1)))
+        mask = np.array([True, False, True])
+        obs2, infos = v.reset(seed=7, options={"reset_mask": mask})
+        np.testing.assert_array_equal(obs2[mask], obs0[mask])  # reseeded: same first obs
+        np.testing.assert_array_equal(obs2[1], obs[1])  # untouched env keeps its obs
+        assert list(infos["_reward_forward"]) == [True, False, True]
+        v.reset(options={"reset_mask": np.array([False, True, False])})
+        v.step(np.zeros((3, 1)))
+
+
+def test_seeding_follows_gymnasium(address):
+    with venv(address, "next-step", n=3) as a, venv(address, "next-step", n=1) as b:
+        oa, _ = a.reset(seed=10)
+        ob, _ = b.reset(seed=12)
+        np.testing.assert_array_equal(oa[2], ob[0])  # env i gets seed + i
+        oc, _ = a.reset(seed=[12, 12, 5])
+        np.testing.assert_array_equal(oc[0], ob[0])
+        np.testing.assert_array_equal(oc[1], ob[0])
