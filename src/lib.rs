@@ -13,6 +13,7 @@ pub mod envs;
 mod error;
 pub mod mujoco;
 pub mod npz;
+pub mod physics;
 pub mod proto;
 pub mod server;
 pub mod sysinfo;

@@ -10,6 +10,7 @@ pub mod config;
 pub mod mjcf;
 pub mod panda_reach;
 pub mod registry;
+pub mod servicer;
 pub mod spec;
 
 pub use config::{parse_config, ConfigField, EnvConfig};

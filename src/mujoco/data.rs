@@ -165,6 +165,44 @@ impl Data {
         self.collect_warnings(before, messages)
     }
 
+    /// One timestep like `mj_step`, with a controller in the middle: `control` runs after the
+    /// forward pass of the *current* state (poses, mass matrix, bias forces are current) and may
+    /// set ctrl, qfrc_applied and xfrc_applied; the accelerations are then computed with them and
+    /// the state integrated with the model's own integrator. For RK4 models this keeps RK4
+    /// (mj_step1/mj_step2 would fall back to Euler); for Euler and implicit models it is exactly
+    /// mj_step1, `control`, mj_step2. Either way it costs what one mj_step costs.
+    pub fn step_with_control(&mut self, control: impl FnOnce(&mut Data)) -> Warnings {
+        let before = self.warning_numbers();
+        let messages = thread_warning_messages();
+        let rk4 = self.model.raw().opt.integrator as u32 == sys::mjtIntegrator__mjINT_RK4;
+        let (m, d) = (self.model.as_ptr(), self.raw.as_ptr());
+        // SAFETY: as in `step`: model and data belong together, the data is exclusively borrowed
+        // and the model only read. For RK4 these are the calls mj_step makes, in its order.
+        unsafe {
+            if rk4 {
+                sys::mj_checkPos(m, d);
+                sys::mj_checkVel(m, d);
+                sys::mj_forward(m, d);
+            } else {
+                sys::mj_step1(m, d);
+            }
+        }
+        control(self);
+        let (m, d) = (self.model.as_ptr(), self.raw.as_ptr());
+        // SAFETY: as above. mj_forwardSkip(.., mjSTAGE_VEL, ..) redoes only the acceleration
+        // stage, which reads the controls and applied forces `control` may have changed.
+        unsafe {
+            if rk4 {
+                sys::mj_forwardSkip(m, d, sys::mjtStage__mjSTAGE_VEL as i32, 0);
+                sys::mj_checkAcc(m, d);
+                sys::mj_RungeKutta(m, d, 4);
+            } else {
+                sys::mj_step2(m, d);
+            }
+        }
+        self.collect_warnings(before, messages)
+    }
+
     /// Recomputes all derived quantities (positions, velocities, forces) without advancing time
     /// (`mj_forward`). Returns the warnings raised.
     pub fn forward(&mut self) -> Warnings {

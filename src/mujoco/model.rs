@@ -545,6 +545,9 @@ impl Model {
         /// Geom friction (sliding, torsional, rolling) (ngeom × 3).
         geom_friction, geom_friction: f64, ngeom * 3);
     model_array!(
+        /// Body principal inertia, kg m² (nbody × 3).
+        body_inertia, body_inertia: f64, nbody * 3);
+    model_array!(
         /// Body of each site (nsite).
         site_bodyid, site_bodyid: i32, nsite * 1);
 
@@ -557,6 +560,18 @@ impl Model {
     model_array_mut!(
         /// Dof damping (nv), writable before the model is shared.
         dof_damping_mut, dof_damping: f64, nv * 1);
+    model_array_mut!(
+        /// Body principal inertia, kg m² (nbody × 3), writable before the model is shared.
+        body_inertia_mut, body_inertia: f64, nbody * 3);
+    model_array_mut!(
+        /// Geom sizes (ngeom × 3), writable before the model is shared.
+        geom_size_mut, geom_size: f64, ngeom * 3);
+    model_array_mut!(
+        /// Geom positions in their body frame (ngeom × 3), writable before the model is shared.
+        geom_pos_mut, geom_pos: f64, ngeom * 3);
+    model_array_mut!(
+        /// Site positions in their body frame (nsite × 3), writable before the model is shared.
+        site_pos_mut, site_pos: f64, nsite * 3);
     model_array_mut!(
         /// Geom friction (ngeom × 3), writable before the model is shared.
         geom_friction_mut, geom_friction: f64, ngeom * 3);

@@ -1,0 +1,180 @@
+//! servicer-sync against conservation laws, closed forms and the paper's rules.
+
+mod common;
+
+use std::sync::Arc;
+
+use ferrogym::envs::servicer::{longest_stretch_s, ServicerConfig, ServicerEnv, KD_ARM, KP_ARM, SERVICER_XML};
+use ferrogym::envs::{seeded_rng, Env, EnvContext};
+use ferrogym::mujoco::{Data, LoadOptions, Model};
+use rand::Rng;
+
+fn env(config: ServicerConfig) -> ServicerEnv {
+    ServicerEnv::new(&EnvContext::new(common::models_dir()), config).unwrap()
+}
+
+fn run(e: &mut ServicerEnv, steps: usize, mut action: impl FnMut(usize) -> [f32; 7]) -> Vec<Vec<f32>> {
+    let mut rng = seeded_rng(1);
+    let mut obs = vec![0.0; 26];
+    let mut info = vec![0.0; e.spec().info.len()];
+    let mut trace = Vec::new();
+    for t in 0..steps {
+        e.step(&action(t), &mut rng, &mut obs, &mut info).unwrap();
+        trace.push(info.clone());
+    }
+    trace
+}
+
+fn reset(e: &mut ServicerEnv, seed: u64) {
+    let mut obs = vec![0.0; 26];
+    let mut info = vec![0.0; e.spec().info.len()];
+    e.reset(&mut seeded_rng(seed), &mut obs, &mut info).unwrap();
+}
+
+#[test]
+fn the_free_target_conserves_momentum_and_energy_over_an_episode() {
+    for multi_axis in [false, true] {
+        let mut e = env(ServicerConfig { multi_axis, ..Default::default() });
+        reset(&mut e, 3);
+        let (l0, k0) = e.target_momentum_energy();
+        assert!(k0 > 0.0);
+        run(&mut e, 1400, |t| [((t as f32) * 0.1).sin(); 7]); // the arm moves; 420 s
+        assert!((e.data().time() - 420.0).abs() < 1e-6);
+        let (l1, k1) = e.target_momentum_energy();
+        let dl = ((l1[0] - l0[0]).powi(2) + (l1[1] - l0[1]).powi(2) + (l1[2] - l0[2]).powi(2)).sqrt();
+        let nl = (l0[0].powi(2) + l0[1].powi(2) + l0[2].powi(2)).sqrt();
+        assert!(dl / nl < 1e-6, "multi_axis {multi_axis}: |ΔL|/|L| = {:e}", dl / nl);
+        assert!(((k1 - k0) / k0).abs() < 1e-6, "multi_axis {multi_axis}: ΔE/E = {:e}", (k1 - k0) / k0);
+    }
+}
+
+fn spin_departure_deg(axis: usize) -> f64 {
+    // The bare target: spin 3 deg/s about one principal axis, 1 % perturbations on the others.
+    let m = Arc::new(Model::from_xml_string(SERVICER_XML, &LoadOptions::default()).unwrap());
+    let mut d = Data::new(Arc::clone(&m));
+    let tv = m.joint_dofadr(m.joint("target_free").unwrap());
+    let w = 3.0f64.to_radians();
+    let mut omega = [0.01 * w, 0.01 * w, 0.01 * w];
+    omega[axis] = w;
+    d.qvel_mut()[tv + 3..tv + 6].copy_from_slice(&omega);
+    let mut worst: f64 = 0.0;
+    for _ in 0..8400 {
+        let _ = d.step();
+        let v = &d.qvel()[tv + 3..tv + 6];
+        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        worst = worst.max((v[axis].abs() / n).clamp(-1.0, 1.0).acos().to_degrees());
+    }
+    worst
+}
+
+#[test]
+fn spin_about_the_intermediate_axis_departs_while_the_major_axis_is_stable() {
+    let major = spin_departure_deg(2);
+    let intermediate = spin_departure_deg(1);
+    assert!(major < 3.0, "major axis: the spin axis wanders {major}°");
+    assert!(intermediate > 45.0, "intermediate axis: the spin axis only wandered {intermediate}°");
+}
+
+#[test]
+fn the_arm_controller_step_response_matches_its_gains() {
+    let mut e = env(ServicerConfig { joint_perturbation_deg: 0.0, tumble_rate_max_deg_s: 3.0, ..Default::default() });
+    reset(&mut e, 7);
+    let mut q = e.setpoints();
+    let q4 = q[3];
+    q[3] += 0.1;
+    e.set_setpoints(q, [0.0; 7]);
+    let (wn, zeta) = (KP_ARM.sqrt(), KD_ARM / (2.0 * KP_ARM.sqrt()));
+    let wd = wn * (1.0 - zeta * zeta).sqrt();
+    let mut rng = seeded_rng(0);
+    let (mut obs, mut info) = (vec![0.0; 26], vec![0.0; 9]);
+    let mut worst: f64 = 0.0;
+    let mut overshoot: f64 = 0.0;
+    let settle = 4.0 / (zeta * wn); // 2 % settling time of the continuous loop
+    let mut late: f64 = 0.0;
+    for k in 1..=100 {
+        e.step(&[0.0; 7], &mut rng, &mut obs, &mut info).unwrap();
+        let t = 0.3 * k as f64;
+        let want = 0.1 * (1.0 - (-zeta * wn * t).exp() * ((wd * t).cos() + zeta / (1.0 - zeta * zeta).sqrt() * (wd * t).sin()));
+        let got = e.data().qpos()[7 + 3] - q4;
+        worst = worst.max((got - want).abs());
+        overshoot = overshoot.max(got - 0.1);
+        if t > settle {
+            late = late.max((got - 0.1).abs());
+        }
+    }
+    // The controller is a zero-order hold at the 0.05 s physics step, which adds a little phase
+    // lag to the continuous second-order response: a few percent of the step.
+    assert!(worst < 4e-3, "deviation from the second-order response: {worst} rad (of a 0.1 rad step)");
+    assert!(late < 0.1 * 0.03, "settled within 3 % after {settle:.1} s: {late}");
+    let predicted = 0.1 * (-std::f64::consts::PI * zeta / (1.0 - zeta * zeta).sqrt()).exp();
+    assert!((overshoot - predicted).abs() < 3e-3, "overshoot {overshoot} vs {predicted}");
+    // Feedback linearisation decouples: the other joints stay put.
+    let others: f64 = (0..7).filter(|&i| i != 3).map(|i| (e.data().qpos()[7 + i] - q[i]).abs()).fold(0.0, f64::max);
+    assert!(others < 1e-6, "coupling into other joints: {others}");
+}
+
+#[test]
+fn zero_action_holds_the_arm_and_the_base_stays_synchronised() {
+    let mut e = env(ServicerConfig { sync_error_deg_s: 0.0, ..Default::default() });
+    reset(&mut e, 11);
+    let q0: Vec<f64> = e.data().qpos()[7..14].to_vec();
+    let trace = run(&mut e, 200, |_| [0.0; 7]);
+    let q1 = &e.data().qpos()[7..14];
+    let drift = q0.iter().zip(q1).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(drift < 1e-6, "joint drift {drift} rad over 60 s");
+    let last = trace.last().unwrap();
+    assert!(last[6] < 1e-4 && last[7] < 1e-3, "base errors {} m {} deg", last[6], last[7]);
+    // The goal co-rotates with the bus: the errors stay constant.
+    let first = &trace[0];
+    assert!((first[3] - last[3]).abs() < 1e-4 && (first[4] - last[4]).abs() < 1e-2);
+}
+
+#[test]
+fn a_locked_joint_stays_locked() {
+    let mut e = env(ServicerConfig { locked_joint: 3, ..Default::default() });
+    reset(&mut e, 5);
+    let q0: Vec<f64> = e.data().qpos()[7..14].to_vec();
+    let mut rng = seeded_rng(9);
+    run(&mut e, 200, |_| std::array::from_fn(|_| rng.gen_range(-1.0..1.0)));
+    let q1 = &e.data().qpos()[7..14];
+    assert!((q1[2] - q0[2]).abs() < 1e-4, "locked joint moved {}", (q1[2] - q0[2]).abs());
+    let moved = (0..7).filter(|&i| i != 2).map(|i| (q1[i] - q0[i]).abs()).fold(0.0, f64::max);
+    assert!(moved > 0.05, "the other joints follow the actions: {moved}");
+}
+
+#[test]
+fn the_success_detector_on_synthetic_traces() {
+    let dt = 0.3;
+    // 120 steps (36 s) inside, with one 1-step excursion in attitude at step 50.
+    let mut pos = vec![0.03f32; 120];
+    let mut att = vec![4.0f32; 120];
+    assert!((longest_stretch_s(&pos, &att, dt, 0.05, 5.0) - 36.0).abs() < 1e-9);
+    att[50] = 5.5;
+    let s = longest_stretch_s(&pos, &att, dt, 0.05, 5.0);
+    assert!((s - 69.0 * dt).abs() < 1e-9, "{s}");
+    assert!(s < 30.0, "split by the excursion: no 30 s stretch");
+    assert!(longest_stretch_s(&pos, &att, dt, 0.05, 10.0) >= 30.0, "looser attitude tolerance");
+    pos[10] = 0.051;
+    assert!((longest_stretch_s(&pos, &att, dt, 0.05, 10.0) - 109.0 * dt).abs() < 1e-9);
+    assert_eq!(longest_stretch_s(&[], &[], dt, 0.05, 5.0), 0.0);
+    // Exactly on the tolerance counts as inside.
+    assert_eq!(longest_stretch_s(&[0.05], &[5.0], dt, 0.05, 5.0), dt);
+}
+
+#[test]
+fn bad_configs_are_rejected() {
+    let ctx = EnvContext::new(common::models_dir());
+    for cfg in [
+        serde_json::json!({"agent_step_s": 0.33}),
+        serde_json::json!({"locked_joint": 8}),
+        serde_json::json!({"target_radius_m": 5.0}),
+        serde_json::json!({"sync_error_deg_s": -1.0}),
+    ] {
+        assert!(ferrogym::envs::make(&ctx, "servicer-sync", &cfg).is_err(), "{cfg}");
+    }
+    // A larger target changes the inertia (and the grasp disk).
+    let small = ferrogym::envs::servicer::target_inertia(0.5);
+    let large = ferrogym::envs::servicer::target_inertia(0.645);
+    assert!((small[2] - 260.0).abs() < 1e-9, "{small:?}");
+    assert!(large[2] > small[2] && large[0] > small[0]);
+}
