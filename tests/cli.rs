@@ -14,7 +14,7 @@ fn ferrogym(args: &[&str]) -> std::process::Output {
 
 #[test]
 fn every_command_has_help() {
-    for args in [vec!["--help"], vec!["envs", "--help"], vec!["check", "--help"], vec!["rollout", "--help"], vec!["bench", "--help"]] {
+    for args in [vec!["--help"], vec!["envs", "--help"], vec!["check", "--help"], vec!["rollout", "--help"], vec!["bench", "--help"], vec!["eval", "--help"], vec!["serve", "--help"]] {
         let out = ferrogym(&args);
         assert!(out.status.success(), "{args:?}");
         let text = String::from_utf8_lossy(&out.stdout);
@@ -64,4 +64,24 @@ fn check_fails_cleanly_on_bad_models() {
     assert!(err.contains("MuJoCo could not load") && err.contains("XML"), "{err}");
     let out = ferrogym(&["check", "models/examples/cartpole.xml", "--threads", "0"]);
     assert!(!out.status.success());
+}
+
+#[test]
+fn eval_writes_success_rates_and_the_stretch_histogram() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = ferrogym(&[
+        "eval", "servicer-sync", "--episodes", "3", "--num-envs", "3", "--policy", "zero",
+        "--set", "episode_s=6", "--scenario", "baseline", "--scenario", "locked-joint-2",
+        "--out", dir.path().to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("{5.0 cm, 5 deg}") && text.contains("{5.0 cm, 10 deg}"), "{text}");
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("eval.json")).unwrap()).unwrap();
+    assert_eq!(report["scenarios"].as_array().unwrap().len(), 2);
+    assert_eq!(report["scenarios"][1]["config"]["locked_joint"], 2);
+    let png = std::fs::read(dir.path().join("longest_stretch.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let bad = ferrogym(&["eval", "servicer-sync", "--scenario", "nope", "--out", dir.path().to_str().unwrap()]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("multi-axis"));
 }

@@ -9,7 +9,9 @@
   <size nconmax="1" njmax="20"/>
   <default>
     <geom contype="0" conaffinity="0" rgba="0.7 0.7 0.75 1"/>
-    <joint type="hinge" damping="0" armature="0" limited="true"/>
+    <!-- armature: reflected rotor inertia of geared joint drives (design value), which also keeps
+         the dynamics well conditioned when two roll axes line up (j2, j4 or j6 near 0). -->
+    <joint type="hinge" damping="0" armature="2" limited="true"/>
   </default>
   <worldbody>
     <!-- Servicer: 1.5 m cube bus, 500 kg, uniform-cube inertia m s²/6. -->

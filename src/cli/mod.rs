@@ -4,6 +4,7 @@ pub mod bench;
 pub mod check;
 pub mod common;
 pub mod envs;
+pub mod eval;
 pub mod rollout;
 pub mod serve;
 
@@ -29,6 +30,8 @@ pub enum Command {
     Check(check::CheckArgs),
     /// Run a batch headless with a zero or random policy and write everything to an .npz file.
     Rollout(rollout::RolloutArgs),
+    /// Monte Carlo evaluation of a policy: returns, success rates per scenario, figures.
+    Eval(eval::EvalArgs),
     /// Env steps/s of a batch beside raw mj_step on the same model and threads (the limit).
     Bench(bench::BenchArgs),
 }
@@ -41,5 +44,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Check(args) => check::run(args),
         Command::Rollout(args) => rollout::run(args),
         Command::Bench(args) => bench::run(args),
+        Command::Eval(args) => eval::run(args),
     }
 }

@@ -25,7 +25,7 @@
 //! | **Observation (26)** | eq. 4: joint angles (7, rad), joint rates (7, rad/s), then the end-effector errors desired − current, all in the **servicer-bus frame**: position r̃ (3, m), attitude θ̃ (3, rotation vector of R_goal R_eeᵀ, rad), velocity ṽ (3, m/s), angular velocity ω̃ (3, rad/s). With `nav_noise` σ > 0, every component gets a per-episode offset ~ N(0, σ²) plus per-step noise ~ N(0, σ²) (units of the component); rewards use the true state. |
 //! | **Reward** | eq. 6 with r̃ in m and θ̃ in rad: U = −r̃ + 10/(1 + r̃_ax) + 10/(1 + r̃_tx) + 10/(1 + θ̃), r̃_ax/r̃_tx the parts of r̃ along/across the bus x axis; r = ΔU if ΔU ≥ 0 else 1.5·ΔU (`reward_potential`). Time term (`reward_time`): −`time_penalty` (0.05) per step while outside {5 cm, 5 deg}. Collision term (`reward_collision`): −`collision_penalty` (10) when an arm link origin or the end-effector comes within 5 cm of the target's cylinder or panels (a geometric check; physical contacts are off); the episode then terminates unless `terminate_on_collision` is false. |
 //! | **Info** | the three reward terms; `position_error_m`, `attitude_error_deg`, `in_tolerance` (1 within {5 cm, 5 deg}), `base_position_error_m`, `base_attitude_error_deg`, `potential`. |
-//! | **Start state** (section 6) | target spin ω_z ~ U[−3, 3] deg/s about its major axis (`multi_axis`: eq. 9, ω = [0, ±δω_y, ω_z], ω_z ∈ ±[1, 3] deg/s, δω_y ∈ [10, 15] % of \|ω_z\|); each joint at its nominal angle (0, −0.6, 0, 1.2, 0, −0.6, 0) rad + U[−15, 15] deg; grasp point uniform on the target's circular face toward the servicer; distance offset U[−0.25, 0.25] m; the bus at its synchronised set-point. The goal: the end-effector 35 cm off the grasp point along the face normal, its x axis pointing into the face, its y axis along the target's y axis, moving with the target. |
+//! | **Start state** (section 6) | target spin ω_z ~ U[−3, 3] deg/s about its major axis (`multi_axis`: eq. 9, ω = [0, ±δω_y, ω_z], ω_z ∈ ±[1, 3] deg/s, δω_y ∈ [10, 15] % of \|ω_z\|); each joint at its nominal angle (0, −0.8, 0, 1.6, 0, −0.8, 0) rad (the end-effector 3.93 m ahead of the bus centre, about 0.4 m short of the goal) + U[−15, 15] deg, redrawn (up to 50 times) while the arm would start in collision; grasp point uniform on the target's circular face toward the servicer; distance offset U[−0.25, 0.25] m; the bus at its synchronised set-point. The goal: the end-effector 35 cm off the grasp point along the face normal, its x axis pointing into the face, its y axis along the target's y axis, moving with the target. |
 //! | **Episode end** | 420 s (1400 steps of 0.3 s: the agent step, about what the paper's figures show); truncated. Terminated on collision. |
 //! | **Scenarios** | `sync_error_deg_s` (a relative rotation about L̂ of U[−s, s] deg/s), `target_radius_m`, `nav_noise`, `locked_joint` = k (joint k held at its initial angle by a stiff PD brake, ω_n = 5 rad/s, ζ = 1, whatever the action), `multi_axis`. |
 //!
@@ -144,7 +144,7 @@ pub const KD_ARM: f64 = 1.25;
 const KP_LOCK: f64 = 25.0;
 const KD_LOCK: f64 = 10.0;
 /// Nominal joint angles (rad).
-pub const NOMINAL_Q: [f64; 7] = [0.0, -0.6, 0.0, 1.2, 0.0, -0.6, 0.0];
+pub const NOMINAL_Q: [f64; 7] = [0.0, -0.8, 0.0, 1.6, 0.0, -0.8, 0.0];
 /// Nominal servicer–target distance (m).
 pub const NOMINAL_DISTANCE_M: f64 = 5.0;
 /// End-effector offset from the grasp point along the face normal (m).
@@ -639,15 +639,6 @@ impl Env for ServicerEnv {
         let base_rot = from_columns(bx, by, cross(bx, by));
         let distance = NOMINAL_DISTANCE_M + if c.distance_offset_max_m > 0.0 { rng.gen_range(-c.distance_offset_max_m..=c.distance_offset_max_m) } else { 0.0 };
         let sync_rate = if c.sync_error_deg_s > 0.0 { rng.gen_range(-c.sync_error_deg_s..=c.sync_error_deg_s) * deg } else { 0.0 };
-        let mut q0 = NOMINAL_Q;
-        for (i, q) in q0.iter_mut().enumerate() {
-            let p = c.joint_perturbation_deg * deg;
-            if p > 0.0 {
-                *q += rng.gen_range(-p..=p);
-            }
-            let (lo, hi) = self.layout.joint_ranges[i];
-            *q = q.clamp(lo, hi);
-        }
         let mut noise_offset = [0.0; 26];
         if c.nav_noise > 0.0 {
             for o in &mut noise_offset {
@@ -663,7 +654,7 @@ impl Env for ServicerEnv {
             grasp_t,
             normal_t,
             goal_rot_t,
-            lock_angle: if c.locked_joint > 0 { q0[c.locked_joint as usize - 1] } else { 0.0 },
+            lock_angle: 0.0,
             noise_offset,
         };
         let base_q = mat_to_quat(base_rot);
@@ -676,7 +667,6 @@ impl Env for ServicerEnv {
             let p = scale(l_hat, distance);
             qpos[bq..bq + 3].copy_from_slice(&p);
             qpos[bq + 3..bq + 7].copy_from_slice(&base_q);
-            qpos[aq..aq + 7].copy_from_slice(&q0);
             qpos[tq..tq + 3].fill(0.0);
             qpos[tq + 3..tq + 7].copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
         }
@@ -687,6 +677,25 @@ impl Env for ServicerEnv {
             qvel[tv + 3..tv + 6].copy_from_slice(&w_t);
         }
         self.data.set_time(0.0);
+        // Initial joint angles: nominal + perturbation, redrawn while the arm starts in collision.
+        let mut q0 = NOMINAL_Q;
+        for _attempt in 0..50 {
+            q0 = NOMINAL_Q;
+            for (i, q) in q0.iter_mut().enumerate() {
+                let p = c.joint_perturbation_deg * deg;
+                if p > 0.0 {
+                    *q += rng.gen_range(-p..=p);
+                }
+                let (lo, hi) = self.layout.joint_ranges[i];
+                *q = q.clamp(lo, hi);
+            }
+            self.data.qpos_mut()[aq..aq + 7].copy_from_slice(&q0);
+            self.data.kinematics();
+            if !self.collided() {
+                break;
+            }
+        }
+        self.episode.lock_angle = if c.locked_joint > 0 { q0[c.locked_joint as usize - 1] } else { 0.0 };
         let _ = self.data.forward();
         self.set_q = q0;
         self.set_qd = [0.0; 7];

@@ -1,0 +1,143 @@
+//! `ferrogym eval`: Monte Carlo evaluation of a policy, per scenario, with figures.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use ferrogym::batch::AutoresetMode;
+use ferrogym::envs::servicer::SUCCESS_HOLD_S;
+use ferrogym::eval::{run_episodes, summarize, Policy, TOLERANCES};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::json;
+
+use super::common::EnvArgs;
+
+/// Which actions to take.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum PolicyArg {
+    /// All zeros.
+    Zero,
+    /// Uniform within the action bounds.
+    Random,
+}
+
+/// Arguments of `ferrogym eval`.
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    pub env: EnvArgs,
+    /// Episodes per scenario.
+    #[arg(long, default_value_t = 500)]
+    pub episodes: usize,
+    /// Policy.
+    #[arg(long, value_enum, default_value_t = PolicyArg::Zero)]
+    pub policy: PolicyArg,
+    /// Scenario presets (repeatable), applied over the config: for servicer-sync baseline,
+    /// sync-error, large-target, nav-noise, locked-joint-1 … locked-joint-7, multi-axis, or all.
+    #[arg(long = "scenario", default_value = "baseline")]
+    pub scenarios: Vec<String>,
+    /// Seed: env i of a scenario's batch is seeded with SEED + i.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Folder for eval.json and the figures.
+    #[arg(long, default_value = "runs/eval")]
+    pub out: PathBuf,
+}
+
+const SERVICER_SCENARIOS: &[(&str, &str)] = &[
+    ("baseline", "{}"),
+    ("sync-error", r#"{"sync_error_deg_s": 0.5}"#),
+    ("large-target", r#"{"target_radius_m": 0.645}"#),
+    ("nav-noise", r#"{"nav_noise": 0.01}"#),
+    ("locked-joint-1", r#"{"locked_joint": 1}"#),
+    ("locked-joint-2", r#"{"locked_joint": 2}"#),
+    ("locked-joint-3", r#"{"locked_joint": 3}"#),
+    ("locked-joint-4", r#"{"locked_joint": 4}"#),
+    ("locked-joint-5", r#"{"locked_joint": 5}"#),
+    ("locked-joint-6", r#"{"locked_joint": 6}"#),
+    ("locked-joint-7", r#"{"locked_joint": 7}"#),
+    ("multi-axis", r#"{"multi_axis": true}"#),
+];
+
+fn scenarios(env: &str, names: &[String]) -> anyhow::Result<Vec<(String, serde_json::Value)>> {
+    let table: &[(&str, &str)] = if env == "servicer-sync" { SERVICER_SCENARIOS } else { &[("baseline", "{}")] };
+    let mut out = Vec::new();
+    for name in names {
+        if name == "all" {
+            out.extend(table.iter().map(|(n, c)| (n.to_string(), serde_json::from_str(c).expect("valid preset"))));
+            continue;
+        }
+        let (n, c) = table.iter().find(|(n, _)| n == name).ok_or_else(|| {
+            anyhow::anyhow!(
+                "unknown scenario {name:?} for {env}; known: {}",
+                table.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+            )
+        })?;
+        out.push((n.to_string(), serde_json::from_str(c).expect("valid preset")));
+    }
+    Ok(out)
+}
+
+/// Runs the command.
+pub fn run(args: EvalArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.episodes >= 1, "--episodes must be at least 1");
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let policy = match args.policy {
+        PolicyArg::Zero => Policy::Zero,
+        PolicyArg::Random => Policy::Random,
+    };
+    let base = args.env.config_value()?;
+    let mut report = Vec::new();
+    let mut stretches = Vec::new();
+    for (name, patch) in scenarios(&args.env.env, &args.scenarios)? {
+        let mut env_args = args.env.clone();
+        let mut config = base.clone();
+        for (k, v) in patch.as_object().expect("presets are maps") {
+            config.as_object_mut().expect("configs are maps").insert(k.clone(), v.clone());
+        }
+        env_args.config = None;
+        env_args.set = config
+            .as_object()
+            .expect("configs are maps")
+            .iter()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect();
+        let mut batch = env_args.batch(AutoresetMode::NextStep)?;
+        let bar = ProgressBar::new(args.episodes as u64).with_style(
+            ProgressStyle::with_template(&format!("{{spinner}} {name:<16} {{bar:40}} {{pos}}/{{len}} episodes  eta {{eta}}"))
+                .expect("valid template"),
+        );
+        let records = run_episodes(&mut batch, args.episodes, args.seed, policy, |d| bar.set_position(d as u64))?;
+        bar.finish_and_clear();
+        let s = summarize(&records, SUCCESS_HOLD_S);
+        print!("{name:<16} {} episodes  return {:>10.2} ± {:<9.2} length {:>7.1}", s.episodes, s.mean_return, s.std_return, s.mean_length);
+        for ((m, d), r) in TOLERANCES.iter().zip(&s.success_rate) {
+            print!("  {{{:.1} cm, {} deg}} {:>5.1}%", m * 100.0, d, r * 100.0);
+        }
+        println!();
+        if !s.success_rate.is_empty() {
+            stretches.push((name.clone(), records.iter().map(|r| r.longest_stretch_s[0]).collect::<Vec<f64>>()));
+        }
+        report.push(json!({"scenario": name, "config": config, "summary": s, "episodes": records}));
+    }
+    let json_path = args.out.join("eval.json");
+    std::fs::write(&json_path, serde_json::to_string_pretty(&json!({
+        "env": args.env.env, "policy": format!("{:?}", args.policy).to_lowercase(), "seed": args.seed,
+        "success_hold_s": SUCCESS_HOLD_S, "tolerances_m_deg": TOLERANCES, "scenarios": report,
+    }))?)?;
+    println!("wrote {}", json_path.display());
+    if !stretches.is_empty() {
+        let png = args.out.join("longest_stretch.png");
+        let max = stretches.iter().flat_map(|(_, v)| v.iter().copied()).fold(SUCCESS_HOLD_S * 2.0, f64::max);
+        ferrogym::plot::histogram_png(
+            &png,
+            &format!("{}: longest stretch within {{5 cm, 5 deg}} per episode ({:?} policy)", args.env.env, args.policy),
+            "longest consecutive time within tolerance (s)",
+            &stretches,
+            30,
+            max,
+        )?;
+        println!("wrote {}", png.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,162 @@
+//! PNG figures (plotters, bitmap backend): histograms and learning curves. Text uses DejaVu Sans
+//! from Debian's fonts-dejavu-core (installed by scripts/setup.sh).
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::prelude::*;
+
+use crate::{Error, Result};
+
+const FONT_PATHS: &[&str] = &[
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+];
+
+static FONT: Once = Once::new();
+
+fn register_font() -> Result<()> {
+    let mut result = Ok(());
+    FONT.call_once(|| {
+        let Some(bytes) = FONT_PATHS.iter().find_map(|p| std::fs::read(p).ok()) else {
+            result = Err(Error::AssetMissing(
+                "DejaVu Sans not found (install Debian's fonts-dejavu-core; scripts/setup.sh does)".into(),
+            ));
+            return;
+        };
+        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_err() {
+            result = Err(Error::Internal("could not register the plot font".into()));
+        }
+    });
+    result
+}
+
+fn plot_err(e: impl std::fmt::Display) -> Error {
+    Error::Internal(format!("plotting failed: {e}"))
+}
+
+const COLORS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// A histogram of each series over shared bins on `[0, max]`, series overlaid (translucent).
+///
+/// # Errors
+/// No font, or the PNG cannot be written.
+pub fn histogram_png(path: &Path, title: &str, x_label: &str, series: &[(String, Vec<f64>)], bins: usize, max: f64) -> Result<()> {
+    register_font()?;
+    let bins = bins.max(1);
+    let width = max / bins as f64;
+    let counts: Vec<Vec<usize>> = series
+        .iter()
+        .map(|(_, v)| {
+            let mut c = vec![0usize; bins];
+            for x in v {
+                let b = ((x / width).floor() as isize).clamp(0, bins as isize - 1) as usize;
+                c[b] += 1;
+            }
+            c
+        })
+        .collect();
+    let top = counts.iter().flatten().copied().max().unwrap_or(1).max(1) as f64 * 1.1;
+    let root = BitMapBackend::new(path, (900, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0.0..max, 0.0..top)
+        .map_err(plot_err)?;
+    chart.configure_mesh().x_desc(x_label).y_desc("episodes").label_style(("sans-serif", 15)).draw().map_err(plot_err)?;
+    for (k, ((name, _), c)) in series.iter().zip(&counts).enumerate() {
+        let color = COLORS[k % COLORS.len()];
+        chart
+            .draw_series(c.iter().enumerate().map(|(b, &n)| {
+                let x0 = b as f64 * width;
+                Rectangle::new([(x0, 0.0), (x0 + width, n as f64)], color.mix(0.45).filled())
+            }))
+            .map_err(plot_err)?
+            .label(name.clone())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled()));
+    }
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 15)).draw().map_err(plot_err)?;
+    root.present().map_err(plot_err)?;
+    Ok(())
+}
+
+/// One line per series (x, y), optionally with a ±band (x, y, half-width) per series.
+///
+/// # Errors
+/// No font, or the PNG cannot be written.
+pub fn lines_png(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(String, Vec<(f64, f64, f64)>)],
+    hline: Option<(f64, &str)>,
+) -> Result<()> {
+    register_font()?;
+    let pts = series.iter().flat_map(|(_, v)| v.iter());
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for &(x, y, b) in pts {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y - b);
+        y1 = y1.max(y + b);
+    }
+    if let Some((h, _)) = hline {
+        y0 = y0.min(h);
+        y1 = y1.max(h);
+    }
+    if !x0.is_finite() {
+        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+    }
+    if x1 <= x0 {
+        x1 = x0 + 1.0;
+    }
+    if y1 <= y0 {
+        y1 = y0 + 1.0;
+    }
+    let pad = 0.05 * (y1 - y0);
+    let root = BitMapBackend::new(path, (900, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
+        .map_err(plot_err)?;
+    chart.configure_mesh().x_desc(x_label).y_desc(y_label).label_style(("sans-serif", 15)).draw().map_err(plot_err)?;
+    for (k, (name, v)) in series.iter().enumerate() {
+        let color = COLORS[k % COLORS.len()];
+        if v.iter().any(|p| p.2 > 0.0) {
+            let mut band: Vec<(f64, f64)> = v.iter().map(|&(x, y, b)| (x, y + b)).collect();
+            band.extend(v.iter().rev().map(|&(x, y, b)| (x, y - b)));
+            chart.draw_series(std::iter::once(Polygon::new(band, color.mix(0.2).filled()))).map_err(plot_err)?;
+        }
+        chart
+            .draw_series(LineSeries::new(v.iter().map(|&(x, y, _)| (x, y)), color.stroke_width(2)))
+            .map_err(plot_err)?
+            .label(name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
+    }
+    if let Some((h, label)) = hline {
+        chart
+            .draw_series(LineSeries::new(vec![(x0, h), (x1, h)], BLACK.mix(0.5)))
+            .map_err(plot_err)?
+            .label(label.to_string())
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK.mix(0.5)));
+    }
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 15)).draw().map_err(plot_err)?;
+    root.present().map_err(plot_err)?;
+    Ok(())
+}
