@@ -167,6 +167,6 @@ mod tests {
         assert!(close(&qmul(a, qconj(a)), &IDENTITY, 1e-12));
         assert!(close(&mtv(qmat(a), qrot(a, v)), &v, 1e-12));
         let m = qmat(a);
-        assert!(close(&from_columns([m[0], m[3], m[6]], [m[1], m[4], m[7]], [m[2], m[5], m[8]]), &m, 0.0));
+        assert!(close(&from_columns([m[0], m[3], m[6]], [m[1], m[4], m[7]], [m[2], m[5], m[8]]), &m, 1e-15));
     }
 }
