@@ -78,3 +78,25 @@ def test_token_is_required_when_set():
             ferrogym.Client(srv.address).server_info()
         assert e.value.code == grpc.StatusCode.UNAUTHENTICATED
         assert ferrogym.Client(srv.address, token="t0ken").server_info()["protocol_version"] == 1
+
+
+def test_tls_with_a_self_signed_certificate(tmp_path):
+    import shutil
+    import subprocess
+
+    if shutil.which("openssl") is None:
+        pytest.skip("openssl not installed")
+    cert, key = tmp_path / "cert.pem", tmp_path / "key.pem"
+    subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1", "-subj", "/CN=localhost",
+                    "-addext", "subjectAltName=DNS:localhost,IP:127.0.0.1", "-keyout", str(key), "-out", str(cert)],
+                   check=True, capture_output=True)
+    with ferrogym.LocalServer("--tls-cert", str(cert), "--tls-key", str(key)) as srv:
+        port = srv.address.rsplit(":", 1)[1]
+        c = ferrogym.Client(f"localhost:{port}", root_certificates=cert.read_bytes())
+        info = c.server_info()
+        assert "tls" in info["capabilities"]
+        with c.create_session("mjcf", 1) as s:
+            s.reset(seed=0)
+        # A plaintext client cannot talk to it.
+        with pytest.raises(ServerError):
+            ferrogym.Client(f"localhost:{port}", timeout=5).server_info()
