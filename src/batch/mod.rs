@@ -338,10 +338,9 @@ impl Batch {
         slot.error.clone()
     }
 
-    /// Runs the slots' pending commands for `ids` and waits; rows in `ids` order.
-    fn run_sync(&mut self, ids: &[usize]) -> Result<&BatchOutput> {
-        self.pool.submit(ids.iter().copied());
-        self.pool.wait_completed(ids.len(), |_| {});
+    /// Copies the results of `ids` into rows 0.. of the output; fails naming every env whose
+    /// command failed (the other rows are still valid).
+    fn gather_rows(&mut self, ids: &[usize]) -> Result<&BatchOutput> {
         let mut errors = Vec::new();
         for (row, &id) in ids.iter().enumerate() {
             if let Some(e) = self.gather(row, id) {
@@ -354,6 +353,13 @@ impl Batch {
         } else {
             Err(Error::Internal(errors.join("; ")))
         }
+    }
+
+    /// Runs the slots' pending commands for `ids` and waits; rows in `ids` order.
+    fn run_sync(&mut self, ids: &[usize]) -> Result<&BatchOutput> {
+        self.pool.submit(ids.iter().copied());
+        self.pool.wait_completed(ids.len(), |_| {});
+        self.gather_rows(ids)
     }
 
     /// Resets all envs (`env_ids = None`) or a subset; with a seed, env i is reseeded with
@@ -451,21 +457,13 @@ impl Batch {
         let mut ids = std::mem::take(&mut self.ids);
         ids.clear();
         self.pool.wait_completed(batch_size, |id| ids.push(id));
-        let mut errors = Vec::new();
-        for (row, &id) in ids.iter().enumerate() {
+        for &id in &ids {
             self.in_flight[id] = false;
-            if let Some(e) = self.gather(row, id) {
-                errors.push(e);
-            }
         }
         self.in_flight_count -= batch_size;
-        self.out.rows = batch_size;
+        let result = self.gather_rows(&ids).map(|_| ());
         self.ids = ids;
-        if errors.is_empty() {
-            Ok(&self.out)
-        } else {
-            Err(Error::Internal(errors.join("; ")))
-        }
+        result.map(|()| &self.out)
     }
 
     /// Number of finished async steps waiting for `recv`.
