@@ -1,19 +1,16 @@
 //! `ferrogym check MODEL.xml`: counts, memory per mjData, raw mj_step speed on K threads.
 //!
-//! The speed loop is the one Debian's `mujoco-testspeed` runs (one mjData per thread, a
-//! pre-generated control-noise sequence of the same default scale, mj_step in a tight loop), so
-//! the two numbers are directly comparable: ours is the physical limit every ferrogym benchmark
-//! puts beside its own figures.
+//! The speed loop is the one Debian's `mujoco-testspeed` runs (one mjData per thread, control
+//! noise of the same form and default scale — a Halton sequence, pre-generated —, mj_step in a
+//! tight loop), so the two numbers are directly comparable.
 
 use std::path::PathBuf;
 use std::sync::{Arc, Barrier};
 use std::time::Instant;
 
 use clap::Args;
-use ferrogym::envs::seeded_rng;
 use ferrogym::mujoco::{Data, LoadOptions, Model, Warning};
 use ferrogym::sysinfo::rss_bytes;
-use rand::Rng;
 
 /// Arguments of `ferrogym check`.
 #[derive(Args, Debug)]
@@ -26,8 +23,8 @@ pub struct CheckArgs {
     /// Threads, each stepping its own mjData.
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
-    /// Scale of the uniform control noise, as a fraction of each actuator's half range
-    /// (mujoco-testspeed's default is 0.01).
+    /// Scale of the control noise, as a fraction of each actuator's half range (mujoco-testspeed's
+    /// default is 0.01).
     #[arg(long, default_value_t = 0.01)]
     pub ctrl_noise: f64,
     /// Cap on the contact buffer (nconmax).
@@ -60,6 +57,18 @@ struct Report {
     unstable_resets: u64,
 }
 
+/// The radical inverse of `index` in `base`: its base-`base` digits mirrored behind the point
+/// (the Halton sequence's coordinate), in [0, 1).
+fn radical_inverse(mut index: u64, base: u64) -> f64 {
+    let (mut value, mut scale) = (0.0, 1.0 / base as f64);
+    while index > 0 {
+        value += (index % base) as f64 * scale;
+        index /= base;
+        scale /= base as f64;
+    }
+    value
+}
+
 /// Runs the command.
 pub fn run(args: CheckArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.threads >= 1, "--threads must be at least 1");
@@ -76,9 +85,10 @@ pub fn run(args: CheckArgs) -> anyhow::Result<()> {
     let rss_after = rss_bytes().unwrap_or(0);
     let reserved = datas[0].reserved_bytes();
 
-    // Pre-generated control noise, as mujoco-testspeed does, so RNG cost is not timed.
+    // Pre-generated control noise of the same form as mujoco-testspeed's: for step i and
+    // actuator j, center + radius·noise·(2·h − 1), h the Halton (radical-inverse) value of i in
+    // base j + 2; generated before timing, so its cost is not timed.
     let nu = model.nu();
-    let mut rng = seeded_rng(0);
     let ranges: Vec<(f64, f64)> = model
         .actuators()
         .map(|a| match model.actuator_ctrlrange(a) {
@@ -88,8 +98,9 @@ pub fn run(args: CheckArgs) -> anyhow::Result<()> {
         .collect();
     let ctrl: Vec<f64> = (0..args.steps * nu)
         .map(|k| {
-            let (center, radius) = ranges[k % nu];
-            center + radius * args.ctrl_noise * rng.gen_range(-1.0..=1.0)
+            let (i, j) = (k / nu, k % nu);
+            let (center, radius) = ranges[j];
+            center + radius * args.ctrl_noise * (2.0 * radical_inverse(i as u64, j as u64 + 2) - 1.0)
         })
         .collect();
 
@@ -173,4 +184,14 @@ pub fn run(args: CheckArgs) -> anyhow::Result<()> {
         report.contacts_per_step, report.unstable_resets
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn radical_inverse_is_the_halton_sequence() {
+        let base2: Vec<f64> = (0..5).map(|i| super::radical_inverse(i, 2)).collect();
+        assert_eq!(base2, vec![0.0, 0.5, 0.25, 0.75, 0.125]);
+        assert!((super::radical_inverse(5, 3) - (2.0 / 3.0 + 1.0 / 9.0)).abs() < 1e-15);
+    }
 }
