@@ -209,3 +209,24 @@ fn bad_requests_fail_cleanly_and_change_nothing() {
     let want = reference.step(&[0.5, 0.2]).unwrap().obs[..4].to_vec();
     assert_eq!(got, want, "the rejected calls changed nothing");
 }
+
+#[test]
+fn a_single_thread_batch_runs_async_steps_in_recv() {
+    // threads = 1: no worker threads; the caller runs the queued steps when it receives.
+    let mut b = batch("mjcf", json!({}), 3, 1, AutoresetMode::NextStep);
+    assert_eq!(b.threads(), 1);
+    b.reset(None, Some(2)).unwrap();
+    b.send(&[2, 0], &[0.1, 0.2]).unwrap();
+    let out = b.recv(2).unwrap();
+    let mut ids: Vec<u32> = out.env_ids[..2].to_vec();
+    ids.sort();
+    assert_eq!(ids, vec![0, 2]);
+    let mut reference = batch("mjcf", json!({}), 3, 2, AutoresetMode::NextStep);
+    reference.reset(None, Some(2)).unwrap();
+    let want = reference.step(&[0.2, 0.0, 0.1]).unwrap().obs.clone();
+    let out = b.output();
+    for r in 0..2 {
+        let id = out.env_ids[r] as usize;
+        assert_eq!(out.obs[r * 4..r * 4 + 4], want[id * 4..id * 4 + 4]);
+    }
+}

@@ -56,8 +56,8 @@ impl std::str::FromStr for AutoresetMode {
 /// How a batch runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BatchOptions {
-    /// Worker threads; 0 means one per available core. Never more than the number of envs.
-    /// Default 0.
+    /// Simulation threads, counting the calling thread (which runs envs while it waits for a
+    /// step); 0 means one per available core. Never more than the number of envs. Default 0.
     pub threads: usize,
     /// Autoreset rule. Default next-step.
     pub autoreset: AutoresetMode,
@@ -216,7 +216,7 @@ impl Batch {
     pub fn num_envs(&self) -> usize {
         self.n
     }
-    /// Worker threads.
+    /// Simulation threads (workers plus the caller).
     pub fn threads(&self) -> usize {
         self.pool.threads()
     }

@@ -1,5 +1,7 @@
-//! The worker pool of one batch: K threads that take env ids from a queue, run that slot's
-//! pending command, and report the id back. Queues are allocated once (capacity N), so a step
+//! The worker pool of one batch: K simulation threads take env ids from a queue, run that slot's
+//! pending command, and report the id back. K − 1 of them are workers; the K-th is the caller,
+//! which runs jobs while it waits for a step (or a recv) to complete, so no core idles and the
+//! first job starts without a wake-up. Queues are allocated once (capacity N), so a step
 //! allocates nothing. A panicking env is caught and reported; the workers live on.
 
 use std::collections::VecDeque;
@@ -31,6 +33,7 @@ pub(super) fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 pub(super) struct Pool {
     pub shared: Arc<Shared>,
     workers: Vec<JoinHandle<()>>,
+    threads: usize,
 }
 
 impl Pool {
@@ -46,7 +49,8 @@ impl Pool {
             work: Condvar::new(),
             done: Condvar::new(),
         });
-        let workers = (0..threads.max(1))
+        let threads = threads.max(1);
+        let workers = (1..threads)
             .map(|w| {
                 let shared = Arc::clone(&shared);
                 std::thread::Builder::new()
@@ -55,11 +59,12 @@ impl Pool {
                     .expect("spawn a simulation worker")
             })
             .collect();
-        Pool { shared, workers }
+        Pool { shared, workers, threads }
     }
 
+    /// Simulation threads: the workers plus the caller.
     pub fn threads(&self) -> usize {
-        self.workers.len()
+        self.threads
     }
 
     /// Queues env ids whose slots hold their command.
@@ -71,10 +76,18 @@ impl Pool {
     }
 
     /// Waits until at least `count` envs have completed, then hands the first `count` of them
-    /// (in completion order) to `take`.
+    /// (in completion order) to `take`. While work is pending the calling thread runs jobs
+    /// itself instead of sleeping: no wake-up latency before the first job, and the caller's
+    /// core is not idle during a synchronous step.
     pub fn wait_completed(&self, count: usize, mut take: impl FnMut(usize)) {
         let mut q = lock(&self.shared.queues);
         while q.completed.len() < count {
+            if let Some(id) = q.pending.pop_front() {
+                drop(q);
+                run_job(&self.shared, id);
+                q = lock(&self.shared.queues);
+                continue;
+            }
             q = self.shared.done.wait(q).unwrap_or_else(|e| e.into_inner());
         }
         for _ in 0..count {
@@ -113,19 +126,24 @@ fn worker(shared: &Shared) {
                 q = shared.work.wait(q).unwrap_or_else(|e| e.into_inner());
             }
         };
-        {
-            let mut slot = lock(&shared.slots[id]);
-            if let Err(panic) = catch_unwind(AssertUnwindSafe(|| slot.run())) {
-                let what = panic
-                    .downcast_ref::<&str>()
-                    .map(|s| s.to_string())
-                    .or_else(|| panic.downcast_ref::<String>().cloned())
-                    .unwrap_or_else(|| "unknown panic".into());
-                slot.phase = Phase::Broken;
-                slot.error = Some(format!("env {id} panicked: {what}"));
-            }
-        }
-        lock(&shared.queues).completed.push_back(id);
-        shared.done.notify_all();
+        run_job(shared, id);
     }
+}
+
+/// Runs env `id`'s pending command, catching a panic, and reports it completed.
+fn run_job(shared: &Shared, id: usize) {
+    {
+        let mut slot = lock(&shared.slots[id]);
+        if let Err(panic) = catch_unwind(AssertUnwindSafe(|| slot.run())) {
+            let what = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            slot.phase = Phase::Broken;
+            slot.error = Some(format!("env {id} panicked: {what}"));
+        }
+    }
+    lock(&shared.queues).completed.push_back(id);
+    shared.done.notify_all();
 }
