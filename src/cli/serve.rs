@@ -43,6 +43,9 @@ pub struct ServeArgs {
     /// Seconds after which an untouched session is closed (its client vanished).
     #[arg(long, default_value_t = Limits::default().idle_timeout.as_secs_f64())]
     pub idle_timeout_s: f64,
+    /// Async runtime threads that handle requests (simulation runs on separate threads).
+    #[arg(long, default_value_t = 1)]
+    pub runtime_threads: usize,
     /// Most simulation threads per session (default: the machine's cores).
     #[arg(long, default_value_t = Limits::default().max_threads_per_session)]
     pub max_threads_per_session: usize,
@@ -67,7 +70,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             max_threads_per_session: args.max_threads_per_session.max(1),
         },
     };
-    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    // One async thread is plenty for request handling (simulation runs on blocking threads); more
+    // only compete with the simulation threads for cores.
+    let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(args.runtime_threads.max(1)).enable_all().build()?;
     runtime.block_on(server::serve(config, server::shutdown_signal()))?;
     Ok(())
 }
