@@ -78,42 +78,39 @@ class EnvInfo:
     spec_error: str
 
 
-@dataclass
 class StepResult:
-    """Rows of a reset or step; row r belongs to env `env_ids[r]`."""
+    """Rows of a reset or step; row r belongs to env `env_ids[r]`.
 
-    env_ids: np.ndarray
-    obs: np.ndarray
-    reward: np.ndarray
-    terminated: np.ndarray
-    truncated: np.ndarray
-    info: np.ndarray
-    is_first: np.ndarray
-    has_final: np.ndarray
-    final_obs: np.ndarray
-    final_info: np.ndarray
-    end_reasons: list[str]
-    episode_return: np.ndarray
-    episode_length: np.ndarray
+    Fields (numpy arrays, decoded on first access with numpy.frombuffer): env_ids, obs, reward,
+    terminated, truncated, info (rows × info names), is_first, has_final, final_obs, final_info,
+    episode_return, episode_length; end_reasons is a list of strings ("" while running).
+    """
+
+    _BOOL = {"terminated", "truncated", "is_first", "has_final"}
+    _TENSORS = {"obs", "reward", "terminated", "truncated", "info", "is_first", "has_final",
+                "final_obs", "final_info", "episode_return", "episode_length"}
+
+    def __init__(self, msg: "pb.StepResult"):
+        self._msg = msg
 
     @classmethod
     def from_proto(cls, r: "pb.StepResult") -> "StepResult":
-        d = tensors.decode
-        return cls(
-            env_ids=np.array(list(r.env_ids), dtype=np.int64),
-            obs=d(r.obs),
-            reward=d(r.reward),
-            terminated=d(r.terminated, as_bool=True),
-            truncated=d(r.truncated, as_bool=True),
-            info=d(r.info),
-            is_first=d(r.is_first, as_bool=True),
-            has_final=d(r.has_final, as_bool=True),
-            final_obs=d(r.final_obs),
-            final_info=d(r.final_info),
-            end_reasons=list(r.end_reasons),
-            episode_return=d(r.episode_return),
-            episode_length=d(r.episode_length),
-        )
+        return cls(r)
+
+    def __getattr__(self, name: str):
+        if name in StepResult._TENSORS:
+            value = tensors.decode(getattr(self._msg, name), as_bool=name in StepResult._BOOL)
+        elif name == "env_ids":
+            value = np.array(list(self._msg.env_ids), dtype=np.int64)
+        elif name == "end_reasons":
+            value = list(self._msg.end_reasons)
+        else:
+            raise AttributeError(name)
+        self.__dict__[name] = value  # decoded once
+        return value
+
+    def __repr__(self) -> str:
+        return f"StepResult(env_ids={self.env_ids.tolist()}, reward={self.reward.tolist()})"
 
 
 class Session:

@@ -106,8 +106,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             infos["_final_obs"] = r.has_final.copy()
             infos["final_info"] = final_info
             infos["_final_info"] = r.has_final.copy()
-        self._obs[:] = r.obs
-        return r.obs.copy(), r.reward.copy(), r.terminated.copy(), r.truncated.copy(), infos
+        obs = r.obs.copy()
+        self._obs[:] = obs
+        return obs, r.reward.copy(), r.terminated, r.truncated, infos
 
     def __enter__(self) -> "RemoteVectorEnv":
         return self
