@@ -281,3 +281,22 @@ async fn reflection_lists_the_services() {
     assert!(names.contains(&"ferrogym.v1.FerroGym".to_string()), "{names:?}");
     assert!(names.contains(&"grpc.health.v1.Health".to_string()), "{names:?}");
 }
+
+#[tokio::test]
+async fn an_oversized_message_is_refused_and_the_server_keeps_serving() {
+    let server = ServerProcess::start(&["--max-message-bytes", "4096"]);
+    let mut c = server.client().await;
+    let s = create(&mut c, "mjcf", 1, "{}", pb::AutoresetMode::NextStep).await.unwrap();
+    reset(&mut c, &s.session_id, Some(0)).await.unwrap();
+    let big = pb::StepRequest {
+        session_id: s.session_id.clone(),
+        actions: Some(f32_tensor(vec![2048, 1], &vec![0.0; 2048])),
+        env_ids: vec![],
+        batch_size: None,
+    };
+    let err = c.step(big).await.unwrap_err();
+    // The transport (tonic) refuses it before any handler runs, with OUT_OF_RANGE and the limit.
+    assert_eq!(err.code(), Code::OutOfRange, "{}", err.message());
+    assert!(err.message().contains("4096"), "{}", err.message());
+    step(&mut c, &s.session_id, 1, 1, &[0.1]).await.expect("a normal step afterwards");
+}
