@@ -67,6 +67,19 @@ pub struct StepOutcome {
     pub end: Option<EndReason>,
 }
 
+impl StepOutcome {
+    /// The outcome of a step during which MuJoCo found a blow-up and reset the state: no
+    /// reward, truncated with the warning as the reason.
+    pub fn unstable(w: Warning) -> Self {
+        StepOutcome {
+            reward: 0.0,
+            terminated: false,
+            truncated: true,
+            end: Some(EndReason::Unstable(w)),
+        }
+    }
+}
+
 /// A simulated task.
 ///
 /// Buffers: `obs` has `spec().observation.size()` elements, `info` has `spec().info.len()`.

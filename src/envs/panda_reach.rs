@@ -444,12 +444,7 @@ impl Env for PandaReachEnv {
             Some(w) => {
                 obs.copy_from_slice(&self.last_obs);
                 info.fill(0.0);
-                return Ok(StepOutcome {
-                    reward: 0.0,
-                    terminated: false,
-                    truncated: true,
-                    end: Some(EndReason::Unstable(w)),
-                });
+                return Ok(StepOutcome::unstable(w));
             }
             None => time_up.then_some(EndReason::TimeLimit),
         };

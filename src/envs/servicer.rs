@@ -45,8 +45,8 @@ use super::{
 };
 use crate::mujoco::{Data, LoadOptions, Model, SiteId};
 use crate::physics::rotation::{
-    add, cross, dot, from_columns, mat_to_quat, mtv, mv, norm, normalize_or, qconj, qexp, qlog, qmat, qmul, scale, sub,
-    M3, Quat, V3,
+    add, cross, dot, from_columns, mat_to_quat, mtv, mul3, mv, norm, normalize_or, qconj, qexp, qlog, qmat, qmul, scale,
+    sub, transpose, M3, Quat, V3,
 };
 use crate::{env_config, Result};
 
@@ -586,17 +586,6 @@ fn apply_control(
     }
 }
 
-fn mul3(a: M3, b: M3) -> M3 {
-    std::array::from_fn(|k| {
-        let (i, j) = (k / 3, k % 3);
-        a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j]
-    })
-}
-
-fn transpose(m: M3) -> M3 {
-    [m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]]
-}
-
 impl Env for ServicerEnv {
     fn spec(&self) -> &EnvSpec {
         &self.spec
@@ -737,7 +726,7 @@ impl Env for ServicerEnv {
         if let Some(w) = unstable {
             obs.copy_from_slice(&self.last_obs);
             info.fill(0.0);
-            return Ok(StepOutcome { reward: 0.0, terminated: false, truncated: true, end: Some(EndReason::Unstable(w)) });
+            return Ok(StepOutcome::unstable(w));
         }
         let _ = self.data.forward();
         let e = self.errors();

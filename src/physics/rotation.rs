@@ -140,6 +140,18 @@ pub fn mtv(m: M3, v: V3) -> V3 {
     ]
 }
 
+/// a · b.
+pub fn mul3(a: M3, b: M3) -> M3 {
+    std::array::from_fn(|k| {
+        let (i, j) = (k / 3, k % 3);
+        a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j]
+    })
+}
+/// mᵀ.
+pub fn transpose(m: M3) -> M3 {
+    [m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -166,6 +178,8 @@ mod tests {
         assert!(close(&qrot(qmul(a, b), v), &qrot(a, qrot(b, v)), 1e-12));
         assert!(close(&qmul(a, qconj(a)), &IDENTITY, 1e-12));
         assert!(close(&mtv(qmat(a), qrot(a, v)), &v, 1e-12));
+        assert!(close(&mul3(qmat(a), qmat(b)), &qmat(qmul(a, b)), 1e-12));
+        assert!(close(&mul3(qmat(a), transpose(qmat(a))), &qmat(IDENTITY), 1e-12));
         let m = qmat(a);
         assert!(close(&from_columns([m[0], m[3], m[6]], [m[1], m[4], m[7]], [m[2], m[5], m[8]]), &m, 1e-15));
     }
