@@ -203,3 +203,27 @@ fn blow_up_is_reported_not_hidden() {
     // The next clean step reports nothing new.
     assert!(d.step().is_empty());
 }
+
+#[test]
+fn heightfield_data_set_before_sharing_is_the_ground_a_ball_rests_on() {
+    // A 2 m × 2 m heightfield with 0.5 m of elevation range; a 0.1 m ball dropped on it.
+    let xml = r#"<mujoco><option timestep="0.002"/>
+      <asset><hfield name="ground" nrow="16" ncol="16" size="1 1 0.5 0.1"/></asset>
+      <worldbody><geom type="hfield" hfield="ground"/>
+        <body pos="0 0 1.2"><freejoint/><geom type="sphere" size="0.1" mass="1"/></body>
+      </worldbody></mujoco>"#;
+    for level in [0.6f32, 0.2] {
+        let mut m = Model::from_xml_string(xml, &LoadOptions::default()).unwrap();
+        assert_eq!(m.nhfield(), 1);
+        assert_eq!(m.hfield_shape(0), (16, 16));
+        m.hfield_data_mut(0).fill(level);
+        let mut d = Data::new(Arc::new(m));
+        for _ in 0..2000 {
+            let _ = d.step();
+        }
+        let z = d.qpos()[2];
+        let surface = f64::from(level) * 0.5;
+        assert!((z - (surface + 0.1)).abs() < 0.005, "level {level}: ball at {z}, surface at {surface}");
+        assert!(d.qvel()[2].abs() < 1e-3, "at rest");
+    }
+}

@@ -488,6 +488,36 @@ impl Model {
     pub fn joint_body(&self, j: JointId) -> BodyId {
         BodyId(self.jnt_bodyid()[j.0] as usize)
     }
+    /// Number of heightfields.
+    pub fn nhfield(&self) -> usize {
+        self.raw().nhfield as usize
+    }
+    /// Rows and columns of heightfield `h`.
+    ///
+    /// # Panics
+    /// When `h` is out of range.
+    pub fn hfield_shape(&self, h: usize) -> (usize, usize) {
+        assert!(h < self.nhfield(), "heightfield {h} out of range");
+        let m = self.raw();
+        // SAFETY: hfield_nrow/ncol hold nhfield ints (MuJoCo's allocation); h is in range.
+        unsafe { (*m.hfield_nrow.add(h) as usize, *m.hfield_ncol.add(h) as usize) }
+    }
+    /// Elevations of heightfield `h` (row-major, nrow × ncol, each in [0, 1] and scaled by the
+    /// hfield's `size[2]`), writable while the model is not shared — e.g. to generate terrain.
+    ///
+    /// # Panics
+    /// When `h` is out of range.
+    pub fn hfield_data_mut(&mut self, h: usize) -> &mut [f32] {
+        let (rows, cols) = self.hfield_shape(h);
+        let m = self.raw();
+        // SAFETY: hfield_adr[h] is the offset of heightfield h's rows × cols block inside
+        // hfield_data (nhfielddata floats), as MuJoCo lays it out; `&mut self` is the only
+        // reference to the model.
+        unsafe {
+            let adr = *m.hfield_adr.add(h) as usize;
+            raw_slice_mut(m.hfield_data.add(adr), rows * cols)
+        }
+    }
     /// Mass of a body (kg).
     pub fn body_mass(&self, b: BodyId) -> f64 {
         self.body_mass_all()[b.0]
