@@ -4,6 +4,8 @@
 use std::path::Path;
 use std::sync::Once;
 
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::{Error, Result};
@@ -36,6 +38,28 @@ fn plot_err(e: impl std::fmt::Display) -> Error {
     Error::Internal(format!("plotting failed: {e}"))
 }
 
+type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A white 900×520 chart with title, axis labels and a mesh over `x` × `y`.
+fn new_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    title: &str,
+    (x_label, y_label): (&str, &str),
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+) -> Result<Chart<'a, 'b>> {
+    root.fill(&WHITE).map_err(plot_err)?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x, y)
+        .map_err(plot_err)?;
+    chart.configure_mesh().x_desc(x_label).y_desc(y_label).label_style(("sans-serif", 15)).draw().map_err(plot_err)?;
+    Ok(chart)
+}
+
 const COLORS: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
@@ -66,15 +90,7 @@ pub fn histogram_png(path: &Path, title: &str, x_label: &str, series: &[(String,
         .collect();
     let top = counts.iter().flatten().copied().max().unwrap_or(1).max(1) as f64 * 1.1;
     let root = BitMapBackend::new(path, (900, 520)).into_drawing_area();
-    root.fill(&WHITE).map_err(plot_err)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(55)
-        .build_cartesian_2d(0.0..max, 0.0..top)
-        .map_err(plot_err)?;
-    chart.configure_mesh().x_desc(x_label).y_desc("episodes").label_style(("sans-serif", 15)).draw().map_err(plot_err)?;
+    let mut chart = new_chart(&root, title, (x_label, "episodes"), 0.0..max, 0.0..top)?;
     for (k, ((name, _), c)) in series.iter().zip(&counts).enumerate() {
         let color = COLORS[k % COLORS.len()];
         chart
@@ -127,15 +143,7 @@ pub fn lines_png(
     }
     let pad = 0.05 * (y1 - y0);
     let root = BitMapBackend::new(path, (900, 520)).into_drawing_area();
-    root.fill(&WHITE).map_err(plot_err)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
-        .map_err(plot_err)?;
-    chart.configure_mesh().x_desc(x_label).y_desc(y_label).label_style(("sans-serif", 15)).draw().map_err(plot_err)?;
+    let mut chart = new_chart(&root, title, (x_label, y_label), x0..x1, (y0 - pad)..(y1 + pad))?;
     for (k, (name, v)) in series.iter().enumerate() {
         let color = COLORS[k % COLORS.len()];
         if v.iter().any(|p| p.2 > 0.0) {
