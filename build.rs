@@ -22,6 +22,12 @@ fn main() {
     println!("cargo:rerun-if-env-changed=MUJOCO_INCLUDE_DIR");
     println!("cargo:rerun-if-changed={}", header.display());
     println!("cargo:rustc-link-lib=dylib=mujoco");
+    // With the `torch` feature, torch-sys (links = "tch") tells its direct dependents where the
+    // libtorch shared libraries are; bake that folder into the binaries' rpath so `ferrogym`
+    // runs without LD_LIBRARY_PATH.
+    if let Ok(lib) = env::var("DEP_TCH_LIBTORCH_LIB") {
+        println!("cargo:rustc-link-arg=-Wl,-rpath,{lib}");
+    }
 
     let bindings = bindgen::Builder::default()
         .header(header.to_string_lossy())

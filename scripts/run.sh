@@ -6,5 +6,8 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 bash scripts/setup.sh
+# The trainer (cargo feature `torch`, on by default) links the venv's PyTorch: torch-sys asks the
+# venv's python where libtorch is; build.rs bakes that folder into the binary's rpath.
+export VIRTUAL_ENV="$ROOT/.venv" PATH="$ROOT/.venv/bin:$PATH" LIBTORCH_USE_PYTORCH=1
 cargo build --release --quiet
 exec target/release/ferrogym serve "$@"

@@ -12,13 +12,42 @@ use crate::Result;
 /// Tolerance pairs (m, deg) reported, as in paper 001 sections 6–7.
 pub const TOLERANCES: [(f64, f64); 4] = [(0.05, 5.0), (0.04, 4.0), (0.035, 3.5), (0.05, 10.0)];
 
-/// Which actions to take.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Policy {
-    /// All zeros.
-    Zero,
-    /// Uniform within the action bounds.
-    Random,
+/// Something that chooses actions for rows of observations.
+pub trait Actor {
+    /// Writes one action row per observation row (`obs` rows × O → `actions` rows × A).
+    fn act(&mut self, obs: &[f32], actions: &mut [f32]);
+}
+
+/// All-zero actions.
+pub struct ZeroActor;
+
+impl Actor for ZeroActor {
+    fn act(&mut self, _obs: &[f32], actions: &mut [f32]) {
+        actions.fill(0.0);
+    }
+}
+
+/// Uniform actions within the bounds, from a seeded stream.
+pub struct RandomActor {
+    rng: crate::envs::EnvRng,
+    low: Vec<f32>,
+    high: Vec<f32>,
+}
+
+impl RandomActor {
+    /// Uniform within `spec`'s action bounds, seeded.
+    pub fn new(spec: &EnvSpec, seed: u64) -> RandomActor {
+        RandomActor { rng: seeded_rng(seed), low: spec.action.low.clone(), high: spec.action.high.clone() }
+    }
+}
+
+impl Actor for RandomActor {
+    fn act(&mut self, _obs: &[f32], actions: &mut [f32]) {
+        let a = self.low.len();
+        for (j, v) in actions.iter_mut().enumerate() {
+            *v = self.rng.gen_range(self.low[j % a]..=self.high[j % a]);
+        }
+    }
 }
 
 /// One finished episode.
@@ -34,11 +63,13 @@ pub struct EpisodeRecord {
     pub end_reason: String,
     /// Longest time (s) inside each of [`TOLERANCES`]; empty when the env reports no errors.
     pub longest_stretch_s: Vec<f64>,
+    /// The info scalars of the episode's last step, in the spec's order (task metrics such as
+    /// the final distance to the goal).
+    pub final_info: Vec<f32>,
 }
 
 /// Runs `episodes` episodes with `policy` on a batch in next-step autoreset mode and returns them
-/// in the order they finished. `policy_fn` may replace the built-in policies: it maps the
-/// observation rows to action rows.
+/// in the order they finished.
 ///
 /// # Errors
 /// Batch errors.
@@ -46,7 +77,7 @@ pub fn run_episodes(
     batch: &mut Batch,
     episodes: usize,
     seed: u64,
-    policy: Policy,
+    policy: &mut dyn Actor,
     mut progress: impl FnMut(usize),
 ) -> Result<Vec<EpisodeRecord>> {
     let spec: EnvSpec = batch.spec().clone();
@@ -54,16 +85,13 @@ pub fn run_episodes(
     let errs = spec.info_index("position_error_m").zip(spec.info_index("attitude_error_deg"));
     let mut traces: Vec<(Vec<f32>, Vec<f32>)> = vec![(Vec::new(), Vec::new()); n];
     let mut done = Vec::with_capacity(episodes);
-    let mut rng = seeded_rng(seed ^ 0xE7A1);
     let mut actions = vec![0.0f32; n * a];
-    batch.reset(None, Some(seed))?;
+    let mut obs = batch.reset(None, Some(seed))?.obs.clone();
     while done.len() < episodes {
-        if policy == Policy::Random {
-            for (j, v) in actions.iter_mut().enumerate() {
-                *v = rng.gen_range(spec.action.low[j % a]..=spec.action.high[j % a]);
-            }
-        }
+        policy.act(&obs, &mut actions);
         let out = batch.step(&actions)?;
+        let o = obs.len();
+        obs.copy_from_slice(&out.obs[..o]);
         for i in 0..n {
             if out.is_first[i] {
                 traces[i].0.clear();
@@ -89,6 +117,7 @@ pub fn run_episodes(
                     length: out.episode_length[i],
                     end_reason: out.end_reason[i].map(|e| e.describe()).unwrap_or_default(),
                     longest_stretch_s: longest,
+                    final_info: out.info[i * k..(i + 1) * k].to_vec(),
                 });
                 progress(done.len());
             }
@@ -110,6 +139,8 @@ pub struct Summary {
     pub mean_length: f64,
     /// Per tolerance pair of [`TOLERANCES`]: fraction of episodes with a stretch ≥ `hold_s`.
     pub success_rate: Vec<f64>,
+    /// Mean over episodes of each info scalar at the episode's last step.
+    pub final_info_mean: Vec<f64>,
 }
 
 /// Summarises episodes; success needs `hold_s` seconds inside a tolerance.
@@ -125,6 +156,9 @@ pub fn summarize(records: &[EpisodeRecord], hold_s: f64) -> Summary {
         mean_length: records.iter().map(|r| f64::from(r.length)).sum::<f64>() / n,
         success_rate: (0..tol)
             .map(|t| records.iter().filter(|r| r.longest_stretch_s[t] + 1e-9 >= hold_s).count() as f64 / n)
+            .collect(),
+        final_info_mean: (0..records.first().map_or(0, |r| r.final_info.len()))
+            .map(|j| records.iter().map(|r| f64::from(r.final_info[j])).sum::<f64>() / n)
             .collect(),
     }
 }

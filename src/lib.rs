@@ -6,6 +6,7 @@
 #![warn(missing_docs)]
 #![deny(unsafe_op_in_unsafe_fn)]
 
+pub mod agent;
 pub mod assets;
 pub mod batch;
 pub mod control;

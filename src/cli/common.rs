@@ -67,3 +67,81 @@ impl EnvArgs {
         Ok(Batch::new(&ctx, &self.env, &self.config_value()?, self.num_envs, options)?)
     }
 }
+
+/// A policy named on the command line: `zero`, `random`, or a training run folder.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum PolicyChoice {
+    /// All zeros.
+    Zero,
+    /// Uniform within the action bounds.
+    Random,
+    /// The trained policy of a run folder (`ferrogym train --out RUN`).
+    Run(PathBuf),
+}
+
+impl std::str::FromStr for PolicyChoice {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Ok(match s {
+            "zero" => PolicyChoice::Zero,
+            "random" => PolicyChoice::Random,
+            path => PolicyChoice::Run(PathBuf::from(path)),
+        })
+    }
+}
+
+/// True when `path` is a training run folder.
+pub fn is_run_dir(path: &Path) -> bool {
+    path.join("run.json").is_file()
+}
+
+impl EnvArgs {
+    /// When the env argument names a training run folder, switch to that run's env and env
+    /// config (any --set still applies on top) and return the folder.
+    pub fn resolve_run(&mut self) -> anyhow::Result<Option<PathBuf>> {
+        let path = PathBuf::from(&self.env);
+        if !is_run_dir(&path) {
+            return Ok(None);
+        }
+        let info: ferrogym::agent::RunInfo = serde_json::from_str(&std::fs::read_to_string(path.join("run.json"))?)
+            .with_context(|| format!("parsing {}", path.join("run.json").display()))?;
+        self.env = info.env.clone();
+        if self.config.is_none() {
+            let mut sets: Vec<String> = info
+                .env_config
+                .as_object()
+                .map(|m| m.iter().map(|(k, v)| format!("{k}={v}")).collect())
+                .unwrap_or_default();
+            sets.append(&mut self.set);
+            self.set = sets;
+        }
+        Ok(Some(path))
+    }
+}
+
+/// Builds the actor for a policy choice on an env with `spec`.
+pub fn make_actor(choice: &PolicyChoice, spec: &ferrogym::envs::EnvSpec, seed: u64) -> anyhow::Result<Box<dyn ferrogym::eval::Actor>> {
+    match choice {
+        PolicyChoice::Zero => Ok(Box::new(ferrogym::eval::ZeroActor)),
+        PolicyChoice::Random => Ok(Box::new(ferrogym::eval::RandomActor::new(spec, seed))),
+        #[cfg(feature = "torch")]
+        PolicyChoice::Run(dir) => {
+            let (policy, info) = ferrogym::agent::policy::TrainedPolicy::load(dir)?;
+            anyhow::ensure!(
+                info.env == spec.id && policy.obs_dim() == spec.observation.size(),
+                "the policy in {} was trained on {} with {} observations; this env is {} with {}",
+                dir.display(),
+                info.env,
+                policy.obs_dim(),
+                spec.id,
+                spec.observation.size()
+            );
+            Ok(Box::new(policy))
+        }
+        #[cfg(not(feature = "torch"))]
+        PolicyChoice::Run(dir) => anyhow::bail!(
+            "{} is a trained policy, but this ferrogym was built without the `torch` feature",
+            dir.display()
+        ),
+    }
+}

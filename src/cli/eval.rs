@@ -3,35 +3,29 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use clap::{Args, ValueEnum};
+use clap::Args;
 use ferrogym::batch::AutoresetMode;
 use ferrogym::envs::servicer::SUCCESS_HOLD_S;
-use ferrogym::eval::{run_episodes, summarize, Policy, TOLERANCES};
+use ferrogym::eval::{run_episodes, summarize, TOLERANCES};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 
-use super::common::EnvArgs;
-
-/// Which actions to take.
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum PolicyArg {
-    /// All zeros.
-    Zero,
-    /// Uniform within the action bounds.
-    Random,
-}
+use super::common::{make_actor, EnvArgs, PolicyChoice};
 
 /// Arguments of `ferrogym eval`.
 #[derive(Args, Debug)]
 pub struct EvalArgs {
+    /// The env (id, or a training run folder: `ferrogym eval runs/NAME` evaluates that run's
+    /// policy on its env and env config).
     #[command(flatten)]
     pub env: EnvArgs,
     /// Episodes per scenario.
     #[arg(long, default_value_t = 500)]
     pub episodes: usize,
-    /// Policy.
-    #[arg(long, value_enum, default_value_t = PolicyArg::Zero)]
-    pub policy: PolicyArg,
+    /// Policy: zero, random, or a training run folder (default: the run given as the env, else
+    /// zero). Trained policies act deterministically (the Gaussian's mean).
+    #[arg(long)]
+    pub policy: Option<PolicyChoice>,
     /// Scenario presets (repeatable), applied over the config: for servicer-sync baseline,
     /// sync-error, large-target, nav-noise, locked-joint-1 … locked-joint-7, multi-axis, or all.
     #[arg(long = "scenario", default_value = "baseline")]
@@ -79,13 +73,16 @@ fn scenarios(env: &str, names: &[String]) -> anyhow::Result<Vec<(String, serde_j
 }
 
 /// Runs the command.
-pub fn run(args: EvalArgs) -> anyhow::Result<()> {
+pub fn run(mut args: EvalArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.episodes >= 1, "--episodes must be at least 1");
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let policy = match args.policy {
-        PolicyArg::Zero => Policy::Zero,
-        PolicyArg::Random => Policy::Random,
+    let run_dir = args.env.resolve_run()?;
+    let choice = args.policy.clone().or(run_dir.map(PolicyChoice::Run)).unwrap_or(PolicyChoice::Zero);
+    let policy_name = match &choice {
+        PolicyChoice::Zero => "zero".to_string(),
+        PolicyChoice::Random => "random".to_string(),
+        PolicyChoice::Run(p) => p.display().to_string(),
     };
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let base = args.env.config_value()?;
     let mut report = Vec::new();
     let mut stretches = Vec::new();
@@ -107,7 +104,8 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             ProgressStyle::with_template(&format!("{{spinner}} {name:<16} {{bar:40}} {{pos}}/{{len}} episodes  eta {{eta}}"))
                 .expect("valid template"),
         );
-        let records = run_episodes(&mut batch, args.episodes, args.seed, policy, |d| bar.set_position(d as u64))?;
+        let mut actor = make_actor(&choice, batch.spec(), args.seed ^ 0xE7A1)?;
+        let records = run_episodes(&mut batch, args.episodes, args.seed, actor.as_mut(), |d| bar.set_position(d as u64))?;
         bar.finish_and_clear();
         let s = summarize(&records, SUCCESS_HOLD_S);
         print!("{name:<16} {} episodes  return {:>10.2} ± {:<9.2} length {:>7.1}", s.episodes, s.mean_return, s.std_return, s.mean_length);
@@ -115,6 +113,17 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
             print!("  {{{:.1} cm, {} deg}} {:>5.1}%", m * 100.0, d, r * 100.0);
         }
         println!();
+        let metrics: Vec<String> = batch
+            .spec()
+            .info
+            .iter()
+            .zip(&s.final_info_mean)
+            .filter(|(i, _)| !i.reward_term)
+            .map(|(i, v)| format!("{} {v:.4}{}", i.name, if i.unit.is_empty() { String::new() } else { format!(" {}", i.unit) }))
+            .collect();
+        if !metrics.is_empty() {
+            println!("{:<16} at episode end (mean): {}", "", metrics.join(", "));
+        }
         if !s.success_rate.is_empty() {
             stretches.push((name.clone(), records.iter().map(|r| r.longest_stretch_s[0]).collect::<Vec<f64>>()));
         }
@@ -122,7 +131,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     }
     let json_path = args.out.join("eval.json");
     std::fs::write(&json_path, serde_json::to_string_pretty(&json!({
-        "env": args.env.env, "policy": format!("{:?}", args.policy).to_lowercase(), "seed": args.seed,
+        "env": args.env.env, "policy": policy_name, "seed": args.seed,
         "success_hold_s": SUCCESS_HOLD_S, "tolerances_m_deg": TOLERANCES, "scenarios": report,
     }))?)?;
     println!("wrote {}", json_path.display());
@@ -131,7 +140,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         let max = stretches.iter().flat_map(|(_, v)| v.iter().copied()).fold(SUCCESS_HOLD_S * 2.0, f64::max);
         ferrogym::plot::histogram_png(
             &png,
-            &format!("{}: longest stretch within {{5 cm, 5 deg}} per episode ({:?} policy)", args.env.env, args.policy),
+            &format!("{}: longest stretch within {{5 cm, 5 deg}} per episode ({policy_name} policy)", args.env.env),
             "longest consecutive time within tolerance (s)",
             &stretches,
             30,

@@ -7,6 +7,8 @@ pub mod envs;
 pub mod eval;
 pub mod rollout;
 pub mod serve;
+#[cfg(feature = "torch")]
+pub mod train;
 
 use clap::{Parser, Subcommand};
 
@@ -34,6 +36,12 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Env steps/s of a batch beside raw mj_step on the same model and threads (the limit).
     Bench(bench::BenchArgs),
+    /// Train a policy (PPO or A2C on libtorch) against the in-process batch engine.
+    #[cfg(feature = "torch")]
+    Train(train::TrainArgs),
+    /// Plot training sessions side by side: mean ± std of episodic reward, cumulative regret.
+    #[cfg(feature = "torch")]
+    Curves(train::CurvesArgs),
 }
 
 /// Runs the parsed command.
@@ -45,5 +53,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Rollout(args) => rollout::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Eval(args) => eval::run(args),
+        #[cfg(feature = "torch")]
+        Command::Train(args) => train::run(args),
+        #[cfg(feature = "torch")]
+        Command::Curves(args) => train::run_curves(args),
     }
 }

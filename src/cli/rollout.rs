@@ -3,23 +3,12 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use clap::{Args, ValueEnum};
+use clap::Args;
 use ferrogym::batch::AutoresetMode;
-use ferrogym::envs::seeded_rng;
 use ferrogym::npz::NpzWriter;
 use indicatif::{ProgressBar, ProgressStyle};
-use rand::Rng;
 
-use super::common::EnvArgs;
-
-/// Which actions to take.
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum PolicyKind {
-    /// All zeros.
-    Zero,
-    /// Uniform within the action bounds, from a seeded RNG.
-    Random,
-}
+use super::common::{make_actor, EnvArgs, PolicyChoice};
 
 /// Arguments of `ferrogym rollout`.
 #[derive(Args, Debug)]
@@ -29,9 +18,11 @@ pub struct RolloutArgs {
     /// Env steps per env.
     #[arg(long, default_value_t = 500)]
     pub steps: usize,
-    /// Policy.
-    #[arg(long, value_enum, default_value_t = PolicyKind::Random)]
-    pub policy: PolicyKind,
+    /// Policy: zero, random (uniform within the bounds, seeded), or a training run folder
+    /// (its deterministic policy; the env defaults to the run's env and config). Default: the
+    /// run given as the env, else random.
+    #[arg(long)]
+    pub policy: Option<PolicyChoice>,
     /// Seed: env i is seeded with SEED + i; random actions use a stream derived from it.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -45,8 +36,18 @@ pub struct RolloutArgs {
 }
 
 /// Runs the command.
-pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
+pub fn run(mut args: RolloutArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.steps >= 1, "--steps must be at least 1");
+    let run_dir = args.env.resolve_run()?;
+    if let (None, Some(PolicyChoice::Run(dir))) = (&run_dir, &args.policy) {
+        // `rollout ENV --policy RUN`: ENV must be the run's env; take the run's env config.
+        let mut from_run = args.env.clone();
+        from_run.env = dir.display().to_string();
+        from_run.resolve_run()?;
+        anyhow::ensure!(from_run.env == args.env.env, "{} was trained on {}, not {}", dir.display(), from_run.env, args.env.env);
+        args.env = from_run;
+    }
+    let choice = args.policy.clone().or(run_dir.map(PolicyChoice::Run)).unwrap_or(PolicyChoice::Random);
     let mut batch = args.env.batch(args.autoreset)?;
     let spec = batch.spec().clone();
     let (n, o, a, k, t) = (
@@ -63,18 +64,14 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     let (mut has_final, mut final_obs) = (Vec::new(), Vec::new());
     let (mut ep_return, mut ep_length) = (Vec::new(), Vec::new());
     obs.extend_from_slice(&batch.reset(None, Some(args.seed))?.obs);
-    let mut rng = seeded_rng(args.seed ^ 0x5EED_AC71_0000_0001);
+    let mut actor = make_actor(&choice, &spec, args.seed ^ 0x5EED_AC71_0000_0001)?;
     let bar = ProgressBar::new(t as u64).with_style(
         ProgressStyle::with_template("{spinner} rollout {bar:40} {pos}/{len} steps  {per_sec}  eta {eta}")
             .expect("valid template"),
     );
     for step in 0..t {
         let act = &mut actions[step * n * a..(step + 1) * n * a];
-        if let PolicyKind::Random = args.policy {
-            for (j, v) in act.iter_mut().enumerate() {
-                *v = rng.gen_range(spec.action.low[j % a]..=spec.action.high[j % a]);
-            }
-        }
+        actor.act(&obs[obs.len() - n * o..], act);
         let out = batch.step(act)?;
         obs.extend_from_slice(&out.obs);
         rewards.extend_from_slice(&out.reward);

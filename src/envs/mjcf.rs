@@ -147,6 +147,7 @@ impl MjcfEnv {
             control_period_s: model.timestep() * f64::from(config.frame_skip),
             physics_steps_per_step: config.frame_skip,
             max_episode_steps: config.max_episode_steps,
+            reward_max_per_step: None,
         };
         let obs_len = spec.observation.size();
         Ok(MjcfEnv {

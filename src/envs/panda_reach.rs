@@ -291,6 +291,7 @@ impl PandaReachEnv {
             control_period_s: model.timestep() * f64::from(config.frame_skip),
             physics_steps_per_step: config.frame_skip,
             max_episode_steps: config.max_episode_steps,
+            reward_max_per_step: Some(130.0),
         };
         let obs_len = spec.observation.size();
         Ok(PandaReachEnv {

@@ -342,6 +342,7 @@ impl ServicerEnv {
             control_period_s: config.agent_step_s,
             physics_steps_per_step: substeps,
             max_episode_steps: max_steps,
+            reward_max_per_step: None,
         };
         let nv = model.nv();
         Ok(ServicerEnv {

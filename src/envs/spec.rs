@@ -148,6 +148,9 @@ pub struct EnvSpec {
     pub physics_steps_per_step: u32,
     /// Episode length limit in env steps; reaching it truncates the episode.
     pub max_episode_steps: u32,
+    /// The largest reward one step can earn, where the env's reward has one (trainers compute
+    /// regret against `reward_max_per_step × episode length`); `None` when unbounded or unknown.
+    pub reward_max_per_step: Option<f64>,
 }
 
 impl EnvSpec {

@@ -1,0 +1,229 @@
+//! The trainer's hyperparameters: one TOML table (`ferrogym train --config FILE.toml`), every
+//! field optional, defaults per algorithm documented on each field.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Error, Result};
+
+/// Which learning rule.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// Proximal policy optimisation (clipped surrogate), after CleanRL's ppo_continuous_action.
+    Ppo,
+    /// Advantage actor-critic: one full-batch gradient step per rollout, no clipping.
+    A2c,
+}
+
+/// Hidden-layer nonlinearity.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Activation {
+    /// tanh (CleanRL's and paper 001's choice).
+    Tanh,
+    /// max(0, x).
+    Relu,
+}
+
+/// Hyperparameters. Defaults are CleanRL's ppo_continuous_action values (for A2C:
+/// Stable-Baselines3's A2C values) adapted to a vectorised batch; see [`TrainConfig::for_algo`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Learning rule. Default: set by `--algo` (ppo).
+    pub algo: Algo,
+    /// Env steps to train for, summed over envs. Default 200 000.
+    pub total_steps: u64,
+    /// Envs in the training batch. Default 8.
+    pub num_envs: usize,
+    /// Simulation threads for the batch (0: one per core). Default 0.
+    pub threads: usize,
+    /// libtorch intra-op threads (0: one per core). Default 1: libtorch's OpenMP threads
+    /// busy-wait between calls and steal the cores the simulation threads run on (measured:
+    /// 597 vs 1152 env steps/s on 2 cores).
+    pub torch_threads: usize,
+    /// Env steps per env per rollout. Default 256 (PPO), 5 (A2C).
+    pub n_steps: usize,
+    /// Discount γ per env step. Default 0.99.
+    pub gamma: f64,
+    /// GAE λ. Default 0.95 (PPO), 1.0 (A2C).
+    pub gae_lambda: f64,
+    /// Adam learning rate. Default 3e-4 (PPO), 7e-4 (A2C).
+    pub learning_rate: f64,
+    /// Anneal the learning rate linearly to 0 over the run. Default true (PPO), false (A2C).
+    pub anneal_lr: bool,
+    /// PPO epochs over each rollout. Default 10 (A2C: 1, fixed).
+    pub update_epochs: usize,
+    /// PPO minibatches per epoch. Default 32 (A2C: 1, fixed).
+    pub num_minibatches: usize,
+    /// PPO surrogate clip ε. Default 0.2.
+    pub clip_coef: f64,
+    /// Clip the value loss around the rollout's values (by `clip_coef`). Default true.
+    pub clip_vloss: bool,
+    /// Entropy bonus coefficient. Default 0.0.
+    pub ent_coef: f64,
+    /// Value loss coefficient. Default 0.5.
+    pub vf_coef: f64,
+    /// Global gradient-norm clip. Default 0.5.
+    pub max_grad_norm: f64,
+    /// Stop an update's epochs early once approx_kl exceeds this (null: never). Default null.
+    pub target_kl: Option<f64>,
+    /// Normalise advantages per minibatch. Default true (PPO), false (A2C).
+    pub norm_adv: bool,
+    /// Running mean/variance normalisation of observations (saved with the checkpoint), clipped
+    /// to ±`obs_clip`. Default true.
+    pub norm_obs: bool,
+    /// Clip of normalised observations. Default 10.
+    pub obs_clip: f64,
+    /// Scale rewards by the running std of the discounted return (gym's NormalizeReward),
+    /// clipped to ±`reward_clip`. Default true.
+    pub norm_reward: bool,
+    /// Clip of scaled rewards. Default 10.
+    pub reward_clip: f64,
+    /// Hidden layer sizes of the policy (actor) network. Default [64, 64].
+    pub actor_hidden: Vec<usize>,
+    /// Hidden layer sizes of the value (critic) network. Default [64, 64].
+    pub critic_hidden: Vec<usize>,
+    /// Hidden-layer activation. Default tanh.
+    pub activation: Activation,
+    /// One trunk (the actor's hidden layers) feeding both heads instead of two networks.
+    /// Default false.
+    pub shared_trunk: bool,
+    /// Initial log standard deviation of the Gaussian policy (state-independent). Default 0.0.
+    pub init_log_std: f64,
+    /// Checkpoint every this many rollouts (and at the end). Default 10.
+    pub checkpoint_every: usize,
+    /// Episodes averaged for the progress bar's and metrics.csv's mean return. Default 20.
+    pub return_window: usize,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            algo: Algo::Ppo,
+            total_steps: 200_000,
+            num_envs: 8,
+            threads: 0,
+            torch_threads: 1,
+            n_steps: 256,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            learning_rate: 3e-4,
+            anneal_lr: true,
+            update_epochs: 10,
+            num_minibatches: 32,
+            clip_coef: 0.2,
+            clip_vloss: true,
+            ent_coef: 0.0,
+            vf_coef: 0.5,
+            max_grad_norm: 0.5,
+            target_kl: None,
+            norm_adv: true,
+            norm_obs: true,
+            obs_clip: 10.0,
+            norm_reward: true,
+            reward_clip: 10.0,
+            actor_hidden: vec![64, 64],
+            critic_hidden: vec![64, 64],
+            activation: Activation::Tanh,
+            shared_trunk: false,
+            init_log_std: 0.0,
+            checkpoint_every: 10,
+            return_window: 20,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// The defaults of `algo`.
+    pub fn for_algo(algo: Algo) -> TrainConfig {
+        let base = TrainConfig { algo, ..TrainConfig::default() };
+        match algo {
+            Algo::Ppo => base,
+            Algo::A2c => TrainConfig {
+                n_steps: 5,
+                gae_lambda: 1.0,
+                learning_rate: 7e-4,
+                anneal_lr: false,
+                update_epochs: 1,
+                num_minibatches: 1,
+                norm_adv: false,
+                ..base
+            },
+        }
+    }
+
+    /// Parses a TOML table over the defaults of `algo` (a field `algo` in the table wins).
+    ///
+    /// # Errors
+    /// [`Error::InvalidConfig`] for unknown fields, wrong types or values out of range.
+    pub fn from_toml(algo: Algo, text: &str) -> Result<TrainConfig> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| Error::InvalidConfig { env: "trainer".into(), message: format!("{e}") })?;
+        let algo = match table.get("algo") {
+            Some(v) => Algo::deserialize(v.clone()).map_err(|e| Error::InvalidConfig { env: "trainer".into(), message: format!("algo: {e}") })?,
+            None => algo,
+        };
+        let mut merged = toml::Table::try_from(TrainConfig::for_algo(algo)).expect("config serialises");
+        merged.extend(table);
+        let config = TrainConfig::deserialize(toml::Value::Table(merged))
+            .map_err(|e| Error::InvalidConfig { env: "trainer".into(), message: format!("{e}") })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Rollout size: `num_envs × n_steps` samples.
+    pub fn batch_size(&self) -> usize {
+        self.num_envs * self.n_steps
+    }
+
+    /// Samples per gradient step.
+    pub fn minibatch_size(&self) -> usize {
+        match self.algo {
+            Algo::Ppo => self.batch_size() / self.num_minibatches,
+            Algo::A2c => self.batch_size(),
+        }
+    }
+
+    /// Rollouts in the run.
+    pub fn iterations(&self) -> u64 {
+        self.total_steps.div_ceil(self.batch_size() as u64)
+    }
+
+    /// Checks ranges.
+    ///
+    /// # Errors
+    /// [`Error::InvalidConfig`] naming the field.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::InvalidConfig { env: "trainer".into(), message: format!("{m}") });
+        if self.num_envs == 0 || self.n_steps == 0 || self.total_steps == 0 {
+            return bad("num_envs, n_steps and total_steps must be at least 1".into());
+        }
+        if !(0.0..=1.0).contains(&self.gamma) || !(0.0..=1.0).contains(&self.gae_lambda) {
+            return bad("gamma and gae_lambda must lie in [0, 1]".into());
+        }
+        if !(self.learning_rate > 0.0 && self.learning_rate.is_finite()) {
+            return bad(format!("learning_rate must be positive, got {}", self.learning_rate));
+        }
+        if self.algo == Algo::Ppo {
+            if self.update_epochs == 0 || self.num_minibatches == 0 || self.num_minibatches > self.batch_size() {
+                return bad(format!(
+                    "update_epochs ≥ 1 and 1 ≤ num_minibatches ≤ num_envs·n_steps = {} required",
+                    self.batch_size()
+                ));
+            }
+            if !(self.clip_coef > 0.0) {
+                return bad("clip_coef must be positive".into());
+            }
+        }
+        if self.actor_hidden.is_empty() || self.actor_hidden.contains(&0) || self.critic_hidden.contains(&0) {
+            return bad("actor_hidden needs at least one layer and no layer may have 0 units".into());
+        }
+        if !(self.max_grad_norm > 0.0) || !(self.obs_clip > 0.0) || !(self.reward_clip > 0.0) {
+            return bad("max_grad_norm, obs_clip and reward_clip must be positive".into());
+        }
+        if self.checkpoint_every == 0 || self.return_window == 0 {
+            return bad("checkpoint_every and return_window must be at least 1".into());
+        }
+        Ok(())
+    }
+}
