@@ -6,6 +6,7 @@
 //! Terminated (the task ended) and truncated (time limit, or the physics blew up) are kept apart:
 //! learners bootstrap on truncation and not on termination.
 
+pub mod capsule_track;
 pub mod config;
 pub mod mjcf;
 pub mod panda_reach;

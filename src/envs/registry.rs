@@ -20,7 +20,7 @@ pub struct EnvEntry {
     pub make: fn(&EnvContext, &serde_json::Value) -> Result<Box<dyn Env>>,
 }
 
-static REGISTRY: &[EnvEntry] = &[super::mjcf::ENTRY, super::panda_reach::ENTRY, super::servicer::ENTRY];
+static REGISTRY: &[EnvEntry] = &[super::mjcf::ENTRY, super::panda_reach::ENTRY, super::servicer::ENTRY, super::capsule_track::ENTRY];
 
 /// All registered envs.
 pub fn registry() -> &'static [EnvEntry] {

@@ -2,4 +2,6 @@
 //! and electromagnetic coils as point dipoles (field, gradient, force and torque on a magnet).
 
 pub mod coils;
+pub mod hall;
 pub mod rotation;
+pub mod stomach;

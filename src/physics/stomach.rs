@@ -1,0 +1,237 @@
+//! Procedural stomach floors for the capsule env: a heightfield bowl with rugae (the mucosal
+//! folds of the stomach wall), generated from a seed, and the paper's flat glass container.
+//!
+//! Paper 000 trained in 5 ex-vivo porcine stomachs and tested in 12 unseen ones, after a first
+//! phase in a 7 cm × 6 cm glass container slid to 6 positions of the 30 cm × 20 cm workspace
+//! (section III.B, Fig. 3). The real stomachs are not published; these instances are ours, with
+//! every parameter drawn from a documented range (see [`StomachParams`]).
+//!
+//! Heights are metres above the workspace plane (z = [`WORKSPACE_Z_M`] in the coil frame).
+
+use rand::Rng;
+
+use crate::envs::seeded_rng;
+use crate::{Error, Result};
+
+/// Height of the workspace plane above the coils' reference frame (m): the authors' working
+/// plane (models/capsule/README.md).
+pub const WORKSPACE_Z_M: f64 = 0.155;
+/// Workspace half extents (m): 30 cm × 20 cm (paper 000, section III.B).
+pub const WORKSPACE_HALF_M: [f64; 2] = [0.15, 0.10];
+/// The heightfield covers the workspace plus this margin on every side (m), where the stomach
+/// wall rises steeply and keeps the capsule inside.
+pub const MARGIN_M: f64 = 0.03;
+/// Heightfield resolution (m per cell): 5 mm, fine against the 11 mm capsule and the ≥ 15 mm
+/// fold wavelength.
+pub const CELL_M: f64 = 0.005;
+/// Glass container inner size (m): 7 cm × 6 cm (paper 000, section III.B).
+pub const GLASS_BOX_M: [f64; 2] = [0.07, 0.06];
+/// The 6 container positions: a 3 × 2 grid spread uniformly over the workspace (centres, m).
+pub const GLASS_BOX_POSITIONS_M: [[f64; 2]; 6] =
+    [[-0.1, -0.05], [0.0, -0.05], [0.1, -0.05], [-0.1, 0.05], [0.0, 0.05], [0.1, 0.05]];
+
+/// Which floor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StomachId {
+    /// One of the 5 training stomachs.
+    Train(u32),
+    /// One of the 12 unseen test stomachs.
+    Test(u32),
+    /// The glass container at one of its 6 positions.
+    GlassBox(u32),
+}
+
+impl StomachId {
+    /// Parses "train-0".."train-4", "test-0".."test-11" or "glass-box" (with `box_position`).
+    ///
+    /// # Errors
+    /// Unknown names and out-of-range indices, naming the accepted values.
+    pub fn parse(name: &str, box_position: u32) -> Result<StomachId> {
+        let bad = || Error::InvalidConfig {
+            env: "capsule-track".into(),
+            message: format!("stomach must be \"train-0\"…\"train-4\", \"test-0\"…\"test-11\" or \"glass-box\", got {name:?}"),
+        };
+        if name == "glass-box" {
+            if box_position as usize >= GLASS_BOX_POSITIONS_M.len() {
+                return Err(Error::InvalidConfig { env: "capsule-track".into(), message: format!("box_position must be 0…5, got {box_position}") });
+            }
+            return Ok(StomachId::GlassBox(box_position));
+        }
+        let (kind, k) = name.split_once('-').ok_or_else(bad)?;
+        let k: u32 = k.parse().map_err(|_| bad())?;
+        match kind {
+            "train" if k < 5 => Ok(StomachId::Train(k)),
+            "test" if k < 12 => Ok(StomachId::Test(k)),
+            _ => Err(bad()),
+        }
+    }
+
+    /// The generator seed of a stomach (train and test seeds never coincide).
+    pub fn seed(self) -> u64 {
+        match self {
+            StomachId::Train(k) => 0x5708_AC00 + u64::from(k),
+            StomachId::Test(k) => 0x7E57_0000 + u64::from(k),
+            StomachId::GlassBox(k) => 0x61A5_5B00 + u64::from(k),
+        }
+    }
+
+    /// A stable name, e.g. "train-3" or "glass-box-2".
+    pub fn name(self) -> String {
+        match self {
+            StomachId::Train(k) => format!("train-{k}"),
+            StomachId::Test(k) => format!("test-{k}"),
+            StomachId::GlassBox(k) => format!("glass-box-{k}"),
+        }
+    }
+}
+
+/// The drawn parameters of a floor (all ranges are our design, chosen to resemble an opened
+/// porcine stomach lying in a 30 × 20 cm tray: a shallow bowl, folds a few mm high).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StomachParams {
+    /// Bowl depth between centre and workspace border (m): uniform in [0.010, 0.025].
+    pub depth_m: f64,
+    /// Rugae: (amplitude m, wavelength m, direction rad, phase rad). 4–8 folds, amplitude
+    /// uniform in [1, 3] mm, wavelength in [15, 35] mm, direction within ±0.5 rad of the long
+    /// (x) axis — rugae run mostly along the stomach's greater curvature.
+    pub folds: Vec<(f64, f64, f64, f64)>,
+    /// Offset of the bowl's lowest point from the workspace centre (m): uniform in ±2 cm, ±1 cm.
+    pub centre_m: [f64; 2],
+    /// Coulomb friction of capsule on tissue: uniform in [0.2, 0.5] (wet mucosa on silicone);
+    /// glass: 0.15.
+    pub friction: f64,
+    /// Contact time constant (s, MuJoCo solref): uniform in [0.006, 0.02] — softer tissue gives
+    /// more; glass: 0.004.
+    pub contact_timeconst_s: f64,
+    /// Viscous drag on the capsule's translation (N·s/m): uniform in [0.02, 0.08] (mucus);
+    /// glass (dry): 0.01.
+    pub linear_damping: f64,
+    /// Viscous drag on its rotation (N·m·s/rad): uniform in [2e-5, 6e-5]; glass: 1e-5.
+    pub angular_damping: f64,
+}
+
+/// A generated floor.
+#[derive(Clone, Debug)]
+pub struct Stomach {
+    /// Which one.
+    pub id: StomachId,
+    /// Its parameters.
+    pub params: StomachParams,
+    /// Rows (y) of the height grid.
+    pub nrow: usize,
+    /// Columns (x) of the height grid.
+    pub ncol: usize,
+    /// Half extents of the grid (m): workspace + margin.
+    pub half_m: [f64; 2],
+    /// Heights (m above the workspace plane), row-major, row 0 at y = −half_m[1] (MuJoCo's
+    /// heightfield order). Empty for the glass box (flat floor, walls as boxes).
+    pub heights: Vec<f64>,
+    /// Region the capsule starts in and desired trajectories stay in: (centre, half extents), m.
+    pub region: ([f64; 2], [f64; 2]),
+}
+
+impl Stomach {
+    /// Generates the floor `id` (deterministic per id).
+    pub fn generate(id: StomachId) -> Stomach {
+        let mut rng = seeded_rng(id.seed());
+        let half_m = [WORKSPACE_HALF_M[0] + MARGIN_M, WORKSPACE_HALF_M[1] + MARGIN_M];
+        if let StomachId::GlassBox(k) = id {
+            let c = GLASS_BOX_POSITIONS_M[k as usize];
+            let inner = [GLASS_BOX_M[0] / 2.0 - 0.012, GLASS_BOX_M[1] / 2.0 - 0.012];
+            return Stomach {
+                id,
+                params: StomachParams {
+                    depth_m: 0.0,
+                    folds: Vec::new(),
+                    centre_m: c,
+                    friction: 0.15,
+                    contact_timeconst_s: 0.004,
+                    linear_damping: 0.01,
+                    angular_damping: 1e-5,
+                },
+                nrow: 0,
+                ncol: 0,
+                half_m,
+                heights: Vec::new(),
+                region: (c, inner),
+            };
+        }
+        let nfolds = rng.gen_range(4..=8);
+        let params = StomachParams {
+            depth_m: rng.gen_range(0.010..0.025),
+            folds: (0..nfolds)
+                .map(|_| {
+                    (
+                        rng.gen_range(0.001..0.003),
+                        rng.gen_range(0.015..0.035),
+                        rng.gen_range(-0.5..0.5),
+                        rng.gen_range(0.0..std::f64::consts::TAU),
+                    )
+                })
+                .collect(),
+            centre_m: [rng.gen_range(-0.02..0.02), rng.gen_range(-0.01..0.01)],
+            friction: rng.gen_range(0.2..0.5),
+            contact_timeconst_s: rng.gen_range(0.006..0.02),
+            linear_damping: rng.gen_range(0.02..0.08),
+            angular_damping: rng.gen_range(2e-5..6e-5),
+        };
+        let ncol = (2.0 * half_m[0] / CELL_M).round() as usize + 1;
+        let nrow = (2.0 * half_m[1] / CELL_M).round() as usize + 1;
+        let mut heights = Vec::with_capacity(nrow * ncol);
+        for r in 0..nrow {
+            let y = -half_m[1] + 2.0 * half_m[1] * r as f64 / (nrow - 1) as f64;
+            for c in 0..ncol {
+                let x = -half_m[0] + 2.0 * half_m[0] * c as f64 / (ncol - 1) as f64;
+                heights.push(floor_height(&params, x, y));
+            }
+        }
+        let region = ([0.0, 0.0], [WORKSPACE_HALF_M[0] - 0.03, WORKSPACE_HALF_M[1] - 0.025]);
+        Stomach { id, params, nrow, ncol, half_m, heights, region }
+    }
+
+    /// True for the glass container.
+    pub fn is_glass_box(&self) -> bool {
+        matches!(self.id, StomachId::GlassBox(_))
+    }
+
+    /// Height of the floor at (x, y) (m above the workspace plane), bilinear in the grid as
+    /// MuJoCo's heightfield is (0 for the glass box).
+    pub fn height_at(&self, x: f64, y: f64) -> f64 {
+        if self.heights.is_empty() {
+            return 0.0;
+        }
+        let fx = ((x + self.half_m[0]) / (2.0 * self.half_m[0]) * (self.ncol - 1) as f64).clamp(0.0, (self.ncol - 1) as f64);
+        let fy = ((y + self.half_m[1]) / (2.0 * self.half_m[1]) * (self.nrow - 1) as f64).clamp(0.0, (self.nrow - 1) as f64);
+        let (c0, r0) = (fx.floor() as usize, fy.floor() as usize);
+        let (c1, r1) = ((c0 + 1).min(self.ncol - 1), (r0 + 1).min(self.nrow - 1));
+        let (tx, ty) = (fx - c0 as f64, fy - r0 as f64);
+        let h = |r: usize, c: usize| self.heights[r * self.ncol + c];
+        (1.0 - ty) * ((1.0 - tx) * h(r0, c0) + tx * h(r0, c1)) + ty * ((1.0 - tx) * h(r1, c0) + tx * h(r1, c1))
+    }
+
+    /// Highest point of the grid (m).
+    pub fn max_height(&self) -> f64 {
+        self.heights.iter().copied().fold(0.0, f64::max)
+    }
+}
+
+/// Bowl + folds + the wall beyond the workspace.
+fn floor_height(p: &StomachParams, x: f64, y: f64) -> f64 {
+    let (dx, dy) = (x - p.centre_m[0], y - p.centre_m[1]);
+    let rho2 = (dx / WORKSPACE_HALF_M[0]).powi(2) + (dy / WORKSPACE_HALF_M[1]).powi(2);
+    let bowl = p.depth_m * rho2;
+    let folds: f64 = p
+        .folds
+        .iter()
+        .map(|&(a, lambda, dir, phase)| {
+            // A ridge profile: raised half-cosines, valleys flat-ish, across direction `dir`+90°.
+            let s = -dir.sin() * x + dir.cos() * y;
+            a * (0.5 + 0.5 * (std::f64::consts::TAU * s / lambda + phase).cos()).powi(2)
+        })
+        .sum();
+    // Outside the workspace the wall rises 4 cm over the margin.
+    let ox = (x.abs() - WORKSPACE_HALF_M[0]).max(0.0);
+    let oy = (y.abs() - WORKSPACE_HALF_M[1]).max(0.0);
+    let wall = 0.04 * ((ox.max(oy)) / MARGIN_M).powi(2);
+    bowl + folds + wall
+}

@@ -1,0 +1,259 @@
+//! capsule-track against closed forms and the paper's rules: field, force, torque, rest,
+//! attraction and alignment, slew limit and saturation, floors, trajectories, localisation.
+
+mod common;
+
+use ferrogym::envs::capsule_track::{CapsuleTrackConfig, CapsuleTrackEnv, CAPSULE_RADIUS_M};
+use ferrogym::envs::{seeded_rng, Env, EnvContext};
+use ferrogym::physics::coils::{dipole_field, CoilArray};
+use ferrogym::physics::rotation::{dot, norm, sub};
+use ferrogym::physics::stomach::{Stomach, StomachId, GLASS_BOX_POSITIONS_M, WORKSPACE_Z_M};
+
+fn env(config: CapsuleTrackConfig) -> CapsuleTrackEnv {
+    CapsuleTrackEnv::new(&EnvContext::new(common::models_dir()), config).unwrap()
+}
+
+fn glass(k: u32) -> CapsuleTrackConfig {
+    CapsuleTrackConfig { stomach: "glass-box".into(), box_position: k, ..Default::default() }
+}
+
+struct Run {
+    obs: Vec<f32>,
+    info: Vec<f32>,
+    rng: ferrogym::envs::EnvRng,
+}
+
+fn start(e: &mut CapsuleTrackEnv, seed: u64) -> Run {
+    let mut r = Run { obs: vec![0.0; e.spec().observation.size()], info: vec![0.0; e.spec().info.len()], rng: seeded_rng(seed) };
+    e.reset(&mut r.rng, &mut r.obs, &mut r.info).unwrap();
+    r
+}
+
+fn step(e: &mut CapsuleTrackEnv, r: &mut Run, a: &[f32]) -> f32 {
+    e.step(a, &mut r.rng, &mut r.obs, &mut r.info).unwrap().reward
+}
+
+fn info(e: &CapsuleTrackEnv, r: &Run, name: &str) -> f32 {
+    r.info[e.spec().info_index(name).unwrap()]
+}
+
+#[test]
+fn one_coil_is_the_point_dipole_of_its_moment_column() {
+    let coils = CoilArray::paper();
+    let mut i = [0.0; 9];
+    i[4] = 2.5;
+    let p = [0.03, -0.02, WORKSPACE_Z_M];
+    let want = (0..9).fold([0.0; 3], |acc, j| {
+        let b = dipole_field(sub(p, coils.positions[j]), coils.moment(j, &i));
+        [acc[0] + b[0], acc[1] + b[1], acc[2] + b[2]]
+    });
+    // The moment of dipole j for 1 A in coil 4 is column 4 of the 27 × 9 matrix.
+    for j in 0..9 {
+        let m = coils.moment(j, &i);
+        for c in 0..3 {
+            assert!((m[c] - 2.5 * coils.moment_matrix[3 * j + c][4]).abs() < 1e-12);
+        }
+    }
+    let b = coils.field(p, &i);
+    assert!(norm(sub(b, want)) < 1e-15 * norm(want).max(1.0));
+    // The textbook on-axis value for the dominant dipole alone: B = μ0/4π · 2M/z³ straight above it.
+    let above = [coils.positions[4][0], coils.positions[4][1], coils.positions[4][2] + 0.155];
+    let m4 = coils.moment(4, &i);
+    let on_axis = dipole_field(sub(above, coils.positions[4]), [0.0, 0.0, m4[2]]);
+    assert!((on_axis[2] - 1e-7 * 2.0 * m4[2] / 0.155f64.powi(3)).abs() < 1e-12);
+}
+
+#[test]
+fn force_is_the_gradient_of_m_dot_b_and_torque_is_perpendicular_to_m() {
+    let coils = CoilArray::paper();
+    let i = [1.0, -2.0, 3.0, 0.5, 5.0, -4.0, 2.0, -1.0, 0.3];
+    let m = [0.12, -0.08, 0.13];
+    let p = [0.02, 0.04, WORKSPACE_Z_M + 0.01];
+    let (f, tau) = coils.wrench(p, m, &i);
+    let h = 1e-6;
+    for k in 0..3 {
+        let (mut a, mut b) = (p, p);
+        a[k] += h;
+        b[k] -= h;
+        let num = (dot(m, coils.field(a, &i)) - dot(m, coils.field(b, &i))) / (2.0 * h);
+        assert!((f[k] - num).abs() < 1e-6 * norm(f).max(1e-9), "F[{k}] {} vs {num}", f[k]);
+    }
+    assert!(dot(tau, m).abs() < 1e-12 * norm(tau) * norm(m));
+}
+
+#[test]
+fn zero_currents_leave_the_capsule_at_rest_in_the_glass_box() {
+    for k in [0, 5] {
+        let mut e = env(glass(k));
+        let mut r = start(&mut e, 11);
+        let (p0, w0) = e.pose();
+        for _ in 0..25 {
+            step(&mut e, &mut r, &[0.0; 9]);
+        }
+        let (p1, w1) = e.pose();
+        assert!(norm(sub(p1, p0)) < 1e-4, "moved {} m", norm(sub(p1, p0)));
+        assert!(norm(sub(w1, w0)) < 1e-3);
+        assert!(info(&e, &r, "field_T") == 0.0 && info(&e, &r, "force_N") == 0.0);
+        // Resting on the floor at the capsule's radius.
+        assert!((p1[2] - (WORKSPACE_Z_M + CAPSULE_RADIUS_M)).abs() < 5e-4, "z {}", p1[2]);
+    }
+}
+
+#[test]
+fn one_energised_coil_pulls_the_capsule_toward_it_and_turns_it_along_b() {
+    // Glass box 1 is centred at (0, −5 cm), between coil 4 (near the origin) and coil 7.
+    let mut e = env(CapsuleTrackConfig { slew_rate_a_s: 1e6, ..glass(1) });
+    let mut r = start(&mut e, 5);
+    let c = GLASS_BOX_POSITIONS_M[1];
+    e.place([c[0], c[1], WORKSPACE_Z_M + CAPSULE_RADIUS_M], 0.3);
+    let coil = e.coils().positions[4];
+    let mut a = [0.0f32; 9];
+    a[4] = 1.0;
+    let d0 = ((e.pose().0[0] - coil[0]).powi(2) + (e.pose().0[1] - coil[1]).powi(2)).sqrt();
+    let angle = |e: &CapsuleTrackEnv| {
+        let (p, w) = e.pose();
+        let b = e.coils().field(p, &e.currents());
+        (dot(w, b) / norm(b)).clamp(-1.0, 1.0).acos()
+    };
+    step(&mut e, &mut r, &a);
+    let a0 = angle(&e);
+    for _ in 0..15 {
+        step(&mut e, &mut r, &a);
+    }
+    let d1 = ((e.pose().0[0] - coil[0]).powi(2) + (e.pose().0[1] - coil[1]).powi(2)).sqrt();
+    assert!(d1 < d0 - 0.005, "distance to the coil {d0} → {d1} m");
+    assert!(angle(&e) < 0.35, "axis to B: {a0} → {} rad", angle(&e));
+    // Reversing the current reverses B: the capsule turns around to follow it.
+    a[4] = -1.0;
+    for _ in 0..15 {
+        step(&mut e, &mut r, &a);
+    }
+    assert!(angle(&e) < 0.35, "after reversal {} rad", angle(&e));
+}
+
+#[test]
+fn currents_follow_the_slew_limit_and_saturate() {
+    let mut e = env(glass(2));
+    let mut r = start(&mut e, 1);
+    let mut a = [0.0f32; 9];
+    a[0] = 1.0;
+    a[1] = -0.5;
+    a[2] = 3.0; // outside the bounds: clipped to 1
+    for _ in 0..5 {
+        step(&mut e, &mut r, &a); // 1 s at 5 Hz
+    }
+    let i = e.currents();
+    assert!((i[0] - 0.5).abs() < 1e-9 && (i[1] + 0.5).abs() < 1e-9 && (i[2] - 0.5).abs() < 1e-9, "{i:?}");
+    let f = e.spec().observation.fields.iter().find(|f| f.name == "currents").unwrap();
+    assert!((r.obs[f.offset] - 0.1).abs() < 1e-6, "obs holds current / 5 A");
+    for _ in 0..55 {
+        step(&mut e, &mut r, &a); // 12 s in all
+    }
+    let i = e.currents();
+    assert!((i[0] - 5.0).abs() < 1e-9 && (i[1] + 2.5).abs() < 1e-9 && (i[2] - 5.0).abs() < 1e-9, "{i:?}");
+    // At ±5 A the field at the workspace is of the published ~20 mT order.
+    let mut e = env(CapsuleTrackConfig { slew_rate_a_s: 1e6, ..glass(4) });
+    let mut r = start(&mut e, 1);
+    step(&mut e, &mut r, &[1.0; 9]);
+    let b = info(&e, &r, "field_T");
+    assert!(b > 2e-3 && b < 6e-2, "|B| = {b} T");
+}
+
+#[test]
+fn floors_are_deterministic_per_seed_and_differ_between_stomachs() {
+    let a = Stomach::generate(StomachId::Train(0));
+    let b = Stomach::generate(StomachId::Train(0));
+    assert_eq!(a.heights, b.heights);
+    assert_eq!(a.params, b.params);
+    let mut all = Vec::new();
+    for id in (0..5).map(StomachId::Train).chain((0..12).map(StomachId::Test)) {
+        let s = Stomach::generate(id);
+        let p = &s.params;
+        assert!((0.010..0.025).contains(&p.depth_m) && (0.2..0.5).contains(&p.friction), "{p:?}");
+        assert!((4..=8).contains(&p.folds.len()));
+        assert!(s.heights.iter().all(|h| h.is_finite() && *h >= 0.0));
+        all.push(s);
+    }
+    for i in 0..all.len() {
+        for j in i + 1..all.len() {
+            let diff = all[i].heights.iter().zip(&all[j].heights).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            assert!(diff > 1e-3, "{} and {} differ by only {diff} m", all[i].id.name(), all[j].id.name());
+        }
+    }
+    assert!(StomachId::parse("train-5", 0).is_err() && StomachId::parse("test-12", 0).is_err());
+    assert!(StomachId::parse("glass-box", 6).is_err() && StomachId::parse("liver", 0).is_err());
+}
+
+#[test]
+fn the_capsule_rests_on_the_generated_floor_where_the_generator_says_it_is() {
+    // A capsule dropped on the MuJoCo heightfield settles at the generator's height + radius:
+    // checks the heightfield's row/column order and scaling.
+    let mut e = env(CapsuleTrackConfig { stomach: "test-3".into(), ..Default::default() });
+    let mut r = start(&mut e, 2);
+    let mut worst: f64 = 0.0;
+    for &(x, y) in &[(0.0, 0.0), (0.06, -0.04), (-0.08, 0.05), (0.1, 0.06)] {
+        let h = e.stomach().height_at(x, y);
+        e.place([x, y, WORKSPACE_Z_M + h + CAPSULE_RADIUS_M + 0.002], 0.0);
+        step(&mut e, &mut r, &[0.0; 9]);
+        let (p, _) = e.pose();
+        // It may roll a little on a slope; compare with the floor where it is now.
+        let floor = WORKSPACE_Z_M + e.stomach().height_at(p[0], p[1]);
+        worst = worst.max((p[2] - floor - CAPSULE_RADIUS_M).abs());
+    }
+    assert!(worst < 2.5e-3, "capsule centre off the floor by {worst} m");
+}
+
+#[test]
+fn desired_motions_respect_the_paper_limits_and_the_curriculum() {
+    for motion in ["rotation", "translation", "combined"] {
+        let mut e = env(CapsuleTrackConfig { motion: motion.into(), stomach: "train-1".into(), ..Default::default() });
+        let field = |e: &CapsuleTrackEnv, n: &str| e.spec().observation.fields.iter().find(|f| f.name == n).unwrap().offset;
+        let (dp, dv, dw) = (field(&e, "desired_position"), field(&e, "desired_velocity"), field(&e, "desired_axis"));
+        let mut r = start(&mut e, 9);
+        let (p0, w0) = (r.obs[dp..dp + 2].to_vec(), r.obs[dw..dw + 3].to_vec());
+        let mut motions = 0.0f32;
+        let mut rng = seeded_rng(4);
+        for _ in 0..300 {
+            let a: Vec<f32> = (0..9).map(|_| rand::Rng::gen_range(&mut rng, -1.0..1.0)).collect();
+            step(&mut e, &mut r, &a);
+            let v = &r.obs[dv..dv + 2];
+            assert!(v[0].abs() <= 2.3 + 1e-4 && v[1].abs() <= 2.3 + 1e-4, "{v:?}");
+            let (c, h) = e.stomach().region;
+            let p = &r.obs[dp..dp + 2];
+            assert!((p[0] / 100.0 - c[0] as f32).abs() <= h[0] as f32 + 1e-4 && (p[1] / 100.0 - c[1] as f32).abs() <= h[1] as f32 + 1e-4);
+            let w = &r.obs[dw..dw + 3];
+            assert!((w[0] * w[0] + w[1] * w[1] + w[2] * w[2] - 1.0).abs() < 1e-4 && w[2].abs() <= 0.5f32.sin() + 1e-4);
+            match motion {
+                "rotation" => assert!((p[0] - p0[0]).abs() < 1e-4 && (p[1] - p0[1]).abs() < 1e-4),
+                "translation" => assert!(w.iter().zip(&w0).all(|(a, b)| (a - b).abs() < 1e-5)),
+                _ => {}
+            }
+            motions = info(&e, &r, "motion_id");
+        }
+        assert!(motions >= 10.0, "{motion}: only {motions} motions in 60 s");
+        // The reward is eq. 2 in centimetres.
+        let e_p = info(&e, &r, "translational_error_mm");
+        assert!((info(&e, &r, "reward_position") + e_p / 10.0).abs() < 1e-4);
+    }
+}
+
+#[test]
+fn hall_localisation_tracks_the_true_pose_within_millimetres() {
+    let mut e = env(CapsuleTrackConfig { localization: "hall".into(), ..glass(3) });
+    let mut r = start(&mut e, 8);
+    let mut rng = seeded_rng(2);
+    let mut errs = Vec::new();
+    for _ in 0..40 {
+        let a: Vec<f32> = (0..9).map(|_| rand::Rng::gen_range(&mut rng, -1.0..1.0)).collect();
+        step(&mut e, &mut r, &a);
+        errs.push(info(&e, &r, "localization_error_mm"));
+    }
+    let mean = errs.iter().sum::<f32>() / errs.len() as f32;
+    assert!(mean > 0.0 && mean < 3.0, "mean localisation error {mean} mm");
+    // The observation holds the estimate, not the truth.
+    let (p, _) = e.pose();
+    assert!(((r.obs[0] / 100.0) as f64 - p[0]).abs() > 1e-6);
+    let mut exact = env(glass(3));
+    let r2 = start(&mut exact, 8);
+    assert_eq!(info(&exact, &r2, "localization_error_mm"), 0.0);
+}
