@@ -78,6 +78,7 @@ pub fn run_episodes(
     episodes: usize,
     seed: u64,
     policy: &mut dyn Actor,
+    observe: &mut dyn FnMut(&crate::batch::BatchOutput),
     mut progress: impl FnMut(usize),
 ) -> Result<Vec<EpisodeRecord>> {
     let spec: EnvSpec = batch.spec().clone();
@@ -90,6 +91,7 @@ pub fn run_episodes(
     while done.len() < episodes {
         policy.act(&obs, &mut actions);
         let out = batch.step(&actions)?;
+        observe(out);
         let o = obs.len();
         obs.copy_from_slice(&out.obs[..o]);
         for i in 0..n {
@@ -160,5 +162,87 @@ pub fn summarize(records: &[EpisodeRecord], hold_s: f64) -> Summary {
         final_info_mean: (0..records.first().map_or(0, |r| r.final_info.len()))
             .map(|j| records.iter().map(|r| f64::from(r.final_info[j])).sum::<f64>() / n)
             .collect(),
+    }
+}
+
+/// Per-motion tracking errors and a reward map over the workspace, for envs that report
+/// `motion_id`, `translational_error_mm`, `orientational_error_rad`, `x_cm` and `y_cm`
+/// (capsule-track): paper 000's training criterion (mean errors over the last 100 motions) and
+/// its Fig. 5 heatmap (the 30 × 20 cm workspace in 600 cells of 1 cm²).
+pub struct TrackingStats {
+    idx: [usize; 5],
+    current: Vec<Option<(f32, f64, f64, u32)>>,
+    /// Finished motions in order: (mean translational error mm, mean orientational error rad).
+    pub motions: Vec<(f64, f64)>,
+    /// Reward sum and step count per cell, row-major 20 rows (y) × 30 columns (x).
+    pub cells: Vec<(f64, u64)>,
+}
+
+/// Heatmap columns (x, 1 cm each over −15…15 cm).
+pub const HEAT_NX: usize = 30;
+/// Heatmap rows (y, 1 cm each over −10…10 cm).
+pub const HEAT_NY: usize = 20;
+
+impl TrackingStats {
+    /// For an env with the needed info scalars; None otherwise.
+    pub fn for_spec(spec: &EnvSpec, num_envs: usize) -> Option<TrackingStats> {
+        let names = ["motion_id", "translational_error_mm", "orientational_error_rad", "x_cm", "y_cm"];
+        let mut idx = [0; 5];
+        for (k, n) in names.iter().enumerate() {
+            idx[k] = spec.info_index(n)?;
+        }
+        Some(TrackingStats { idx, current: vec![None; num_envs], motions: Vec::new(), cells: vec![(0.0, 0); HEAT_NX * HEAT_NY] })
+    }
+
+    /// Folds in one batch step (next-step autoreset rows).
+    pub fn observe(&mut self, out: &crate::batch::BatchOutput, k: usize) {
+        for i in 0..out.rows {
+            let env = out.env_ids[i] as usize;
+            if out.is_first[i] {
+                self.current[env] = None;
+                continue;
+            }
+            let info = &out.info[i * k..(i + 1) * k];
+            let (m, et, eo, x, y) = (info[self.idx[0]], f64::from(info[self.idx[1]]), f64::from(info[self.idx[2]]), info[self.idx[3]], info[self.idx[4]]);
+            let cx = ((x + 15.0).floor() as i64).clamp(0, HEAT_NX as i64 - 1) as usize;
+            let cy = ((y + 10.0).floor() as i64).clamp(0, HEAT_NY as i64 - 1) as usize;
+            let cell = &mut self.cells[cy * HEAT_NX + cx];
+            cell.0 += f64::from(out.reward[i]);
+            cell.1 += 1;
+            match &mut self.current[env] {
+                Some(cur) if cur.0 == m => {
+                    cur.1 += et;
+                    cur.2 += eo;
+                    cur.3 += 1;
+                }
+                slot => {
+                    if let Some((_, st, so, n)) = slot.take() {
+                        self.motions.push((st / f64::from(n), so / f64::from(n)));
+                    }
+                    *slot = Some((m, et, eo, 1));
+                }
+            }
+            if out.terminated[i] || out.truncated[i] {
+                if let Some((_, st, so, n)) = self.current[env].take() {
+                    self.motions.push((st / f64::from(n), so / f64::from(n)));
+                }
+            }
+        }
+    }
+
+    /// Mean (translational mm, orientational rad) error over the last `n` motions.
+    pub fn last_motions(&self, n: usize) -> (f64, f64, usize) {
+        let tail = &self.motions[self.motions.len().saturating_sub(n)..];
+        let c = tail.len().max(1) as f64;
+        (tail.iter().map(|m| m.0).sum::<f64>() / c, tail.iter().map(|m| m.1).sum::<f64>() / c, tail.len())
+    }
+
+    /// Mean reward per visited cell, normalised to [0, 1] over the visited cells (NaN where
+    /// the capsule never was), as the paper's Fig. 5 colours it.
+    pub fn normalized_heatmap(&self) -> Vec<f64> {
+        let means: Vec<f64> = self.cells.iter().map(|&(s, n)| if n > 0 { s / n as f64 } else { f64::NAN }).collect();
+        let lo = means.iter().copied().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
+        let hi = means.iter().copied().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+        means.iter().map(|v| if v.is_finite() { if hi > lo { (v - lo) / (hi - lo) } else { 1.0 } } else { f64::NAN }).collect()
     }
 }

@@ -168,3 +168,57 @@ pub fn lines_png(
     root.present().map_err(plot_err)?;
     Ok(())
 }
+
+/// A heatmap of `values` (row-major, `ny` rows over `y_range`, `nx` columns over `x_range`;
+/// NaN cells drawn grey) coloured blue (0) → red (1), with a colour bar.
+///
+/// # Errors
+/// No font, or the PNG cannot be written.
+pub fn heatmap_png(
+    path: &Path,
+    title: &str,
+    (x_label, y_label): (&str, &str),
+    (nx, ny): (usize, usize),
+    (x_range, y_range): ((f64, f64), (f64, f64)),
+    values: &[f64],
+) -> Result<()> {
+    register_font()?;
+    let root = BitMapBackend::new(path, (900, 620)).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_err)?;
+    let (main, bar) = root.split_horizontally(800);
+    let mut chart = new_chart(&main, title, (x_label, y_label), x_range.0..x_range.1, y_range.0..y_range.1)?;
+    let (dx, dy) = ((x_range.1 - x_range.0) / nx as f64, (y_range.1 - y_range.0) / ny as f64);
+    let colour = |v: f64| -> RGBColor {
+        if !v.is_finite() {
+            return RGBColor(200, 200, 200);
+        }
+        let v = v.clamp(0.0, 1.0);
+        // blue → cyan → yellow → red
+        let (r, g, b) = if v < 1.0 / 3.0 {
+            (0.0, 3.0 * v, 1.0)
+        } else if v < 2.0 / 3.0 {
+            (3.0 * v - 1.0, 1.0, 2.0 - 3.0 * v)
+        } else {
+            (1.0, 3.0 - 3.0 * v, 0.0)
+        };
+        RGBColor((255.0 * r) as u8, (255.0 * g) as u8, (255.0 * b) as u8)
+    };
+    chart
+        .draw_series((0..ny).flat_map(|r| (0..nx).map(move |c| (r, c))).map(|(r, c)| {
+            let (x0, y0) = (x_range.0 + c as f64 * dx, y_range.0 + r as f64 * dy);
+            Rectangle::new([(x0, y0), (x0 + dx, y0 + dy)], colour(values[r * nx + c]).filled())
+        }))
+        .map_err(plot_err)?;
+    let steps = 50;
+    let h = 520 / steps as i32;
+    for k in 0..steps {
+        let v = 1.0 - k as f64 / (steps - 1) as f64;
+        let y = 50 + k as i32 * h;
+        bar.draw(&Rectangle::new([(20, y), (50, y + h)], colour(v).filled())).map_err(plot_err)?;
+    }
+    for (v, y) in [(1.0, 50), (0.5, 50 + 260), (0.0, 50 + 520)] {
+        bar.draw(&Text::new(format!("{v:.1}"), (55, y - 6), ("sans-serif", 14))).map_err(plot_err)?;
+    }
+    root.present().map_err(plot_err)?;
+    Ok(())
+}

@@ -14,7 +14,7 @@ fn ferrogym(args: &[&str]) -> std::process::Output {
 
 #[test]
 fn every_command_has_help() {
-    for args in [vec!["--help"], vec!["envs", "--help"], vec!["check", "--help"], vec!["rollout", "--help"], vec!["bench", "--help"], vec!["eval", "--help"], vec!["serve", "--help"]] {
+    for args in [vec!["--help"], vec!["envs", "--help"], vec!["check", "--help"], vec!["rollout", "--help"], vec!["bench", "--help"], vec!["eval", "--help"], vec!["serve", "--help"], vec!["train", "--help"], vec!["curves", "--help"]] {
         let out = ferrogym(&args);
         assert!(out.status.success(), "{args:?}");
         let text = String::from_utf8_lossy(&out.stdout);

@@ -195,6 +195,28 @@ impl Trainer {
         Ok(t)
     }
 
+    /// Starts from another run's final policy (weights and observation statistics), e.g. to
+    /// adapt a trained capsule policy to a new stomach.
+    ///
+    /// # Errors
+    /// The run has no policy, or its network's shape differs.
+    pub fn init_from(&mut self, run: &Path) -> Result<()> {
+        let file: super::policy::PolicyFile = read_json(&run.join("policy.json"))?;
+        if &file.net != self.net.spec() {
+            return Err(Error::InvalidArgument(format!(
+                "{} has a network of shape {:?}, this run needs {:?}",
+                run.display(),
+                file.net,
+                self.net.spec()
+            )));
+        }
+        self.net.vs.load(run.join(&file.weights)).map_err(torch_err)?;
+        if let Some(rms) = file.obs_rms {
+            self.obs_rms = rms;
+        }
+        Ok(())
+    }
+
     /// The networks.
     pub fn net(&self) -> &ActorCritic {
         &self.net

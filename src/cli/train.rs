@@ -72,6 +72,10 @@ pub struct TrainArgs {
     /// Report when the mean episodic return first reaches this level (steps and wall time).
     #[arg(long)]
     pub target_return: Option<f64>,
+    /// Start from the final policy of another run (same env and network shape), e.g. a
+    /// capsule policy moving to a new stomach: `--init-from runs/capsule --set stomach=test-0`.
+    #[arg(long)]
+    pub init_from: Option<PathBuf>,
     /// No progress bar (log one line per checkpoint instead).
     #[arg(long)]
     pub quiet: bool,
@@ -225,7 +229,11 @@ fn train_one(args: &TrainArgs, dir: &Path, seed: u64, resume: bool) -> anyhow::R
         info.action_high = spec.action.high.clone();
         info.optimal_episode_return = spec.reward_max_per_step.map(|r| r * f64::from(spec.max_episode_steps));
         write_atomic(&run_json, serde_json::to_string_pretty(&info)?.as_bytes())?;
-        Trainer::new(dir, info, batch)?
+        let mut t = Trainer::new(dir, info, batch)?;
+        if let Some(src) = &args.init_from {
+            t.init_from(src)?;
+        }
+        t
     };
     let info = trainer.info.clone();
     let total = trainer.total_iterations();
@@ -252,7 +260,12 @@ fn train_one(args: &TrainArgs, dir: &Path, seed: u64, resume: bool) -> anyhow::R
         if let (Some(level), None) = (args.target_return, reached) {
             if m.mean_return >= level {
                 reached = Some((m.global_step, m.time_s));
-                bar.println(format!("  seed {seed}: mean return {:.0} ≥ {level} at {} steps, {:.1} s", m.mean_return, m.global_step, m.time_s));
+                let line = format!("  seed {seed}: mean return {:.0} ≥ {level} at {} steps, {:.1} s", m.mean_return, m.global_step, m.time_s);
+                if args.quiet {
+                    eprintln!("{line}");
+                } else {
+                    bar.println(line);
+                }
             }
         }
         bar.set_position(m.global_step);

@@ -1,0 +1,119 @@
+//! `ferrogym train`, `curves`, `eval RUN` and `rollout --policy RUN`, run as real processes on
+//! panda-reach (the in-process batch engine, libtorch on the CPU).
+#![cfg(feature = "torch")]
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+fn ferrogym(args: &[&str]) -> std::process::Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_ferrogym"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run ferrogym");
+    out
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = ferrogym(args);
+    assert!(out.status.success(), "{args:?}: {}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).to_string()
+}
+
+fn rows(path: &Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(path).unwrap().lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect()
+}
+
+const SMALL: &[&str] = &["--num-envs", "4", "--hp", "n_steps=32", "--hp", "num_minibatches=4", "--hp", "update_epochs=2", "--hp", "checkpoint_every=2", "--quiet"];
+
+#[test]
+fn a_run_writes_metrics_checkpoints_and_a_policy_and_resumes_where_it_stopped() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    let r = run.to_str().unwrap();
+    let mut args = vec!["train", "panda-reach", "--out", r, "--total-steps", "384", "--seed", "3"];
+    args.extend_from_slice(SMALL);
+    ok(&args);
+    for f in ["run.json", "metrics.csv", "episodes.csv", "checkpoint.json", "policy.json", "policy.safetensors", "learning_curve.png", "summary.json"] {
+        assert!(run.join(f).is_file(), "{f} missing");
+    }
+    let m = rows(&run.join("metrics.csv"));
+    assert_eq!(m.len(), 3, "384 steps / (4 envs × 32) = 3 rollouts");
+    assert_eq!(m.last().unwrap()[1], "384");
+    let ckpt: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("checkpoint.json")).unwrap()).unwrap();
+    assert_eq!(ckpt["iteration"], 3);
+    assert!(run.join(ckpt["weights"].as_str().unwrap()).is_file());
+    let leftovers: Vec<_> = std::fs::read_dir(&run).unwrap().filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().to_string()).filter(|n| n.contains("tmp") || (n.starts_with("weights-") && n != ckpt["weights"].as_str().unwrap())).collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let split = &summary["time_split_s"];
+    assert!(split["simulation"].as_f64().unwrap() > 0.0 && split["learning"].as_f64().unwrap() > 0.0);
+
+    // Training into a run folder again needs --resume.
+    let again = ferrogym(&args);
+    assert!(!again.status.success() && String::from_utf8_lossy(&again.stderr).contains("--resume"));
+
+    // Resume and extend: iterations continue, nothing is repeated.
+    let mut resume = vec!["train", "panda-reach", "--out", r, "--total-steps", "640", "--resume"];
+    resume.extend_from_slice(SMALL);
+    ok(&resume);
+    let m = rows(&run.join("metrics.csv"));
+    let its: Vec<u64> = m.iter().map(|row| row[0].parse().unwrap()).collect();
+    assert_eq!(its, vec![1, 2, 3, 4, 5]);
+    let steps: Vec<u64> = rows(&run.join("episodes.csv")).iter().map(|row| row[0].parse().unwrap()).collect();
+    assert!(steps.windows(2).all(|w| w[0] <= w[1]), "episodes.csv is in step order");
+
+    // The trained policy evaluates (deterministically) and replays.
+    let eval_dir = tmp.path().join("eval");
+    let e = eval_dir.to_str().unwrap();
+    let a = ok(&["eval", r, "--episodes", "2", "--num-envs", "2", "--threads", "1", "--out", e]);
+    assert!(a.contains("return") && a.contains("distance_m"), "{a}");
+    let first: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(eval_dir.join("eval.json")).unwrap()).unwrap();
+    ok(&["eval", r, "--episodes", "2", "--num-envs", "2", "--threads", "1", "--out", e]);
+    let second: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(eval_dir.join("eval.json")).unwrap()).unwrap();
+    assert_eq!(first["scenarios"][0]["summary"]["mean_return"], second["scenarios"][0]["summary"]["mean_return"]);
+    assert_eq!(first["policy"], r);
+    let npz = tmp.path().join("r.npz");
+    ok(&["rollout", "panda-reach", "--policy", r, "--num-envs", "2", "--steps", "5", "--out", npz.to_str().unwrap()]);
+    assert!(npz.is_file());
+    // A policy cannot be replayed on another env.
+    let wrong = ferrogym(&["rollout", "capsule-track", "--policy", r, "--num-envs", "1", "--steps", "1", "--out", npz.to_str().unwrap()]);
+    assert!(!wrong.status.success());
+}
+
+#[test]
+fn sessions_and_curves_plot_mean_std_and_regret() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("s");
+    let o = out.to_str().unwrap();
+    let mut args = vec!["train", "panda-reach", "--out", o, "--total-steps", "256", "--sessions", "2", "--algo", "a2c"];
+    args.extend_from_slice(&["--num-envs", "4", "--hp", "n_steps=8", "--quiet", "--set", "max_episode_steps=20"]);
+    let text = ok(&args);
+    assert!(out.join("session-0/policy.json").is_file() && out.join("session-1/policy.json").is_file());
+    assert!(out.join("sessions_reward.png").is_file() && out.join("sessions_regret.png").is_file());
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("sessions.json")).unwrap()).unwrap();
+    // Regret: 130 · 20 − return per episode, summed; every return is below the maximum.
+    assert!(report[0]["cumulative_regret_mean"].as_f64().unwrap() > 0.0, "{text}");
+    let run: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("session-1/run.json")).unwrap()).unwrap();
+    assert_eq!(run["seed"], 1);
+    assert_eq!(run["train"]["algo"], "a2c");
+    assert_eq!(run["optimal_episode_return"], 2600.0);
+    assert!(report[0]["final_binned_return_mean"].as_f64().unwrap() < 2600.0);
+    let fig = tmp.path().join("fig");
+    ok(&["curves", &format!("a={o}"), &format!("b={}", out.join("session-0").display()), "--out", fig.to_str().unwrap()]);
+    assert!(fig.join("sessions_reward.png").is_file());
+}
+
+#[test]
+fn bad_trainer_configs_are_rejected_with_the_field_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let r = tmp.path().join("x");
+    for (hp, needle) in [("learning_rate=-1", "learning_rate"), ("no_such_field=1", "no_such_field"), ("num_minibatches=0", "num_minibatches")] {
+        let out = ferrogym(&["train", "panda-reach", "--out", r.to_str().unwrap(), "--hp", hp]);
+        assert!(!out.status.success());
+        assert!(String::from_utf8_lossy(&out.stderr).contains(needle), "{hp}: {}", String::from_utf8_lossy(&out.stderr));
+        assert!(!r.join("run.json").exists(), "nothing written for a bad config");
+    }
+}
