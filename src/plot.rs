@@ -40,6 +40,15 @@ fn plot_err(e: impl std::fmt::Display) -> Error {
 
 type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
+/// Tick label: whole numbers without decimals, small ones with up to 3 significant digits.
+fn tick(v: f64) -> String {
+    if v.abs() >= 100.0 || v == v.round() {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.3}").trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
 /// A white 900×520 chart with title, axis labels and a mesh over `x` × `y`.
 fn new_chart<'a, 'b>(
     root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
@@ -53,10 +62,18 @@ fn new_chart<'a, 'b>(
         .caption(title, ("sans-serif", 22))
         .margin(15)
         .x_label_area_size(45)
-        .y_label_area_size(70)
+        .y_label_area_size(95)
         .build_cartesian_2d(x, y)
         .map_err(plot_err)?;
-    chart.configure_mesh().x_desc(x_label).y_desc(y_label).label_style(("sans-serif", 15)).draw().map_err(plot_err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .x_label_formatter(&|v| tick(*v))
+        .y_label_formatter(&|v| tick(*v))
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(plot_err)?;
     Ok(chart)
 }
 

@@ -5,7 +5,6 @@ mod common;
 
 use ferrogym::envs::capsule_track::{CapsuleTrackConfig, CapsuleTrackEnv, CAPSULE_RADIUS_M};
 use ferrogym::envs::{seeded_rng, Env, EnvContext};
-use ferrogym::physics::coils::{dipole_field, CoilArray};
 use ferrogym::physics::rotation::{dot, norm, sub};
 use ferrogym::physics::stomach::{Stomach, StomachId, GLASS_BOX_POSITIONS_M, WORKSPACE_Z_M};
 
@@ -37,49 +36,8 @@ fn info(e: &CapsuleTrackEnv, r: &Run, name: &str) -> f32 {
     r.info[e.spec().info_index(name).unwrap()]
 }
 
-#[test]
-fn one_coil_is_the_point_dipole_of_its_moment_column() {
-    let coils = CoilArray::paper();
-    let mut i = [0.0; 9];
-    i[4] = 2.5;
-    let p = [0.03, -0.02, WORKSPACE_Z_M];
-    let want = (0..9).fold([0.0; 3], |acc, j| {
-        let b = dipole_field(sub(p, coils.positions[j]), coils.moment(j, &i));
-        [acc[0] + b[0], acc[1] + b[1], acc[2] + b[2]]
-    });
-    // The moment of dipole j for 1 A in coil 4 is column 4 of the 27 × 9 matrix.
-    for j in 0..9 {
-        let m = coils.moment(j, &i);
-        for c in 0..3 {
-            assert!((m[c] - 2.5 * coils.moment_matrix[3 * j + c][4]).abs() < 1e-12);
-        }
-    }
-    let b = coils.field(p, &i);
-    assert!(norm(sub(b, want)) < 1e-15 * norm(want).max(1.0));
-    // The textbook on-axis value for the dominant dipole alone: B = μ0/4π · 2M/z³ straight above it.
-    let above = [coils.positions[4][0], coils.positions[4][1], coils.positions[4][2] + 0.155];
-    let m4 = coils.moment(4, &i);
-    let on_axis = dipole_field(sub(above, coils.positions[4]), [0.0, 0.0, m4[2]]);
-    assert!((on_axis[2] - 1e-7 * 2.0 * m4[2] / 0.155f64.powi(3)).abs() < 1e-12);
-}
-
-#[test]
-fn force_is_the_gradient_of_m_dot_b_and_torque_is_perpendicular_to_m() {
-    let coils = CoilArray::paper();
-    let i = [1.0, -2.0, 3.0, 0.5, 5.0, -4.0, 2.0, -1.0, 0.3];
-    let m = [0.12, -0.08, 0.13];
-    let p = [0.02, 0.04, WORKSPACE_Z_M + 0.01];
-    let (f, tau) = coils.wrench(p, m, &i);
-    let h = 1e-6;
-    for k in 0..3 {
-        let (mut a, mut b) = (p, p);
-        a[k] += h;
-        b[k] -= h;
-        let num = (dot(m, coils.field(a, &i)) - dot(m, coils.field(b, &i))) / (2.0 * h);
-        assert!((f[k] - num).abs() < 1e-6 * norm(f).max(1e-9), "F[{k}] {} vs {num}", f[k]);
-    }
-    assert!(dot(tau, m).abs() < 1e-12 * norm(tau) * norm(m));
-}
+// One coil as a point dipole, the force as the numerical gradient of m·B and the torque ⊥ m
+// are tested in tests/coils.rs; here the env that applies them.
 
 #[test]
 fn zero_currents_leave_the_capsule_at_rest_in_the_glass_box() {

@@ -38,13 +38,13 @@ class Level(BaseCallback):
     def _on_step(self) -> bool:
         for info in self.locals["infos"]:
             if "episode" in info:
-                self.returns.append(info["episode"]["r"])
+                self.returns.append(float(info["episode"]["r"]))
         return True
 
     def _on_rollout_end(self) -> None:
         last = self.returns[-20:]
         if self.reached is None and last and sum(last) / len(last) >= self.level:
-            self.reached = (self.num_timesteps, time.perf_counter() - self.t0)
+            self.reached = (int(self.num_timesteps), time.perf_counter() - self.t0)
 
 
 def run_sb3(args, address):
@@ -75,7 +75,7 @@ def run_sb3(args, address):
     return {"learner": "sb3-ppo over gRPC", "level": args.level,
             "steps_to_level": cb.reached[0] if cb.reached else None,
             "seconds_to_level": cb.reached[1] if cb.reached else None,
-            "steps": model.num_timesteps, "wall_s": wall, "steps_per_s": model.num_timesteps / wall,
+            "steps": int(model.num_timesteps), "wall_s": wall, "steps_per_s": model.num_timesteps / wall,
             "final_mean_return_20": sum(cb.returns[-20:]) / max(1, len(cb.returns[-20:]))}
 
 
