@@ -14,7 +14,7 @@ fn batch(env: &str, config: Value, n: usize, threads: usize, autoreset: Autorese
 }
 
 fn actions(n: usize, a: usize, t: usize) -> Vec<f32> {
-    (0..n * a).map(|k| (((t * 31 + k * 7) % 19) as f32 / 9.0 - 1.0)).collect()
+    (0..n * a).map(|k| ((t * 31 + k * 7) % 19) as f32 / 9.0 - 1.0).collect()
 }
 
 /// (obs, reward, terminated, truncated, info) of every row over `steps`, sync.

@@ -113,6 +113,7 @@ pub fn env_spec(s: &EnvSpec) -> pb::EnvSpec {
         control_period_s: s.control_period_s,
         physics_steps_per_step: s.physics_steps_per_step,
         max_episode_steps: s.max_episode_steps,
+        reward_max_per_step: s.reward_max_per_step,
     }
 }
 

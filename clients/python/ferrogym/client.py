@@ -49,6 +49,8 @@ class Spec:
     reward_terms: list[str]
     control_period_s: float
     max_episode_steps: int
+    #: Largest reward one step can earn (None when the env has no bound).
+    reward_max_per_step: Optional[float]
     observation_fields: list[tuple[str, int, int, str]]
     raw: Any = field(repr=False, default=None)
 
@@ -62,6 +64,7 @@ class Spec:
             reward_terms=[i.name for i in s.info if i.reward_term],
             control_period_s=s.control_period_s,
             max_episode_steps=s.max_episode_steps,
+            reward_max_per_step=s.reward_max_per_step if s.HasField("reward_max_per_step") else None,
             observation_fields=[(f.name, f.offset, f.len, f.doc) for f in s.observation.fields],
             raw=s,
         )

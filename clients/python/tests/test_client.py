@@ -18,6 +18,8 @@ def test_server_info_and_env_list(client):
     assert panda.spec.observation_space.shape == (14,)
     assert panda.spec.action_space.shape == (7,)
     assert panda.spec.reward_terms == ["reward_tanh", "reward_bonus"]
+    assert panda.spec.reward_max_per_step == 130.0  # eq. 13's maximum: 30 + 100
+    assert envs["mjcf"].spec.reward_max_per_step is None
     fields = {f["name"]: f for f in panda.config}
     assert fields["gravity_compensation"]["default"] is True
     assert fields["frame_skip"]["default"] == 50 and fields["frame_skip"]["doc"]

@@ -80,7 +80,7 @@ class InfoSpec(_message.Message):
     def __init__(self, name: _Optional[str] = ..., doc: _Optional[str] = ..., unit: _Optional[str] = ..., reward_term: _Optional[bool] = ...) -> None: ...
 
 class EnvSpec(_message.Message):
-    __slots__ = ("env_id", "observation", "action", "info", "control_period_s", "physics_steps_per_step", "max_episode_steps")
+    __slots__ = ("env_id", "observation", "action", "info", "control_period_s", "physics_steps_per_step", "max_episode_steps", "reward_max_per_step")
     ENV_ID_FIELD_NUMBER: _ClassVar[int]
     OBSERVATION_FIELD_NUMBER: _ClassVar[int]
     ACTION_FIELD_NUMBER: _ClassVar[int]
@@ -88,6 +88,7 @@ class EnvSpec(_message.Message):
     CONTROL_PERIOD_S_FIELD_NUMBER: _ClassVar[int]
     PHYSICS_STEPS_PER_STEP_FIELD_NUMBER: _ClassVar[int]
     MAX_EPISODE_STEPS_FIELD_NUMBER: _ClassVar[int]
+    REWARD_MAX_PER_STEP_FIELD_NUMBER: _ClassVar[int]
     env_id: str
     observation: TensorSpec
     action: TensorSpec
@@ -95,7 +96,8 @@ class EnvSpec(_message.Message):
     control_period_s: float
     physics_steps_per_step: int
     max_episode_steps: int
-    def __init__(self, env_id: _Optional[str] = ..., observation: _Optional[_Union[TensorSpec, _Mapping]] = ..., action: _Optional[_Union[TensorSpec, _Mapping]] = ..., info: _Optional[_Iterable[_Union[InfoSpec, _Mapping]]] = ..., control_period_s: _Optional[float] = ..., physics_steps_per_step: _Optional[int] = ..., max_episode_steps: _Optional[int] = ...) -> None: ...
+    reward_max_per_step: float
+    def __init__(self, env_id: _Optional[str] = ..., observation: _Optional[_Union[TensorSpec, _Mapping]] = ..., action: _Optional[_Union[TensorSpec, _Mapping]] = ..., info: _Optional[_Iterable[_Union[InfoSpec, _Mapping]]] = ..., control_period_s: _Optional[float] = ..., physics_steps_per_step: _Optional[int] = ..., max_episode_steps: _Optional[int] = ..., reward_max_per_step: _Optional[float] = ...) -> None: ...
 
 class ConfigField(_message.Message):
     __slots__ = ("name", "type_name", "default_json", "unit", "doc")
