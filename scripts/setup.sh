@@ -9,7 +9,8 @@ cd "$ROOT"
 log() { echo "[setup] $*" >&2; }
 
 # --- Debian packages ------------------------------------------------------------------------
-APT_PACKAGES=(libmujoco-dev libmujoco-samples libclang-dev protobuf-compiler pkg-config ca-certificates fonts-dejavu-core)
+# g++: torch-sys compiles its C++ wrapper around libtorch (the trainer, cargo feature `torch`).
+APT_PACKAGES=(libmujoco-dev libmujoco-samples libclang-dev protobuf-compiler pkg-config ca-certificates fonts-dejavu-core g++)
 if ! python3 -c 'import venv, ensurepip' >/dev/null 2>&1; then
   APT_PACKAGES+=(python3 python3-venv python3-pip)
 fi
