@@ -265,7 +265,6 @@ impl Trainer {
             cfg.learning_rate
         };
         self.opt.set_lr(lr);
-        let (lo, hi) = (Tensor::from_slice(&spec.action.low), Tensor::from_slice(&spec.action.high));
 
         let mut b_obs = Vec::with_capacity(len * o);
         let mut b_act = Vec::with_capacity(len * a);
@@ -282,8 +281,9 @@ impl Trainer {
                 let logp = gaussian_log_prob(&act, &mean, &log_std);
                 (to_vec(&act), to_vec(&logp), to_vec(&value))
             });
-            let clipped = to_vec(&tensor2(&act, n, a).clamp_tensor(Some(&lo), Some(&hi)));
-            actions.copy_from_slice(&clipped);
+            for (j, (dst, x)) in actions.iter_mut().zip(&act).enumerate() {
+                *dst = x.clamp(spec.action.low[j % a], spec.action.high[j % a]);
+            }
             self.timings[2] += t0.elapsed().as_secs_f64();
             let t1 = Instant::now();
             let out = self.batch.step(&actions)?;

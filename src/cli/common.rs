@@ -68,6 +68,11 @@ impl EnvArgs {
     }
 }
 
+/// A config (a JSON table) as `--set KEY=VALUE` entries (values in JSON, as `--set` parses them).
+pub fn config_as_sets(config: &serde_json::Value) -> Vec<String> {
+    config.as_object().map(|m| m.iter().map(|(k, v)| format!("{k}={v}")).collect()).unwrap_or_default()
+}
+
 /// A policy named on the command line: `zero`, `random`, or a training run folder.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum PolicyChoice {
@@ -107,11 +112,7 @@ impl EnvArgs {
             .with_context(|| format!("parsing {}", path.join("run.json").display()))?;
         self.env = info.env.clone();
         if self.config.is_none() {
-            let mut sets: Vec<String> = info
-                .env_config
-                .as_object()
-                .map(|m| m.iter().map(|(k, v)| format!("{k}={v}")).collect())
-                .unwrap_or_default();
+            let mut sets = config_as_sets(&info.env_config);
             sets.append(&mut self.set);
             self.set = sets;
         }

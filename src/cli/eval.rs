@@ -10,7 +10,7 @@ use ferrogym::eval::{run_episodes, summarize, TrackingStats, HEAT_NX, HEAT_NY, T
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 
-use super::common::{make_actor, EnvArgs, PolicyChoice};
+use super::common::{config_as_sets, make_actor, EnvArgs, PolicyChoice};
 
 /// Arguments of `ferrogym eval`.
 #[derive(Args, Debug)]
@@ -55,7 +55,7 @@ fn evaluate(
 ) -> anyhow::Result<(Vec<ferrogym::eval::EpisodeRecord>, Option<TrackingStats>, ferrogym::envs::EnvSpec, Vec<(u64, f64)>)> {
     let mut env_args = env_args.clone();
     env_args.config = None;
-    env_args.set = config.as_object().expect("configs are maps").iter().map(|(k, v)| format!("{k}={v}")).collect();
+    env_args.set = config_as_sets(config);
     let mut batch = env_args.batch(AutoresetMode::NextStep)?;
     let spec = batch.spec().clone();
     let k = spec.info.len();

@@ -14,7 +14,7 @@ use ferrogym::batch::AutoresetMode;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 
-use super::common::EnvArgs;
+use super::common::{config_as_sets, EnvArgs};
 
 /// Learning rule.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -129,7 +129,7 @@ fn make_batch(info: &RunInfo, models_dir: &Path) -> anyhow::Result<ferrogym::bat
     let env_args = EnvArgs {
         env: info.env.clone(),
         config: None,
-        set: info.env_config.as_object().map(|m| m.iter().map(|(k, v)| format!("{k}={v}")).collect()).unwrap_or_default(),
+        set: config_as_sets(&info.env_config),
         models_dir: models_dir.to_path_buf(),
         num_envs: info.train.num_envs,
         threads: info.train.threads,

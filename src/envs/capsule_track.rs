@@ -472,30 +472,19 @@ impl CapsuleTrackEnv {
                 duration = duration.min((room / v[k].abs()).max(0.0));
             }
         }
-        // Keep the desired axis within ±max_tilt of horizontal.
-        let probe = Motion { start_p, start_w, v, omega, duration, elapsed: 0.0 };
-        let tilt_ok = |m: &Motion, t: f64| m.axis(t)[2].abs() <= c.max_tilt_rad.sin() + 1e-12;
-        let mut limit = duration;
-        let mut t = 0.0;
-        while t <= duration {
-            if !tilt_ok(&probe, t) {
-                limit = (t - 0.05).max(0.0);
-                break;
-            }
-            t += 0.05;
-        }
+        // Keep the desired axis within ±max_tilt of horizontal: the time (checked every 50 ms)
+        // until it would leave; reverse the rotation when that is shorter than a motion.
+        let max_z = c.max_tilt_rad.sin() + 1e-12;
+        let tilt_limit = |m: &Motion| {
+            (0..=(duration / 0.05) as usize)
+                .map(|k| k as f64 * 0.05)
+                .find(|&t| m.axis(t)[2].abs() > max_z)
+                .map_or(duration, |t| (t - 0.05).max(0.0))
+        };
+        let mut limit = tilt_limit(&Motion { start_p, start_w, v, omega, duration, elapsed: 0.0 });
         if limit < c.motion_min_s.min(duration) {
             omega = [-omega[0], -omega[1]];
-            let reversed = Motion { omega, ..probe };
-            let mut t = 0.0;
-            limit = duration;
-            while t <= duration {
-                if !tilt_ok(&reversed, t) {
-                    limit = (t - 0.05).max(0.0);
-                    break;
-                }
-                t += 0.05;
-            }
+            limit = tilt_limit(&Motion { start_p, start_w, v, omega, duration, elapsed: 0.0 });
         }
         duration = duration.min(limit).max(1.0 / c.control_hz);
         self.motion = Motion { start_p, start_w, v, omega, duration, elapsed: 0.0 };
@@ -616,8 +605,7 @@ fn apply_wrench(d: &mut Data, capsule: usize, coils: &CoilArray, currents: &[f64
     let axis = [x[0], x[3], x[6]];
     let r: [f64; 9] = std::array::from_fn(|i| x[i]);
     let m = scale(axis, moment);
-    let b = coils.field(p, currents);
-    let (f, tau) = coils.wrench(p, m, currents);
+    let (b, f, tau) = coils.field_and_wrench(p, m, currents);
     let q = d.qvel();
     let v = [q[0], q[1], q[2]];
     let w = mv(r, [q[3], q[4], q[5]]);

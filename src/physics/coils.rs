@@ -126,9 +126,22 @@ impl CoilArray {
 
     /// Force (N) and torque (N·m) on a magnet of moment `m` (A·m²) at `p` (m).
     pub fn wrench(&self, p: V3, m: V3, currents: &[f64]) -> (V3, V3) {
-        let g = self.field_gradient(p, currents);
+        let (_, force, torque) = self.field_and_wrench(p, m, currents);
+        (force, torque)
+    }
+
+    /// The field (T) at `p` with the force (N) and torque (N·m) on a magnet of moment `m`
+    /// there, each dipole's moment computed once.
+    pub fn field_and_wrench(&self, p: V3, m: V3, currents: &[f64]) -> (V3, V3, V3) {
+        let (mut b, mut g) = ([0.0; 3], [0.0; 9]);
+        for (j, r0) in self.positions.iter().enumerate() {
+            let (r, mj) = ([p[0] - r0[0], p[1] - r0[1], p[2] - r0[2]], self.moment(j, currents));
+            let (f, d) = (dipole_field(r, mj), dipole_field_gradient(r, mj));
+            (0..3).for_each(|c| b[c] += f[c]);
+            (0..9).for_each(|k| g[k] += d[k]);
+        }
         let force = std::array::from_fn(|j| (0..3).map(|i| g[3 * i + j] * m[i]).sum());
-        (force, cross(m, self.field(p, currents)))
+        (b, force, cross(m, b))
     }
 
     /// The 6 × n map from currents to (force, torque) on a magnet of moment `m` at `p`: column k
