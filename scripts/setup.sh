@@ -30,7 +30,7 @@ if ! command -v cargo >/dev/null 2>&1; then
   [ -x "$HOME/.cargo/bin/cargo" ] && export PATH="$HOME/.cargo/bin:$PATH"
 fi
 if ! command -v cargo >/dev/null 2>&1; then
-  echo "[setup] error: cargo not found. Install a Rust toolchain (rustup, Rust >= 1.80)." >&2
+  echo "[setup] error: cargo not found. Install a Rust toolchain (rustup, Rust >= 1.89)." >&2
   exit 1
 fi
 

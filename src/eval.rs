@@ -6,7 +6,8 @@ use rand::Rng;
 use serde::Serialize;
 
 use crate::batch::Batch;
-use crate::envs::{seeded_rng, servicer::longest_stretch_s, EnvSpec};
+use crate::envs::{servicer::longest_stretch_s, EnvSpec};
+use crate::rng::seeded_rng;
 use crate::Result;
 
 /// Tolerance pairs (m, deg) reported, as in paper 001 sections 6–7.
@@ -29,7 +30,7 @@ impl Actor for ZeroActor {
 
 /// Uniform actions within the bounds, from a seeded stream.
 pub struct RandomActor {
-    rng: crate::envs::EnvRng,
+    rng: crate::rng::EnvRng,
     low: Vec<f32>,
     high: Vec<f32>,
 }

@@ -18,6 +18,7 @@ pub mod npz;
 pub mod physics;
 pub mod plot;
 pub mod proto;
+pub mod rng;
 pub mod server;
 pub mod sysinfo;
 

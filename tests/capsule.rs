@@ -4,7 +4,8 @@
 mod common;
 
 use ferrogym::envs::capsule_track::{CapsuleTrackConfig, CapsuleTrackEnv, CAPSULE_RADIUS_M};
-use ferrogym::envs::{seeded_rng, Env, EnvContext};
+use ferrogym::envs::{Env, EnvContext};
+use ferrogym::rng::seeded_rng;
 use ferrogym::physics::rotation::{dot, norm, sub};
 use ferrogym::physics::stomach::{Stomach, StomachId, GLASS_BOX_POSITIONS_M, WORKSPACE_Z_M};
 
@@ -19,7 +20,7 @@ fn glass(k: u32) -> CapsuleTrackConfig {
 struct Run {
     obs: Vec<f32>,
     info: Vec<f32>,
-    rng: ferrogym::envs::EnvRng,
+    rng: ferrogym::rng::EnvRng,
 }
 
 fn start(e: &mut CapsuleTrackEnv, seed: u64) -> Run {

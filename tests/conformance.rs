@@ -3,7 +3,8 @@
 
 mod common;
 
-use ferrogym::envs::{registry, seeded_rng, Env, EnvContext};
+use ferrogym::envs::{registry, Env, EnvContext};
+use ferrogym::rng::seeded_rng;
 use rand::Rng;
 
 fn rollout(env: &mut dyn Env, seed: u64, steps: usize) -> Vec<f32> {

@@ -2,7 +2,8 @@
 
 mod common;
 
-use ferrogym::envs::{self, seeded_rng, EndReason, Env, EnvContext};
+use ferrogym::envs::{self, EndReason, Env, EnvContext};
+use ferrogym::rng::seeded_rng;
 use ferrogym::mujoco::Warning;
 use ferrogym::Error;
 use serde_json::json;

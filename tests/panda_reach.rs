@@ -4,7 +4,8 @@ mod common;
 
 use ferrogym::control::GravityCompensation;
 use ferrogym::envs::panda_reach::{PandaReachConfig, PandaReachEnv, TASK1_Q_MEAN, TASK23_Q_MEAN};
-use ferrogym::envs::{seeded_rng, Env, EnvContext};
+use ferrogym::envs::{Env, EnvContext};
+use ferrogym::rng::seeded_rng;
 use ferrogym::mujoco::Data;
 use rand::Rng;
 

@@ -5,7 +5,8 @@ mod common;
 use std::sync::Arc;
 
 use ferrogym::envs::servicer::{longest_stretch_s, ServicerConfig, ServicerEnv, KD_ARM, KP_ARM, SERVICER_XML};
-use ferrogym::envs::{seeded_rng, Env, EnvContext};
+use ferrogym::envs::{Env, EnvContext};
+use ferrogym::rng::seeded_rng;
 use ferrogym::mujoco::{Data, LoadOptions, Model};
 use rand::Rng;
 

@@ -3,7 +3,8 @@
 //! buffers afterwards.
 
 use super::AutoresetMode;
-use crate::envs::{seeded_rng, EndReason, Env, EnvRng};
+use crate::envs::{EndReason, Env};
+use crate::rng::{seeded_rng, EnvRng};
 
 /// Where a slot's episode stands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

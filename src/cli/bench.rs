@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use clap::Args;
 use ferrogym::batch::AutoresetMode;
-use ferrogym::envs::seeded_rng;
+use ferrogym::rng::seeded_rng;
 use ferrogym::mujoco::Data;
 use ferrogym::sysinfo::rss_bytes;
 use rand::Rng;

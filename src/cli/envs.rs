@@ -85,6 +85,9 @@ pub fn run(args: EnvsArgs) -> anyhow::Result<()> {
         for f in schema {
             println!("    {:<20} {:<8} default {:<24} [{}]", f.name, f.type_name, f.default.to_string(), f.unit);
             println!("        {}", f.doc);
+            if !f.choices.is_empty() {
+                println!("        one of: {}", f.choices.join(", "));
+            }
         }
         println!();
     }

@@ -61,9 +61,10 @@ use std::sync::Arc;
 use rand::Rng;
 
 use super::{
-    parse_config, run_controlled_substeps, run_substeps, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvRng,
+    parse_config, run_controlled_substeps, run_substeps, EndReason, Env, EnvConfig, EnvContext, EnvEntry,
     EnvSpec, EpisodeClock, InfoSpec, StepOutcome, TensorSpec,
 };
+use crate::rng::EnvRng;
 use crate::mujoco::{BodyId, Data, Model};
 use crate::physics::coils::{CoilArray, N_COILS};
 use crate::physics::hall::HallArray;

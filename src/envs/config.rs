@@ -22,6 +22,32 @@ pub struct ConfigField {
     pub unit: &'static str,
     /// What the field does.
     pub doc: String,
+    /// The accepted values of an enumerated field (see [`config_enum!`](crate::config_enum)),
+    /// empty for other types.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub choices: Vec<&'static str>,
+}
+
+/// A type a config field may have; tells the schema which values an enumerated type accepts.
+pub trait ConfigType {
+    /// The accepted values (serde's spelling) when the type is an enumeration; empty otherwise.
+    fn choices() -> Vec<&'static str> {
+        Vec::new()
+    }
+}
+
+impl ConfigType for f64 {}
+impl ConfigType for f32 {}
+impl ConfigType for u32 {}
+impl ConfigType for u64 {}
+impl ConfigType for usize {}
+impl ConfigType for i64 {}
+impl ConfigType for bool {}
+impl ConfigType for String {}
+impl<T: ConfigType> ConfigType for Option<T> {
+    fn choices() -> Vec<&'static str> {
+        T::choices()
+    }
 }
 
 /// Implemented by every env config (through [`env_config!`](crate::env_config)).
@@ -108,9 +134,105 @@ macro_rules! env_config {
                             .expect("config defaults are serialisable"),
                         unit: $unit,
                         doc: [$($doc),*].iter().map(|l| l.trim()).collect::<Vec<_>>().join(" "),
+                        choices: <$ty as $crate::envs::ConfigType>::choices(),
                     },
                 )*]
             }
         }
     };
+}
+
+/// Declares an enumerated config value: a serde enum whose variants are spelled as given (serde
+/// then writes the "unknown variant …, expected one of …" error), with `as_str`, `Display` and
+/// [`ConfigType::choices`] for the schema. Written as
+/// `/// doc…` `pub enum Name { /// doc…` `Variant = "spelling", … }`.
+#[macro_export]
+macro_rules! config_enum {
+    (
+        $(#[doc = $edoc:literal])*
+        pub enum $name:ident {
+            $(
+                $(#[doc = $vdoc:literal])*
+                $variant:ident = $spelling:literal,
+            )+
+        }
+    ) => {
+        $(#[doc = $edoc])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+        pub enum $name {
+            $(
+                $(#[doc = $vdoc])*
+                #[serde(rename = $spelling)]
+                $variant,
+            )+
+        }
+
+        impl $name {
+            /// Every value, in declaration order.
+            pub const ALL: &'static [$name] = &[$($name::$variant),+];
+
+            /// The value's spelling in configs.
+            pub fn as_str(self) -> &'static str {
+                match self {
+                    $($name::$variant => $spelling,)+
+                }
+            }
+        }
+
+        impl std::fmt::Display for $name {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.as_str())
+            }
+        }
+
+        impl $crate::envs::ConfigType for $name {
+            fn choices() -> Vec<&'static str> {
+                vec![$($spelling),+]
+            }
+        }
+    };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    crate::config_enum! {
+        /// A test enum.
+        pub enum Colour {
+            /// Red.
+            Red = "red",
+            /// Light blue.
+            LightBlue = "light-blue",
+        }
+    }
+
+    crate::env_config! {
+        /// A test config.
+        pub struct TestConfig {
+            /// A colour.
+            pub colour: Colour = Colour::LightBlue, unit = "none";
+            /// A gain.
+            pub gain: f64 = 1.0, unit = "none";
+        }
+    }
+
+    impl EnvConfig for TestConfig {
+        fn schema() -> Vec<ConfigField> {
+            Self::schema_fields()
+        }
+    }
+
+    #[test]
+    fn enums_parse_by_spelling_and_list_their_choices() {
+        let c: TestConfig = parse_config("t", &serde_json::json!({"colour": "red"})).unwrap();
+        assert_eq!(c.colour, Colour::Red);
+        assert_eq!(Colour::LightBlue.to_string(), "light-blue");
+        let err = parse_config::<TestConfig>("t", &serde_json::json!({"colour": "green"})).unwrap_err().to_string();
+        assert!(err.contains("expected one of") && err.contains("light-blue"), "{err}");
+        let schema = TestConfig::schema();
+        assert_eq!(schema[0].choices, vec!["red", "light-blue"]);
+        assert_eq!(schema[0].default, serde_json::json!("light-blue"));
+        assert!(schema[1].choices.is_empty());
+    }
 }

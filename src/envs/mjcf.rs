@@ -19,8 +19,9 @@ use std::sync::Arc;
 
 use super::{
     parse_config, run_substeps, scale_action, EndReason, Env, EnvConfig, EnvContext, EnvEntry,
-    EnvRng, EnvSpec, EpisodeClock, InfoSpec, StepOutcome, TensorSpec,
+    EnvSpec, EpisodeClock, InfoSpec, StepOutcome, TensorSpec,
 };
+use crate::rng::EnvRng;
 use crate::mujoco::{BodyId, Data, Model};
 use crate::{env_config, Result};
 use rand::Rng;

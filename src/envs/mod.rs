@@ -2,7 +2,7 @@
 //!
 //! An [`Env`] is a spec, a reset and a step. It writes observations and info into buffers the
 //! caller owns (the batch engine's contiguous arrays), so stepping allocates nothing. Randomness
-//! comes only from the [`EnvRng`] the caller passes in, so a seed fixes a trajectory.
+//! comes only from the [`EnvRng`](crate::rng::EnvRng) the caller passes in, so a seed fixes a trajectory.
 //! Terminated (the task ended) and truncated (time limit, or the physics blew up) are kept apart:
 //! learners bootstrap on truncation and not on termination.
 
@@ -14,24 +14,15 @@ pub mod registry;
 pub mod servicer;
 pub mod spec;
 
-pub use config::{parse_config, ConfigField, EnvConfig};
+pub use config::{parse_config, ConfigField, ConfigType, EnvConfig};
 pub use registry::{lookup, make, registry, EnvContext, EnvEntry};
 pub use spec::{EnvSpec, FieldSpec, InfoSpec, TensorSpec};
-
-use rand::SeedableRng;
 
 use std::sync::Arc;
 
 use crate::mujoco::{Data, Model, Warning};
+use crate::rng::EnvRng;
 use crate::Result;
-
-/// The random number generator every env draws from (ChaCha8: fast, portable, reproducible).
-pub type EnvRng = rand_chacha::ChaCha8Rng;
-
-/// The RNG for a seed.
-pub fn seeded_rng(seed: u64) -> EnvRng {
-    EnvRng::seed_from_u64(seed)
-}
 
 /// Why an episode ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

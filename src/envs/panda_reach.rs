@@ -42,8 +42,9 @@ use rand_distr::StandardNormal;
 
 use super::{
     parse_config, run_controlled_substeps, EndReason, Env, EnvConfig, EnvContext, EnvEntry,
-    EnvRng, EnvSpec, EpisodeClock, InfoSpec, StepOutcome, TensorSpec,
+    EnvSpec, EpisodeClock, InfoSpec, StepOutcome, TensorSpec,
 };
+use crate::rng::EnvRng;
 use crate::control::GravityCompensation;
 use crate::mujoco::{BodyId, Data, JointId, Model};
 use crate::{assets, env_config, Error, Result};

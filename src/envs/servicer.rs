@@ -40,9 +40,10 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 
 use super::{
-    parse_config, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvRng, EnvSpec, EpisodeClock, InfoSpec,
+    parse_config, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec, EpisodeClock, InfoSpec,
     StepOutcome, TensorSpec,
 };
+use crate::rng::EnvRng;
 use crate::mujoco::{Data, LoadOptions, Model, SiteId};
 use crate::physics::rotation::{
     add, cross, dot, from_columns, mat_to_quat, mtv, mul3, mv, norm, normalize_or, qconj, qexp, qlog, qmat, qmul, scale,

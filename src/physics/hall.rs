@@ -200,7 +200,7 @@ fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> V3 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envs::seeded_rng;
+    use crate::rng::seeded_rng;
 
     #[test]
     fn noiseless_readings_locate_the_magnet_exactly_and_noisy_ones_within_millimetres() {

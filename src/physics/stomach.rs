@@ -10,7 +10,7 @@
 
 use rand::Rng;
 
-use crate::envs::seeded_rng;
+use crate::rng::seeded_rng;
 use crate::{Error, Result};
 
 /// Height of the workspace plane above the coils' reference frame (m): the authors' working

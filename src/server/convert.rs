@@ -125,6 +125,7 @@ pub fn config_field(f: &ConfigField) -> pb::ConfigField {
         default_json: f.default.to_string(),
         unit: f.unit.to_string(),
         doc: f.doc.clone(),
+        choices: f.choices.iter().map(|c| c.to_string()).collect(),
     }
 }
 
