@@ -1,9 +1,19 @@
 //! ferrogym — a MuJoCo 2.2.2 simulation server for robot reinforcement learning.
 //!
-//! Layers, bottom up: [`mujoco`] (the only `unsafe`: safe bindings over libmujoco), [`envs`] (the
-//! environment contract, the registry and one file per environment). The binary `ferrogym`
-//! (src/main.rs, src/cli/) puts a command line on top.
+//! Layers, bottom up (each imports only from the layers below it):
+//! - [`mujoco`]: the only `unsafe` in the crate (`#![deny(unsafe_code)]` everywhere else): safe
+//!   bindings over libmujoco — [`mujoco::Model`], [`mujoco::Data`], typed ids, warnings.
+//! - [`rng`], [`physics`] (generic rotations), [`control`] (gravity compensation): plain
+//!   building blocks, unit-tested on their own.
+//! - [`envs`]: the environment contract ([`envs::Env`], specs, typed configs), the registry, and
+//!   one file or folder per environment (mjcf, panda-reach, servicer-sync, capsule-track).
+//! - [`batch`]: N envs of one id on a worker pool with contiguous buffers, seeding and autoreset.
+//! - [`eval`] (Monte Carlo evaluation), [`agent`] (the libtorch trainer), [`server`] (gRPC):
+//!   clients of the batch engine. [`npz`] and [`plot`] write rollouts and figures.
+//!
+//! The binary `ferrogym` (src/main.rs, src/cli/) puts a command line on top.
 #![warn(missing_docs)]
+#![deny(unsafe_code)]
 #![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod agent;

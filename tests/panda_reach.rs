@@ -3,7 +3,7 @@
 mod common;
 
 use ferrogym::control::GravityCompensation;
-use ferrogym::envs::panda_reach::{PandaReachConfig, PandaReachEnv, TASK1_Q_MEAN, TASK23_Q_MEAN};
+use ferrogym::envs::panda_reach::{PandaReachConfig, PandaReachEnv, Task, TASK1_Q_MEAN, TASK23_Q_MEAN};
 use ferrogym::envs::{Env, EnvContext};
 use ferrogym::rng::seeded_rng;
 use ferrogym::mujoco::Data;
@@ -26,9 +26,9 @@ fn dist_cm(a: [f64; 3], b_cm: [f64; 3]) -> f64 {
 
 #[test]
 fn mean_initial_poses_reproduce_table_2() {
-    for (task, x_ini) in [("task1", [44.48, 0.00, 10.81]), ("task2", [43.70, -43.64, 31.78]), ("task3", [43.70, -43.64, 31.78])] {
+    for (task, x_ini) in [(Task::Task1, [44.48, 0.00, 10.81]), (Task::Task2, [43.70, -43.64, 31.78]), (Task::Task3, [43.70, -43.64, 31.78])] {
         let mut e = env(PandaReachConfig {
-            task: task.into(),
+            task,
             init_variance_rad2: Some(0.0),
             ..Default::default()
         });
@@ -37,10 +37,10 @@ fn mean_initial_poses_reproduce_table_2() {
         let err = dist_cm(ee, x_ini);
         assert!(err < 1.5, "{task}: end-effector {ee:?} m vs Table 2 {x_ini:?} cm: {err:.2} cm");
     }
-    let mut e = env(PandaReachConfig { task: "task1".into(), init_variance_rad2: Some(0.0), ..Default::default() });
+    let mut e = env(PandaReachConfig { task: Task::Task1, init_variance_rad2: Some(0.0), ..Default::default() });
     reset(&mut e, 0);
     assert_eq!(&e.data().qpos()[..], &TASK1_Q_MEAN[..]);
-    let mut e = env(PandaReachConfig { task: "task2".into(), init_variance_rad2: Some(0.0), ..Default::default() });
+    let mut e = env(PandaReachConfig { task: Task::Task2, init_variance_rad2: Some(0.0), ..Default::default() });
     reset(&mut e, 0);
     assert_eq!(&e.data().qpos()[..], &TASK23_Q_MEAN[..]);
     assert_eq!(e.goal(), [0.40, 0.40, 0.0]);
@@ -48,7 +48,7 @@ fn mean_initial_poses_reproduce_table_2() {
 
 #[test]
 fn initial_pose_spread_matches_table_1_variance() {
-    let mut e = env(PandaReachConfig { task: "task2".into(), ..Default::default() });
+    let mut e = env(PandaReachConfig { task: Task::Task2, ..Default::default() });
     let n = 400;
     let mut sum2 = 0.0;
     for s in 0..n {
@@ -137,7 +137,7 @@ fn reward_at_known_distances_follows_eq_13() {
 
 #[test]
 fn episodes_truncate_at_500_steps_and_observations_stay_in_bounds() {
-    let mut e = env(PandaReachConfig { gravity_compensation: false, append_goal_and_ee: true, task: "random".into(), ..Default::default() });
+    let mut e = env(PandaReachConfig { gravity_compensation: false, append_goal_and_ee: true, task: Task::Random, ..Default::default() });
     let spec = e.spec().clone();
     assert_eq!(spec.observation.size(), 20);
     let mut obs = reset(&mut e, 5);
@@ -152,4 +152,31 @@ fn episodes_truncate_at_500_steps_and_observations_stay_in_bounds() {
         assert!(!o.terminated);
         assert_eq!(o.truncated, t == 500, "step {t}");
     }
+}
+
+#[test]
+fn applied_torques_follow_eq_5_and_6_clipped_to_the_motor_limits() {
+    let limits = [80.0, 80.0, 80.0, 80.0, 80.0, 12.0, 12.0];
+    let action = [0.5f32, -1.0, 1.0, 0.25, -0.5, 1.0, -0.75];
+    // Without compensation (eq. 6): τ = a·τ_max exactly.
+    let mut e = env(PandaReachConfig { gravity_compensation: false, init_variance_rad2: Some(0.0), ..Default::default() });
+    reset(&mut e, 0);
+    let (mut obs, mut info) = (vec![0.0; 14], vec![0.0; 3]);
+    e.step(&action, &mut seeded_rng(0), &mut obs, &mut info).unwrap();
+    for i in 0..7 {
+        assert_eq!(e.last_torque()[i], f64::from(action[i]) * limits[i], "joint {}", i + 1);
+    }
+    // With compensation (eq. 5): τ = clip(Ĝ(q) + a·τ_max), Ĝ at the last substep's pose; a full
+    // positive command on a joint that gravity also loads saturates at the limit.
+    let mut e = env(PandaReachConfig { gravity_compensation: true, init_variance_rad2: Some(0.0), ..Default::default() });
+    reset(&mut e, 0);
+    e.step(&[0.0; 7], &mut seeded_rng(0), &mut obs, &mut info).unwrap();
+    let g0 = e.last_torque();
+    assert!(g0[1].abs() > 1.0, "the shoulder carries the arm's weight: Ĝ₂ = {}", g0[1]);
+    assert!(g0.iter().zip(&limits).all(|(t, l)| t.abs() <= *l));
+    let mut full = [0.0f32; 7];
+    full[1] = g0[1].signum() as f32;
+    reset(&mut e, 0);
+    e.step(&full, &mut seeded_rng(0), &mut obs, &mut info).unwrap();
+    assert_eq!(e.last_torque()[1], 80.0 * g0[1].signum(), "Ĝ₂ + 80 N·m clips to the limit");
 }

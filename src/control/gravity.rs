@@ -7,6 +7,8 @@
 //! so Ĝ is computed from the model at every call, never tabulated. It equals MuJoCo's bias force
 //! `qfrc_bias` at zero velocity (tested), at O(njnt) cost instead of a full RNE pass.
 
+use nalgebra::Vector3;
+
 use crate::mujoco::{Data, JointId, JointKind, Model};
 use crate::{Error, Result};
 
@@ -45,23 +47,15 @@ impl GravityCompensation {
         let com = data.subtree_com();
         let anchor = data.xanchor();
         let axis = data.xaxis();
+        let g = Vector3::new(g[0], g[1], g[2]);
         for (o, &(j, b, hinge)) in out.iter_mut().zip(&self.joints) {
-            let a = &axis[3 * j..3 * j + 3];
-            let f = [mass[b] * g[0], mass[b] * g[1], mass[b] * g[2]];
+            let a = Vector3::from_column_slice(&axis[3 * j..3 * j + 3]);
+            let f = g * mass[b];
             let generalized = if hinge {
-                let r = [
-                    com[3 * b] - anchor[3 * j],
-                    com[3 * b + 1] - anchor[3 * j + 1],
-                    com[3 * b + 2] - anchor[3 * j + 2],
-                ];
-                let torque = [
-                    r[1] * f[2] - r[2] * f[1],
-                    r[2] * f[0] - r[0] * f[2],
-                    r[0] * f[1] - r[1] * f[0],
-                ];
-                a[0] * torque[0] + a[1] * torque[1] + a[2] * torque[2]
+                let r = Vector3::from_column_slice(&com[3 * b..3 * b + 3]) - Vector3::from_column_slice(&anchor[3 * j..3 * j + 3]);
+                a.dot(&r.cross(&f))
             } else {
-                a[0] * f[0] + a[1] * f[1] + a[2] * f[2]
+                a.dot(&f)
             };
             *o = -generalized;
         }

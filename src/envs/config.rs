@@ -228,8 +228,9 @@ mod tests {
         let c: TestConfig = parse_config("t", &serde_json::json!({"colour": "red"})).unwrap();
         assert_eq!(c.colour, Colour::Red);
         assert_eq!(Colour::LightBlue.to_string(), "light-blue");
+        assert_eq!(Colour::ALL, &[Colour::Red, Colour::LightBlue]);
         let err = parse_config::<TestConfig>("t", &serde_json::json!({"colour": "green"})).unwrap_err().to_string();
-        assert!(err.contains("expected one of") && err.contains("light-blue"), "{err}");
+        assert!(err.contains("unknown variant `green`") && err.contains("light-blue"), "{err}");
         let schema = TestConfig::schema();
         assert_eq!(schema[0].choices, vec!["red", "light-blue"]);
         assert_eq!(schema[0].default, serde_json::json!("light-blue"));

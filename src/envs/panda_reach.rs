@@ -62,7 +62,7 @@ env_config! {
     pub struct PandaReachConfig {
         /// Which task: "task1", "task2", "task3" (the paper's Tables 1–2) or "random"
         /// (a reachable goal drawn per episode).
-        pub task: String = "task1".to_string(), unit = "none";
+        pub task: Task = Task::Task1, unit = "none";
         /// Add Ĝ(q) to the policy's torques (eq. 5); false for plain torque control (eq. 6).
         pub gravity_compensation: bool = true, unit = "none";
         /// Append the goal and end-effector positions (6 values, m) to the observation.
@@ -81,7 +81,6 @@ impl EnvConfig for PandaReachConfig {
         Self::schema_fields()
     }
     fn validate(&self) -> std::result::Result<(), String> {
-        Task::parse(&self.task)?;
         if let Some(v) = self.init_variance_rad2 {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
                 return Err(format!("init_variance_rad2 must be in [0, 1] rad², got {v}"));
@@ -97,17 +96,18 @@ impl EnvConfig for PandaReachConfig {
     }
 }
 
-/// The paper's tasks.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Task {
-    /// Table 1–2, Task 1.
-    Task1,
-    /// Table 1–2, Task 2.
-    Task2,
-    /// Table 1–2, Task 3.
-    Task3,
-    /// A reachable goal drawn per episode.
-    Random,
+crate::config_enum! {
+    /// The paper's tasks (Tables 1–2), or a reachable goal drawn per episode.
+    pub enum Task {
+        /// Table 1–2, Task 1.
+        Task1 = "task1",
+        /// Table 1–2, Task 2.
+        Task2 = "task2",
+        /// Table 1–2, Task 3.
+        Task3 = "task3",
+        /// A reachable goal drawn per episode.
+        Random = "random",
+    }
 }
 
 const PI: f64 = std::f64::consts::PI;
@@ -123,15 +123,6 @@ pub const TORQUE_LIMITS: [f64; 7] = [80.0, 80.0, 80.0, 80.0, 80.0, 12.0, 12.0];
 pub const VELOCITY_LIMITS: [f64; 7] = [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61];
 
 impl Task {
-    fn parse(s: &str) -> std::result::Result<Task, String> {
-        match s {
-            "task1" => Ok(Task::Task1),
-            "task2" => Ok(Task::Task2),
-            "task3" => Ok(Task::Task3),
-            "random" => Ok(Task::Random),
-            other => Err(format!("task must be one of task1, task2, task3, random; got {other:?}")),
-        }
-    }
     /// Mean initial pose (rad) and variance (rad²), Table 1.
     pub fn initial_pose(self) -> ([f64; 7], f64) {
         match self {
@@ -248,10 +239,7 @@ impl PandaReachEnv {
     /// # Errors
     /// robosuite not installed, or an invalid config.
     pub fn new(ctx: &EnvContext, config: PandaReachConfig) -> Result<Self> {
-        let task = Task::parse(&config.task).map_err(|message| Error::InvalidConfig {
-            env: "panda-reach".into(),
-            message,
-        })?;
+        let task = config.task;
         let model = load_model(ctx)?;
         let joints: Vec<JointId> = (1..=7)
             .map(|i| model.joint(&format!("joint{i}")))

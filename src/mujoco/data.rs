@@ -114,7 +114,12 @@ impl Data {
         std::array::from_fn(|i| d.warning[i].number)
     }
 
-    fn collect_warnings(&mut self, before: [i32; Warning::ALL.len()], messages_before: u64) -> Warnings {
+    /// Runs `call` (one or more MuJoCo calls on this data) and returns the warnings MuJoCo raised
+    /// during it, adding them to the totals: the one place where warning counters are read.
+    fn watch_warnings(&mut self, call: impl FnOnce(&mut Data)) -> Warnings {
+        let before = self.warning_numbers();
+        let messages_before = thread_warning_messages();
+        call(self);
         let after = self.warning_numbers();
         let mut raised = Warnings::default();
         for (i, w) in Warning::ALL.iter().enumerate() {
@@ -136,12 +141,11 @@ impl Data {
     /// state to the model's reference configuration** — the caller must treat the episode as
     /// ended (ferrogym's envs truncate it with the reason).
     pub fn step(&mut self) -> Warnings {
-        let before = self.warning_numbers();
-        let messages = thread_warning_messages();
-        // SAFETY: model and data are valid and belong together (the data was made from this
-        // model); `&mut self` gives exclusive access to the data; the model is only read.
-        unsafe { sys::mj_step(self.model.as_ptr(), self.raw.as_ptr()) };
-        self.collect_warnings(before, messages)
+        self.watch_warnings(|d| {
+            // SAFETY: model and data are valid and belong together (the data was made from this
+            // model); `&mut self` gives exclusive access to the data; the model is only read.
+            unsafe { sys::mj_step(d.model.as_ptr(), d.raw.as_ptr()) };
+        })
     }
 
     /// First half of a step (`mj_step1`): positions, velocities and everything that depends on
@@ -149,20 +153,18 @@ impl Data {
     /// depend on this state, then call [`Data::step2`]. With the Euler integrator the pair equals
     /// one `mj_step`; MuJoCo falls back to Euler for RK4 models.
     pub fn step1(&mut self) -> Warnings {
-        let before = self.warning_numbers();
-        let messages = thread_warning_messages();
-        // SAFETY: as in `step`.
-        unsafe { sys::mj_step1(self.model.as_ptr(), self.raw.as_ptr()) };
-        self.collect_warnings(before, messages)
+        self.watch_warnings(|d| {
+            // SAFETY: as in `step`.
+            unsafe { sys::mj_step1(d.model.as_ptr(), d.raw.as_ptr()) };
+        })
     }
 
     /// Second half of a step (`mj_step2`): actuation, acceleration, constraints, integration.
     pub fn step2(&mut self) -> Warnings {
-        let before = self.warning_numbers();
-        let messages = thread_warning_messages();
-        // SAFETY: as in `step`.
-        unsafe { sys::mj_step2(self.model.as_ptr(), self.raw.as_ptr()) };
-        self.collect_warnings(before, messages)
+        self.watch_warnings(|d| {
+            // SAFETY: as in `step`.
+            unsafe { sys::mj_step2(d.model.as_ptr(), d.raw.as_ptr()) };
+        })
     }
 
     /// One timestep like `mj_step`, with a controller in the middle: `control` runs after the
@@ -172,10 +174,9 @@ impl Data {
     /// (mj_step1/mj_step2 would fall back to Euler); for Euler and implicit models it is exactly
     /// mj_step1, `control`, mj_step2. Either way it costs what one mj_step costs.
     pub fn step_with_control(&mut self, control: impl FnOnce(&mut Data)) -> Warnings {
-        let before = self.warning_numbers();
-        let messages = thread_warning_messages();
         let rk4 = self.model.raw().opt.integrator as u32 == sys::mjtIntegrator__mjINT_RK4;
-        let (m, d) = (self.model.as_ptr(), self.raw.as_ptr());
+        self.watch_warnings(|data| {
+        let (m, d) = (data.model.as_ptr(), data.raw.as_ptr());
         // SAFETY: as in `step`: model and data belong together, the data is exclusively borrowed
         // and the model only read. For RK4 these are the calls mj_step makes, in its order.
         unsafe {
@@ -187,8 +188,8 @@ impl Data {
                 sys::mj_step1(m, d);
             }
         }
-        control(self);
-        let (m, d) = (self.model.as_ptr(), self.raw.as_ptr());
+        control(data);
+        let (m, d) = (data.model.as_ptr(), data.raw.as_ptr());
         // SAFETY: as above. mj_forwardSkip(.., mjSTAGE_VEL, ..) redoes only the acceleration
         // stage, which reads the controls and applied forces `control` may have changed.
         unsafe {
@@ -200,17 +201,16 @@ impl Data {
                 sys::mj_step2(m, d);
             }
         }
-        self.collect_warnings(before, messages)
+        })
     }
 
     /// Recomputes all derived quantities (positions, velocities, forces) without advancing time
     /// (`mj_forward`). Returns the warnings raised.
     pub fn forward(&mut self) -> Warnings {
-        let before = self.warning_numbers();
-        let messages = thread_warning_messages();
-        // SAFETY: as in `step`.
-        unsafe { sys::mj_forward(self.model.as_ptr(), self.raw.as_ptr()) };
-        self.collect_warnings(before, messages)
+        self.watch_warnings(|d| {
+            // SAFETY: as in `step`.
+            unsafe { sys::mj_forward(d.model.as_ptr(), d.raw.as_ptr()) };
+        })
     }
 
     /// Recomputes body, geom and site poses (xpos, xquat, xmat, xipos, site_xpos, …) from the

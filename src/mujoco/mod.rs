@@ -8,6 +8,9 @@
 //! * [`init`] — called once before anything else (every constructor calls it too): checks the
 //!   library version against the headers and installs error and warning handlers.
 
+// The one place `unsafe` is allowed (the crate root denies it everywhere else).
+#![allow(unsafe_code)]
+
 mod data;
 mod error;
 mod ids;
