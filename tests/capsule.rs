@@ -7,7 +7,7 @@ use ferrogym::envs::capsule_track::{CapsuleTrackConfig, CapsuleTrackEnv, CAPSULE
 use ferrogym::envs::{Env, EnvContext};
 use ferrogym::rng::seeded_rng;
 use ferrogym::physics::rotation::{dot, norm, sub};
-use ferrogym::physics::stomach::{Stomach, StomachId, GLASS_BOX_POSITIONS_M, WORKSPACE_Z_M};
+use ferrogym::envs::capsule_track::stomach::{Stomach, StomachId, GLASS_BOX_POSITIONS_M, WORKSPACE_Z_M};
 
 fn env(config: CapsuleTrackConfig) -> CapsuleTrackEnv {
     CapsuleTrackEnv::new(&EnvContext::new(common::models_dir()), config).unwrap()

@@ -1,6 +1,6 @@
 //! The paper's 9-coil array (models/capsule/) against closed forms and the published magnitudes.
 
-use ferrogym::physics::coils::{dipole_field, CoilArray, N_COILS};
+use ferrogym::envs::capsule_track::coils::{dipole_field, CoilArray, N_COILS};
 use ferrogym::physics::rotation::{dot, norm};
 
 const WORKSPACE: [f64; 3] = [0.0, 0.0, 0.155];

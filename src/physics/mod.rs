@@ -1,7 +1,4 @@
 //! Reusable physics pieces, unit-tested on their own: rotations (quaternions, rotation vectors)
 //! and electromagnetic coils as point dipoles (field, gradient, force and torque on a magnet).
 
-pub mod coils;
-pub mod hall;
 pub mod rotation;
-pub mod stomach;

@@ -15,7 +15,7 @@ use rand::Rng;
 use rand_distr::StandardNormal;
 
 use super::coils::{dipole_field, CoilArray, MU0_OVER_4PI};
-use super::rotation::{norm, sub, V3};
+use crate::physics::rotation::{add, norm, sub, V3};
 use super::stomach::{WORKSPACE_HALF_M, WORKSPACE_Z_M};
 
 /// Sensors per side of the grid.
@@ -69,7 +69,7 @@ impl HallArray {
         self.sensors
             .iter()
             .map(|&s| {
-                let b = super::rotation::add(coils.field(s, currents), dipole_field(sub(s, p), m));
+                let b = add(coils.field(s, currents), dipole_field(sub(s, p), m));
                 let mut noisy = b;
                 for v in &mut noisy {
                     *v += self.noise_t * rng.sample::<f64, _>(StandardNormal);

@@ -56,6 +56,10 @@
 //!
 //! Version history: v0 — first version.
 
+pub mod coils;
+pub mod hall;
+pub mod stomach;
+
 use std::sync::Arc;
 
 use rand::Rng;
@@ -66,10 +70,10 @@ use super::{
 };
 use crate::rng::EnvRng;
 use crate::mujoco::{BodyId, Data, Model};
-use crate::physics::coils::{CoilArray, N_COILS};
-use crate::physics::hall::HallArray;
 use crate::physics::rotation::{add, cross, mv, norm, qexp, qrot, scale, sub, V3};
-use crate::physics::stomach::{Stomach, StomachId, GLASS_BOX_M, WORKSPACE_HALF_M, WORKSPACE_Z_M};
+use coils::{CoilArray, N_COILS};
+use hall::HallArray;
+use stomach::{Stomach, StomachId, GLASS_BOX_M, WORKSPACE_HALF_M, WORKSPACE_Z_M};
 use crate::{env_config, Error, Result};
 
 /// Registry entry.

@@ -79,8 +79,8 @@ impl CoilArray {
     /// The paper's calibrated 9-coil array (models/capsule/, compiled in).
     pub fn paper() -> Self {
         Self::from_tables(
-            include_str!("../../models/capsule/coil_positions_m.txt"),
-            include_str!("../../models/capsule/coil_moment_matrix_Am2_per_A.txt"),
+            include_str!("../../../models/capsule/coil_positions_m.txt"),
+            include_str!("../../../models/capsule/coil_moment_matrix_Am2_per_A.txt"),
         )
         .expect("the committed coil tables are well formed")
     }
