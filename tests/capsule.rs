@@ -3,18 +3,18 @@
 
 mod common;
 
-use ferrogym::envs::capsule_track::{CapsuleTrackConfig, CapsuleTrackEnv, CAPSULE_RADIUS_M};
-use ferrogym::envs::{Env, EnvContext};
+use ferrogym::envs::capsule_track::stomach::{Stomach, StomachId, StomachName, GLASS_BOX_POSITIONS_M, WORKSPACE_Z_M};
+use ferrogym::envs::capsule_track::{CapsuleTrackConfig, CapsuleTrackEnv, Localization, MotionKind, CAPSULE_RADIUS_M};
+use ferrogym::envs::{parse_config, Env, EnvContext};
 use ferrogym::rng::seeded_rng;
-use ferrogym::physics::rotation::{dot, norm, sub};
-use ferrogym::envs::capsule_track::stomach::{Stomach, StomachId, GLASS_BOX_POSITIONS_M, WORKSPACE_Z_M};
+use nalgebra::Vector3;
 
 fn env(config: CapsuleTrackConfig) -> CapsuleTrackEnv {
     CapsuleTrackEnv::new(&EnvContext::new(common::models_dir()), config).unwrap()
 }
 
 fn glass(k: u32) -> CapsuleTrackConfig {
-    CapsuleTrackConfig { stomach: "glass-box".into(), box_position: k, ..Default::default() }
+    CapsuleTrackConfig { stomach: StomachName::GlassBox, box_position: k, ..Default::default() }
 }
 
 struct Run {
@@ -50,8 +50,8 @@ fn zero_currents_leave_the_capsule_at_rest_in_the_glass_box() {
             step(&mut e, &mut r, &[0.0; 9]);
         }
         let (p1, w1) = e.pose();
-        assert!(norm(sub(p1, p0)) < 1e-4, "moved {} m", norm(sub(p1, p0)));
-        assert!(norm(sub(w1, w0)) < 1e-3);
+        assert!((p1 - p0).norm() < 1e-4, "moved {} m", (p1 - p0).norm());
+        assert!((w1 - w0).norm() < 1e-3);
         assert!(info(&e, &r, "field_T") == 0.0 && info(&e, &r, "force_N") == 0.0);
         // Resting on the floor at the capsule's radius.
         assert!((p1[2] - (WORKSPACE_Z_M + CAPSULE_RADIUS_M)).abs() < 5e-4, "z {}", p1[2]);
@@ -64,15 +64,15 @@ fn one_energised_coil_pulls_the_capsule_toward_it_and_turns_it_along_b() {
     let mut e = env(CapsuleTrackConfig { slew_rate_a_s: 1e6, ..glass(1) });
     let mut r = start(&mut e, 5);
     let c = GLASS_BOX_POSITIONS_M[1];
-    e.place([c[0], c[1], WORKSPACE_Z_M + CAPSULE_RADIUS_M], 0.3);
+    e.place(Vector3::new(c[0], c[1], WORKSPACE_Z_M + CAPSULE_RADIUS_M), 0.3);
     let coil = e.coils().positions[4];
     let mut a = [0.0f32; 9];
     a[4] = 1.0;
     let d0 = ((e.pose().0[0] - coil[0]).powi(2) + (e.pose().0[1] - coil[1]).powi(2)).sqrt();
     let angle = |e: &CapsuleTrackEnv| {
         let (p, w) = e.pose();
-        let b = e.coils().field(p, &e.currents());
-        (dot(w, b) / norm(b)).clamp(-1.0, 1.0).acos()
+        let b = e.coils().field(&p, &e.currents());
+        (w.dot(&b) / b.norm()).clamp(-1.0, 1.0).acos()
     };
     step(&mut e, &mut r, &a);
     let a0 = angle(&e);
@@ -139,20 +139,20 @@ fn floors_are_deterministic_per_seed_and_differ_between_stomachs() {
             assert!(diff > 1e-3, "{} and {} differ by only {diff} m", all[i].id.name(), all[j].id.name());
         }
     }
-    assert!(StomachId::parse("train-5", 0).is_err() && StomachId::parse("test-12", 0).is_err());
-    assert!(StomachId::parse("glass-box", 6).is_err() && StomachId::parse("liver", 0).is_err());
+    assert!("train-5".parse::<StomachName>().is_err() && "test-12".parse::<StomachName>().is_err());
+    assert!(StomachName::GlassBox.at(6).is_err() && "liver".parse::<StomachName>().is_err());
 }
 
 #[test]
 fn the_capsule_rests_on_the_generated_floor_where_the_generator_says_it_is() {
     // A capsule dropped on the MuJoCo heightfield settles at the generator's height + radius:
     // checks the heightfield's row/column order and scaling.
-    let mut e = env(CapsuleTrackConfig { stomach: "test-3".into(), ..Default::default() });
+    let mut e = env(CapsuleTrackConfig { stomach: StomachName::Test(3), ..Default::default() });
     let mut r = start(&mut e, 2);
     let mut worst: f64 = 0.0;
     for &(x, y) in &[(0.0, 0.0), (0.06, -0.04), (-0.08, 0.05), (0.1, 0.06)] {
         let h = e.stomach().height_at(x, y);
-        e.place([x, y, WORKSPACE_Z_M + h + CAPSULE_RADIUS_M + 0.002], 0.0);
+        e.place(Vector3::new(x, y, WORKSPACE_Z_M + h + CAPSULE_RADIUS_M + 0.002), 0.0);
         step(&mut e, &mut r, &[0.0; 9]);
         let (p, _) = e.pose();
         // It may roll a little on a slope; compare with the floor where it is now.
@@ -164,8 +164,8 @@ fn the_capsule_rests_on_the_generated_floor_where_the_generator_says_it_is() {
 
 #[test]
 fn desired_motions_respect_the_paper_limits_and_the_curriculum() {
-    for motion in ["rotation", "translation", "combined"] {
-        let mut e = env(CapsuleTrackConfig { motion: motion.into(), stomach: "train-1".into(), ..Default::default() });
+    for &motion in MotionKind::ALL {
+        let mut e = env(CapsuleTrackConfig { motion, stomach: StomachName::Train(1), ..Default::default() });
         let field = |e: &CapsuleTrackEnv, n: &str| e.spec().observation.fields.iter().find(|f| f.name == n).unwrap().offset;
         let (dp, dv, dw) = (field(&e, "desired_position"), field(&e, "desired_velocity"), field(&e, "desired_axis"));
         let mut r = start(&mut e, 9);
@@ -183,9 +183,9 @@ fn desired_motions_respect_the_paper_limits_and_the_curriculum() {
             let w = &r.obs[dw..dw + 3];
             assert!((w[0] * w[0] + w[1] * w[1] + w[2] * w[2] - 1.0).abs() < 1e-4 && w[2].abs() <= 0.5f32.sin() + 1e-4);
             match motion {
-                "rotation" => assert!((p[0] - p0[0]).abs() < 1e-4 && (p[1] - p0[1]).abs() < 1e-4),
-                "translation" => assert!(w.iter().zip(&w0).all(|(a, b)| (a - b).abs() < 1e-5)),
-                _ => {}
+                MotionKind::Rotation => assert!((p[0] - p0[0]).abs() < 1e-4 && (p[1] - p0[1]).abs() < 1e-4),
+                MotionKind::Translation => assert!(w.iter().zip(&w0).all(|(a, b)| (a - b).abs() < 1e-5)),
+                MotionKind::Combined => {}
             }
             motions = info(&e, &r, "motion_id");
         }
@@ -198,7 +198,7 @@ fn desired_motions_respect_the_paper_limits_and_the_curriculum() {
 
 #[test]
 fn hall_localisation_tracks_the_true_pose_within_millimetres() {
-    let mut e = env(CapsuleTrackConfig { localization: "hall".into(), ..glass(3) });
+    let mut e = env(CapsuleTrackConfig { localization: Localization::Hall, ..glass(3) });
     let mut r = start(&mut e, 8);
     let mut rng = seeded_rng(2);
     let mut errs = Vec::new();
@@ -215,4 +215,25 @@ fn hall_localisation_tracks_the_true_pose_within_millimetres() {
     let mut exact = env(glass(3));
     let r2 = start(&mut exact, 8);
     assert_eq!(info(&exact, &r2, "localization_error_mm"), 0.0);
+}
+
+#[test]
+fn enumerated_settings_parse_from_their_names_and_bad_names_fail_in_deserialisation() {
+    let parse = |v: serde_json::Value| parse_config::<CapsuleTrackConfig>("capsule-track", &v);
+    let c = parse(serde_json::json!({"stomach": "test-11", "motion": "rotation", "localization": "hall"})).unwrap();
+    assert_eq!((c.stomach, c.motion, c.localization), (StomachName::Test(11), MotionKind::Rotation, Localization::Hall));
+    let c = parse(serde_json::json!({"stomach": "glass-box", "box_position": 5})).unwrap();
+    assert_eq!(c.stomach.at(c.box_position), Ok(StomachId::GlassBox(5)));
+    for (bad, needle) in [
+        (serde_json::json!({"stomach": "test-12"}), "\"test-0\"…\"test-11\""),
+        (serde_json::json!({"stomach": "glass-box", "box_position": 6}), "box_position must be 0…5"),
+        (serde_json::json!({"motion": "spin"}), "expected one of `rotation`, `translation`, `combined`"),
+        (serde_json::json!({"localization": "gps"}), "unknown variant `gps`, expected `optitrack` or `hall`"),
+    ] {
+        let err = parse(bad).unwrap_err().to_string();
+        assert!(err.contains(needle), "{err}");
+    }
+    // The defaults serialise to the names a config file uses.
+    let v = serde_json::to_value(CapsuleTrackConfig::default()).unwrap();
+    assert_eq!((v["stomach"].as_str(), v["motion"].as_str(), v["localization"].as_str()), (Some("train-0"), Some("combined"), Some("optitrack")));
 }

@@ -6,7 +6,7 @@
 //! **Actuation.** The authors' calibrated coil model (models/capsule/, from their public
 //! repository): 9 point dipoles whose moments are linear in the 9 currents (27 × 9 matrix). The
 //! field at the magnet B(p) = Σ dipole fields; torque m × B and force ∇(m·B) from the analytic
-//! gradient (src/physics/coils.rs), applied to the capsule at **every 2 ms physics substep** from
+//! gradient ([`coils`]), applied to the capsule at **every 2 ms physics substep** from
 //! its current pose (mj_step1 → wrench → mj_step2). Action: 9 commanded currents in [-1, 1] ×
 //! `max_current_a` (5 A, the paper's saturation); the actual currents follow at most
 //! `slew_rate_a_s` (0.5 A/s, the paper's limit) per substep and are part of the observation.
@@ -20,7 +20,7 @@
 //! brief's range 0.1–0.4). At ±5 A the array makes ~20 mT at the workspace (tested), so
 //! torques reach ~4e-3 N·m and gradient forces a few 1e-2 N against the capsule's 0.039 N weight.
 //!
-//! **Stomachs** (src/physics/stomach.rs): seeded heightfield bowls with rugae; `train-0…4`,
+//! **Stomachs** ([`stomach`]): seeded heightfield bowls with rugae; `train-0…4`,
 //! `test-0…11`, and the 7 × 6 cm `glass-box` at `box_position` 0…5. Friction, contact softness
 //! and viscous drag vary per stomach within documented ranges; the drag is applied with the
 //! magnetic wrench.
@@ -45,7 +45,7 @@
 //!
 //! **Localisation.** `optitrack`: the observation holds the true pose. `hall`: the pose
 //! estimated from 64 three-axis Hall sensors 6 cm above the workspace (σ = 2 µT per axis,
-//! `hall_noise_t`), by separable least squares on the dipole field (src/physics/hall.rs);
+//! `hall_noise_t`), by separable least squares on the dipole field ([`hall`]);
 //! velocities from differences of successive fixes.
 //!
 //! | Action (9) | commanded coil currents in [-1, 1] × max_current_a |
@@ -54,27 +54,38 @@
 //! | **Info** | the four reward terms; translational_error_mm, orientational_error_rad, speed_cm_s, field_T, force_N, torque_Nm (magnitudes at the last substep), motion_id, localization_error_mm, x_cm, y_cm |
 //! | **Episode end** | truncation after episode_s (60 s = 300 steps at 5 Hz); terminated (`left_workspace`) if the capsule leaves the workspace by 2 cm or the floor; MuJoCo blow-ups truncate with `unstable:<warning>` |
 //!
+//! The desired motions are drawn in `trajectory.rs`, the scene (capsule body, floor geoms, model
+//! cache) is built in `scene.rs`.
+//!
 //! Version history: v0 — first version.
 
 pub mod coils;
 pub mod hall;
+mod layout;
+mod scene;
 pub mod stomach;
+mod trajectory;
 
 use std::sync::Arc;
 
+use nalgebra::{Vector2, Vector3};
 use rand::Rng;
 
 use super::{
-    parse_config, run_controlled_substeps, run_substeps, EndReason, Env, EnvConfig, EnvContext, EnvEntry,
-    EnvSpec, EpisodeClock, InfoSpec, StepOutcome, TensorSpec,
+    parse_config, run_controlled_substeps, run_substeps, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec,
+    EpisodeClock, StepOutcome,
 };
+use crate::mujoco::Data;
 use crate::rng::EnvRng;
-use crate::mujoco::{BodyId, Data, Model};
-use crate::physics::rotation::{add, cross, mv, norm, qexp, qrot, scale, sub, V3};
-use coils::{CoilArray, N_COILS};
-use hall::HallArray;
-use stomach::{Stomach, StomachId, GLASS_BOX_M, WORKSPACE_HALF_M, WORKSPACE_Z_M};
 use crate::{env_config, Error, Result};
+use coils::{CoilArray, Currents};
+use hall::{HallArray, PoseEstimate};
+use layout::{I_EORI, I_ETRANS, I_FIELD, I_FORCE, I_LOC, I_MOTION, I_ORI, I_POS, I_SPEED, I_STEP, I_TORQUE, I_VEL, I_X, I_Y};
+use scene::{CapsuleBody, MagneticLoad};
+pub use scene::{CAPSULE_HALF_CYL_M, CAPSULE_MASS_KG, CAPSULE_RADIUS_M, PHYSICS_DT};
+use stomach::{Stomach, StomachName, WORKSPACE_HALF_M, WORKSPACE_Z_M};
+pub use trajectory::MotionKind;
+use trajectory::{Motion, MotionLimits};
 
 /// Registry entry.
 pub const ENTRY: EnvEntry = EnvEntry {
@@ -84,26 +95,27 @@ pub const ENTRY: EnvEntry = EnvEntry {
     make: |ctx, config| Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config("capsule-track", config)?)?)),
 };
 
-/// Physics time step (s).
-pub const PHYSICS_DT: f64 = 0.002;
-/// Capsule radius (m): 11 mm diameter.
-pub const CAPSULE_RADIUS_M: f64 = 0.0055;
-/// Half-length of the capsule's cylindrical part (m): (27 − 11)/2 mm.
-pub const CAPSULE_HALF_CYL_M: f64 = 0.008;
-/// Capsule mass (kg).
-pub const CAPSULE_MASS_KG: f64 = 0.004;
+crate::config_enum! {
+    /// Where the observed pose comes from.
+    pub enum Localization {
+        /// The true pose, as the paper's Optitrack gives it.
+        Optitrack = "optitrack",
+        /// Estimated from the 64 Hall sensors by least squares ([`hall`]).
+        Hall = "hall",
+    }
+}
 
 env_config! {
     /// Config of the `capsule-track` env.
     pub struct CapsuleTrackConfig {
         /// Floor: "train-0"…"train-4", "test-0"…"test-11" or "glass-box".
-        pub stomach: String = "train-0".to_string(), unit = "none";
+        pub stomach: StomachName = StomachName::Train(0), unit = "none";
         /// Position of the glass box, 0…5 (3 × 2 grid over the workspace; with "glass-box").
         pub box_position: u32 = 0, unit = "none";
         /// Curriculum stage: "rotation", "translation" or "combined".
-        pub motion: String = "combined".to_string(), unit = "none";
+        pub motion: MotionKind = MotionKind::Combined, unit = "none";
         /// Pose feedback: "optitrack" (exact) or "hall" (64 Hall sensors, least squares).
-        pub localization: String = "optitrack".to_string(), unit = "none";
+        pub localization: Localization = Localization::Optitrack, unit = "none";
         /// Control rate; 500 Hz / control_hz must be a whole number of physics steps.
         pub control_hz: f64 = 5.0, unit = "Hz";
         /// Current saturation (the paper: 5 A).
@@ -142,13 +154,7 @@ impl EnvConfig for CapsuleTrackConfig {
         Self::schema_fields()
     }
     fn validate(&self) -> std::result::Result<(), String> {
-        StomachId::parse(&self.stomach, self.box_position).map_err(|e| e.to_string())?;
-        if !["rotation", "translation", "combined"].contains(&self.motion.as_str()) {
-            return Err(format!("motion must be \"rotation\", \"translation\" or \"combined\", got {:?}", self.motion));
-        }
-        if !["optitrack", "hall"].contains(&self.localization.as_str()) {
-            return Err(format!("localization must be \"optitrack\" or \"hall\", got {:?}", self.localization));
-        }
+        self.stomach.at(self.box_position)?;
         let sub = 1.0 / (self.control_hz * PHYSICS_DT);
         if !(self.control_hz >= 1.0 && self.control_hz <= 20.0 && (sub - sub.round()).abs() < 1e-6) {
             return Err(format!("control_hz must be in [1, 20] with 500/control_hz whole (5, 10, 20, …), got {}", self.control_hz));
@@ -180,113 +186,6 @@ impl EnvConfig for CapsuleTrackConfig {
     }
 }
 
-/// Info indices.
-const I_POS: usize = 0;
-const I_ORI: usize = 1;
-const I_STEP: usize = 2;
-const I_SPEED: usize = 3;
-const I_ETRANS: usize = 4;
-const I_EORI: usize = 5;
-const I_VEL: usize = 6;
-const I_FIELD: usize = 7;
-const I_FORCE: usize = 8;
-const I_TORQUE: usize = 9;
-const I_MOTION: usize = 10;
-const I_LOC: usize = 11;
-const I_X: usize = 12;
-const I_Y: usize = 13;
-
-/// The MJCF of a floor with the capsule above it (the heightfield's data is written after
-/// loading).
-pub fn scene_xml(stomach: &Stomach) -> String {
-    let p = &stomach.params;
-    let contact = format!(r#"friction="{} 0.005 0.0001" solref="{} 1""#, p.friction, p.contact_timeconst_s);
-    let floor = if stomach.is_glass_box() {
-        let c = p.centre_m;
-        let (hx, hy, t, h) = (GLASS_BOX_M[0] / 2.0, GLASS_BOX_M[1] / 2.0, 0.003, 0.02);
-        format!(
-            r#"<geom name="floor" type="box" size="0.2 0.15 0.005" pos="0 0 {z0}" {contact}/>
-    <geom name="wall_xp" type="box" size="{t} {wy} {h}" pos="{xp} {cy} {zw}" {contact}/>
-    <geom name="wall_xn" type="box" size="{t} {wy} {h}" pos="{xn} {cy} {zw}" {contact}/>
-    <geom name="wall_yp" type="box" size="{wx} {t} {h}" pos="{cx} {yp} {zw}" {contact}/>
-    <geom name="wall_yn" type="box" size="{wx} {t} {h}" pos="{cx} {yn} {zw}" {contact}/>"#,
-            z0 = WORKSPACE_Z_M - 0.005,
-            zw = WORKSPACE_Z_M + h,
-            wy = hy + 2.0 * t,
-            wx = hx + 2.0 * t,
-            xp = c[0] + hx + t,
-            xn = c[0] - hx - t,
-            yp = c[1] + hy + t,
-            yn = c[1] - hy - t,
-            cx = c[0],
-            cy = c[1],
-        )
-    } else {
-        format!(r#"<geom name="floor" type="hfield" hfield="stomach" pos="0 0 {WORKSPACE_Z_M}" {contact}/>"#)
-    };
-    let asset = if stomach.is_glass_box() {
-        String::new()
-    } else {
-        format!(
-            r#"<asset><hfield name="stomach" nrow="{}" ncol="{}" size="{} {} {} 0.01"/></asset>"#,
-            stomach.nrow,
-            stomach.ncol,
-            stomach.half_m[0],
-            stomach.half_m[1],
-            stomach.max_height().max(1e-4)
-        )
-    };
-    format!(
-        r#"<mujoco model="capsule-track">
-  <option timestep="{PHYSICS_DT}" gravity="0 0 -9.81" integrator="Euler"/>
-  {asset}
-  <worldbody>
-    {floor}
-    <body name="capsule" pos="0 0 {z}">
-      <freejoint name="capsule_free"/>
-      <geom name="shell" type="capsule" fromto="-{CAPSULE_HALF_CYL_M} 0 0 {CAPSULE_HALF_CYL_M} 0 0" size="{CAPSULE_RADIUS_M}" mass="{CAPSULE_MASS_KG}" {contact}/>
-    </body>
-  </worldbody>
-</mujoco>"#,
-        z = WORKSPACE_Z_M + 0.05
-    )
-}
-
-fn load_model(ctx: &EnvContext, stomach: &Stomach) -> Result<Arc<Model>> {
-    ctx.cached(&format!("capsule-track:{}", stomach.id.name()), || {
-        let mut m = Model::from_xml_string(&scene_xml(stomach), ctx.load_options())?;
-        if !stomach.is_glass_box() {
-            let top = stomach.max_height().max(1e-4);
-            let data = m.hfield_data_mut(0);
-            // MuJoCo's heightfield rows run along y from −size_y, columns along x.
-            for (dst, h) in data.iter_mut().zip(&stomach.heights) {
-                *dst = (h / top) as f32;
-            }
-        }
-        Ok(m)
-    })
-}
-
-/// One motion of the desired trajectory.
-#[derive(Clone, Copy, Debug, Default)]
-struct Motion {
-    start_p: [f64; 2],
-    start_w: V3,
-    v: [f64; 2],
-    omega: [f64; 2],
-    duration: f64,
-    elapsed: f64,
-}
-
-impl Motion {
-    fn position(&self, t: f64) -> [f64; 2] {
-        [self.start_p[0] + self.v[0] * t, self.start_p[1] + self.v[1] * t]
-    }
-    fn axis(&self, t: f64) -> V3 {
-        qrot(qexp([self.omega[0] * t, self.omega[1] * t, 0.0]), self.start_w)
-    }
-}
-
 /// The env.
 pub struct CapsuleTrackEnv {
     config: CapsuleTrackConfig,
@@ -295,18 +194,16 @@ pub struct CapsuleTrackEnv {
     stomach: Arc<Stomach>,
     coils: CoilArray,
     hall: HallArray,
-    capsule: BodyId,
+    capsule: CapsuleBody,
     substeps: u32,
     clock: EpisodeClock,
-    currents: [f64; N_COILS],
+    currents: Currents,
+    limits: MotionLimits,
     motion: Motion,
     motion_id: u32,
-    prev_p: V3,
-    est_p: V3,
-    est_w: V3,
-    est_v: V3,
-    est_omega: V3,
-    last_wrench: (V3, V3, V3),
+    prev_p: Vector3<f64>,
+    estimate: PoseEstimate,
+    last_load: MagneticLoad,
     last_obs: Vec<f32>,
 }
 
@@ -314,60 +211,25 @@ impl CapsuleTrackEnv {
     /// Builds the env.
     ///
     /// # Errors
-    /// Invalid configs (checked by [`parse_config`]) and MuJoCo errors.
+    /// Invalid configs (checked by [`parse_config`]; here only the glass box position) and MuJoCo
+    /// errors.
     pub fn new(ctx: &EnvContext, config: CapsuleTrackConfig) -> Result<Self> {
-        let id = StomachId::parse(&config.stomach, config.box_position)?;
+        let id = config.stomach.at(config.box_position).map_err(|message| Error::InvalidConfig { env: "capsule-track".into(), message })?;
         let stomach = Arc::new(Stomach::generate(id));
-        let model = load_model(ctx, &stomach)?;
-        let capsule = model.body("capsule")?;
+        let model = scene::load_model(ctx, &stomach)?;
+        let capsule = CapsuleBody::find(&model)?;
         let substeps = (1.0 / (config.control_hz * PHYSICS_DT)).round() as u32;
         let max_steps = (config.episode_s * config.control_hz).round().max(1.0) as u32;
-        let inf = (f32::NEG_INFINITY, f32::INFINITY);
-        let pos_b = vec![(-25.0, 25.0), (-25.0, 25.0), (-10.0, 20.0)];
-        let unit = vec![(-1.0, 1.0); 3];
-        let observation = TensorSpec::from_fields(
-            "observation",
-            vec![
-                ("position".into(), "capsule position (cm): x, y from the workspace centre, z above its plane".into(), pos_b.clone()),
-                ("axis".into(), "unit magnet axis (world)".into(), unit.clone()),
-                ("velocity".into(), "capsule velocity (cm/s)".into(), vec![inf; 3]),
-                ("angular_velocity".into(), "capsule angular velocity (rad/s, world)".into(), vec![inf; 3]),
-                ("desired_position".into(), "desired position (cm)".into(), pos_b),
-                ("desired_velocity".into(), "desired velocity (cm/s)".into(), vec![inf; 3]),
-                ("desired_axis".into(), "desired unit axis".into(), unit),
-                ("desired_axis_rate".into(), "rate of the desired axis (1/s)".into(), vec![inf; 3]),
-                ("position_error".into(), "desired − actual position (cm)".into(), vec![inf; 3]),
-                ("currents".into(), "actual coil currents / max_current_a".into(), vec![(-1.0, 1.0); N_COILS]),
-            ],
-        );
-        let action = TensorSpec::from_fields(
-            "action",
-            vec![("currents".into(), format!("commanded coil currents in [-1, 1] × {} A", config.max_current_a), vec![(-1.0, 1.0); N_COILS])],
-        );
-        let spec = EnvSpec {
-            id: "capsule-track".into(),
-            observation,
-            action,
-            info: vec![
-                InfoSpec::reward("reward_position", "−‖p − p′‖ (cm)"),
-                InfoSpec::reward("reward_orientation", "−α‖w − w′‖"),
-                InfoSpec::reward("reward_step", "−β‖p_t − p_(t−1)‖ (cm)"),
-                InfoSpec::reward("reward_speed", "−θ when ‖v‖ ≥ v_safe"),
-                InfoSpec::metric("translational_error_mm", "mm", "‖p − p′‖, true pose"),
-                InfoSpec::metric("orientational_error_rad", "rad", "angle between the capsule axis and the desired axis"),
-                InfoSpec::metric("speed_cm_s", "cm/s", "capsule speed ‖v‖"),
-                InfoSpec::metric("field_T", "T", "|B| of the coils at the capsule (last substep)"),
-                InfoSpec::metric("force_N", "N", "|∇(m·B)| on the capsule (last substep)"),
-                InfoSpec::metric("torque_Nm", "N·m", "|m × B| on the capsule (last substep)"),
-                InfoSpec::metric("motion_id", "", "index of the desired motion in the episode"),
-                InfoSpec::metric("localization_error_mm", "mm", "‖estimated − true position‖ (0 with optitrack)"),
-                InfoSpec::metric("x_cm", "cm", "true x from the workspace centre"),
-                InfoSpec::metric("y_cm", "cm", "true y from the workspace centre"),
-            ],
-            control_period_s: 1.0 / config.control_hz,
-            physics_steps_per_step: substeps,
-            max_episode_steps: max_steps,
-            reward_max_per_step: Some(0.0),
+        let spec = layout::spec(config.max_current_a, config.control_hz, substeps, max_steps);
+        let limits = MotionLimits {
+            kind: config.motion,
+            max_speed_m_s: config.max_speed_cm_s * 0.01,
+            max_rate_rad_s: config.max_rate_rad_s,
+            min_s: config.motion_min_s,
+            max_s: config.motion_max_s,
+            max_tilt_rad: config.max_tilt_rad,
+            shortest_s: 1.0 / config.control_hz,
+            region: stomach.region,
         };
         Ok(CapsuleTrackEnv {
             last_obs: vec![0.0; spec.observation.size()],
@@ -380,15 +242,13 @@ impl CapsuleTrackEnv {
             stomach,
             capsule,
             substeps,
-            currents: [0.0; N_COILS],
+            currents: Currents::zeros(),
+            limits,
             motion: Motion::default(),
             motion_id: 0,
-            prev_p: [0.0; 3],
-            est_p: [0.0; 3],
-            est_w: [1.0, 0.0, 0.0],
-            est_v: [0.0; 3],
-            est_omega: [0.0; 3],
-            last_wrench: ([0.0; 3], [0.0; 3], [0.0; 3]),
+            prev_p: Vector3::zeros(),
+            estimate: PoseEstimate::default(),
+            last_load: MagneticLoad::default(),
         })
     }
 
@@ -398,36 +258,30 @@ impl CapsuleTrackEnv {
     }
 
     /// The actual coil currents (A).
-    pub fn currents(&self) -> [f64; N_COILS] {
+    pub fn currents(&self) -> Currents {
         self.currents
     }
 
     /// The capsule's position (m, coil frame) and unit magnet axis.
-    pub fn pose(&self) -> (V3, V3) {
-        let b = self.capsule.index();
-        let x = &self.data.xmat()[9 * b..9 * b + 9];
-        (self.data.body_pos(self.capsule), [x[0], x[3], x[6]])
+    pub fn pose(&self) -> (Vector3<f64>, Vector3<f64>) {
+        self.capsule.pose(&self.data)
     }
 
     /// The capsule's linear (m/s) and angular (rad/s, world) velocity.
-    pub fn velocity(&self) -> (V3, V3) {
-        let q = self.data.qvel();
-        let b = self.capsule.index();
-        let x = &self.data.xmat()[9 * b..9 * b + 9];
-        let r: [f64; 9] = std::array::from_fn(|i| x[i]);
-        ([q[0], q[1], q[2]], mv(r, [q[3], q[4], q[5]]))
+    pub fn velocity(&self) -> (Vector3<f64>, Vector3<f64>) {
+        self.capsule.velocity(&self.data)
     }
 
     /// The desired position (m) and axis now.
-    pub fn desired(&self) -> (V3, V3) {
+    pub fn desired(&self) -> (Vector3<f64>, Vector3<f64>) {
         let t = self.motion.elapsed;
         let xy = self.motion.position(t);
-        ([xy[0], xy[1], self.floor_z(xy) + CAPSULE_RADIUS_M], self.motion.axis(t))
+        (Vector3::new(xy[0], xy[1], self.floor_z(&xy) + CAPSULE_RADIUS_M), self.motion.axis(t))
     }
 
     /// The magnet's dipole moment (A·m²).
-    pub fn magnet_moment(&self) -> V3 {
-        scale(self.pose().1, self.config.magnet_moment_am2)
+    pub fn magnet_moment(&self) -> Vector3<f64> {
+        self.pose().1 * self.config.magnet_moment_am2
     }
 
     /// The coil array.
@@ -436,126 +290,69 @@ impl CapsuleTrackEnv {
     }
 
     /// Places the capsule at rest at `p` with its axis at `yaw` (horizontal), for tests.
-    pub fn place(&mut self, p: V3, yaw: f64) {
-        let q = self.data.qpos_mut();
-        q[0..3].copy_from_slice(&p);
-        let h = 0.5 * yaw;
-        q[3..7].copy_from_slice(&[h.cos(), 0.0, 0.0, h.sin()]);
-        self.data.qvel_mut().fill(0.0);
-        self.data.kinematics();
+    pub fn place(&mut self, p: Vector3<f64>, yaw: f64) {
+        self.capsule.place(&mut self.data, &p, yaw);
         self.prev_p = p;
     }
 
-    fn floor_z(&self, xy: [f64; 2]) -> f64 {
-        WORKSPACE_Z_M + self.stomach.height_at(xy[0], xy[1])
+    /// The stomach's viscous drag on translation (N·s/m) and rotation (N·m·s/rad).
+    fn drag(&self) -> (f64, f64) {
+        (self.stomach.params.linear_damping, self.stomach.params.angular_damping)
     }
 
-    fn draw_motion(&mut self, rng: &mut EnvRng, start_p: [f64; 2], start_w: V3) {
-        let c = &self.config;
-        let (translate, rotate) = match c.motion.as_str() {
-            "rotation" => (false, true),
-            "translation" => (true, false),
-            _ => (true, true),
-        };
-        let (centre, half) = self.stomach.region;
-        let mut duration = rng.gen_range(c.motion_min_s..=c.motion_max_s);
-        let s = c.max_speed_cm_s * 0.01;
-        let mut v = if translate { [rng.gen_range(-s..=s), rng.gen_range(-s..=s)] } else { [0.0; 2] };
-        let w = c.max_rate_rad_s;
-        let mut omega = if rotate { [rng.gen_range(-w..=w), rng.gen_range(-w..=w)] } else { [0.0; 2] };
-        // Stay inside the region: reverse a velocity component that would leave it soon, then
-        // shorten the motion to the time it takes to reach the border.
-        for k in 0..2 {
-            let (lo, hi) = (centre[k] - half[k], centre[k] + half[k]);
-            let p = start_p[k].clamp(lo, hi);
-            let room = if v[k] > 0.0 { hi - p } else { p - lo };
-            if v[k] != 0.0 && room / v[k].abs() < c.motion_min_s {
-                v[k] = -v[k];
-            }
-            let room = if v[k] > 0.0 { hi - p } else { p - lo };
-            if v[k] != 0.0 {
-                duration = duration.min((room / v[k].abs()).max(0.0));
-            }
-        }
-        // Keep the desired axis within ±max_tilt of horizontal: the time (checked every 50 ms)
-        // until it would leave; reverse the rotation when that is shorter than a motion.
-        let max_z = c.max_tilt_rad.sin() + 1e-12;
-        let tilt_limit = |m: &Motion| {
-            (0..=(duration / 0.05) as usize)
-                .map(|k| k as f64 * 0.05)
-                .find(|&t| m.axis(t)[2].abs() > max_z)
-                .map_or(duration, |t| (t - 0.05).max(0.0))
-        };
-        let mut limit = tilt_limit(&Motion { start_p, start_w, v, omega, duration, elapsed: 0.0 });
-        if limit < c.motion_min_s.min(duration) {
-            omega = [-omega[0], -omega[1]];
-            limit = tilt_limit(&Motion { start_p, start_w, v, omega, duration, elapsed: 0.0 });
-        }
-        duration = duration.min(limit).max(1.0 / c.control_hz);
-        self.motion = Motion { start_p, start_w, v, omega, duration, elapsed: 0.0 };
+    fn floor_z(&self, xy: &Vector2<f64>) -> f64 {
+        WORKSPACE_Z_M + self.stomach.height_at(xy[0], xy[1])
     }
 
     fn measure(&mut self, rng: &mut EnvRng, first: bool) {
         let (p, w) = self.pose();
         let (v, omega) = self.velocity();
-        if self.config.localization == "hall" {
-            let m = scale(w, self.config.magnet_moment_am2);
-            if first {
-                self.hall.restart(p);
+        self.estimate = match self.config.localization {
+            Localization::Optitrack => PoseEstimate { position: p, axis: w, velocity: v, angular_velocity: omega },
+            Localization::Hall => {
+                if first {
+                    self.hall.restart(p);
+                }
+                let m = w * self.config.magnet_moment_am2;
+                let readings = self.hall.read(&self.coils, &self.currents, &p, &m, rng);
+                let fix = self.hall.locate(&self.coils, &self.currents, &readings);
+                self.estimate.follow(&fix, (!first).then_some(self.spec.control_period_s))
             }
-            let readings = self.hall.read(&self.coils, &self.currents, p, m, rng);
-            let fix = self.hall.locate(&self.coils, &self.currents, &readings);
-            let w_hat = {
-                let n = norm(fix.moment);
-                if n > 1e-9 { scale(fix.moment, 1.0 / n) } else { self.est_w }
-            };
-            let dt = self.spec.control_period_s;
-            if first {
-                self.est_v = [0.0; 3];
-                self.est_omega = [0.0; 3];
-            } else {
-                self.est_v = scale(sub(fix.position, self.est_p), 1.0 / dt);
-                self.est_omega = scale(cross(self.est_w, w_hat), 1.0 / dt);
-            }
-            self.est_p = fix.position;
-            self.est_w = w_hat;
-        } else {
-            (self.est_p, self.est_w, self.est_v, self.est_omega) = (p, w, v, omega);
-        }
+        };
     }
 
     fn write_obs(&mut self, obs: &mut [f32]) {
-        let cm = |p: V3| [p[0] * 100.0, p[1] * 100.0, (p[2] - WORKSPACE_Z_M) * 100.0];
+        let cm = |p: &Vector3<f64>| Vector3::new(p[0] * 100.0, p[1] * 100.0, (p[2] - WORKSPACE_Z_M) * 100.0);
         let (dp, dw) = self.desired();
         let m = &self.motion;
         let dz_rate = {
             let t = m.elapsed;
             let a = m.position(t);
             let b = m.position(t + 0.01);
-            (self.floor_z(b) - self.floor_z(a)) / 0.01
+            (self.floor_z(&b) - self.floor_z(&a)) / 0.01
         };
-        let dv = [m.v[0] * 100.0, m.v[1] * 100.0, dz_rate * 100.0];
-        let dw_rate = cross([m.omega[0], m.omega[1], 0.0], dw);
-        let p = cm(self.est_p);
-        let d = cm(dp);
-        let mut k = 0;
-        let mut put = |vals: &[f64]| {
-            for &x in vals {
-                obs[k] = x as f32;
-                k += 1;
-            }
-        };
-        put(&p);
-        put(&self.est_w);
-        put(&scale(self.est_v, 100.0));
-        put(&self.est_omega);
-        put(&d);
-        put(&dv);
-        put(&dw);
-        put(&dw_rate);
-        put(&sub(d, p));
-        let cur: Vec<f64> = self.currents.iter().map(|i| i / self.config.max_current_a).collect();
-        put(&cur);
+        let dv = Vector3::new(m.v[0] * 100.0, m.v[1] * 100.0, dz_rate * 100.0);
+        let dw_rate = Vector3::new(m.omega[0], m.omega[1], 0.0).cross(&dw);
+        let e = &self.estimate;
+        let p = cm(&e.position);
+        let d = cm(&dp);
+        let (v, error) = (e.velocity * 100.0, d - p);
+        let currents = self.currents / self.config.max_current_a;
+        let parts: [&[f64]; 10] = [
+            p.as_slice(),
+            e.axis.as_slice(),
+            v.as_slice(),
+            e.angular_velocity.as_slice(),
+            d.as_slice(),
+            dv.as_slice(),
+            dw.as_slice(),
+            dw_rate.as_slice(),
+            error.as_slice(),
+            currents.as_slice(),
+        ];
+        for (o, x) in obs.iter_mut().zip(parts.into_iter().flatten()) {
+            *o = *x as f32;
+        }
         self.last_obs.copy_from_slice(obs);
     }
 
@@ -565,10 +362,10 @@ impl CapsuleTrackEnv {
         let (p, w) = self.pose();
         let (v, _) = self.velocity();
         let (dp, dw) = self.desired();
-        let e_p = norm(sub(p, dp)) * 100.0;
-        let e_w = norm(sub(w, dw));
-        let step = norm(sub(p, self.prev_p)) * 100.0;
-        let speed = norm(v) * 100.0;
+        let e_p = (p - dp).norm() * 100.0;
+        let e_w = (w - dw).norm();
+        let step = (p - self.prev_p).norm() * 100.0;
+        let speed = v.norm() * 100.0;
         let terms = [-e_p, -c.alpha_cm * e_w, -c.beta * step, if speed >= c.v_safe_cm_s { -c.theta } else { 0.0 }];
         info.fill(0.0);
         if with_reward {
@@ -579,15 +376,15 @@ impl CapsuleTrackEnv {
         info[I_ETRANS] = (e_p * 10.0) as f32;
         info[I_EORI] = (2.0 * (0.5 * e_w).clamp(-1.0, 1.0).asin()) as f32;
         info[I_VEL] = speed as f32;
-        info[I_FIELD] = norm(self.last_wrench.0) as f32;
-        info[I_FORCE] = norm(self.last_wrench.1) as f32;
-        info[I_TORQUE] = norm(self.last_wrench.2) as f32;
+        info[I_FIELD] = self.last_load.field.norm() as f32;
+        info[I_FORCE] = self.last_load.force.norm() as f32;
+        info[I_TORQUE] = self.last_load.torque.norm() as f32;
         info[I_MOTION] = self.motion_id as f32;
-        info[I_LOC] = (norm(sub(self.est_p, p)) * 1000.0) as f32;
+        info[I_LOC] = ((self.estimate.position - p).norm() * 1000.0) as f32;
         info[I_X] = (p[0] * 100.0) as f32;
         info[I_Y] = (p[1] * 100.0) as f32;
         if with_reward {
-            (info[I_POS] + info[I_ORI] + info[I_STEP] + info[I_SPEED]) as f32
+            info[I_POS] + info[I_ORI] + info[I_STEP] + info[I_SPEED]
         } else {
             0.0
         }
@@ -595,31 +392,12 @@ impl CapsuleTrackEnv {
 
     fn out_of_bounds(&self) -> bool {
         let (p, _) = self.pose();
-        let floor = self.floor_z([p[0], p[1]]);
+        let floor = self.floor_z(&p.xy());
         p[0].abs() > WORKSPACE_HALF_M[0] + 0.02
             || p[1].abs() > WORKSPACE_HALF_M[1] + 0.02
             || p[2] < floor - 0.01
             || p[2] > WORKSPACE_Z_M + 0.1
     }
-}
-
-/// The magnetic wrench plus drag, written into the capsule's xfrc_applied; returns (B, F, τ).
-fn apply_wrench(d: &mut Data, capsule: usize, coils: &CoilArray, currents: &[f64], moment: f64, drag: (f64, f64)) -> (V3, V3, V3) {
-    let p = [d.xpos()[3 * capsule], d.xpos()[3 * capsule + 1], d.xpos()[3 * capsule + 2]];
-    let x = &d.xmat()[9 * capsule..9 * capsule + 9];
-    let axis = [x[0], x[3], x[6]];
-    let r: [f64; 9] = std::array::from_fn(|i| x[i]);
-    let m = scale(axis, moment);
-    let (b, f, tau) = coils.field_and_wrench(p, m, currents);
-    let q = d.qvel();
-    let v = [q[0], q[1], q[2]];
-    let w = mv(r, [q[3], q[4], q[5]]);
-    let fd = add(f, scale(v, -drag.0));
-    let td = add(tau, scale(w, -drag.1));
-    let x = &mut d.xfrc_applied_mut()[6 * capsule..6 * capsule + 6];
-    x[..3].copy_from_slice(&fd);
-    x[3..].copy_from_slice(&td);
-    (b, f, tau)
 }
 
 impl Env for CapsuleTrackEnv {
@@ -633,18 +411,17 @@ impl Env for CapsuleTrackEnv {
 
     fn reset(&mut self, rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<()> {
         self.data.reset();
-        self.currents = [0.0; N_COILS];
+        self.currents = Currents::zeros();
         let (centre, half) = self.stomach.region;
-        let xy = [centre[0] + rng.gen_range(-half[0]..=half[0]), centre[1] + rng.gen_range(-half[1]..=half[1])];
+        let xy = Vector2::new(centre[0] + rng.gen_range(-half[0]..=half[0]), centre[1] + rng.gen_range(-half[1]..=half[1]));
         let yaw = rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI);
-        self.place([xy[0], xy[1], self.floor_z(xy) + CAPSULE_RADIUS_M + 0.002], yaw);
+        self.place(Vector3::new(xy[0], xy[1], self.floor_z(&xy) + CAPSULE_RADIUS_M + 0.002), yaw);
         // Settle onto the floor with the coils off.
-        let cap = self.capsule.index();
-        let drag = (self.stomach.params.linear_damping, self.stomach.params.angular_damping);
+        let (cap, drag) = (self.capsule, self.drag());
         let (coils, moment) = (&self.coils, self.config.magnet_moment_am2);
-        let zero = [0.0; N_COILS];
+        let zero = Currents::zeros();
         if let Some(w) = run_substeps(&mut self.data, 150, |d| {
-            let _ = apply_wrench(d, cap, coils, &zero, moment, drag);
+            cap.apply_wrench(d, coils, &zero, moment, drag);
         }) {
             return Err(Error::Internal(format!("capsule-track: the capsule did not settle on {} ({w:?})", self.stomach.id.name())));
         }
@@ -652,9 +429,9 @@ impl Env for CapsuleTrackEnv {
         let (p, w) = self.pose();
         self.prev_p = p;
         self.motion_id = 0;
-        self.draw_motion(rng, [p[0], p[1]], w);
+        self.motion = Motion::draw(rng, &self.limits, p.xy(), w);
         self.clock.restart();
-        self.last_wrench = ([0.0; 3], [0.0; 3], [0.0; 3]);
+        self.last_load = MagneticLoad::default();
         self.measure(rng, true);
         self.write_obs(obs);
         let _ = self.write_info(info, false);
@@ -663,23 +440,19 @@ impl Env for CapsuleTrackEnv {
 
     fn step(&mut self, action: &[f32], rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<StepOutcome> {
         self.spec.action.check_input(action)?;
+        self.prev_p = self.pose().0;
         let c = &self.config;
-        let command: [f64; N_COILS] = std::array::from_fn(|k| f64::from(action[k].clamp(-1.0, 1.0)) * c.max_current_a);
+        let command = Currents::from_fn(|k, _| f64::from(action[k].clamp(-1.0, 1.0)) * c.max_current_a);
         let max_delta = c.slew_rate_a_s * PHYSICS_DT;
-        let cap = self.capsule.index();
-        let drag = (self.stomach.params.linear_damping, self.stomach.params.angular_damping);
+        let (cap, drag) = (self.capsule, self.drag());
         let (coils, moment) = (&self.coils, c.magnet_moment_am2);
         let currents = &mut self.currents;
-        let last = &mut self.last_wrench;
-        self.prev_p = {
-            let b = cap;
-            [self.data.xpos()[3 * b], self.data.xpos()[3 * b + 1], self.data.xpos()[3 * b + 2]]
-        };
+        let last = &mut self.last_load;
         let unstable = run_controlled_substeps(&mut self.data, self.substeps, |d| {
-            for (i, cmd) in currents.iter_mut().zip(&command) {
+            for (i, cmd) in currents.iter_mut().zip(command.iter()) {
                 *i += (cmd - *i).clamp(-max_delta, max_delta);
             }
-            *last = apply_wrench(d, cap, coils, currents, moment, drag);
+            *last = cap.apply_wrench(d, coils, currents, moment, drag);
         });
         if let Some(w) = unstable {
             obs.copy_from_slice(&self.last_obs);
@@ -688,13 +461,8 @@ impl Env for CapsuleTrackEnv {
         }
         // Advance the desired trajectory; a finished motion starts the next from where the
         // desired pose is.
-        let dt = self.spec.control_period_s;
-        self.motion.elapsed += dt;
-        if self.motion.elapsed >= self.motion.duration - 1e-9 {
-            let t = self.motion.duration;
-            let (p_end, w_end) = (self.motion.position(t), self.motion.axis(t));
+        if self.motion.advance(self.spec.control_period_s, rng, &self.limits) {
             self.motion_id += 1;
-            self.draw_motion(rng, p_end, w_end);
         }
         self.measure(rng, false);
         self.write_obs(obs);

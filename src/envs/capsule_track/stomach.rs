@@ -11,7 +11,6 @@
 use rand::Rng;
 
 use crate::rng::seeded_rng;
-use crate::{Error, Result};
 
 /// Height of the workspace plane above the coils' reference frame (m): the authors' working
 /// plane (models/capsule/README.md).
@@ -30,6 +29,90 @@ pub const GLASS_BOX_M: [f64; 2] = [0.07, 0.06];
 pub const GLASS_BOX_POSITIONS_M: [[f64; 2]; 6] =
     [[-0.1, -0.05], [0.0, -0.05], [0.1, -0.05], [-0.1, 0.05], [0.0, 0.05], [0.1, 0.05]];
 
+/// A floor as configs name it: "train-0"…"train-4", "test-0"…"test-11" or "glass-box" (whose
+/// position on the workspace is a separate setting, see [`StomachName::at`]). Deserialised from
+/// its name, so an unknown name fails when the config is read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum StomachName {
+    /// One of the 5 training stomachs, "train-K".
+    Train(u32),
+    /// One of the 12 unseen test stomachs, "test-K".
+    Test(u32),
+    /// The glass container, "glass-box".
+    GlassBox,
+}
+
+/// Every accepted name, in order (the schema's choices).
+pub const STOMACH_NAMES: [&str; 18] = [
+    "train-0", "train-1", "train-2", "train-3", "train-4", "test-0", "test-1", "test-2", "test-3", "test-4", "test-5",
+    "test-6", "test-7", "test-8", "test-9", "test-10", "test-11", "glass-box",
+];
+
+impl StomachName {
+    /// The floor this name means, with the glass box at `box_position` (0…5; ignored for the
+    /// stomachs).
+    ///
+    /// # Errors
+    /// A message naming the accepted positions when the glass box's is out of range.
+    pub fn at(self, box_position: u32) -> Result<StomachId, String> {
+        match self {
+            StomachName::Train(k) => Ok(StomachId::Train(k)),
+            StomachName::Test(k) => Ok(StomachId::Test(k)),
+            StomachName::GlassBox if (box_position as usize) < GLASS_BOX_POSITIONS_M.len() => Ok(StomachId::GlassBox(box_position)),
+            StomachName::GlassBox => Err(format!("box_position must be 0…5, got {box_position}")),
+        }
+    }
+}
+
+impl std::str::FromStr for StomachName {
+    type Err = String;
+
+    fn from_str(name: &str) -> Result<Self, String> {
+        let bad = || format!("stomach must be \"train-0\"…\"train-4\", \"test-0\"…\"test-11\" or \"glass-box\", got {name:?}");
+        if name == "glass-box" {
+            return Ok(StomachName::GlassBox);
+        }
+        let (kind, k) = name.split_once('-').ok_or_else(bad)?;
+        let k: u32 = k.parse().map_err(|_| bad())?;
+        match kind {
+            "train" if k < 5 => Ok(StomachName::Train(k)),
+            "test" if k < 12 => Ok(StomachName::Test(k)),
+            _ => Err(bad()),
+        }
+    }
+}
+
+impl TryFrom<String> for StomachName {
+    type Error = String;
+
+    fn try_from(name: String) -> Result<Self, String> {
+        name.parse()
+    }
+}
+
+impl std::fmt::Display for StomachName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StomachName::Train(k) => write!(f, "train-{k}"),
+            StomachName::Test(k) => write!(f, "test-{k}"),
+            StomachName::GlassBox => f.write_str("glass-box"),
+        }
+    }
+}
+
+impl From<StomachName> for String {
+    fn from(name: StomachName) -> String {
+        name.to_string()
+    }
+}
+
+impl crate::envs::ConfigType for StomachName {
+    fn choices() -> Vec<&'static str> {
+        STOMACH_NAMES.to_vec()
+    }
+}
+
 /// Which floor.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StomachId {
@@ -42,30 +125,6 @@ pub enum StomachId {
 }
 
 impl StomachId {
-    /// Parses "train-0".."train-4", "test-0".."test-11" or "glass-box" (with `box_position`).
-    ///
-    /// # Errors
-    /// Unknown names and out-of-range indices, naming the accepted values.
-    pub fn parse(name: &str, box_position: u32) -> Result<StomachId> {
-        let bad = || Error::InvalidConfig {
-            env: "capsule-track".into(),
-            message: format!("stomach must be \"train-0\"…\"train-4\", \"test-0\"…\"test-11\" or \"glass-box\", got {name:?}"),
-        };
-        if name == "glass-box" {
-            if box_position as usize >= GLASS_BOX_POSITIONS_M.len() {
-                return Err(Error::InvalidConfig { env: "capsule-track".into(), message: format!("box_position must be 0…5, got {box_position}") });
-            }
-            return Ok(StomachId::GlassBox(box_position));
-        }
-        let (kind, k) = name.split_once('-').ok_or_else(bad)?;
-        let k: u32 = k.parse().map_err(|_| bad())?;
-        match kind {
-            "train" if k < 5 => Ok(StomachId::Train(k)),
-            "test" if k < 12 => Ok(StomachId::Test(k)),
-            _ => Err(bad()),
-        }
-    }
-
     /// The generator seed of a stomach (train and test seeds never coincide).
     pub fn seed(self) -> u64 {
         match self {
@@ -234,4 +293,24 @@ fn floor_height(p: &StomachParams, x: f64, y: f64) -> f64 {
     let oy = (y.abs() - WORKSPACE_HALF_M[1]).max(0.0);
     let wall = 0.04 * ((ox.max(oy)) / MARGIN_M).powi(2);
     bowl + folds + wall
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_listed_name_parses_and_prints_back_and_others_fail() {
+        for name in STOMACH_NAMES {
+            let parsed: StomachName = name.parse().unwrap();
+            assert_eq!(parsed.to_string(), name);
+        }
+        for bad in ["train-5", "test-12", "liver", "glass-box-2", "train", ""] {
+            let err = bad.parse::<StomachName>().unwrap_err();
+            assert!(err.contains("glass-box") && err.contains(&format!("{bad:?}")), "{err}");
+        }
+        assert_eq!(StomachName::GlassBox.at(5), Ok(StomachId::GlassBox(5)));
+        assert!(StomachName::GlassBox.at(6).unwrap_err().contains("0…5"));
+        assert_eq!(StomachName::Test(3).at(6), Ok(StomachId::Test(3)));
+    }
 }

@@ -1,0 +1,200 @@
+//! The desired trajectory of `capsule-track`: a chain of motions at constant rates inside the
+//! stomach's region, each drawn when the previous one ends (paper 000, section III.C).
+//!
+//! A motion lasts `min_s`…`max_s` at a linear velocity (|v_x|, |v_y| ≤ `max_speed_m_s`) and an
+//! axis rate about the horizontal world axes (|ω_x|, |ω_y| ≤ `max_rate_rad_s`), both drawn
+//! uniformly; a velocity component that would leave the region soon is reversed and the motion
+//! shortened to reach the border at most, and a rotation that would tilt the axis more than
+//! `max_tilt_rad` out of the horizontal is reversed or cut short.
+
+use nalgebra::{UnitQuaternion, Vector2, Vector3};
+use rand::Rng;
+
+crate::config_enum! {
+    /// Which rates the desired motions have: the paper's curriculum stages.
+    pub enum MotionKind {
+        /// Position held, the desired axis turns.
+        Rotation = "rotation",
+        /// Axis held, the position moves.
+        Translation = "translation",
+        /// Both at once.
+        Combined = "combined",
+    }
+}
+
+impl MotionKind {
+    fn translates(self) -> bool {
+        self != MotionKind::Rotation
+    }
+
+    fn rotates(self) -> bool {
+        self != MotionKind::Translation
+    }
+}
+
+/// What the drawn motions respect.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MotionLimits {
+    /// Curriculum stage.
+    pub kind: MotionKind,
+    /// Largest |v_x| and |v_y| (m/s).
+    pub max_speed_m_s: f64,
+    /// Largest |ω_x| and |ω_y| (rad/s).
+    pub max_rate_rad_s: f64,
+    /// Drawn durations are uniform in [min_s, max_s] (s).
+    pub min_s: f64,
+    /// Longest motion (s).
+    pub max_s: f64,
+    /// Largest tilt of the desired axis out of the horizontal plane (rad).
+    pub max_tilt_rad: f64,
+    /// No motion is shorter than this (s): one control period.
+    pub shortest_s: f64,
+    /// The region the desired position stays in: (centre, half extents), m.
+    pub region: ([f64; 2], [f64; 2]),
+}
+
+/// One motion of the desired trajectory: from `start_p`, `start_w` at constant rates.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Motion {
+    /// Start position (x, y; m).
+    pub start_p: Vector2<f64>,
+    /// Start axis (unit).
+    pub start_w: Vector3<f64>,
+    /// Velocity (m/s).
+    pub v: Vector2<f64>,
+    /// Axis rate about the world x and y axes (rad/s).
+    pub omega: Vector2<f64>,
+    /// Length (s).
+    pub duration: f64,
+    /// Time since its start (s).
+    pub elapsed: f64,
+}
+
+impl Motion {
+    /// Draws a motion from `start_p`, `start_w` within `limits`.
+    pub fn draw(rng: &mut impl Rng, limits: &MotionLimits, start_p: Vector2<f64>, start_w: Vector3<f64>) -> Motion {
+        let l = limits;
+        let (centre, half) = l.region;
+        let mut duration = rng.gen_range(l.min_s..=l.max_s);
+        let s = l.max_speed_m_s;
+        let mut v = if l.kind.translates() { Vector2::new(rng.gen_range(-s..=s), rng.gen_range(-s..=s)) } else { Vector2::zeros() };
+        let w = l.max_rate_rad_s;
+        let mut omega = if l.kind.rotates() { Vector2::new(rng.gen_range(-w..=w), rng.gen_range(-w..=w)) } else { Vector2::zeros() };
+        // Stay inside the region: reverse a velocity component that would leave it soon, then
+        // shorten the motion to the time it takes to reach the border.
+        for k in 0..2 {
+            let (lo, hi) = (centre[k] - half[k], centre[k] + half[k]);
+            let p = start_p[k].clamp(lo, hi);
+            let room = if v[k] > 0.0 { hi - p } else { p - lo };
+            if v[k] != 0.0 && room / v[k].abs() < l.min_s {
+                v[k] = -v[k];
+            }
+            let room = if v[k] > 0.0 { hi - p } else { p - lo };
+            if v[k] != 0.0 {
+                duration = duration.min((room / v[k].abs()).max(0.0));
+            }
+        }
+        // Keep the desired axis within ±max_tilt of horizontal: the time (checked every 50 ms)
+        // until it would leave; reverse the rotation when that is shorter than a motion.
+        let max_z = l.max_tilt_rad.sin() + 1e-12;
+        let tilt_limit = |m: &Motion| {
+            (0..=(duration / 0.05) as usize)
+                .map(|k| k as f64 * 0.05)
+                .find(|&t| m.axis(t)[2].abs() > max_z)
+                .map_or(duration, |t| (t - 0.05).max(0.0))
+        };
+        let mut limit = tilt_limit(&Motion { start_p, start_w, v, omega, duration, elapsed: 0.0 });
+        if limit < l.min_s.min(duration) {
+            omega = -omega;
+            limit = tilt_limit(&Motion { start_p, start_w, v, omega, duration, elapsed: 0.0 });
+        }
+        duration = duration.min(limit).max(l.shortest_s);
+        Motion { start_p, start_w, v, omega, duration, elapsed: 0.0 }
+    }
+
+    /// The desired position (x, y; m) `t` after the start.
+    pub fn position(&self, t: f64) -> Vector2<f64> {
+        self.start_p + self.v * t
+    }
+
+    /// The desired axis `t` after the start: the start axis turned by ω·t.
+    pub fn axis(&self, t: f64) -> Vector3<f64> {
+        UnitQuaternion::from_scaled_axis(Vector3::new(self.omega[0] * t, self.omega[1] * t, 0.0)) * self.start_w
+    }
+
+    /// Advances by `dt`; when the motion is over, draws the next from where it ended and returns
+    /// true.
+    pub fn advance(&mut self, dt: f64, rng: &mut impl Rng, limits: &MotionLimits) -> bool {
+        self.elapsed += dt;
+        if self.elapsed < self.duration - 1e-9 {
+            return false;
+        }
+        let t = self.duration;
+        *self = Motion::draw(rng, limits, self.position(t), self.axis(t));
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::seeded_rng;
+
+    fn limits(kind: MotionKind) -> MotionLimits {
+        MotionLimits {
+            kind,
+            max_speed_m_s: 0.023,
+            max_rate_rad_s: 0.52,
+            min_s: 2.0,
+            max_s: 5.0,
+            max_tilt_rad: 0.5,
+            shortest_s: 0.2,
+            region: ([0.01, -0.02], [0.12, 0.075]),
+        }
+    }
+
+    #[test]
+    fn the_axis_turns_at_the_drawn_rate_and_stays_a_unit_vector() {
+        let m = Motion { start_w: Vector3::x(), omega: Vector2::new(0.0, 0.4), duration: 5.0, ..Default::default() };
+        // A turn of 0.4 rad/s about y for 2 s takes x to (cos 0.8, 0, −sin 0.8).
+        let w = m.axis(2.0);
+        assert!((w - Vector3::new(0.8f64.cos(), 0.0, -(0.8f64.sin()))).norm() < 1e-14, "{w:?}");
+        let m = Motion { omega: Vector2::new(0.3, -0.2), ..m };
+        assert!((m.axis(3.7).norm() - 1.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn drawn_motions_stay_in_the_region_within_the_limits_and_the_curriculum() {
+        let mut rng = seeded_rng(7);
+        for kind in MotionKind::ALL.iter().copied() {
+            let l = limits(kind);
+            let (c, h) = l.region;
+            let mut m = Motion::draw(&mut rng, &l, Vector2::new(c[0], c[1]), Vector3::y());
+            for _ in 0..400 {
+                assert!(m.duration >= l.shortest_s && m.duration <= l.max_s, "{m:?}");
+                assert!(m.v.amax() <= l.max_speed_m_s && m.omega.amax() <= l.max_rate_rad_s, "{m:?}");
+                assert_eq!(m.v == Vector2::zeros(), kind == MotionKind::Rotation, "{kind}: {m:?}");
+                assert_eq!(m.omega == Vector2::zeros(), kind == MotionKind::Translation, "{kind}: {m:?}");
+                let end = m.position(m.duration);
+                for k in 0..2 {
+                    assert!((end[k] - c[k]).abs() <= h[k] + 1e-12, "{kind}: left the region at {end:?}");
+                }
+                while !m.advance(0.2, &mut rng, &l) {}
+            }
+        }
+    }
+
+    #[test]
+    fn a_motion_from_a_horizontal_axis_keeps_it_within_the_tilt_band_at_every_check() {
+        let mut rng = seeded_rng(8);
+        let l = limits(MotionKind::Rotation);
+        for k in 0..500 {
+            let yaw = k as f64 * 0.37;
+            let m = Motion::draw(&mut rng, &l, Vector2::zeros(), Vector3::new(yaw.cos(), yaw.sin(), 0.0));
+            let checks = (m.duration / 0.05) as usize;
+            for t in (0..=checks).map(|i| i as f64 * 0.05) {
+                assert!(m.axis(t)[2].abs() <= l.max_tilt_rad.sin(), "tilted out of the band at {t} s: {m:?}");
+            }
+        }
+    }
+}
