@@ -1,0 +1,479 @@
+//! `capsule-track` — a magnetically actuated soft capsule endoscope steered by 9
+//! electromagnetic coils over a stomach floor, tracking desired poses along random trajectories,
+//! after Yasin Almalioglu, Mehmet Turan et al., "Deep Learning Based Control of Magnetically
+//! Actuated Soft Capsule Endoscopes" (`shared/papers/000…`, sections II.A–B, III.A–D, eq. 2).
+//!
+//! **Actuation.** The authors' calibrated coil model (models/capsule/, from their public
+//! repository): 9 point dipoles whose moments are linear in the 9 currents (27 × 9 matrix). The
+//! field at the magnet B(p) = Σ dipole fields; torque m × B and force ∇(m·B) from the analytic
+//! gradient ([`coils`]), applied to the capsule at **every 2 ms physics substep** from
+//! its current pose (mj_step1 → wrench → mj_step2). Action: 9 commanded currents in [-1, 1] ×
+//! `max_current_a` (5 A, the paper's saturation); the actual currents follow at most
+//! `slew_rate_a_s` (0.5 A/s, the paper's limit) per substep and are part of the observation.
+//! Control at `control_hz` (5 Hz, the paper's rate; up to 20 Hz, which its controller reached).
+//!
+//! **Capsule.** A MuJoCo capsule 27 mm long, 11 mm in diameter (the brief's 26–28 × 11 mm;
+//! MASCE-class devices), 4.0 g (our figure: shell + camera + battery + magnet at a mean density
+//! of ~1.8 g/cm³ over its 2.2 cm³), its body x axis the magnet's axis. The magnet: an axially
+//! magnetised NdFeB cylinder Ø6 × 6 mm, grade N45 (Br ≈ 1.35 T): m = Br·V/μ0 =
+//! 1.35 · 1.70e-7 / 1.2566e-6 ≈ 0.18 A·m², rounded to **0.2 A·m²** (`magnet_moment_am2`; the
+//! brief's range 0.1–0.4). At ±5 A the array makes ~20 mT at the workspace (tested), so
+//! torques reach ~4e-3 N·m and gradient forces a few 1e-2 N against the capsule's 0.039 N weight.
+//!
+//! **Stomachs** ([`stomach`]): seeded heightfield bowls with rugae; `train-0…4`,
+//! `test-0…11`, and the 7 × 6 cm `glass-box` at `box_position` 0…5. Friction, contact softness
+//! and viscous drag vary per stomach within documented ranges; the drag is applied with the
+//! magnetic wrench.
+//!
+//! **Task.** Desired poses follow random motions inside the stomach's region: each motion lasts
+//! 2–5 s at a constant rate drawn uniformly within the paper's limits (|v_x|, |v_y| ≤
+//! 2.30 cm/s; |ω_x|, |ω_y| ≤ 0.52 rad/s), shortened or reversed to stay inside the region and
+//! within ±`max_tilt_rad` of horizontal. `motion`: "rotation" (position held, the desired axis
+//! turns), "translation" (axis held, position moves) or "combined" — the paper's curriculum.
+//! The desired position rides on the floor (z = floor + capsule radius).
+//!
+//! **Orientation.** A field cannot act on the roll about the magnet axis, and a dipole's field
+//! does not reveal it, so the pose tracked is the position and the unit **axis** w (a point on
+//! the sphere: no discontinuities). ‖w − w′‖ = 2 sin(Δ/2) ≈ Δ, the angle between the axes.
+//!
+//! **Reward (eq. 2)** in centimetres: r = −(‖p − p′‖ + α‖w − w′‖ + β‖p_t − p_{t−1}‖ +
+//! θ·1[‖v‖ ≥ v_safe]), v_safe = 2.3 cm/s and θ = 5 as the paper. α = 6 cm: the paper's training
+//! criterion pairs 3.0 mm with 0.05 rad, and α = 0.3 cm / 0.05 rad weighs the two equally.
+//! β = 0.5: the step term damps jerky motion, and below 1 following a moving target (cost β·|Δp|)
+//! stays cheaper than falling behind (cost |Δp| more error every step). Reward and errors always
+//! use the true pose (the paper evaluated with Optitrack).
+//!
+//! **Localisation.** `optitrack`: the observation holds the true pose. `hall`: the pose
+//! estimated from 64 three-axis Hall sensors 6 cm above the workspace (σ = 2 µT per axis,
+//! `hall_noise_t`), by separable least squares on the dipole field ([`hall`]);
+//! velocities from differences of successive fixes.
+//!
+//! | Action (9) | commanded coil currents in [-1, 1] × max_current_a |
+//! |---|---|
+//! | **Observation (36)** | position (cm, from the workspace centre; z from its plane), axis, velocity (cm/s), angular velocity (rad/s, world), desired position, desired velocity, desired axis, desired axis rate, desired − actual position (cm), actual currents / max_current_a |
+//! | **Info** | the four reward terms; translational_error_mm, orientational_error_rad, speed_cm_s, field_T, force_N, torque_Nm (magnitudes at the last substep), motion_id, localization_error_mm, x_cm, y_cm |
+//! | **Episode end** | truncation after episode_s (60 s = 300 steps at 5 Hz); terminated (`left_workspace`) if the capsule leaves the workspace by 2 cm or the floor; MuJoCo blow-ups truncate with `unstable:<warning>` |
+//!
+//! The desired motions are drawn in `trajectory.rs`, the scene (capsule body, floor geoms, model
+//! cache) is built in `scene.rs`.
+//!
+//! Version history: v0 — first version.
+
+pub mod coils;
+pub mod hall;
+mod layout;
+mod scene;
+pub mod stomach;
+mod trajectory;
+
+use std::sync::Arc;
+
+use nalgebra::{Vector2, Vector3};
+use rand::Rng;
+
+use super::{
+    parse_config, run_controlled_substeps, run_substeps, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec,
+    EpisodeClock, StepOutcome,
+};
+use crate::mujoco::Data;
+use crate::rng::EnvRng;
+use crate::{env_config, Error, Result};
+use coils::{CoilArray, Currents};
+use hall::{HallArray, PoseEstimate};
+use layout::{I_EORI, I_ETRANS, I_FIELD, I_FORCE, I_LOC, I_MOTION, I_ORI, I_POS, I_SPEED, I_STEP, I_TORQUE, I_VEL, I_X, I_Y};
+use scene::{CapsuleBody, MagneticLoad};
+pub use scene::{CAPSULE_HALF_CYL_M, CAPSULE_MASS_KG, CAPSULE_RADIUS_M, PHYSICS_DT};
+use stomach::{Stomach, StomachName, WORKSPACE_HALF_M, WORKSPACE_Z_M};
+pub use trajectory::MotionKind;
+use trajectory::{Motion, MotionLimits};
+
+/// Registry entry.
+pub const ENTRY: EnvEntry = EnvEntry {
+    id: "capsule-track",
+    summary: "magnetic capsule endoscope steered by 9 coils over seeded stomach floors, tracking random poses (paper 000)",
+    config_schema: CapsuleTrackConfig::schema,
+    make: |ctx, config| Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config("capsule-track", config)?)?)),
+};
+
+crate::config_enum! {
+    /// Where the observed pose comes from.
+    pub enum Localization {
+        /// The true pose, as the paper's Optitrack gives it.
+        Optitrack = "optitrack",
+        /// Estimated from the 64 Hall sensors by least squares ([`hall`]).
+        Hall = "hall",
+    }
+}
+
+env_config! {
+    /// Config of the `capsule-track` env.
+    pub struct CapsuleTrackConfig {
+        /// Floor: "train-0"…"train-4", "test-0"…"test-11" or "glass-box".
+        pub stomach: StomachName = StomachName::Train(0), unit = "none";
+        /// Position of the glass box, 0…5 (3 × 2 grid over the workspace; with "glass-box").
+        pub box_position: u32 = 0, unit = "none";
+        /// Curriculum stage: "rotation", "translation" or "combined".
+        pub motion: MotionKind = MotionKind::Combined, unit = "none";
+        /// Pose feedback: "optitrack" (exact) or "hall" (64 Hall sensors, least squares).
+        pub localization: Localization = Localization::Optitrack, unit = "none";
+        /// Control rate; 500 Hz / control_hz must be a whole number of physics steps.
+        pub control_hz: f64 = 5.0, unit = "Hz";
+        /// Current saturation (the paper: 5 A).
+        pub max_current_a: f64 = 5.0, unit = "A";
+        /// Slew-rate limit of the currents (the paper: 0.5 A/s).
+        pub slew_rate_a_s: f64 = 0.5, unit = "A/s";
+        /// Dipole moment of the capsule magnet.
+        pub magnet_moment_am2: f64 = 0.2, unit = "A·m²";
+        /// Episode length.
+        pub episode_s: f64 = 60.0, unit = "s";
+        /// Trajectory limit on |v_x| and |v_y| (the paper: 2.30 cm/s).
+        pub max_speed_cm_s: f64 = 2.3, unit = "cm/s";
+        /// Trajectory limit on |ω_x| and |ω_y| (the paper: 0.52 rad/s).
+        pub max_rate_rad_s: f64 = 0.52, unit = "rad/s";
+        /// Shortest motion.
+        pub motion_min_s: f64 = 2.0, unit = "s";
+        /// Longest motion.
+        pub motion_max_s: f64 = 5.0, unit = "s";
+        /// Largest tilt of the desired axis out of the horizontal plane.
+        pub max_tilt_rad: f64 = 0.5, unit = "rad";
+        /// Eq. 2's α: weight of the axis error (cm per unit of ‖w − w′‖ ≈ rad).
+        pub alpha_cm: f64 = 6.0, unit = "cm";
+        /// Eq. 2's β: weight of the step length.
+        pub beta: f64 = 0.5, unit = "none";
+        /// Eq. 2's θ: penalty for exceeding v_safe (the paper: 5).
+        pub theta: f64 = 5.0, unit = "cm";
+        /// Eq. 2's v_safe (the paper: 2.3 cm/s).
+        pub v_safe_cm_s: f64 = 2.3, unit = "cm/s";
+        /// Hall sensor noise, standard deviation per axis.
+        pub hall_noise_t: f64 = 2e-6, unit = "T";
+    }
+}
+
+impl EnvConfig for CapsuleTrackConfig {
+    fn schema() -> Vec<super::ConfigField> {
+        Self::schema_fields()
+    }
+    fn validate(&self) -> std::result::Result<(), String> {
+        self.stomach.at(self.box_position)?;
+        let sub = 1.0 / (self.control_hz * PHYSICS_DT);
+        if !(self.control_hz >= 1.0 && self.control_hz <= 20.0 && (sub - sub.round()).abs() < 1e-6) {
+            return Err(format!("control_hz must be in [1, 20] with 500/control_hz whole (5, 10, 20, …), got {}", self.control_hz));
+        }
+        let ranges = [
+            ("max_current_a", self.max_current_a, 0.01, 50.0),
+            ("slew_rate_a_s", self.slew_rate_a_s, 1e-3, 1e6),
+            ("magnet_moment_am2", self.magnet_moment_am2, 0.0, 2.0),
+            ("episode_s", self.episode_s, 1.0, 3600.0),
+            ("max_speed_cm_s", self.max_speed_cm_s, 0.0, 10.0),
+            ("max_rate_rad_s", self.max_rate_rad_s, 0.0, 5.0),
+            ("motion_min_s", self.motion_min_s, 0.2, 60.0),
+            ("max_tilt_rad", self.max_tilt_rad, 0.0, 1.4),
+            ("alpha_cm", self.alpha_cm, 0.0, 1e3),
+            ("beta", self.beta, 0.0, 1e3),
+            ("theta", self.theta, 0.0, 1e3),
+            ("v_safe_cm_s", self.v_safe_cm_s, 0.0, 100.0),
+            ("hall_noise_t", self.hall_noise_t, 0.0, 1e-3),
+        ];
+        for (name, v, lo, hi) in ranges {
+            if !(v.is_finite() && (lo..=hi).contains(&v)) {
+                return Err(format!("{name} must be in [{lo}, {hi}], got {v}"));
+            }
+        }
+        if !(self.motion_max_s >= self.motion_min_s && self.motion_max_s <= 60.0) {
+            return Err(format!("motion_max_s must be in [motion_min_s, 60], got {}", self.motion_max_s));
+        }
+        Ok(())
+    }
+}
+
+/// The env.
+pub struct CapsuleTrackEnv {
+    config: CapsuleTrackConfig,
+    spec: EnvSpec,
+    data: Data,
+    stomach: Arc<Stomach>,
+    coils: CoilArray,
+    hall: HallArray,
+    capsule: CapsuleBody,
+    substeps: u32,
+    clock: EpisodeClock,
+    currents: Currents,
+    limits: MotionLimits,
+    motion: Motion,
+    motion_id: u32,
+    prev_p: Vector3<f64>,
+    estimate: PoseEstimate,
+    last_load: MagneticLoad,
+    last_obs: Vec<f32>,
+}
+
+impl CapsuleTrackEnv {
+    /// Builds the env.
+    ///
+    /// # Errors
+    /// Invalid configs (checked by [`parse_config`]; here only the glass box position) and MuJoCo
+    /// errors.
+    pub fn new(ctx: &EnvContext, config: CapsuleTrackConfig) -> Result<Self> {
+        let id = config.stomach.at(config.box_position).map_err(|message| Error::InvalidConfig { env: "capsule-track".into(), message })?;
+        let stomach = Arc::new(Stomach::generate(id));
+        let model = scene::load_model(ctx, &stomach)?;
+        let capsule = CapsuleBody::find(&model)?;
+        let substeps = (1.0 / (config.control_hz * PHYSICS_DT)).round() as u32;
+        let max_steps = (config.episode_s * config.control_hz).round().max(1.0) as u32;
+        let spec = layout::spec(config.max_current_a, config.control_hz, substeps, max_steps);
+        let limits = MotionLimits {
+            kind: config.motion,
+            max_speed_m_s: config.max_speed_cm_s * 0.01,
+            max_rate_rad_s: config.max_rate_rad_s,
+            min_s: config.motion_min_s,
+            max_s: config.motion_max_s,
+            max_tilt_rad: config.max_tilt_rad,
+            shortest_s: 1.0 / config.control_hz,
+            region: stomach.region,
+        };
+        Ok(CapsuleTrackEnv {
+            last_obs: vec![0.0; spec.observation.size()],
+            hall: HallArray::new(config.hall_noise_t),
+            clock: EpisodeClock::new(max_steps),
+            data: Data::new(model),
+            coils: CoilArray::paper(),
+            config,
+            spec,
+            stomach,
+            capsule,
+            substeps,
+            currents: Currents::zeros(),
+            limits,
+            motion: Motion::default(),
+            motion_id: 0,
+            prev_p: Vector3::zeros(),
+            estimate: PoseEstimate::default(),
+            last_load: MagneticLoad::default(),
+        })
+    }
+
+    /// The floor.
+    pub fn stomach(&self) -> &Stomach {
+        &self.stomach
+    }
+
+    /// The actual coil currents (A).
+    pub fn currents(&self) -> Currents {
+        self.currents
+    }
+
+    /// The capsule's position (m, coil frame) and unit magnet axis.
+    pub fn pose(&self) -> (Vector3<f64>, Vector3<f64>) {
+        self.capsule.pose(&self.data)
+    }
+
+    /// The capsule's linear (m/s) and angular (rad/s, world) velocity.
+    pub fn velocity(&self) -> (Vector3<f64>, Vector3<f64>) {
+        self.capsule.velocity(&self.data)
+    }
+
+    /// The desired position (m) and axis now.
+    pub fn desired(&self) -> (Vector3<f64>, Vector3<f64>) {
+        let t = self.motion.elapsed;
+        let xy = self.motion.position(t);
+        (Vector3::new(xy[0], xy[1], self.floor_z(&xy) + CAPSULE_RADIUS_M), self.motion.axis(t))
+    }
+
+    /// The magnet's dipole moment (A·m²).
+    pub fn magnet_moment(&self) -> Vector3<f64> {
+        self.pose().1 * self.config.magnet_moment_am2
+    }
+
+    /// The coil array.
+    pub fn coils(&self) -> &CoilArray {
+        &self.coils
+    }
+
+    /// Places the capsule at rest at `p` with its axis at `yaw` (horizontal), for tests.
+    pub fn place(&mut self, p: Vector3<f64>, yaw: f64) {
+        self.capsule.place(&mut self.data, &p, yaw);
+        self.prev_p = p;
+    }
+
+    /// The stomach's viscous drag on translation (N·s/m) and rotation (N·m·s/rad).
+    fn drag(&self) -> (f64, f64) {
+        (self.stomach.params.linear_damping, self.stomach.params.angular_damping)
+    }
+
+    fn floor_z(&self, xy: &Vector2<f64>) -> f64 {
+        WORKSPACE_Z_M + self.stomach.height_at(xy[0], xy[1])
+    }
+
+    fn measure(&mut self, rng: &mut EnvRng, first: bool) {
+        let (p, w) = self.pose();
+        let (v, omega) = self.velocity();
+        self.estimate = match self.config.localization {
+            Localization::Optitrack => PoseEstimate { position: p, axis: w, velocity: v, angular_velocity: omega },
+            Localization::Hall => {
+                if first {
+                    self.hall.restart(p);
+                }
+                let m = w * self.config.magnet_moment_am2;
+                let readings = self.hall.read(&self.coils, &self.currents, &p, &m, rng);
+                let fix = self.hall.locate(&self.coils, &self.currents, &readings);
+                self.estimate.follow(&fix, (!first).then_some(self.spec.control_period_s))
+            }
+        };
+    }
+
+    fn write_obs(&mut self, obs: &mut [f32]) {
+        let cm = |p: &Vector3<f64>| Vector3::new(p[0] * 100.0, p[1] * 100.0, (p[2] - WORKSPACE_Z_M) * 100.0);
+        let (dp, dw) = self.desired();
+        let m = &self.motion;
+        let dz_rate = {
+            let t = m.elapsed;
+            let a = m.position(t);
+            let b = m.position(t + 0.01);
+            (self.floor_z(&b) - self.floor_z(&a)) / 0.01
+        };
+        let dv = Vector3::new(m.v[0] * 100.0, m.v[1] * 100.0, dz_rate * 100.0);
+        let dw_rate = Vector3::new(m.omega[0], m.omega[1], 0.0).cross(&dw);
+        let e = &self.estimate;
+        let p = cm(&e.position);
+        let d = cm(&dp);
+        let (v, error) = (e.velocity * 100.0, d - p);
+        let currents = self.currents / self.config.max_current_a;
+        let parts: [&[f64]; 10] = [
+            p.as_slice(),
+            e.axis.as_slice(),
+            v.as_slice(),
+            e.angular_velocity.as_slice(),
+            d.as_slice(),
+            dv.as_slice(),
+            dw.as_slice(),
+            dw_rate.as_slice(),
+            error.as_slice(),
+            currents.as_slice(),
+        ];
+        for (o, x) in obs.iter_mut().zip(parts.into_iter().flatten()) {
+            *o = *x as f32;
+        }
+        self.last_obs.copy_from_slice(obs);
+    }
+
+    /// Writes the info row; returns the reward.
+    fn write_info(&self, info: &mut [f32], with_reward: bool) -> f32 {
+        let c = &self.config;
+        let (p, w) = self.pose();
+        let (v, _) = self.velocity();
+        let (dp, dw) = self.desired();
+        let e_p = (p - dp).norm() * 100.0;
+        let e_w = (w - dw).norm();
+        let step = (p - self.prev_p).norm() * 100.0;
+        let speed = v.norm() * 100.0;
+        let terms = [-e_p, -c.alpha_cm * e_w, -c.beta * step, if speed >= c.v_safe_cm_s { -c.theta } else { 0.0 }];
+        info.fill(0.0);
+        if with_reward {
+            for (k, t) in terms.iter().enumerate() {
+                info[k] = *t as f32;
+            }
+        }
+        info[I_ETRANS] = (e_p * 10.0) as f32;
+        info[I_EORI] = (2.0 * (0.5 * e_w).clamp(-1.0, 1.0).asin()) as f32;
+        info[I_VEL] = speed as f32;
+        info[I_FIELD] = self.last_load.field.norm() as f32;
+        info[I_FORCE] = self.last_load.force.norm() as f32;
+        info[I_TORQUE] = self.last_load.torque.norm() as f32;
+        info[I_MOTION] = self.motion_id as f32;
+        info[I_LOC] = ((self.estimate.position - p).norm() * 1000.0) as f32;
+        info[I_X] = (p[0] * 100.0) as f32;
+        info[I_Y] = (p[1] * 100.0) as f32;
+        if with_reward {
+            info[I_POS] + info[I_ORI] + info[I_STEP] + info[I_SPEED]
+        } else {
+            0.0
+        }
+    }
+
+    fn out_of_bounds(&self) -> bool {
+        let (p, _) = self.pose();
+        let floor = self.floor_z(&p.xy());
+        p[0].abs() > WORKSPACE_HALF_M[0] + 0.02
+            || p[1].abs() > WORKSPACE_HALF_M[1] + 0.02
+            || p[2] < floor - 0.01
+            || p[2] > WORKSPACE_Z_M + 0.1
+    }
+}
+
+impl Env for CapsuleTrackEnv {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn physics_data(&self) -> &Data {
+        &self.data
+    }
+
+    fn reset(&mut self, rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<()> {
+        self.data.reset();
+        self.currents = Currents::zeros();
+        let (centre, half) = self.stomach.region;
+        let xy = Vector2::new(centre[0] + rng.gen_range(-half[0]..=half[0]), centre[1] + rng.gen_range(-half[1]..=half[1]));
+        let yaw = rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI);
+        self.place(Vector3::new(xy[0], xy[1], self.floor_z(&xy) + CAPSULE_RADIUS_M + 0.002), yaw);
+        // Settle onto the floor with the coils off.
+        let (cap, drag) = (self.capsule, self.drag());
+        let (coils, moment) = (&self.coils, self.config.magnet_moment_am2);
+        let zero = Currents::zeros();
+        if let Some(w) = run_substeps(&mut self.data, 150, |d| {
+            cap.apply_wrench(d, coils, &zero, moment, drag);
+        }) {
+            return Err(Error::Internal(format!("capsule-track: the capsule did not settle on {} ({w:?})", self.stomach.id.name())));
+        }
+        self.data.xfrc_applied_mut().fill(0.0);
+        let (p, w) = self.pose();
+        self.prev_p = p;
+        self.motion_id = 0;
+        self.motion = Motion::draw(rng, &self.limits, p.xy(), w);
+        self.clock.restart();
+        self.last_load = MagneticLoad::default();
+        self.measure(rng, true);
+        self.write_obs(obs);
+        let _ = self.write_info(info, false);
+        Ok(())
+    }
+
+    fn step(&mut self, action: &[f32], rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<StepOutcome> {
+        self.spec.action.check_input(action)?;
+        self.prev_p = self.pose().0;
+        let c = &self.config;
+        let command = Currents::from_fn(|k, _| f64::from(action[k].clamp(-1.0, 1.0)) * c.max_current_a);
+        let max_delta = c.slew_rate_a_s * PHYSICS_DT;
+        let (cap, drag) = (self.capsule, self.drag());
+        let (coils, moment) = (&self.coils, c.magnet_moment_am2);
+        let currents = &mut self.currents;
+        let last = &mut self.last_load;
+        let unstable = run_controlled_substeps(&mut self.data, self.substeps, |d| {
+            for (i, cmd) in currents.iter_mut().zip(command.iter()) {
+                *i += (cmd - *i).clamp(-max_delta, max_delta);
+            }
+            *last = cap.apply_wrench(d, coils, currents, moment, drag);
+        });
+        if let Some(w) = unstable {
+            obs.copy_from_slice(&self.last_obs);
+            info.fill(0.0);
+            return Ok(StepOutcome::unstable(w));
+        }
+        // Advance the desired trajectory; a finished motion starts the next from where the
+        // desired pose is.
+        if self.motion.advance(self.spec.control_period_s, rng, &self.limits) {
+            self.motion_id += 1;
+        }
+        self.measure(rng, false);
+        self.write_obs(obs);
+        let reward = self.write_info(info, true);
+        let time_up = self.clock.tick();
+        let terminated = self.out_of_bounds();
+        let end = if terminated {
+            Some(EndReason::Terminated("left_workspace"))
+        } else {
+            time_up.then_some(EndReason::TimeLimit)
+        };
+        Ok(StepOutcome { reward, terminated, truncated: !terminated && time_up, end })
+    }
+}
