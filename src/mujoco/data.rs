@@ -260,10 +260,6 @@ impl Data {
         let d = self.raw();
         d.nbuffer as usize + d.nstack as usize * super::MJTNUM_BYTES
     }
-    /// Largest stack use so far (bytes).
-    pub fn max_stack_use_bytes(&self) -> usize {
-        self.raw().maxuse_stack as usize * super::MJTNUM_BYTES
-    }
 
     /// Number of contacts found by the last step/forward.
     pub fn ncon(&self) -> usize {
@@ -423,34 +419,6 @@ impl Data {
         Ok(())
     }
 
-    /// Jacobians of a world point attached to body `b`, each 3 × nv row-major (`mj_jac`).
-    ///
-    /// # Errors
-    /// [`MjError::Length`] when a buffer is not 3·nv long.
-    pub fn jac_point(
-        &self,
-        b: BodyId,
-        point: [f64; 3],
-        jacp: &mut [f64],
-        jacr: &mut [f64],
-    ) -> Result<(), MjError> {
-        let nv = self.model.nv();
-        Self::check_len("jacp", jacp, 3 * nv)?;
-        Self::check_len("jacr", jacr, 3 * nv)?;
-        assert!(b.0 < self.model.nbody(), "body id from another model");
-        // SAFETY: as in `jac_body`; `point` is 3 values read by mj_jac.
-        unsafe {
-            sys::mj_jac(
-                self.model.as_ptr(),
-                self.raw.as_ptr(),
-                jacp.as_mut_ptr(),
-                jacr.as_mut_ptr(),
-                point.as_ptr(),
-                b.0 as i32,
-            )
-        };
-        Ok(())
-    }
 
     /// Copies the full state of `other` (same model) into `self` (`mj_copyData`).
     ///

@@ -81,10 +81,6 @@ pub fn version_string() -> String {
     unsafe { message_text(sys::mj_versionString()) }
 }
 
-/// Total warning messages MuJoCo has printed in this process (all threads, all models).
-pub fn warning_messages_total() -> u64 {
-    WARNING_MESSAGES.load(Ordering::Relaxed)
-}
 
 fn thread_warning_messages() -> u64 {
     THREAD_WARNINGS.with(|c| c.get())
@@ -179,10 +175,6 @@ pub struct Warnings(u8);
 impl Warnings {
     fn insert(&mut self, w: Warning) {
         self.0 |= 1 << (w as u8);
-    }
-    /// Merges another set into this one.
-    pub fn merge(&mut self, other: Warnings) {
-        self.0 |= other.0;
     }
     /// True when nothing was raised.
     pub fn is_empty(self) -> bool {

@@ -351,24 +351,9 @@ impl Model {
     pub fn timestep(&self) -> f64 {
         self.raw().opt.timestep
     }
-    /// Sets the physics timestep (s); only while the model is not shared.
-    ///
-    /// # Errors
-    /// [`MjError::Invalid`] unless `dt` is finite and positive.
-    pub fn set_timestep(&mut self, dt: f64) -> Result<(), MjError> {
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(MjError::Invalid(format!("timestep must be positive, got {dt}")));
-        }
-        self.raw_mut().opt.timestep = dt;
-        Ok(())
-    }
     /// Gravity (m/s², world frame).
     pub fn gravity(&self) -> [f64; 3] {
         self.raw().opt.gravity
-    }
-    /// Sets gravity (m/s², world frame); only while the model is not shared.
-    pub fn set_gravity(&mut self, g: [f64; 3]) {
-        self.raw_mut().opt.gravity = g;
     }
 
     fn lookup(&self, kind: ObjKind, name: &str) -> Result<usize, MjError> {
@@ -382,19 +367,6 @@ impl Model {
         usize::try_from(id).map_err(|_| unknown())
     }
 
-    /// The name of object `index` of `kind`, if it has one.
-    pub fn name_of(&self, kind: ObjKind, index: usize) -> Option<String> {
-        let index = i32::try_from(index).ok()?;
-        // SAFETY: mj_id2name checks the range and returns null for unnamed/out-of-range objects;
-        // a non-null result points into the model's name buffer, valid while `self` is borrowed.
-        let ptr = unsafe { sys::mj_id2name(self.as_ptr(), kind.raw() as i32, index) };
-        if ptr.is_null() {
-            return None;
-        }
-        // SAFETY: as above, NUL-terminated.
-        let s = unsafe { CStr::from_ptr(ptr) }.to_string_lossy().into_owned();
-        (!s.is_empty()).then_some(s)
-    }
 
     /// Looks up a body by name.
     ///
@@ -470,10 +442,6 @@ impl Model {
     /// Address of a joint's first degree of freedom in qvel.
     pub fn joint_dofadr(&self, j: JointId) -> usize {
         self.jnt_dofadr()[j.0] as usize
-    }
-    /// True when the joint is a free joint (7 qpos, 6 dofs).
-    pub fn joint_is_free(&self, j: JointId) -> bool {
-        self.jnt_type()[j.0] == sys::mjtJoint__mjJNT_FREE as i32
     }
     /// The kind of a joint.
     pub fn joint_kind(&self, j: JointId) -> JointKind {

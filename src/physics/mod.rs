@@ -1,4 +1,5 @@
-//! Reusable physics pieces, unit-tested on their own: rotations (quaternions, rotation vectors)
-//! and electromagnetic coils as point dipoles (field, gradient, force and torque on a magnet).
+//! Generic physics helpers shared by several envs, unit-tested on their own: rotations
+//! (quaternions, rotation vectors, frames) on nalgebra. Env-specific physics lives with its env
+//! (the capsule's coils, Hall sensors and stomachs in src/envs/capsule_track/).
 
 pub mod rotation;
