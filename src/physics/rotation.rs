@@ -1,186 +1,148 @@
-//! Rotations as unit quaternions `[w, x, y, z]` (MuJoCo's convention) and row-major 3×3 matrices.
+//! Rotations on nalgebra, read from and written to MuJoCo's arrays.
+//!
+//! MuJoCo stores a quaternion (qpos, xquat) as `[w, x, y, z]` and a rotation matrix (xmat,
+//! site_xmat) row-major; nalgebra's `Quaternion` keeps `[x, y, z, w]` and its matrices are
+//! column-major, so values cross over only through the functions here. The rest is nalgebra's
+//! own: `UnitQuaternion::from_scaled_axis` (a rotation vector, axis × angle, to a quaternion) and
+//! `UnitQuaternion::scaled_axis` (back, the short way round, angle in [0, π], computed with atan2
+//! so small angles keep full precision), `UnitQuaternion::from_rotation_matrix` and
+//! `to_rotation_matrix`. Avoid `Rotation3::angle`/`scaled_axis`: they take the acos of the trace,
+//! which loses half the digits of small angles; go through [`quat_from_rotation`] instead.
 
-/// A 3-vector.
+use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
+
+/// The first three values of `v` (a position or velocity in one of MuJoCo's arrays).
+pub fn vec3(v: &[f64]) -> Vector3<f64> {
+    Vector3::new(v[0], v[1], v[2])
+}
+
+/// MuJoCo's quaternion `[w, x, y, z]` (the first four values of `q`), taken as unit: MuJoCo keeps
+/// the quaternions of free and ball joints normalised.
+pub fn quat_from_mujoco(q: &[f64]) -> UnitQuaternion<f64> {
+    UnitQuaternion::new_unchecked(Quaternion::new(q[0], q[1], q[2], q[3]))
+}
+
+/// A unit quaternion in MuJoCo's order `[w, x, y, z]`.
+pub fn quat_to_mujoco(q: &UnitQuaternion<f64>) -> [f64; 4] {
+    [q.w, q.i, q.j, q.k]
+}
+
+/// MuJoCo's row-major rotation matrix (the first nine values of `m`, e.g. a body's xmat).
+pub fn rotation_from_mujoco(m: &[f64]) -> Rotation3<f64> {
+    Rotation3::from_matrix_unchecked(Matrix3::from_row_slice(&m[..9]))
+}
+
+/// The rotation whose matrix has the columns `x`, `y`, `z` (a frame's axes; taken as orthonormal).
+pub fn rotation_from_axes(x: Vector3<f64>, y: Vector3<f64>, z: Vector3<f64>) -> Rotation3<f64> {
+    Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]))
+}
+
+/// The unit quaternion of a rotation matrix (Shepperd's method), renormalised: a product of
+/// rotation matrices is orthonormal only to rounding.
+pub fn quat_from_rotation(r: &Rotation3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::new_normalize(UnitQuaternion::from_rotation_matrix(r).into_inner())
+}
+
+/// The rotation vector (axis × angle, angle in [0, π]) of a rotation matrix.
+pub fn rotation_vector(r: &Rotation3<f64>) -> Vector3<f64> {
+    quat_from_rotation(r).scaled_axis()
+}
+
+// [f64; 3] helpers still used by the capsule env (src/envs/capsule_track.rs, src/physics/coils.rs,
+// src/physics/hall.rs, tests/capsule.rs, tests/coils.rs); they go once those use nalgebra.
+
+/// A 3-vector (capsule code only).
 pub type V3 = [f64; 3];
-/// A unit quaternion w, x, y, z.
+/// A quaternion `[w, x, y, z]` (capsule code only).
 pub type Quat = [f64; 4];
-/// A row-major 3×3 matrix.
+/// A row-major 3×3 matrix (capsule code only).
 pub type M3 = [f64; 9];
-
-/// The identity rotation.
-pub const IDENTITY: Quat = [1.0, 0.0, 0.0, 0.0];
 
 /// a + b.
 pub fn add(a: V3, b: V3) -> V3 {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+    (Vector3::from(a) + Vector3::from(b)).into()
 }
 /// a − b.
 pub fn sub(a: V3, b: V3) -> V3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+    (Vector3::from(a) - Vector3::from(b)).into()
 }
 /// s·a.
 pub fn scale(a: V3, s: f64) -> V3 {
-    [a[0] * s, a[1] * s, a[2] * s]
+    (Vector3::from(a) * s).into()
 }
 /// a · b.
 pub fn dot(a: V3, b: V3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    Vector3::from(a).dot(&Vector3::from(b))
 }
 /// a × b.
 pub fn cross(a: V3, b: V3) -> V3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    Vector3::from(a).cross(&Vector3::from(b)).into()
 }
 /// ‖a‖.
 pub fn norm(a: V3) -> f64 {
-    dot(a, a).sqrt()
+    Vector3::from(a).norm()
 }
-/// a / ‖a‖, or `fallback` when a is (nearly) zero.
-pub fn normalize_or(a: V3, fallback: V3) -> V3 {
-    let n = norm(a);
-    if n > 1e-12 {
-        scale(a, 1.0 / n)
-    } else {
-        fallback
-    }
-}
-
-/// Hamilton product a ⊗ b (apply b, then a).
-pub fn qmul(a: Quat, b: Quat) -> Quat {
-    [
-        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
-        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
-        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
-        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
-    ]
-}
-/// The inverse of a unit quaternion.
-pub fn qconj(q: Quat) -> Quat {
-    [q[0], -q[1], -q[2], -q[3]]
-}
-/// q / ‖q‖.
-pub fn qnormalize(q: Quat) -> Quat {
-    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-    [q[0] / n, q[1] / n, q[2] / n, q[3] / n]
-}
-/// The rotation by angle ‖v‖ about v (a rotation vector), as a quaternion.
-pub fn qexp(v: V3) -> Quat {
-    let angle = norm(v);
-    if angle < 1e-12 {
-        return qnormalize([1.0, 0.5 * v[0], 0.5 * v[1], 0.5 * v[2]]);
-    }
-    let s = (0.5 * angle).sin() / angle;
-    [(0.5 * angle).cos(), v[0] * s, v[1] * s, v[2] * s]
-}
-/// The rotation vector (axis × angle, angle in [0, π]) of a unit quaternion.
-pub fn qlog(q: Quat) -> V3 {
-    // q and −q are the same rotation: take the one with w ≥ 0 for the short way round.
-    let q = if q[0] < 0.0 { [-q[0], -q[1], -q[2], -q[3]] } else { q };
-    let s = (q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-    if s < 1e-12 {
-        return [2.0 * q[1], 2.0 * q[2], 2.0 * q[3]];
-    }
-    let angle = 2.0 * s.atan2(q[0]);
-    [q[1] / s * angle, q[2] / s * angle, q[3] / s * angle]
-}
-/// Rotates v by q.
-pub fn qrot(q: Quat, v: V3) -> V3 {
-    mv(qmat(q), v)
-}
-/// The rotation matrix of q.
-pub fn qmat(q: Quat) -> M3 {
-    let [w, x, y, z] = q;
-    [
-        1.0 - 2.0 * (y * y + z * z),
-        2.0 * (x * y - w * z),
-        2.0 * (x * z + w * y),
-        2.0 * (x * y + w * z),
-        1.0 - 2.0 * (x * x + z * z),
-        2.0 * (y * z - w * x),
-        2.0 * (x * z - w * y),
-        2.0 * (y * z + w * x),
-        1.0 - 2.0 * (x * x + y * y),
-    ]
-}
-/// The quaternion of a rotation matrix (Shepperd's method).
-pub fn mat_to_quat(m: M3) -> Quat {
-    let t = m[0] + m[4] + m[8];
-    let q = if t > 0.0 {
-        let s = (t + 1.0).sqrt() * 2.0;
-        [0.25 * s, (m[7] - m[5]) / s, (m[2] - m[6]) / s, (m[3] - m[1]) / s]
-    } else if m[0] > m[4] && m[0] > m[8] {
-        let s = (1.0 + m[0] - m[4] - m[8]).sqrt() * 2.0;
-        [(m[7] - m[5]) / s, 0.25 * s, (m[1] + m[3]) / s, (m[2] + m[6]) / s]
-    } else if m[4] > m[8] {
-        let s = (1.0 + m[4] - m[0] - m[8]).sqrt() * 2.0;
-        [(m[2] - m[6]) / s, (m[1] + m[3]) / s, 0.25 * s, (m[5] + m[7]) / s]
-    } else {
-        let s = (1.0 + m[8] - m[0] - m[4]).sqrt() * 2.0;
-        [(m[3] - m[1]) / s, (m[2] + m[6]) / s, (m[5] + m[7]) / s, 0.25 * s]
-    };
-    qnormalize(q)
-}
-/// The matrix with columns x, y, z.
-pub fn from_columns(x: V3, y: V3, z: V3) -> M3 {
-    [x[0], y[0], z[0], x[1], y[1], z[1], x[2], y[2], z[2]]
-}
-/// m · v.
+/// m · v for a row-major m.
 pub fn mv(m: M3, v: V3) -> V3 {
-    [
-        m[0] * v[0] + m[1] * v[1] + m[2] * v[2],
-        m[3] * v[0] + m[4] * v[1] + m[5] * v[2],
-        m[6] * v[0] + m[7] * v[1] + m[8] * v[2],
-    ]
+    (Matrix3::from_row_slice(&m) * Vector3::from(v)).into()
 }
-/// mᵀ · v.
-pub fn mtv(m: M3, v: V3) -> V3 {
-    [
-        m[0] * v[0] + m[3] * v[1] + m[6] * v[2],
-        m[1] * v[0] + m[4] * v[1] + m[7] * v[2],
-        m[2] * v[0] + m[5] * v[1] + m[8] * v[2],
-    ]
+/// The rotation by angle ‖v‖ about v (a rotation vector), as a quaternion `[w, x, y, z]`.
+pub fn qexp(v: V3) -> Quat {
+    quat_to_mujoco(&UnitQuaternion::from_scaled_axis(Vector3::from(v)))
 }
-
-/// a · b.
-pub fn mul3(a: M3, b: M3) -> M3 {
-    std::array::from_fn(|k| {
-        let (i, j) = (k / 3, k % 3);
-        a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j]
-    })
-}
-/// mᵀ.
-pub fn transpose(m: M3) -> M3 {
-    [m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]]
+/// Rotates v by the unit quaternion `[w, x, y, z]`.
+pub fn qrot(q: Quat, v: V3) -> V3 {
+    (quat_from_mujoco(&q).to_rotation_matrix() * Vector3::from(v)).into()
 }
 
 #[cfg(test)]
 mod tests {
+    use std::f64::consts::FRAC_PI_2;
+
     use super::*;
 
-    fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
-        a.iter().zip(b).all(|(x, y)| (x - y).abs() < tol)
+    #[test]
+    fn mujoco_order_and_a_known_rotation() {
+        // 90° about z, MuJoCo order [w, x, y, z]: takes x to y.
+        let h = FRAC_PI_2 / 2.0;
+        let q = quat_from_mujoco(&[h.cos(), 0.0, 0.0, h.sin()]);
+        assert!((q * Vector3::x() - Vector3::y()).norm() < 1e-15);
+        assert_eq!(quat_to_mujoco(&q), [h.cos(), 0.0, 0.0, h.sin()]);
+        // The same rotation as MuJoCo's row-major xmat [[0, −1, 0], [1, 0, 0], [0, 0, 1]].
+        let m = [0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+        let r = rotation_from_mujoco(&m);
+        assert!((r * Vector3::x() - Vector3::y()).norm() < 1e-15);
+        assert!((quat_from_rotation(&r).angle_to(&q)) < 1e-15);
+        assert_eq!(rotation_from_axes(Vector3::y(), -Vector3::x(), Vector3::z()), r);
     }
 
     #[test]
-    fn exp_and_log_are_inverse_and_match_a_known_rotation() {
-        let v = [0.3, -1.1, 0.7];
-        assert!(close(&qlog(qexp(v)), &v, 1e-12));
-        // 90° about z takes x to y.
-        let q = qexp([0.0, 0.0, std::f64::consts::FRAC_PI_2]);
-        assert!(close(&qrot(q, [1.0, 0.0, 0.0]), &[0.0, 1.0, 0.0], 1e-12));
-        assert!(close(&mat_to_quat(qmat(q)), &q, 1e-12));
+    fn rotation_vectors_round_trip_take_the_short_way_and_keep_small_angles() {
+        let v = Vector3::new(0.3, -1.1, 0.7);
+        let q = UnitQuaternion::from_scaled_axis(v);
+        assert!((q.scaled_axis() - v).norm() < 1e-14);
+        assert!((rotation_vector(&q.to_rotation_matrix()) - v).norm() < 1e-14);
+        // −q is the same rotation: same rotation vector, not the 2π − θ one.
+        let minus = UnitQuaternion::new_unchecked(-q.into_inner());
+        assert!((minus.scaled_axis() - v).norm() < 1e-14);
+        // A 1e-7 rad rotation keeps its digits (acos of the trace would give ~1e-9 relative).
+        let tiny = Vector3::new(1e-7, -2e-7, 0.5e-7);
+        let r = UnitQuaternion::from_scaled_axis(tiny).to_rotation_matrix();
+        assert!((rotation_vector(&r) - tiny).norm() / tiny.norm() < 1e-9);
+        assert_eq!(rotation_vector(&Rotation3::identity()), Vector3::zeros());
     }
 
     #[test]
-    fn composition_and_inverse() {
-        let a = qexp([0.2, 0.5, -0.3]);
-        let b = qexp([-1.0, 0.1, 0.4]);
-        let v = [0.4, -2.0, 1.5];
-        assert!(close(&qrot(qmul(a, b), v), &qrot(a, qrot(b, v)), 1e-12));
-        assert!(close(&qmul(a, qconj(a)), &IDENTITY, 1e-12));
-        assert!(close(&mtv(qmat(a), qrot(a, v)), &v, 1e-12));
-        assert!(close(&mul3(qmat(a), qmat(b)), &qmat(qmul(a, b)), 1e-12));
-        assert!(close(&mul3(qmat(a), transpose(qmat(a))), &qmat(IDENTITY), 1e-12));
-        let m = qmat(a);
-        assert!(close(&from_columns([m[0], m[3], m[6]], [m[1], m[4], m[7]], [m[2], m[5], m[8]]), &m, 1e-15));
+    fn capsule_helpers_match_the_nalgebra_operations() {
+        let (a, b) = ([0.4, -2.0, 1.5], [1.0, 0.5, -0.25]);
+        assert_eq!(cross([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]), [0.0, 0.0, 1.0]);
+        assert_eq!(dot(a, b), 0.4 - 1.0 - 0.375);
+        assert_eq!(add(sub(a, b), b), a);
+        assert_eq!(scale(a, 2.0), [0.8, -4.0, 3.0]);
+        assert_eq!(norm([3.0, 4.0, 0.0]), 5.0);
+        assert_eq!(mv([0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0], [1.0, 0.0, 0.0]), [0.0, 1.0, 0.0]);
+        let q = qexp([0.0, 0.0, FRAC_PI_2]);
+        let y = qrot(q, [1.0, 0.0, 0.0]);
+        assert!((Vector3::from(y) - Vector3::y()).norm() < 1e-15);
     }
 }
