@@ -340,13 +340,13 @@ mod tests {
     #[test]
     fn set_points_move_at_the_rates_and_stop_at_the_ranges() {
         let ranges = [(-1.0, 1.0); ARM_JOINTS];
-        let mut c = Controller::new(1, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.99]);
-        let rates = [0.1, -0.1, 0.0, 0.0, 0.0, 0.0, 0.1];
-        c.advance(&rates, 0.05, &ranges);
-        assert_eq!(c.q[..2], [0.005, -0.005]);
-        assert_eq!(c.qd[..2], [0.1, -0.1]);
-        assert_eq!((c.q[6], c.qd[6]), (0.99 + 0.005, 0.1));
-        c.advance(&rates, 0.05, &ranges);
+        // Binary fractions, so that the sums are exact.
+        let mut c = Controller::new(1, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.8125]);
+        let rates = [0.25, -0.25, 0.0, 0.0, 0.0, 0.0, 0.25];
+        c.advance(&rates, 0.5, &ranges);
+        assert_eq!((&c.q[..2], &c.qd[..2]), (&[0.125, -0.125][..], &[0.25, -0.25][..]));
+        assert_eq!((c.q[6], c.qd[6]), (0.9375, 0.25));
+        c.advance(&rates, 0.5, &ranges);
         assert_eq!((c.q[6], c.qd[6]), (1.0, 0.0), "stopped at the range's end");
         c.restart([0.3; ARM_JOINTS], 7);
         assert_eq!((c.lock, c.qd), (Some((6, 0.3)), [0.0; ARM_JOINTS]));
