@@ -155,6 +155,7 @@ pub const TOLERANCE: (f64, f64) = (0.05, 5.0);
 pub const SUCCESS_HOLD_S: f64 = 30.0;
 /// Observation size: joint angles and rates, then the four tracking errors.
 const OBS_SIZE: usize = 26;
+
 /// The longest stretch (s) during which both errors stay within the tolerances, given per-step
 /// errors sampled every `dt` seconds. A step counts when position ≤ `tol_m` and attitude ≤ `tol_deg`.
 pub fn longest_stretch_s(position_m: &[f32], attitude_deg: &[f32], dt: f64, tol_m: f64, tol_deg: f64) -> f64 {
@@ -182,9 +183,12 @@ pub struct ServicerEnv {
     substeps: u32,
     episode: Episode,
     controller: Controller,
+    /// The end-effector's Jacobians (3 × nv each, row-major), allocated once.
     jacp: Vec<f64>,
     jacr: Vec<f64>,
+    /// U of the last state (eq. 6), for the next step's ΔU.
     potential: f64,
+    /// The last observation, repeated when the physics blows up.
     last_obs: Vec<f32>,
 }
 
