@@ -230,3 +230,34 @@ fn a_single_thread_batch_runs_async_steps_in_recv() {
         assert_eq!(out.obs[r * 4..r * 4 + 4], want[id * 4..id * 4 + 4]);
     }
 }
+
+#[test]
+fn a_reset_with_a_seed_per_env_seeds_each_exactly() {
+    // Alone: a one-env batch seeded with s; its env 0 gets s + 0 = s.
+    let alone = |seed: u64| {
+        let mut b = batch("mjcf", json!({}), 1, 1, AutoresetMode::NextStep);
+        let first = b.reset(None, Some(seed)).unwrap().obs.clone();
+        let again = b.reset(None, None).unwrap().obs.clone(); // the stream after that seed
+        (first, again)
+    };
+    let seeds = [12, 3, u64::MAX];
+    let mut b = batch("mjcf", json!({}), 3, 2, AutoresetMode::NextStep);
+    let first = b.reset_with_seeds(None, &seeds).unwrap().obs[..12].to_vec();
+    let again = b.reset(None, None).unwrap().obs[..12].to_vec();
+    for (i, &s) in seeds.iter().enumerate() {
+        let (f, a) = alone(s);
+        assert_eq!(first[i * 4..i * 4 + 4], f[..], "env {i} seeded with exactly {s}");
+        assert_eq!(again[i * 4..i * 4 + 4], a[..], "env {i} continues the stream of {s}");
+    }
+    // A subset, in the order given: env 2 gets 12, env 0 gets 3; env 1 is untouched.
+    let o = b.reset_with_seeds(Some(&[2, 0]), &[12, 3]).unwrap();
+    assert_eq!(&o.env_ids[..2], &[2, 0]);
+    assert_eq!(o.obs[..4], first[..4]);
+    assert_eq!(o.obs[4..8], first[4..8]);
+    // One seed per env reset, or nothing happens.
+    for (ids, seeds) in [(None, &[1, 2][..]), (Some(&[0][..]), &[1, 2][..]), (None, &[][..])] {
+        let err = b.reset_with_seeds(ids, seeds).unwrap_err();
+        assert!(matches!(err, Error::InvalidArgument(_)) && err.to_string().contains("one seed per env"), "{err}");
+    }
+    b.step(&[0.0; 3]).unwrap();
+}

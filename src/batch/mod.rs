@@ -10,19 +10,21 @@
 //!   episode's end is consumed by the reset), same-step (the env resets within the step that
 //!   ended the episode; the last observation is kept as the final observation), or disabled (a
 //!   finished env must be reset explicitly, possibly as a subset).
-//! * **Seeding**: a reset with seed `s` seeds env i with `s + i`. Every env draws only from its
-//!   own RNG and owns its own MuJoCo state, so results are bit-identical whatever the worker
-//!   count and the async order.
+//! * **Seeding**: a reset with seed `s` seeds env i with `s + i`; [`Batch::reset_with_seeds`]
+//!   gives each env reset its own seed. Every env draws only from its own RNG and owns its own
+//!   MuJoCo state, so results are bit-identical whatever the worker count and the async order.
 
+mod output;
 mod pool;
 mod slot;
 
 use serde::{Deserialize, Serialize};
 
-use crate::envs::{self, EndReason, Env, EnvContext, EnvSpec};
+use crate::envs::{self, Env, EnvContext, EnvSpec};
 use crate::{Error, Result};
+pub use output::BatchOutput;
 use pool::{lock, Pool};
-use slot::{Command, Phase, Slot};
+use slot::{Command, Phase, Reseed, Slot};
 
 /// What happens when an episode ends.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -68,61 +70,6 @@ impl Default for BatchOptions {
         BatchOptions {
             threads: 0,
             autoreset: AutoresetMode::NextStep,
-        }
-    }
-}
-
-/// The contiguous result buffers of a batch. Only the first [`BatchOutput::rows`] rows are valid;
-/// row r belongs to env `env_ids[r]`.
-#[derive(Clone, Debug)]
-pub struct BatchOutput {
-    /// Number of valid rows.
-    pub rows: usize,
-    /// Env id of each row.
-    pub env_ids: Vec<u32>,
-    /// Observations, rows × O.
-    pub obs: Vec<f32>,
-    /// Rewards.
-    pub reward: Vec<f32>,
-    /// The episode reached a terminal state (do not bootstrap).
-    pub terminated: Vec<bool>,
-    /// The episode was cut (time limit, blow-up; bootstrap).
-    pub truncated: Vec<bool>,
-    /// Info scalars, rows × K, in the spec's order.
-    pub info: Vec<f32>,
-    /// Same-step autoreset: true where the row's env just finished an episode and was reset.
-    pub has_final: Vec<bool>,
-    /// Last observation of the finished episode where `has_final`, rows × O.
-    pub final_obs: Vec<f32>,
-    /// Last info of the finished episode where `has_final`, rows × K.
-    pub final_info: Vec<f32>,
-    /// The row's observation is the first of an episode (after a reset).
-    pub is_first: Vec<bool>,
-    /// Why the episode ended, where it did.
-    pub end_reason: Vec<Option<EndReason>>,
-    /// Return of the episode so far (the finished one where it ended).
-    pub episode_return: Vec<f64>,
-    /// Length of the episode so far in env steps (the finished one where it ended).
-    pub episode_length: Vec<u32>,
-}
-
-impl BatchOutput {
-    fn new(n: usize, o: usize, k: usize) -> Self {
-        BatchOutput {
-            rows: 0,
-            env_ids: vec![0; n],
-            obs: vec![0.0; n * o],
-            reward: vec![0.0; n],
-            terminated: vec![false; n],
-            truncated: vec![false; n],
-            info: vec![0.0; n * k],
-            has_final: vec![false; n],
-            final_obs: vec![0.0; n * o],
-            final_info: vec![0.0; n * k],
-            is_first: vec![false; n],
-            end_reason: vec![None; n],
-            episode_return: vec![0.0; n],
-            episode_length: vec![0; n],
         }
     }
 }
@@ -369,6 +316,30 @@ impl Batch {
     /// # Errors
     /// Ids out of range or repeated; async steps in flight (recv them first).
     pub fn reset(&mut self, env_ids: Option<&[usize]>, seed: Option<u64>) -> Result<&BatchOutput> {
+        let reseed = seed.map_or(Reseed::Continue, Reseed::Offset);
+        self.reset_each(env_ids, |_| reseed)
+    }
+
+    /// Resets all envs (`env_ids = None`) or a subset, the r-th of them seeded with exactly
+    /// `seeds[r]` (whatever its index). Rows are the reset envs, in the order given.
+    ///
+    /// # Errors
+    /// As [`Batch::reset`], plus [`Error::InvalidArgument`] when `seeds` does not hold one seed
+    /// per env reset.
+    pub fn reset_with_seeds(&mut self, env_ids: Option<&[usize]>, seeds: &[u64]) -> Result<&BatchOutput> {
+        let count = env_ids.map_or(self.n, <[usize]>::len);
+        if seeds.len() != count {
+            return Err(Error::InvalidArgument(format!(
+                "{} seeds for a reset of {count} envs: give one seed per env reset (in env_ids order, \
+                 or env order when env_ids is empty)",
+                seeds.len()
+            )));
+        }
+        self.reset_each(env_ids, |row| Reseed::Exact(seeds[row]))
+    }
+
+    /// Resets `env_ids` (all envs when `None`), the r-th of them with `reseed(r)`.
+    fn reset_each(&mut self, env_ids: Option<&[usize]>, reseed: impl Fn(usize) -> Reseed) -> Result<&BatchOutput> {
         if self.in_flight_count > 0 {
             return Err(Error::FailedPrecondition(format!(
                 "{} envs have async steps in flight; recv() them before a reset",
@@ -379,8 +350,8 @@ impl Batch {
         ids.clear();
         ids.extend_from_slice(env_ids.unwrap_or(&self.all_ids));
         let result = self.check_ids(&ids).and_then(|()| {
-            for &i in &ids {
-                lock(&self.pool.shared.slots[i]).command = Command::Reset { seed };
+            for (row, &i) in ids.iter().enumerate() {
+                lock(&self.pool.shared.slots[i]).command = Command::Reset(reseed(row));
             }
             self.run_sync(&ids).map(|_| ())
         });

@@ -19,11 +19,22 @@ pub(super) enum Phase {
     Broken,
 }
 
+/// How a reset treats the slot's RNG.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Reseed {
+    /// Keep drawing from the env's own stream.
+    Continue,
+    /// A batch-wide seed: env i is seeded with `seed + i`.
+    Offset(u64),
+    /// Exactly this seed, whatever the env's index.
+    Exact(u64),
+}
+
 /// What the worker should do with the slot.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) enum Command {
     Step,
-    Reset { seed: Option<u64> },
+    Reset(Reseed),
 }
 
 pub(super) struct Slot {
@@ -95,9 +106,11 @@ impl Slot {
         self.error = None;
     }
 
-    fn reset_env(&mut self, seed: Option<u64>) {
-        if let Some(seed) = seed {
-            self.rng = seeded_rng(seed.wrapping_add(self.index));
+    fn reset_env(&mut self, reseed: Reseed) {
+        match reseed {
+            Reseed::Continue => {}
+            Reseed::Offset(seed) => self.rng = seeded_rng(seed.wrapping_add(self.index)),
+            Reseed::Exact(seed) => self.rng = seeded_rng(seed),
         }
         self.episode_return = 0.0;
         self.episode_length = 0;
@@ -115,13 +128,13 @@ impl Slot {
         self.clear_row();
         self.is_first = false;
         match self.command {
-            Command::Reset { seed } => {
-                self.reset_env(seed);
+            Command::Reset(reseed) => {
+                self.reset_env(reseed);
                 self.is_first = true;
             }
             Command::Step if self.phase == Phase::Ended && self.mode == AutoresetMode::NextStep => {
                 // Gymnasium's next-step autoreset: this action is consumed by the reset.
-                self.reset_env(None);
+                self.reset_env(Reseed::Continue);
                 self.is_first = true;
             }
             Command::Step => self.step_env(),
@@ -159,7 +172,7 @@ impl Slot {
                 self.final_length = self.episode_length;
                 // As Gymnasium's same-step autoreset: obs and info are the new episode's first,
                 // final_obs and final_info the finished episode's last.
-                self.reset_env(None);
+                self.reset_env(Reseed::Continue);
                 self.has_final = true;
             }
         }
