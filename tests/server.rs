@@ -300,3 +300,93 @@ async fn an_oversized_message_is_refused_and_the_server_keeps_serving() {
     assert!(err.message().contains("4096"), "{}", err.message());
     step(&mut c, &s.session_id, 1, 1, &[0.1]).await.expect("a normal step afterwards");
 }
+
+async fn reset_with(
+    c: &mut ferrogym::proto::v1::ferro_gym_client::FerroGymClient<tonic::transport::Channel>,
+    id: &str,
+    env_ids: Vec<u32>,
+    seed: Option<u64>,
+    seeds: Vec<u64>,
+) -> Result<pb::StepResult, tonic::Status> {
+    c.reset(pb::ResetRequest { session_id: id.into(), env_ids, seed, seeds }).await.map(|r| r.into_inner().result.unwrap())
+}
+
+#[tokio::test]
+async fn a_reset_with_seeds_seeds_each_env_exactly_and_a_wrong_count_is_refused() {
+    let server = ServerProcess::start(&[]);
+    let mut c = server.client().await;
+    let seeds = [12u64, 3, u64::MAX];
+    // Each env alone: a one-env session reset with the seed (env 0 gets seed + 0), then one step.
+    let mut alone = Vec::new();
+    for &s in &seeds {
+        let one = create(&mut c, "panda-reach", 1, "{}", pb::AutoresetMode::NextStep).await.unwrap();
+        let mut obs = decode_f32(&reset(&mut c, &one.session_id, Some(s)).await.unwrap().obs);
+        obs.extend(decode_f32(&step(&mut c, &one.session_id, 1, 7, &[0.3; 7]).await.unwrap().obs));
+        alone.push(obs);
+    }
+    let s = create(&mut c, "panda-reach", 3, "{}", pb::AutoresetMode::NextStep).await.unwrap();
+    let id = s.session_id.clone();
+    let first = decode_f32(&reset_with(&mut c, &id, vec![], None, seeds.to_vec()).await.unwrap().obs);
+    let next = decode_f32(&step(&mut c, &id, 3, 7, &[0.3; 21]).await.unwrap().obs);
+    for i in 0..3 {
+        let mut got = first[i * 14..(i + 1) * 14].to_vec();
+        got.extend(&next[i * 14..(i + 1) * 14]);
+        assert_eq!(got, alone[i], "env {i} = a session of its own seeded with {}", seeds[i]);
+    }
+    // A subset, in request order.
+    let r = reset_with(&mut c, &id, vec![2, 0], None, vec![3, 12]).await.unwrap();
+    assert_eq!(r.env_ids, vec![2, 0]);
+    let obs = decode_f32(&r.obs);
+    assert_eq!(obs[..14], alone[1][..14]);
+    assert_eq!(obs[14..], alone[0][..14]);
+    // Refused: a count other than the envs reset, and seed together with seeds.
+    let refused = [
+        (vec![], None, vec![1, 2], "2 seeds for a reset of 3 envs"),
+        (vec![1], None, vec![1, 2], "2 seeds for a reset of 1 envs"),
+        (vec![], Some(4), vec![1, 2, 3], "not both"),
+    ];
+    for (env_ids, seed, seeds, message) in refused {
+        let err = reset_with(&mut c, &id, env_ids, seed, seeds).await.unwrap_err();
+        assert_eq!(err.code(), Code::InvalidArgument, "{}", err.message());
+        assert!(err.message().contains(message), "{}", err.message());
+        // The session keeps serving, and the refused reset changed nothing.
+        let r = step(&mut c, &id, 3, 7, &[0.0; 21]).await.unwrap();
+        assert!(!decode_f32(&r.obs).is_empty());
+    }
+}
+
+#[tokio::test]
+async fn finals_are_empty_unless_a_row_has_one() {
+    let server = ServerProcess::start(&[]);
+    let mut c = server.client().await;
+    let cfg = r#"{"max_episode_steps": 2}"#;
+    let next = create(&mut c, "mjcf", 2, cfg, pb::AutoresetMode::NextStep).await.unwrap();
+    let same = create(&mut c, "mjcf", 2, cfg, pb::AutoresetMode::SameStep).await.unwrap();
+    let k = next.spec.as_ref().unwrap().info.len() as u32;
+    reset(&mut c, &next.session_id, Some(4)).await.unwrap();
+    reset(&mut c, &same.session_id, Some(4)).await.unwrap();
+    // The episodes end at step 2; step 3 is next-step mode's reset and same-step mode's first.
+    for t in 1..=3 {
+        let act = [0.2, -0.4];
+        let n = step(&mut c, &next.session_id, 2, 1, &act).await.unwrap();
+        let s = step(&mut c, &same.session_id, 2, 1, &act).await.unwrap();
+        // Next-step mode never has finals: empty tensors, not a second copy of the observations.
+        assert_eq!(n.final_obs.as_ref().unwrap().shape, vec![0, 4], "step {t}");
+        assert_eq!(n.final_info.as_ref().unwrap().shape, vec![0, k], "step {t}");
+        assert!(n.final_obs.as_ref().unwrap().data.is_empty() && n.final_info.as_ref().unwrap().data.is_empty());
+        if t == 2 {
+            // Same-step mode, the ending step: filled finals, the finished episode's last obs
+            // (what next-step mode shows as this step's obs) and info.
+            assert_eq!(s.has_final.as_ref().unwrap().data, vec![1, 1]);
+            assert_eq!(s.final_obs.as_ref().unwrap().shape, vec![2, 4]);
+            assert_eq!(s.final_info.as_ref().unwrap().shape, vec![2, k]);
+            assert_eq!(decode_f32(&s.final_obs), decode_f32(&n.obs));
+            assert_eq!(decode_f32(&s.final_info), decode_f32(&n.info));
+            assert_ne!(decode_f32(&s.obs), decode_f32(&n.obs), "obs is the new episode's first");
+        } else {
+            assert_eq!(s.has_final.as_ref().unwrap().data, vec![0, 0], "step {t}");
+            assert_eq!(s.final_obs.as_ref().unwrap().shape, vec![0, 4], "step {t}");
+            assert_eq!(s.final_info.as_ref().unwrap().shape, vec![0, k], "step {t}");
+        }
+    }
+}

@@ -222,7 +222,7 @@ async fn grpc_session(
         })
         .await?
         .into_inner();
-    client.reset(pb::ResetRequest { session_id: s.session_id.clone(), env_ids: vec![], seed: Some(seed) }).await?;
+    client.reset(pb::ResetRequest { session_id: s.session_id.clone(), env_ids: vec![], seed: Some(seed), seeds: vec![] }).await?;
     let a = s.spec.and_then(|s| s.action).map(|t| t.shape.iter().product::<u32>() as usize).unwrap_or(0);
     Ok((s.session_id, a))
 }
@@ -234,7 +234,7 @@ async fn grpc_steps(client: &mut Client, session: &str, n: usize, a: usize, acti
         client
             .step(pb::StepRequest {
                 session_id: session.to_string(),
-                actions: Some(ferrogym::server::tensor_f32(vec![n as u32, a as u32], act)),
+                actions: Some(ferrogym::server::tensor(vec![n as u32, a as u32], act)),
                 env_ids: vec![],
                 batch_size: None,
             })
@@ -267,7 +267,7 @@ fn measure_grpc(args: &BenchArgs, addr: &str) -> anyhow::Result<GrpcReport> {
                 batch.step(act)?;
             }
             local_rates.push((args.steps * n) as f64 / t0.elapsed().as_secs_f64());
-            client.reset(pb::ResetRequest { session_id: session.clone(), env_ids: vec![], seed: Some(args.seed) }).await?;
+            client.reset(pb::ResetRequest { session_id: session.clone(), env_ids: vec![], seed: Some(args.seed), seeds: vec![] }).await?;
             let secs = grpc_steps(&mut client, &session, n, a, &actions).await?;
             grpc_rates.push((args.steps * n) as f64 / secs);
         }

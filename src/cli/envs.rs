@@ -1,9 +1,11 @@
-//! `ferrogym envs`: what can be simulated, with specs and config fields.
+//! `ferrogym envs`: what can be simulated, with specs and config fields (the registry's listing,
+//! the same one the server's ListEnvs answers with).
 
 use std::path::PathBuf;
 
 use clap::Args;
-use ferrogym::envs::{registry, EnvContext, EnvSpec, TensorSpec};
+use ferrogym::envs::registry::listing;
+use ferrogym::envs::{EnvContext, EnvSpec, TensorSpec};
 
 /// Arguments of `ferrogym envs`.
 #[derive(Args, Debug)]
@@ -57,32 +59,34 @@ fn print_spec(spec: &EnvSpec) {
 
 /// Runs the command.
 pub fn run(args: EnvsArgs) -> anyhow::Result<()> {
-    let ctx = EnvContext::new(&args.models_dir);
-    let mut docs = Vec::new();
-    for entry in registry() {
-        // The spec can depend on the config (e.g. the model); show it for the defaults.
-        let spec = (entry.make)(&ctx, &serde_json::Value::Null).map(|env| env.spec().clone());
-        let schema = (entry.config_schema)();
-        if args.json {
-            docs.push(serde_json::json!({
-                "id": entry.id,
-                "summary": entry.summary,
-                "config": schema,
-                "default_spec": spec.as_ref().ok(),
-                "default_spec_error": spec.as_ref().err().map(|e| e.to_string()),
-            }));
-            continue;
-        }
-        println!("{} — {}", entry.id, entry.summary);
-        match &spec {
+    let listing = listing(&EnvContext::new(&args.models_dir));
+    if args.json {
+        let docs: Vec<serde_json::Value> = listing
+            .iter()
+            .map(|e| {
+                serde_json::json!({
+                    "id": e.id,
+                    "summary": e.summary,
+                    "config": e.config,
+                    "default_spec": e.default_spec.as_ref().ok(),
+                    "default_spec_error": e.default_spec.as_ref().err().map(|e| e.to_string()),
+                })
+            })
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&docs)?);
+        return Ok(());
+    }
+    for e in &listing {
+        println!("{} — {}", e.id, e.summary);
+        match &e.default_spec {
             Ok(spec) => {
                 println!("  spec with the default config:");
                 print_spec(spec);
             }
-            Err(e) => println!("  (spec with the default config unavailable: {e})"),
+            Err(err) => println!("  (spec with the default config unavailable: {err})"),
         }
         println!("  config fields:");
-        for f in schema {
+        for f in &e.config {
             println!("    {:<20} {:<8} default {:<24} [{}]", f.name, f.type_name, f.default.to_string(), f.unit);
             println!("        {}", f.doc);
             if !f.choices.is_empty() {
@@ -90,9 +94,6 @@ pub fn run(args: EnvsArgs) -> anyhow::Result<()> {
             }
         }
         println!();
-    }
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&docs)?);
     }
     Ok(())
 }

@@ -135,3 +135,30 @@ impl EnvContext {
         Ok(Arc::clone(cache.entry(key.to_string()).or_insert(model)))
     }
 }
+
+/// One registered env as listings show it (`ferrogym envs` and the server's ListEnvs).
+pub struct EnvListing {
+    /// The id clients name.
+    pub id: &'static str,
+    /// One line on what it is.
+    pub summary: &'static str,
+    /// The config fields with defaults and docs.
+    pub config: Vec<ConfigField>,
+    /// The spec with the default config (the spec can depend on the config, e.g. the model),
+    /// or why it cannot be built (e.g. a missing asset).
+    pub default_spec: Result<super::EnvSpec>,
+}
+
+/// Every registered env, in registry order, with its config schema and its default spec made
+/// in `ctx`: the one listing behind `ferrogym envs` and the server's ListEnvs.
+pub fn listing(ctx: &EnvContext) -> Vec<EnvListing> {
+    REGISTRY
+        .iter()
+        .map(|e| EnvListing {
+            id: e.id,
+            summary: e.summary,
+            config: (e.config_schema)(),
+            default_spec: (e.make)(ctx, &serde_json::Value::Null).map(|env| env.spec().clone()),
+        })
+        .collect()
+}

@@ -1,42 +1,41 @@
-//! Conversions between core types and protocol messages: tensors as packed little-endian bytes,
-//! specs, batch results.
+//! Conversions between core types and protocol messages: tensors as packed little-endian bytes
+//! (one encoder, [`tensor`]), specs, env listings, batch results.
 
 use crate::batch::{AutoresetMode, BatchOutput};
+use crate::envs::registry::EnvListing;
 use crate::envs::{ConfigField, EnvSpec, TensorSpec};
+use crate::npz::NpyElement;
 use crate::proto::v1 as pb;
 use crate::{Error, Result};
 
-/// A float32 tensor of `shape` from `data`.
-pub fn tensor_f32(shape: Vec<u32>, data: &[f32]) -> pb::Tensor {
-    let mut bytes = Vec::with_capacity(data.len() * 4);
-    for v in data {
-        bytes.extend_from_slice(&v.to_le_bytes());
-    }
-    pb::Tensor { shape, dtype: pb::Dtype::Float32 as i32, data: bytes }
+/// An element type that travels in a [`pb::Tensor`]: its wire dtype. Its little-endian bytes
+/// are written by [`NpyElement::put`], the encoding `.npz` rollouts use too.
+pub trait TensorElement: NpyElement {
+    /// The dtype a tensor of this element type declares.
+    const DTYPE: pb::Dtype;
 }
 
-fn tensor_f64(shape: Vec<u32>, data: &[f64]) -> pb::Tensor {
-    let mut bytes = Vec::with_capacity(data.len() * 8);
-    for v in data {
-        bytes.extend_from_slice(&v.to_le_bytes());
-    }
-    pb::Tensor { shape, dtype: pb::Dtype::Float64 as i32, data: bytes }
+impl TensorElement for f32 {
+    const DTYPE: pb::Dtype = pb::Dtype::Float32;
+}
+impl TensorElement for f64 {
+    const DTYPE: pb::Dtype = pb::Dtype::Float64;
+}
+impl TensorElement for u32 {
+    const DTYPE: pb::Dtype = pb::Dtype::Uint32;
+}
+/// Booleans travel as 0/1 bytes.
+impl TensorElement for bool {
+    const DTYPE: pb::Dtype = pb::Dtype::Uint8;
 }
 
-fn tensor_u32(shape: Vec<u32>, data: &[u32]) -> pb::Tensor {
-    let mut bytes = Vec::with_capacity(data.len() * 4);
-    for v in data {
-        bytes.extend_from_slice(&v.to_le_bytes());
+/// A tensor of `shape` holding `data` (row-major) as packed little-endian bytes.
+pub fn tensor<T: TensorElement>(shape: Vec<u32>, data: &[T]) -> pb::Tensor {
+    let mut bytes = Vec::with_capacity(std::mem::size_of_val(data));
+    for &v in data {
+        v.put(&mut bytes);
     }
-    pb::Tensor { shape, dtype: pb::Dtype::Uint32 as i32, data: bytes }
-}
-
-fn tensor_bool(shape: Vec<u32>, data: &[bool]) -> pb::Tensor {
-    pb::Tensor {
-        shape,
-        dtype: pb::Dtype::Uint8 as i32,
-        data: data.iter().map(|&b| b as u8).collect(),
-    }
+    pb::Tensor { shape, dtype: T::DTYPE as i32, data: bytes }
 }
 
 /// Decodes a float32 tensor into `out` (reused, so steady-state calls do not allocate), checking
@@ -79,8 +78,8 @@ fn tensor_spec(t: &TensorSpec) -> pb::TensorSpec {
     pb::TensorSpec {
         name: t.name.clone(),
         shape: shape.clone(),
-        low: Some(tensor_f32(shape.clone(), &t.low)),
-        high: Some(tensor_f32(shape, &t.high)),
+        low: Some(tensor(shape.clone(), &t.low)),
+        high: Some(tensor(shape, &t.high)),
         fields: t
             .fields
             .iter()
@@ -118,7 +117,7 @@ pub fn env_spec(s: &EnvSpec) -> pb::EnvSpec {
 }
 
 /// The protocol form of a config field.
-pub fn config_field(f: &ConfigField) -> pb::ConfigField {
+fn config_field(f: &ConfigField) -> pb::ConfigField {
     pb::ConfigField {
         name: f.name.to_string(),
         type_name: f.type_name.to_string(),
@@ -127,6 +126,21 @@ pub fn config_field(f: &ConfigField) -> pb::ConfigField {
         doc: f.doc.clone(),
         choices: f.choices.iter().map(|c| c.to_string()).collect(),
     }
+}
+
+/// The protocol form of the env listing.
+pub fn env_list(listing: &[EnvListing]) -> pb::ListEnvsResponse {
+    let envs = listing
+        .iter()
+        .map(|e| pb::EnvDescription {
+            id: e.id.to_string(),
+            summary: e.summary.to_string(),
+            config: e.config.iter().map(config_field).collect(),
+            default_spec: e.default_spec.as_ref().ok().map(env_spec),
+            default_spec_error: e.default_spec.as_ref().err().map(|e| e.to_string()).unwrap_or_default(),
+        })
+        .collect();
+    pb::ListEnvsResponse { envs }
 }
 
 /// Autoreset mode from the protocol (unspecified means next-step).
@@ -148,29 +162,36 @@ pub fn autoreset_to(m: AutoresetMode) -> pb::AutoresetMode {
     }
 }
 
-/// The protocol form of the valid rows of a batch output.
+/// The protocol form of the valid rows of a batch output. `final_obs`/`final_info` carry rows
+/// only when some row has a final (same-step autoreset); otherwise they are empty
+/// (`[0, obs...]`, `[0, info]`), so next-step and disabled replies do not send the observations
+/// twice.
 pub fn step_result(out: &BatchOutput, spec: &EnvSpec) -> pb::StepResult {
     let r = out.rows;
     let o = spec.observation.size();
     let k = spec.info.len();
-    let mut obs_shape = vec![r as u32];
-    obs_shape.extend(spec.observation.shape.iter().map(|&d| d as u32));
+    let final_rows = if out.has_final[..r].contains(&true) { r } else { 0 };
+    let rows_of = |rows: usize| {
+        let mut shape = vec![rows as u32];
+        shape.extend(spec.observation.shape.iter().map(|&d| d as u32));
+        shape
+    };
     pb::StepResult {
         env_ids: out.env_ids[..r].to_vec(),
-        obs: Some(tensor_f32(obs_shape.clone(), &out.obs[..r * o])),
-        reward: Some(tensor_f32(vec![r as u32], &out.reward[..r])),
-        terminated: Some(tensor_bool(vec![r as u32], &out.terminated[..r])),
-        truncated: Some(tensor_bool(vec![r as u32], &out.truncated[..r])),
-        info: Some(tensor_f32(vec![r as u32, k as u32], &out.info[..r * k])),
-        is_first: Some(tensor_bool(vec![r as u32], &out.is_first[..r])),
-        has_final: Some(tensor_bool(vec![r as u32], &out.has_final[..r])),
-        final_obs: Some(tensor_f32(obs_shape, &out.final_obs[..r * o])),
-        final_info: Some(tensor_f32(vec![r as u32, k as u32], &out.final_info[..r * k])),
+        obs: Some(tensor(rows_of(r), &out.obs[..r * o])),
+        reward: Some(tensor(vec![r as u32], &out.reward[..r])),
+        terminated: Some(tensor(vec![r as u32], &out.terminated[..r])),
+        truncated: Some(tensor(vec![r as u32], &out.truncated[..r])),
+        info: Some(tensor(vec![r as u32, k as u32], &out.info[..r * k])),
+        is_first: Some(tensor(vec![r as u32], &out.is_first[..r])),
+        has_final: Some(tensor(vec![r as u32], &out.has_final[..r])),
+        final_obs: Some(tensor(rows_of(final_rows), &out.final_obs[..final_rows * o])),
+        final_info: Some(tensor(vec![final_rows as u32, k as u32], &out.final_info[..final_rows * k])),
         end_reasons: out.end_reason[..r]
             .iter()
             .map(|e| e.map(|e| e.describe()).unwrap_or_default())
             .collect(),
-        episode_return: Some(tensor_f64(vec![r as u32], &out.episode_return[..r])),
-        episode_length: Some(tensor_u32(vec![r as u32], &out.episode_length[..r])),
+        episode_return: Some(tensor(vec![r as u32], &out.episode_return[..r])),
+        episode_length: Some(tensor(vec![r as u32], &out.episode_length[..r])),
     }
 }

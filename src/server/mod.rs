@@ -2,7 +2,8 @@
 //!
 //! * `service.rs` — the handlers (validate → core off the runtime → one error mapping).
 //! * `session.rs` — sessions, caps, idle reclamation.
-//! * `convert.rs` — tensors (shape + packed little-endian bytes), specs, results.
+//! * `convert.rs` — tensors (shape + packed little-endian bytes, one encoder), specs, the env
+//!   listing, results.
 //! * `error.rs` — `Error` → `Status`, the only place codes are chosen.
 //!
 //! The standard `grpc.health.v1` health service and server reflection are served beside it.
@@ -21,7 +22,7 @@ use std::sync::Arc;
 
 use tonic::transport::{Identity, Server, ServerTlsConfig};
 
-pub use convert::{decode_actions, tensor_f32};
+pub use convert::{decode_actions, tensor, TensorElement};
 pub use service::{Service, PROTOCOL_VERSION};
 pub use session::{Limits, Sessions};
 

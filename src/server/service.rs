@@ -6,9 +6,10 @@ use std::sync::{Arc, OnceLock};
 use tokio_stream::{Stream, StreamExt};
 use tonic::{Request, Response, Status, Streaming};
 
-use super::convert::{autoreset_from, autoreset_to, config_field, decode_actions, env_spec, step_result};
+use super::convert::{autoreset_from, autoreset_to, decode_actions, env_list, env_spec, step_result};
 use super::session::{Session, Sessions};
-use crate::envs::{registry, EnvContext};
+use crate::envs::registry::listing;
+use crate::envs::EnvContext;
 use crate::proto::v1 as pb;
 use crate::proto::v1::ferro_gym_server::FerroGym;
 use crate::{Error, Result};
@@ -51,24 +52,6 @@ async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T> + Send + 'sta
         Ok(r) => r.map_err(Status::from),
         Err(e) => Err(Status::internal(format!("simulation task failed: {e}"))),
     }
-}
-
-fn describe_envs(models_dir: &std::path::Path) -> pb::ListEnvsResponse {
-    let ctx = EnvContext::new(models_dir);
-    let envs = registry()
-        .iter()
-        .map(|e| {
-            let spec = (e.make)(&ctx, &serde_json::Value::Null).map(|env| env_spec(env.spec()));
-            pb::EnvDescription {
-                id: e.id.to_string(),
-                summary: e.summary.to_string(),
-                config: (e.config_schema)().iter().map(config_field).collect(),
-                default_spec_error: spec.as_ref().err().map(|e| e.to_string()).unwrap_or_default(),
-                default_spec: spec.ok(),
-            }
-        })
-        .collect();
-    pb::ListEnvsResponse { envs }
 }
 
 fn ids(v: &[u32]) -> Vec<usize> {
@@ -142,7 +125,7 @@ impl FerroGym for Service {
             return Ok(Response::new(r.clone()));
         }
         let dir = self.models_dir.clone();
-        let r = blocking(move || Ok(describe_envs(&dir))).await?;
+        let r = blocking(move || Ok(env_list(&listing(&EnvContext::new(&dir))))).await?;
         Ok(Response::new(self.envs.get_or_init(|| r).clone()))
     }
 
@@ -181,12 +164,23 @@ impl FerroGym for Service {
     async fn reset(&self, request: Request<pb::ResetRequest>) -> Result<Response<pb::ResetResponse>, Status> {
         let req = request.into_inner();
         let session = self.sessions.get(&req.session_id)?;
+        if req.seed.is_some() && !req.seeds.is_empty() {
+            return Err(Error::InvalidArgument(
+                "a reset takes seed (env i gets seed + i) or seeds (one per env reset), not both".into(),
+            )
+            .into());
+        }
         let result = blocking(move || {
             let _busy = session.enter();
-            let seed = req.seed.or_else(|| session.initial_seed.lock().unwrap_or_else(|e| e.into_inner()).take());
             let mut batch = session.batch.lock().unwrap_or_else(|e| e.into_inner());
             let env_ids = ids(&req.env_ids);
-            let out = batch.reset(if env_ids.is_empty() { None } else { Some(&env_ids) }, seed)?;
+            let env_ids = if env_ids.is_empty() { None } else { Some(&env_ids[..]) };
+            let out = if req.seeds.is_empty() {
+                let seed = req.seed.or_else(|| session.initial_seed.lock().unwrap_or_else(|e| e.into_inner()).take());
+                batch.reset(env_ids, seed)?
+            } else {
+                batch.reset_with_seeds(env_ids, &req.seeds)?
+            };
             Ok(step_result(out, &session.spec))
         })
         .await?;

@@ -57,7 +57,7 @@ impl Drop for ServerProcess {
 }
 
 pub fn f32_tensor(shape: Vec<u32>, data: &[f32]) -> pb::Tensor {
-    ferrogym::server::tensor_f32(shape, data)
+    ferrogym::server::tensor(shape, data)
 }
 
 pub fn decode_f32(t: &Option<pb::Tensor>) -> Vec<f32> {
@@ -84,7 +84,7 @@ pub async fn create(
 }
 
 pub async fn reset(c: &mut FerroGymClient<Channel>, id: &str, seed: Option<u64>) -> Result<pb::StepResult, tonic::Status> {
-    c.reset(pb::ResetRequest { session_id: id.into(), env_ids: vec![], seed })
+    c.reset(pb::ResetRequest { session_id: id.into(), env_ids: vec![], seed, seeds: vec![] })
         .await
         .map(|r| r.into_inner().result.unwrap())
 }
