@@ -6,14 +6,16 @@
     env = gym.make("ferrogym/PandaReach-v0", address="127.0.0.1:50051", task="task1")
     venv = gym.make_vec("ferrogym/PandaReach-v0", num_envs=16, address="127.0.0.1:50051")
 """
-from .client import Client, EnvInfo, ServerError, Session, Spec, StepResult
+from .client import Client, ServerError, Session
+from .records import ConfigField, EnvInfo, Limits, ObservationField, ServerInfo, Spec, StepResult
 from .env import RemoteEnv
 from .launch import LocalServer
 from .registration import gym_name, register, register_all, register_server_envs
 from .vector import RemoteVectorEnv
 
 __all__ = [
-    "Client", "EnvInfo", "ServerError", "Session", "Spec", "StepResult",
+    "Client", "ServerError", "Session",
+    "ConfigField", "EnvInfo", "Limits", "ObservationField", "ServerInfo", "Spec", "StepResult",
     "RemoteEnv", "RemoteVectorEnv", "LocalServer",
     "gym_name", "register", "register_all", "register_server_envs",
 ]

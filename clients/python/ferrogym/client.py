@@ -1,18 +1,18 @@
-"""`Client`: server info, env list with specs, sessions. Server errors become `ServerError`
-exceptions that keep the gRPC status code and message."""
+"""`Client`: server info, env list with specs, sessions (the records they return are in
+`records`). Server errors become `ServerError` exceptions that keep the gRPC status code and
+message."""
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
-from typing import Any, Optional, Sequence
+from typing import Optional, Sequence, Union
 
 import grpc
-import gymnasium as gym
 import numpy as np
 
 from . import tensors
 from ._proto import ferrogym_pb2 as pb
 from ._proto import ferrogym_pb2_grpc as pb_grpc
+from .records import EnvInfo, ServerInfo, Spec, StepResult
 
 DEFAULT_ADDRESS = "127.0.0.1:50051"
 
@@ -32,90 +32,6 @@ class ServerError(Exception):
         self.details = details
 
 
-def _box(spec: "pb.TensorSpec") -> gym.spaces.Box:
-    low = tensors.decode(spec.low).astype(np.float32)
-    high = tensors.decode(spec.high).astype(np.float32)
-    return gym.spaces.Box(low=low, high=high, shape=tuple(spec.shape), dtype=np.float32)
-
-
-@dataclass
-class Spec:
-    """What an env observes, accepts and reports, as the server describes it."""
-
-    env_id: str
-    observation_space: gym.spaces.Box
-    action_space: gym.spaces.Box
-    info_names: list[str]
-    reward_terms: list[str]
-    control_period_s: float
-    max_episode_steps: int
-    #: Largest reward one step can earn (None when the env has no bound).
-    reward_max_per_step: Optional[float]
-    observation_fields: list[tuple[str, int, int, str]]
-    raw: Any = field(repr=False, default=None)
-
-    @classmethod
-    def from_proto(cls, s: "pb.EnvSpec") -> "Spec":
-        return cls(
-            env_id=s.env_id,
-            observation_space=_box(s.observation),
-            action_space=_box(s.action),
-            info_names=[i.name for i in s.info],
-            reward_terms=[i.name for i in s.info if i.reward_term],
-            control_period_s=s.control_period_s,
-            max_episode_steps=s.max_episode_steps,
-            reward_max_per_step=s.reward_max_per_step if s.HasField("reward_max_per_step") else None,
-            observation_fields=[(f.name, f.offset, f.len, f.doc) for f in s.observation.fields],
-            raw=s,
-        )
-
-
-@dataclass
-class EnvInfo:
-    """A registered env: id, summary, config fields (name, type, default, unit, doc), default spec."""
-
-    id: str
-    summary: str
-    config: list[dict]
-    spec: Optional[Spec]
-    spec_error: str
-
-
-class StepResult:
-    """Rows of a reset or step; row r belongs to env `env_ids[r]`.
-
-    Fields (numpy arrays, decoded on first access with numpy.frombuffer): env_ids, obs, reward,
-    terminated, truncated, info (rows × info names), is_first, has_final, final_obs, final_info,
-    episode_return, episode_length; end_reasons is a list of strings ("" while running).
-    """
-
-    _BOOL = {"terminated", "truncated", "is_first", "has_final"}
-    _TENSORS = {"obs", "reward", "terminated", "truncated", "info", "is_first", "has_final",
-                "final_obs", "final_info", "episode_return", "episode_length"}
-
-    def __init__(self, msg: "pb.StepResult"):
-        self._msg = msg
-
-    @classmethod
-    def from_proto(cls, r: "pb.StepResult") -> "StepResult":
-        return cls(r)
-
-    def __getattr__(self, name: str):
-        if name in StepResult._TENSORS:
-            value = tensors.decode(getattr(self._msg, name), as_bool=name in StepResult._BOOL)
-        elif name == "env_ids":
-            value = np.array(list(self._msg.env_ids), dtype=np.int64)
-        elif name == "end_reasons":
-            value = list(self._msg.end_reasons)
-        else:
-            raise AttributeError(name)
-        self.__dict__[name] = value  # decoded once
-        return value
-
-    def __repr__(self) -> str:
-        return f"StepResult(env_ids={self.env_ids.tolist()}, reward={self.reward.tolist()})"
-
-
 class Session:
     """N envs on the server. Use as a context manager, or call close()."""
 
@@ -128,11 +44,18 @@ class Session:
         self.autoreset = {v: k for k, v in AUTORESET_MODES.items()}[resp.autoreset]
         self.closed = False
 
-    def reset(self, env_ids: Optional[Sequence[int]] = None, seed: Optional[int] = None) -> StepResult:
-        """Resets all envs, or `env_ids`; with `seed`, env i is seeded with seed + i."""
+    def reset(self, env_ids: Optional[Sequence[int]] = None,
+              seed: Union[None, int, Sequence[int]] = None) -> StepResult:
+        """Resets all envs, or `env_ids`, in one call. An int `seed` seeds env i with seed + i; a
+        sequence gives each env reset exactly its own seed (one per env of `env_ids`, in that
+        order, or one per env of the session); None continues each env's random stream."""
         req = pb.ResetRequest(session_id=self.id, env_ids=list(env_ids or []))
-        if seed is not None:
+        if isinstance(seed, (int, np.integer)):
             req.seed = int(seed) % (1 << 64)
+        elif seed is not None:
+            req.seeds.extend(int(s) % (1 << 64) for s in seed)
+            if not req.seeds:
+                raise ValueError("a seed sequence needs one seed per env reset, got an empty one")
         return StepResult.from_proto(self._client._rpc("Reset", req).result)
 
     def step(self, actions, env_ids: Optional[Sequence[int]] = None, batch_size: Optional[int] = None) -> StepResult:
@@ -153,10 +76,10 @@ class Session:
                 if e.code != grpc.StatusCode.NOT_FOUND:
                     raise
 
-    def __enter__(self):
+    def __enter__(self) -> "Session":
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc) -> None:
         self.close()
 
 
@@ -187,29 +110,13 @@ class Client:
         except grpc.RpcError as e:
             raise ServerError(e.code(), e.details() or "") from None
 
-    def server_info(self) -> dict:
+    def server_info(self) -> ServerInfo:
         """Versions, capabilities, limits and current usage."""
-        r = self._rpc("GetServerInfo", pb.GetServerInfoRequest())
-        return {
-            "ferrogym_version": r.ferrogym_version,
-            "mujoco_version": r.mujoco_version,
-            "protocol_version": r.protocol_version,
-            "capabilities": list(r.capabilities),
-            "limits": {f.name: getattr(r.limits, f.name) for f in r.limits.DESCRIPTOR.fields},
-            "sessions": r.sessions,
-            "total_envs": r.total_envs,
-        }
+        return ServerInfo.from_proto(self._rpc("GetServerInfo", pb.GetServerInfoRequest()))
 
     def list_envs(self) -> list[EnvInfo]:
         """The registered envs with config schemas and default specs."""
-        r = self._rpc("ListEnvs", pb.ListEnvsRequest())
-        out = []
-        for e in r.envs:
-            config = [{"name": f.name, "type": f.type_name, "default": json.loads(f.default_json),
-                       "unit": f.unit, "doc": f.doc} for f in e.config]
-            spec = Spec.from_proto(e.default_spec) if e.HasField("default_spec") else None
-            out.append(EnvInfo(e.id, e.summary, config, spec, e.default_spec_error))
-        return out
+        return [EnvInfo.from_proto(e) for e in self._rpc("ListEnvs", pb.ListEnvsRequest()).envs]
 
     def create_session(self, env_id: str, num_envs: int = 1, config: Optional[dict] = None,
                        seed: Optional[int] = None, autoreset: str = "next-step", threads: int = 0) -> Session:
@@ -226,8 +133,8 @@ class Client:
         """Closes the channel (sessions stay until closed or reclaimed by the idle timeout)."""
         self._channel.close()
 
-    def __enter__(self):
+    def __enter__(self) -> "Client":
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc) -> None:
         self.close()

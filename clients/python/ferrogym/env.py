@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import os
-from typing import Any, Optional
+from typing import Any, Optional, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -15,7 +15,7 @@ def default_address() -> str:
     return os.environ.get("FERROGYM_ADDRESS", DEFAULT_ADDRESS)
 
 
-def info_dict(names: list[str], row: np.ndarray, end_reason: str = "") -> dict[str, Any]:
+def info_dict(names: Sequence[str], row: np.ndarray, end_reason: str = "") -> dict[str, Any]:
     info = {n: float(v) for n, v in zip(names, row)}
     if end_reason:
         info["end_reason"] = end_reason

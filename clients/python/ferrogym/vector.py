@@ -33,8 +33,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
     Autoreset follows Gymnasium 1.x and is declared in `metadata["autoreset_mode"]`: next-step
     (default), same-step (`infos["final_obs"]`/`infos["final_info"]` with their masks) or
     disabled (reset finished envs with `reset(options={"reset_mask": mask})`). Seeding: an int
-    seed gives env i the seed `seed + i`; a list gives each env its own seed. Other keyword
-    arguments are the env's config fields.
+    seed gives env i the seed `seed + i`; a list gives env i exactly `seed[i]` (one server call).
+    Other keyword arguments are the env's config fields.
     """
 
     def __init__(self, env_id: str = "panda-reach", num_envs: int = 1, address: Optional[str] = None,
@@ -66,25 +66,23 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
 
     def reset(self, *, seed: Optional[Union[int, Sequence[int]]] = None, options: Optional[dict] = None):
         mask = None if options is None else options.get("reset_mask")
-        ids = list(range(self.num_envs)) if mask is None else [int(i) for i in np.flatnonzero(mask)]
-        if isinstance(seed, (list, tuple, np.ndarray)):
+        ids = None if mask is None else [int(i) for i in np.flatnonzero(mask)]
+        if ids == []:  # an all-false mask resets nothing (an empty env_ids would mean all envs)
+            return self._obs.copy(), self._infos(np.zeros((self.num_envs, len(self.info_names)), np.float32),
+                                                 np.zeros(self.num_envs, dtype=bool))
+        if seed is not None and not isinstance(seed, (int, np.integer)):
             if len(seed) != self.num_envs:
                 raise ValueError(f"seed list needs {self.num_envs} seeds, got {len(seed)}")
-            # The server seeds env i with s + i: ask for s_i - i so that env i gets exactly s_i.
-            info = np.zeros((self.num_envs, len(self.info_names)), dtype=np.float32)
-            for i in ids:
-                r = self.session.reset(env_ids=[i], seed=(int(seed[i]) - i) % (1 << 64))
-                self._obs[i] = r.obs[0]
-                info[i] = r.info[0]
-        else:
-            if seed is not None:
-                self._np_random_seed = seed
-            r = self.session.reset(env_ids=None if mask is None else ids, seed=seed)
-            info = np.zeros((self.num_envs, len(self.info_names)), dtype=np.float32)
-            self._obs[r.env_ids] = r.obs
-            info[r.env_ids] = r.info
+            # One call: env i gets exactly seed[i] (only the envs of the mask are reset).
+            seed = list(seed) if ids is None else [seed[i] for i in ids]
+        elif seed is not None:
+            self._np_random_seed = seed
+        r = self.session.reset(env_ids=ids, seed=seed)
+        info = np.zeros((self.num_envs, len(self.info_names)), dtype=np.float32)
+        self._obs[r.env_ids] = r.obs
+        info[r.env_ids] = r.info
         reset = np.zeros(self.num_envs, dtype=bool)
-        reset[ids] = True
+        reset[r.env_ids] = True
         return self._obs.copy(), self._infos(info, reset)
 
     def step(self, actions):
@@ -95,8 +93,9 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         if done.any():
             reasons = np.array(r.end_reasons, dtype=object)
             infos["end_reason"] = reasons
-            infos["_end_reason"] = done.copy()
-        if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP and r.has_final.any():
+            infos["_end_reason"] = done
+        # The server sends no final tensors when no row has a final (r.final_obs is None).
+        if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP and r.final_obs is not None:
             final_obs = np.empty(self.num_envs, dtype=object)
             final_info = np.empty(self.num_envs, dtype=object)
             for i in np.flatnonzero(r.has_final):
@@ -108,7 +107,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             infos["_final_info"] = r.has_final.copy()
         obs = r.obs.copy()
         self._obs[:] = obs
-        return obs, r.reward.copy(), r.terminated, r.truncated, infos
+        return obs, r.reward.copy(), r.terminated.copy(), r.truncated.copy(), infos
 
     def __enter__(self) -> "RemoteVectorEnv":
         return self

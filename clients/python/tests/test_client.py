@@ -9,20 +9,20 @@ from ferrogym import ServerError
 
 def test_server_info_and_env_list(client):
     info = client.server_info()
-    assert info["protocol_version"] == 1 and info["mujoco_version"] == "2.2.2"
-    assert "async-step" in info["capabilities"]
-    assert info["limits"]["max_sessions"] > 0
+    assert info.protocol_version == 1 and info.mujoco_version == "2.2.2"
+    assert "async-step" in info.capabilities
+    assert info.limits.max_sessions > 0
     envs = {e.id: e for e in client.list_envs()}
     assert {"mjcf", "panda-reach"} <= set(envs)
     panda = envs["panda-reach"]
     assert panda.spec.observation_space.shape == (14,)
     assert panda.spec.action_space.shape == (7,)
-    assert panda.spec.reward_terms == ["reward_tanh", "reward_bonus"]
+    assert panda.spec.reward_terms == ("reward_tanh", "reward_bonus")
     assert panda.spec.reward_max_per_step == 130.0  # eq. 13's maximum: 30 + 100
     assert envs["mjcf"].spec.reward_max_per_step is None
-    fields = {f["name"]: f for f in panda.config}
-    assert fields["gravity_compensation"]["default"] is True
-    assert fields["frame_skip"]["default"] == 50 and fields["frame_skip"]["doc"]
+    fields = {f.name: f for f in panda.config}
+    assert fields["gravity_compensation"].default is True
+    assert fields["frame_skip"].default == 50 and fields["frame_skip"].doc
 
 
 def test_session_tensors_are_numpy_arrays(client):
@@ -53,7 +53,7 @@ def test_create_errors_keep_code_and_message(client, call, code):
     with pytest.raises(ServerError) as e:
         call(client)
     assert e.value.code == code and e.value.details
-    assert client.server_info()["protocol_version"] == 1  # still serving
+    assert client.server_info().protocol_version == 1  # still serving
 
 
 def test_step_errors_keep_code_and_message(client):
@@ -79,7 +79,7 @@ def test_token_is_required_when_set():
         with pytest.raises(ServerError) as e:
             ferrogym.Client(srv.address).server_info()
         assert e.value.code == grpc.StatusCode.UNAUTHENTICATED
-        assert ferrogym.Client(srv.address, token="t0ken").server_info()["protocol_version"] == 1
+        assert ferrogym.Client(srv.address, token="t0ken").server_info().protocol_version == 1
 
 
 def test_tls_with_a_self_signed_certificate(tmp_path):
@@ -96,7 +96,7 @@ def test_tls_with_a_self_signed_certificate(tmp_path):
         port = srv.address.rsplit(":", 1)[1]
         c = ferrogym.Client(f"localhost:{port}", root_certificates=cert.read_bytes())
         info = c.server_info()
-        assert "tls" in info["capabilities"]
+        assert "tls" in info.capabilities
         with c.create_session("mjcf", 1) as s:
             s.reset(seed=0)
         # A plaintext client cannot talk to it.

@@ -39,5 +39,5 @@ def test_dying_client_does_not_hurt_another():
         assert proc.returncode == -9 and steps > 10
         # the dead client's session was reclaimed by the idle timeout; ours (in use) was not
         info = c.server_info()
-        assert info["sessions"] == 2 and info["total_envs"] == 4
+        assert info.sessions == 2 and info.total_envs == 4
         mine.step(np.zeros((2, 1)))

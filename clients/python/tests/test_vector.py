@@ -13,15 +13,15 @@ def venv(address, mode, n=2, **config):
 
 
 def test_make_vec_uses_one_batched_session(address, client):
-    before = client.server_info()["sessions"]
+    before = client.server_info().sessions
     v = gym.make_vec("ferrogym/PandaReach-v0", num_envs=8, address=address)
     assert isinstance(v, ferrogym.RemoteVectorEnv)
-    assert client.server_info()["sessions"] == before + 1
+    assert client.server_info().sessions == before + 1
     obs, infos = v.reset(seed=0)
     assert obs.shape == (8, 14) and v.observation_space.shape == (8, 14)
     assert v.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     v.close()
-    assert client.server_info()["sessions"] == before
+    assert client.server_info().sessions == before
 
 
 def test_next_step_autoreset(address):

@@ -100,18 +100,20 @@ class EnvSpec(_message.Message):
     def __init__(self, env_id: _Optional[str] = ..., observation: _Optional[_Union[TensorSpec, _Mapping]] = ..., action: _Optional[_Union[TensorSpec, _Mapping]] = ..., info: _Optional[_Iterable[_Union[InfoSpec, _Mapping]]] = ..., control_period_s: _Optional[float] = ..., physics_steps_per_step: _Optional[int] = ..., max_episode_steps: _Optional[int] = ..., reward_max_per_step: _Optional[float] = ...) -> None: ...
 
 class ConfigField(_message.Message):
-    __slots__ = ("name", "type_name", "default_json", "unit", "doc")
+    __slots__ = ("name", "type_name", "default_json", "unit", "doc", "choices")
     NAME_FIELD_NUMBER: _ClassVar[int]
     TYPE_NAME_FIELD_NUMBER: _ClassVar[int]
     DEFAULT_JSON_FIELD_NUMBER: _ClassVar[int]
     UNIT_FIELD_NUMBER: _ClassVar[int]
     DOC_FIELD_NUMBER: _ClassVar[int]
+    CHOICES_FIELD_NUMBER: _ClassVar[int]
     name: str
     type_name: str
     default_json: str
     unit: str
     doc: str
-    def __init__(self, name: _Optional[str] = ..., type_name: _Optional[str] = ..., default_json: _Optional[str] = ..., unit: _Optional[str] = ..., doc: _Optional[str] = ...) -> None: ...
+    choices: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, name: _Optional[str] = ..., type_name: _Optional[str] = ..., default_json: _Optional[str] = ..., unit: _Optional[str] = ..., doc: _Optional[str] = ..., choices: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class EnvDescription(_message.Message):
     __slots__ = ("id", "summary", "config", "default_spec", "default_spec_error")
@@ -206,14 +208,16 @@ class CreateSessionResponse(_message.Message):
     def __init__(self, session_id: _Optional[str] = ..., spec: _Optional[_Union[EnvSpec, _Mapping]] = ..., autoreset: _Optional[_Union[AutoresetMode, str]] = ..., num_envs: _Optional[int] = ..., threads: _Optional[int] = ...) -> None: ...
 
 class ResetRequest(_message.Message):
-    __slots__ = ("session_id", "env_ids", "seed")
+    __slots__ = ("session_id", "env_ids", "seed", "seeds")
     SESSION_ID_FIELD_NUMBER: _ClassVar[int]
     ENV_IDS_FIELD_NUMBER: _ClassVar[int]
     SEED_FIELD_NUMBER: _ClassVar[int]
+    SEEDS_FIELD_NUMBER: _ClassVar[int]
     session_id: str
     env_ids: _containers.RepeatedScalarFieldContainer[int]
     seed: int
-    def __init__(self, session_id: _Optional[str] = ..., env_ids: _Optional[_Iterable[int]] = ..., seed: _Optional[int] = ...) -> None: ...
+    seeds: _containers.RepeatedScalarFieldContainer[int]
+    def __init__(self, session_id: _Optional[str] = ..., env_ids: _Optional[_Iterable[int]] = ..., seed: _Optional[int] = ..., seeds: _Optional[_Iterable[int]] = ...) -> None: ...
 
 class StepResult(_message.Message):
     __slots__ = ("env_ids", "obs", "reward", "terminated", "truncated", "info", "is_first", "has_final", "final_obs", "final_info", "end_reasons", "episode_return", "episode_length")
