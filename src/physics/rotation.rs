@@ -48,52 +48,6 @@ pub fn rotation_vector(r: &Rotation3<f64>) -> Vector3<f64> {
     quat_from_rotation(r).scaled_axis()
 }
 
-// [f64; 3] helpers still used by the capsule env (src/envs/capsule_track.rs, src/physics/coils.rs,
-// src/physics/hall.rs, tests/capsule.rs, tests/coils.rs); they go once those use nalgebra.
-
-/// A 3-vector (capsule code only).
-pub type V3 = [f64; 3];
-/// A quaternion `[w, x, y, z]` (capsule code only).
-pub type Quat = [f64; 4];
-/// A row-major 3×3 matrix (capsule code only).
-pub type M3 = [f64; 9];
-
-/// a + b.
-pub fn add(a: V3, b: V3) -> V3 {
-    (Vector3::from(a) + Vector3::from(b)).into()
-}
-/// a − b.
-pub fn sub(a: V3, b: V3) -> V3 {
-    (Vector3::from(a) - Vector3::from(b)).into()
-}
-/// s·a.
-pub fn scale(a: V3, s: f64) -> V3 {
-    (Vector3::from(a) * s).into()
-}
-/// a · b.
-pub fn dot(a: V3, b: V3) -> f64 {
-    Vector3::from(a).dot(&Vector3::from(b))
-}
-/// a × b.
-pub fn cross(a: V3, b: V3) -> V3 {
-    Vector3::from(a).cross(&Vector3::from(b)).into()
-}
-/// ‖a‖.
-pub fn norm(a: V3) -> f64 {
-    Vector3::from(a).norm()
-}
-/// m · v for a row-major m.
-pub fn mv(m: M3, v: V3) -> V3 {
-    (Matrix3::from_row_slice(&m) * Vector3::from(v)).into()
-}
-/// The rotation by angle ‖v‖ about v (a rotation vector), as a quaternion `[w, x, y, z]`.
-pub fn qexp(v: V3) -> Quat {
-    quat_to_mujoco(&UnitQuaternion::from_scaled_axis(Vector3::from(v)))
-}
-/// Rotates v by the unit quaternion `[w, x, y, z]`.
-pub fn qrot(q: Quat, v: V3) -> V3 {
-    (quat_from_mujoco(&q).to_rotation_matrix() * Vector3::from(v)).into()
-}
 
 #[cfg(test)]
 mod tests {
@@ -130,19 +84,5 @@ mod tests {
         let r = UnitQuaternion::from_scaled_axis(tiny).to_rotation_matrix();
         assert!((rotation_vector(&r) - tiny).norm() / tiny.norm() < 1e-9);
         assert_eq!(rotation_vector(&Rotation3::identity()), Vector3::zeros());
-    }
-
-    #[test]
-    fn capsule_helpers_match_the_nalgebra_operations() {
-        let (a, b) = ([0.4, -2.0, 1.5], [1.0, 0.5, -0.25]);
-        assert_eq!(cross([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]), [0.0, 0.0, 1.0]);
-        assert_eq!(dot(a, b), 0.4 - 1.0 - 0.375);
-        assert_eq!(add(sub(a, b), b), a);
-        assert_eq!(scale(a, 2.0), [0.8, -4.0, 3.0]);
-        assert_eq!(norm([3.0, 4.0, 0.0]), 5.0);
-        assert_eq!(mv([0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0], [1.0, 0.0, 0.0]), [0.0, 1.0, 0.0]);
-        let q = qexp([0.0, 0.0, FRAC_PI_2]);
-        let y = qrot(q, [1.0, 0.0, 0.0]);
-        assert!((Vector3::from(y) - Vector3::y()).norm() < 1e-15);
     }
 }
