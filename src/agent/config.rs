@@ -1,5 +1,6 @@
-//! The trainer's hyperparameters: one TOML table (`ferrogym train --config FILE.toml`), every
-//! field optional, defaults per algorithm documented on each field.
+//! The trainer's hyperparameters: one TOML table (`ferrogym train --train-config FILE.toml`,
+//! then `--hp KEY=VALUE` overrides merged into it), every field optional, defaults per algorithm
+//! documented on each field.
 
 use serde::{Deserialize, Serialize};
 
@@ -134,6 +135,30 @@ impl Default for TrainConfig {
     }
 }
 
+/// A trainer config error.
+fn invalid(message: String) -> Error {
+    Error::InvalidConfig { env: "trainer".into(), message }
+}
+
+/// Sets one field of a trainer config table from `KEY=VALUE` (`--hp`): VALUE is a TOML value
+/// (`1e-4`, `true`, `[300, 300]`, `'ppo'`), else taken as a string. It replaces the whole value
+/// of KEY, whatever shape it had (a multi-line array, a table).
+///
+/// # Errors
+/// [`Error::InvalidConfig`] when there is no `=` or KEY is empty.
+pub fn set_field(table: &mut toml::Table, assignment: &str) -> Result<()> {
+    let (key, value) = assignment
+        .split_once('=')
+        .ok_or_else(|| invalid(format!("expected KEY=VALUE, got {assignment:?}")))?;
+    let (key, value) = (key.trim(), value.trim());
+    if key.is_empty() {
+        return Err(invalid(format!("expected KEY=VALUE, got {assignment:?}")));
+    }
+    let parsed = toml::from_str::<toml::Table>(&format!("value = {value}")).ok().and_then(|mut t| t.remove("value"));
+    table.insert(key.to_string(), parsed.unwrap_or_else(|| toml::Value::String(value.to_string())));
+    Ok(())
+}
+
 impl TrainConfig {
     /// The defaults of `algo`.
     pub fn for_algo(algo: Algo) -> TrainConfig {
@@ -153,20 +178,28 @@ impl TrainConfig {
         }
     }
 
-    /// Parses a TOML table over the defaults of `algo` (a field `algo` in the table wins).
+    /// Parses a TOML document over the defaults of `algo` (see [`TrainConfig::from_table`]).
+    ///
+    /// # Errors
+    /// [`Error::InvalidConfig`] for TOML syntax errors, unknown fields, wrong types or values
+    /// out of range.
+    pub fn from_toml(algo: Algo, text: &str) -> Result<TrainConfig> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| invalid(format!("{e}")))?;
+        TrainConfig::from_table(algo, table)
+    }
+
+    /// A table of fields over the defaults of `algo` (a field `algo` in the table wins).
     ///
     /// # Errors
     /// [`Error::InvalidConfig`] for unknown fields, wrong types or values out of range.
-    pub fn from_toml(algo: Algo, text: &str) -> Result<TrainConfig> {
-        let table: toml::Table = toml::from_str(text).map_err(|e| Error::InvalidConfig { env: "trainer".into(), message: format!("{e}") })?;
+    pub fn from_table(algo: Algo, table: toml::Table) -> Result<TrainConfig> {
         let algo = match table.get("algo") {
-            Some(v) => Algo::deserialize(v.clone()).map_err(|e| Error::InvalidConfig { env: "trainer".into(), message: format!("algo: {e}") })?,
+            Some(v) => Algo::deserialize(v.clone()).map_err(|e| invalid(format!("algo: {e}")))?,
             None => algo,
         };
         let mut merged = toml::Table::try_from(TrainConfig::for_algo(algo)).expect("config serialises");
         merged.extend(table);
-        let config = TrainConfig::deserialize(toml::Value::Table(merged))
-            .map_err(|e| Error::InvalidConfig { env: "trainer".into(), message: format!("{e}") })?;
+        let config = TrainConfig::deserialize(toml::Value::Table(merged)).map_err(|e| invalid(format!("{e}")))?;
         config.validate()?;
         Ok(config)
     }
@@ -194,7 +227,7 @@ impl TrainConfig {
     /// # Errors
     /// [`Error::InvalidConfig`] naming the field.
     pub fn validate(&self) -> Result<()> {
-        let bad = |m: String| Err(Error::InvalidConfig { env: "trainer".into(), message: format!("{m}") });
+        let bad = |m: String| Err(invalid(m));
         if self.num_envs == 0 || self.n_steps == 0 || self.total_steps == 0 {
             return bad("num_envs, n_steps and total_steps must be at least 1".into());
         }
@@ -225,5 +258,38 @@ impl TrainConfig {
             return bad("checkpoint_every and return_window must be at least 1".into());
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hp_overrides_replace_multi_line_arrays_and_tables_of_the_file() {
+        let file = "learning_rate = 1e-3\nactor_hidden = [\n    32,\n    32,\n]\ncritic_hidden = [16,\n 16]\n";
+        let mut table: toml::Table = toml::from_str(file).unwrap();
+        set_field(&mut table, "actor_hidden=[8, 8, 8]").unwrap();
+        set_field(&mut table, " gamma = 0.9 ").unwrap();
+        set_field(&mut table, "algo=a2c").unwrap();
+        let cfg = TrainConfig::from_table(Algo::Ppo, table).unwrap();
+        assert_eq!(cfg.actor_hidden, vec![8, 8, 8]);
+        assert_eq!(cfg.critic_hidden, vec![16, 16]);
+        assert_eq!((cfg.learning_rate, cfg.gamma), (1e-3, 0.9));
+        assert_eq!(cfg.algo, Algo::A2c);
+        assert_eq!(cfg.n_steps, 5, "the defaults of the algo the table names");
+        assert!(set_field(&mut toml::Table::new(), "no_equals_sign").is_err());
+    }
+
+    #[test]
+    fn bad_fields_are_named() {
+        let mut table = toml::Table::new();
+        set_field(&mut table, "no_such_field=1").unwrap();
+        let err = TrainConfig::from_table(Algo::Ppo, table).unwrap_err().to_string();
+        assert!(err.contains("no_such_field"), "{err}");
+        let mut table = toml::Table::new();
+        set_field(&mut table, "learning_rate=fast").unwrap();
+        assert!(TrainConfig::from_table(Algo::Ppo, table).is_err());
+        assert!(TrainConfig::from_toml(Algo::Ppo, "learning_rate = -1").unwrap_err().to_string().contains("learning_rate"));
     }
 }

@@ -20,36 +20,40 @@ pub struct GaeInput<'a> {
     pub next_values: &'a [f32],
     /// The episode ended at this step because of a terminal state.
     pub terminated: &'a [bool],
-    /// The episode ended at this step for any reason (terminated or truncated).
-    pub ended: &'a [bool],
+    /// The episode was cut at this step (time limit, unstable physics); an episode that is both
+    /// terminated and truncated counts as terminated.
+    pub truncated: &'a [bool],
 }
 
-/// Returns (advantages, returns = advantages + values).
+/// Writes the advantages and the returns (advantages + values), each as long as the rollout.
 ///
 /// δ_t = r_t + γ·(1 − terminated_t)·V_next,t − V(s_t);
-/// A_t = δ_t + γλ·(1 − ended_t)·A_{t+1}.
-pub fn compute_gae(input: &GaeInput<'_>, gamma: f32, lambda: f32) -> (Vec<f32>, Vec<f32>) {
+/// A_t = δ_t + γλ·(1 − ended_t)·A_{t+1}, ended_t = terminated_t or truncated_t.
+///
+/// # Panics
+/// When the arrays differ in length or the length is not a multiple of `num_envs`.
+pub fn compute_gae(input: &GaeInput<'_>, gamma: f32, lambda: f32, adv: &mut [f32], returns: &mut [f32]) {
     let n = input.num_envs;
     let len = input.rewards.len();
     assert!(n > 0 && len % n == 0, "rollout length {len} is not a multiple of {n} envs");
-    for s in [input.values.len(), input.next_values.len(), input.terminated.len(), input.ended.len()] {
+    for s in [input.values.len(), input.next_values.len(), input.terminated.len(), input.truncated.len(), adv.len(), returns.len()] {
         assert_eq!(s, len, "rollout arrays differ in length");
     }
     let steps = len / n;
-    let mut adv = vec![0.0f32; len];
     for i in 0..n {
         let mut last = 0.0f32;
         for t in (0..steps).rev() {
             let k = t * n + i;
             let bootstrap = if input.terminated[k] { 0.0 } else { input.next_values[k] };
             let delta = input.rewards[k] + gamma * bootstrap - input.values[k];
-            let carry = if input.ended[k] { 0.0 } else { last };
+            let carry = if input.terminated[k] || input.truncated[k] { 0.0 } else { last };
             last = delta + gamma * lambda * carry;
             adv[k] = last;
         }
     }
-    let returns = adv.iter().zip(input.values).map(|(a, v)| a + v).collect();
-    (adv, returns)
+    for ((r, a), v) in returns.iter_mut().zip(adv.iter()).zip(input.values) {
+        *r = a + v;
+    }
 }
 
 /// Fraction of the variance of `returns` that `values` explain: 1 − Var(returns − values) /
@@ -86,11 +90,14 @@ mod tests {
         // t1e1 → V(s2)=0.4; t2 → V(last obs) = 3 and 0.6.
         let next_values = [1.5, 99.0, 5.0, 0.4, 3.0, 0.6];
         let terminated = [false, true, false, false, false, false];
-        let ended = [false, true, true, false, false, false];
-        let (adv, ret) = compute_gae(
-            &GaeInput { num_envs: 2, rewards: &rewards, values: &values, next_values: &next_values, terminated: &terminated, ended: &ended },
+        let truncated = [false, false, true, false, false, false];
+        let (mut adv, mut ret) = ([0.0f32; 6], [0.0f32; 6]);
+        compute_gae(
+            &GaeInput { num_envs: 2, rewards: &rewards, values: &values, next_values: &next_values, terminated: &terminated, truncated: &truncated },
             g,
             l,
+            &mut adv,
+            &mut ret,
         );
         // env 0: t2: δ = -1 + 0.9·3 - 2 = -0.3, A = -0.3
         //        t1: δ = 0.5 + 0.9·5 - 1.5 = 3.5, ended → A = 3.5

@@ -140,8 +140,17 @@ pub fn tensor2(data: &[f32], rows: usize, cols: usize) -> Tensor {
     Tensor::from_slice(data).view([rows as i64, cols as i64])
 }
 
-/// A tensor's values as a Vec<f32>.
-pub fn to_vec(t: &Tensor) -> Vec<f32> {
-    let t = t.to_kind(Kind::Float).contiguous().view([-1]);
-    Vec::<f32>::try_from(&t).expect("float tensor converts")
+/// Copies a float tensor's values (row-major) into `dst`, which must hold exactly as many.
+///
+/// # Panics
+/// When the sizes differ or the tensor is not of kind float.
+pub fn copy_into(t: &Tensor, dst: &mut [f32]) {
+    let t = t.contiguous();
+    assert_eq!(t.numel(), dst.len(), "tensor of shape {:?} copied into {} floats", t.size(), dst.len());
+    t.copy_data(dst, dst.len());
+}
+
+/// A libtorch error as the crate's error.
+pub fn torch_err(e: tch::TchError) -> crate::Error {
+    crate::Error::Internal(format!("libtorch: {e}"))
 }

@@ -4,6 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::config::TrainConfig;
+
 /// Running mean and variance per component.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunningMeanStd {
@@ -24,29 +26,30 @@ impl RunningMeanStd {
     /// Folds in a batch of rows (`rows.len()` a multiple of the dimension).
     pub fn update(&mut self, rows: &[f32]) {
         let d = self.mean.len();
-        let n = rows.len() / d;
+        self.update_with(rows.len() / d, |r, j| rows[r * d + j]);
+    }
+
+    /// Folds in `n` rows whose component j of row r is `value(r, j)`, without allocating: per
+    /// component, the batch mean and variance (summed in row order), then Chan et al.'s merge.
+    fn update_with(&mut self, n: usize, value: impl Fn(usize, usize) -> f32) {
         if n == 0 {
             return;
         }
-        let mut bm = vec![0.0f64; d];
-        for r in rows.chunks_exact(d) {
-            for (m, &x) in bm.iter_mut().zip(r) {
-                *m += f64::from(x);
-            }
-        }
-        bm.iter_mut().for_each(|m| *m /= n as f64);
-        let mut bv = vec![0.0f64; d];
-        for r in rows.chunks_exact(d) {
-            for ((v, &x), m) in bv.iter_mut().zip(r).zip(&bm) {
-                *v += (f64::from(x) - m).powi(2);
-            }
-        }
-        bv.iter_mut().for_each(|v| *v /= n as f64);
         let (na, nb) = (self.count, n as f64);
         let tot = na + nb;
-        for j in 0..d {
-            let delta = bm[j] - self.mean[j];
-            let m2 = self.var[j] * na + bv[j] * nb + delta * delta * na * nb / tot;
+        for j in 0..self.mean.len() {
+            let mut bm = 0.0f64;
+            for r in 0..n {
+                bm += f64::from(value(r, j));
+            }
+            bm /= nb;
+            let mut bv = 0.0f64;
+            for r in 0..n {
+                bv += (f64::from(value(r, j)) - bm).powi(2);
+            }
+            bv /= nb;
+            let delta = bm - self.mean[j];
+            let m2 = self.var[j] * na + bv * nb + delta * delta * na * nb / tot;
             self.mean[j] += delta * nb / tot;
             self.var[j] = m2 / tot;
         }
@@ -81,20 +84,69 @@ impl RewardScaler {
         RewardScaler { stats: RunningMeanStd::new(1), returns: vec![0.0; num_envs], gamma }
     }
 
-    /// Scales one step's rewards in place; `ended[i]` restarts env i's return after this step.
-    pub fn scale(&mut self, rewards: &mut [f32], ended: &[bool], clip: f64) {
-        let mut g = Vec::with_capacity(rewards.len());
-        for (i, &r) in rewards.iter().enumerate() {
-            self.returns[i] = self.returns[i] * self.gamma + f64::from(r);
-            g.push(self.returns[i] as f32);
+    /// Scales one step's rewards in place (one per env); an env whose episode ended at this
+    /// step (`terminated[i] || truncated[i]`) restarts its return afterwards.
+    pub fn scale(&mut self, rewards: &mut [f32], terminated: &[bool], truncated: &[bool], clip: f64) {
+        for (g, &r) in self.returns.iter_mut().zip(rewards.iter()) {
+            *g = *g * self.gamma + f64::from(r);
         }
-        self.stats.update(&g);
+        let returns = &self.returns;
+        self.stats.update_with(rewards.len(), |i, _| returns[i] as f32);
         let std = (self.stats.var[0] + 1e-8).sqrt();
         for (i, r) in rewards.iter_mut().enumerate() {
             *r = (f64::from(*r) / std).clamp(-clip, clip) as f32;
-            if ended[i] {
+            if terminated[i] || truncated[i] {
                 self.returns[i] = 0.0;
             }
+        }
+    }
+}
+
+/// The trainer's two normalisers with the trainer config's switches and clips: what a rollout
+/// applies to the observations it stores and the rewards it learns from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Normalizers {
+    /// Observation statistics (updated only with `norm_obs`).
+    pub obs: RunningMeanStd,
+    /// Reward scaler (used only with `norm_reward`).
+    pub reward: RewardScaler,
+    norm_obs: bool,
+    obs_clip: f64,
+    norm_reward: bool,
+    reward_clip: f64,
+}
+
+impl Normalizers {
+    /// Fresh statistics for `obs_dim` observations and `num_envs` envs.
+    pub fn new(cfg: &TrainConfig, obs_dim: usize, num_envs: usize) -> Normalizers {
+        Normalizers {
+            obs: RunningMeanStd::new(obs_dim),
+            reward: RewardScaler::new(num_envs, cfg.gamma),
+            norm_obs: cfg.norm_obs,
+            obs_clip: cfg.obs_clip,
+            norm_reward: cfg.norm_reward,
+            reward_clip: cfg.reward_clip,
+        }
+    }
+
+    /// Folds observation rows into the statistics (with `norm_obs`).
+    pub fn observe(&mut self, rows: &[f32]) {
+        if self.norm_obs {
+            self.obs.update(rows);
+        }
+    }
+
+    /// Normalises observation rows in place (with `norm_obs`; else leaves them).
+    pub fn normalize_obs(&self, rows: &mut [f32]) {
+        if self.norm_obs {
+            self.obs.normalize(rows, self.obs_clip);
+        }
+    }
+
+    /// Scales one step's rewards in place (with `norm_reward`; else leaves them).
+    pub fn scale_rewards(&mut self, rewards: &mut [f32], terminated: &[bool], truncated: &[bool]) {
+        if self.norm_reward {
+            self.reward.scale(rewards, terminated, truncated, self.reward_clip);
         }
     }
 }
@@ -132,5 +184,31 @@ mod tests {
         let mut far = [1e6f32];
         rms.normalize(&mut far, 10.0);
         assert_eq!(far[0], 10.0);
+    }
+
+    #[test]
+    fn reward_scaling_divides_by_the_return_std_and_restarts_ended_envs() {
+        let mut scaler = RewardScaler::new(3, 0.5);
+        let mut r = [2.0f32, 2.0, 2.0];
+        scaler.scale(&mut r, &[false, true, false], &[false, false, true], 10.0);
+        assert_eq!(scaler.returns, [2.0, 0.0, 0.0], "terminated and truncated envs restart");
+        // Three equal returns after the prior (mean 0, var 1, count 1e-4): variance ≈ 1.7e-4,
+        // so 2 / std ≈ 155 hits the clip.
+        assert_eq!(r, [10.0; 3]);
+        scaler.scale(&mut r, &[false; 3], &[false; 3], 1e9);
+        assert_eq!(scaler.returns, [11.0, 10.0, 10.0]);
+    }
+
+    #[test]
+    fn normalizers_leave_what_the_config_switches_off() {
+        let cfg = TrainConfig { norm_obs: false, norm_reward: false, ..TrainConfig::default() };
+        let mut norm = Normalizers::new(&cfg, 2, 1);
+        let mut obs = [5.0f32, -7.0];
+        norm.observe(&obs);
+        norm.normalize_obs(&mut obs);
+        let mut rew = [3.0f32];
+        norm.scale_rewards(&mut rew, &[false], &[false]);
+        assert_eq!((obs, rew), ([5.0, -7.0], [3.0]));
+        assert_eq!(norm.obs, RunningMeanStd::new(2));
     }
 }

@@ -4,29 +4,11 @@
 
 use std::path::Path;
 
-use serde::{Deserialize, Serialize};
-
-use super::net::{tensor2, to_vec, ActorCritic, NetSpec};
+use super::net::{copy_into, tensor2, ActorCritic};
 use super::normalize::RunningMeanStd;
-use super::trainer::{read_json, CheckpointState};
-use super::RunInfo;
+use super::run_dir::{RunDir, RunInfo};
 use crate::eval::Actor;
-use crate::{Error, Result};
-
-/// policy.json: what a policy needs besides its weights.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct PolicyFile {
-    /// Network shape.
-    pub net: NetSpec,
-    /// Observation statistics (None when trained without normalisation).
-    pub obs_rms: Option<RunningMeanStd>,
-    /// Clip of normalised observations.
-    pub obs_clip: f64,
-    /// Weights file in the run folder.
-    pub weights: String,
-    /// Env steps it was trained for.
-    pub global_step: u64,
-}
+use crate::Result;
 
 /// A loaded policy.
 pub struct TrainedPolicy {
@@ -35,6 +17,10 @@ pub struct TrainedPolicy {
     obs_clip: f64,
     low: Vec<f32>,
     high: Vec<f32>,
+    /// Normalised observations of the last call.
+    x: Vec<f32>,
+    /// The Gaussian's means of the last call.
+    mean: Vec<f32>,
     /// Env steps it was trained for.
     pub global_step: u64,
 }
@@ -46,32 +32,20 @@ impl TrainedPolicy {
     /// # Errors
     /// Not a run folder, unreadable files, weights that do not fit the network.
     pub fn load(run: &Path) -> Result<(TrainedPolicy, RunInfo)> {
-        let info: RunInfo = read_json(&run.join("run.json")).map_err(|e| {
-            Error::InvalidArgument(format!("{} is not a training run folder (no readable run.json): {e}", run.display()))
-        })?;
-        let file = if run.join("policy.json").exists() {
-            read_json::<PolicyFile>(&run.join("policy.json"))?
-        } else {
-            let state: CheckpointState = read_json(&run.join("checkpoint.json"))?;
-            PolicyFile {
-                net: info.net.clone(),
-                obs_rms: info.train.norm_obs.then_some(state.obs_rms),
-                obs_clip: info.train.obs_clip,
-                weights: state.weights,
-                global_step: state.global_step,
-            }
-        };
+        let dir = RunDir::new(run);
+        let info = dir.read_info()?;
+        let file = dir.latest_policy(&info)?;
         tch::set_num_threads(1);
         let mut net = ActorCritic::new(file.net.clone());
-        net.vs
-            .load(run.join(&file.weights))
-            .map_err(|e| Error::InvalidArgument(format!("loading {}: {e}", run.join(&file.weights).display())))?;
+        dir.load_weights(&mut net.vs, &file.weights)?;
         let policy = TrainedPolicy {
             net,
             obs_rms: file.obs_rms,
             obs_clip: file.obs_clip,
             low: info.action_low.clone(),
             high: info.action_high.clone(),
+            x: Vec::new(),
+            mean: Vec::new(),
             global_step: file.global_step,
         };
         Ok((policy, info))
@@ -87,12 +61,15 @@ impl Actor for TrainedPolicy {
     fn act(&mut self, obs: &[f32], actions: &mut [f32]) {
         let (o, a) = (self.net.spec().obs_dim, self.net.spec().act_dim);
         let rows = obs.len() / o;
-        let mut x = obs.to_vec();
+        // Buffers grow to the largest batch seen, then are reused.
+        self.x.clear();
+        self.x.extend_from_slice(obs);
         if let Some(rms) = &self.obs_rms {
-            rms.normalize(&mut x, self.obs_clip);
+            rms.normalize(&mut self.x, self.obs_clip);
         }
-        let mean = tch::no_grad(|| to_vec(&self.net.forward(&tensor2(&x, rows, o)).0));
-        for (j, (dst, m)) in actions.iter_mut().zip(mean).enumerate() {
+        self.mean.resize(rows * a, 0.0);
+        tch::no_grad(|| copy_into(&self.net.forward(&tensor2(&self.x, rows, o)).0, &mut self.mean));
+        for (j, (dst, m)) in actions.iter_mut().zip(&self.mean).enumerate() {
             *dst = m.clamp(self.low[j % a], self.high[j % a]);
         }
     }

@@ -2,25 +2,6 @@
 //! episodic reward against env steps (its Fig. 4) and cumulative regret — the optimal episodic
 //! reward minus the episodic reward, summed over the training episodes (its section 5.1).
 
-use std::path::Path;
-
-use crate::{Error, Result};
-
-/// (global step at the episode's end, episodic return) of one run's episodes.csv.
-///
-/// # Errors
-/// Unreadable or malformed file.
-pub fn read_episodes_csv(path: &Path) -> Result<Vec<(u64, f64)>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::InvalidArgument(format!("reading {}: {e}", path.display())))?;
-    let mut out = Vec::new();
-    for (n, line) in text.lines().enumerate().skip(1) {
-        let f: Vec<&str> = line.split(',').collect();
-        let parse = || -> Option<(u64, f64)> { Some((f.first()?.parse().ok()?, f.get(2)?.parse().ok()?)) };
-        out.push(parse().ok_or_else(|| Error::InvalidArgument(format!("{}:{}: malformed row {line:?}", path.display(), n + 1)))?);
-    }
-    Ok(out)
-}
-
 /// Mean episodic return of the episodes ending in each of `bins` equal step intervals of
 /// [0, total_steps], at the interval's end; an interval without episodes repeats the last value
 /// (intervals before the first episode are left out).

@@ -1,0 +1,162 @@
+//! The actor-critic learner: the networks, their Adam optimiser, and one update from a collected
+//! [`Rollout`] — PPO's epochs of shuffled minibatches, or A2C's single full-batch step.
+
+use tch::nn::OptimizerConfig;
+use tch::{Kind, Tensor};
+
+use super::config::{Algo, TrainConfig};
+use super::gae::explained_variance;
+use super::loss::{a2c_loss, ppo_loss, LossInput, PpoCoefs};
+use super::net::{gaussian_entropy, gaussian_log_prob, tensor2, torch_err, ActorCritic, NetSpec};
+use super::rollout::Rollout;
+use crate::{Error, Result};
+
+/// What one update reports (means over its gradient steps).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UpdateStats {
+    /// Policy (surrogate) loss.
+    pub policy_loss: f64,
+    /// Value loss.
+    pub value_loss: f64,
+    /// Policy entropy.
+    pub entropy: f64,
+    /// Approximate KL between the rollout policy and the updated one.
+    pub approx_kl: f64,
+    /// Fraction of clipped ratios (PPO; 0 for A2C).
+    pub clip_fraction: f64,
+    /// Explained variance of the value targets by the rollout's values.
+    pub explained_variance: f64,
+    /// Mean σ of the policy after the update.
+    pub action_std: f64,
+}
+
+/// Running sums of the losses' parts over an update's gradient steps.
+#[derive(Default)]
+struct LossSums {
+    policy: f64,
+    value: f64,
+    entropy: f64,
+    approx_kl: f64,
+    clip_fraction: f64,
+    steps: usize,
+}
+
+/// The networks being trained and their optimiser.
+pub struct Learner {
+    /// The Gaussian actor-critic (its `vs` holds the weights checkpoints save).
+    pub net: ActorCritic,
+    opt: tch::nn::Optimizer,
+    cfg: TrainConfig,
+}
+
+impl Learner {
+    /// Fresh networks for observations of `obs_dim` and actions of `act_dim` (initialised from
+    /// libtorch's generator) and Adam (ε = 1e-5) at the config's learning rate.
+    ///
+    /// # Errors
+    /// libtorch errors building the optimiser.
+    pub fn new(cfg: &TrainConfig, obs_dim: usize, act_dim: usize) -> Result<Learner> {
+        let net = ActorCritic::new(NetSpec::new(cfg, obs_dim, act_dim));
+        let opt = tch::nn::Adam::default().eps(1e-5).build(&net.vs, cfg.learning_rate).map_err(torch_err)?;
+        Ok(Learner { net, opt, cfg: cfg.clone() })
+    }
+
+    /// Sets the optimiser's learning rate.
+    pub fn set_learning_rate(&mut self, lr: f64) {
+        self.opt.set_lr(lr);
+    }
+
+    /// One update from `rollout` (after [`Rollout::bootstrap`]): PPO runs `update_epochs`
+    /// epochs over a fresh permutation, in minibatches of `minibatch_size` (a last minibatch
+    /// of one sample is skipped), stopping early past `target_kl`; A2C one full-batch step.
+    ///
+    /// # Errors
+    /// A non-finite loss.
+    pub fn update(&mut self, rollout: &Rollout) -> Result<UpdateStats> {
+        let cfg = &self.cfg;
+        let len = rollout.len();
+        let explained_variance = explained_variance(rollout.values(), rollout.returns());
+        let obs_t = rollout.obs_tensor();
+        let act_t = tensor2(rollout.actions(), len, rollout.act_dim());
+        let (logp_t, val_t, adv_t, ret_t) = (
+            Tensor::from_slice(rollout.log_probs()),
+            Tensor::from_slice(rollout.values()),
+            Tensor::from_slice(rollout.advantages()),
+            Tensor::from_slice(rollout.returns()),
+        );
+        let mb = cfg.minibatch_size();
+        let epochs = if cfg.algo == Algo::Ppo { cfg.update_epochs } else { 1 };
+        let mut sums = LossSums::default();
+        'epochs: for _ in 0..epochs {
+            let perm = if cfg.algo == Algo::Ppo {
+                Tensor::randperm(len as i64, (Kind::Int64, tch::Device::Cpu))
+            } else {
+                Tensor::arange(len as i64, (Kind::Int64, tch::Device::Cpu))
+            };
+            let mut epoch_kl = 0.0;
+            let mut epoch_n = 0usize;
+            for start in (0..len).step_by(mb) {
+                let end = (start + mb).min(len);
+                if end - start < 2 && len >= 2 {
+                    continue;
+                }
+                let idx = perm.narrow(0, start as i64, (end - start) as i64);
+                let (mean, log_std, value) = self.net.forward(&obs_t.index_select(0, &idx));
+                let new_logp = gaussian_log_prob(&act_t.index_select(0, &idx), &mean, &log_std);
+                let entropy = gaussian_entropy(&log_std);
+                let x = LossInput {
+                    new_log_prob: &new_logp,
+                    entropy: &entropy,
+                    new_value: &value,
+                    old_log_prob: &logp_t.index_select(0, &idx),
+                    old_value: &val_t.index_select(0, &idx),
+                    advantages: &adv_t.index_select(0, &idx),
+                    returns: &ret_t.index_select(0, &idx),
+                };
+                let loss = match cfg.algo {
+                    Algo::Ppo => ppo_loss(
+                        &x,
+                        PpoCoefs { clip: cfg.clip_coef, clip_vloss: cfg.clip_vloss, ent: cfg.ent_coef, vf: cfg.vf_coef, norm_adv: cfg.norm_adv },
+                    ),
+                    Algo::A2c => a2c_loss(&x, cfg.ent_coef, cfg.vf_coef, cfg.norm_adv),
+                };
+                if !loss.total.double_value(&[]).is_finite() {
+                    return Err(Error::Internal(format!(
+                        "non-finite loss at step {} (policy {}, value {})",
+                        rollout.end_step(),
+                        loss.policy,
+                        loss.value
+                    )));
+                }
+                self.opt.zero_grad();
+                loss.total.backward();
+                self.opt.clip_grad_norm(cfg.max_grad_norm);
+                self.opt.step();
+                sums.policy += loss.policy;
+                sums.value += loss.value;
+                sums.entropy += loss.entropy;
+                sums.approx_kl += loss.approx_kl;
+                sums.clip_fraction += loss.clip_fraction;
+                sums.steps += 1;
+                epoch_kl += loss.approx_kl;
+                epoch_n += 1;
+            }
+            if let Some(kl) = cfg.target_kl {
+                if epoch_n > 0 && epoch_kl / epoch_n as f64 > kl {
+                    break 'epochs;
+                }
+            }
+        }
+        let c = sums.steps.max(1) as f64;
+        let action_std = tch::no_grad(|| self.net.forward(&obs_t.narrow(0, 0, 1)).1.exp().mean(Kind::Float).double_value(&[]));
+        Ok(UpdateStats {
+            policy_loss: sums.policy / c,
+            value_loss: sums.value / c,
+            entropy: sums.entropy / c,
+            approx_kl: sums.approx_kl / c,
+            clip_fraction: sums.clip_fraction / c,
+            explained_variance,
+            action_std,
+        })
+    }
+}

@@ -1,0 +1,228 @@
+//! What a run folder's files hold, as serde structs: run.json, the rows of metrics.csv and
+//! episodes.csv (number formats fixed by `serialize_with`, as earlier versions wrote them),
+//! checkpoint.json, policy.json and summary.json.
+
+use serde::{Deserialize, Serialize, Serializer};
+
+use crate::agent::config::{Algo, TrainConfig};
+#[cfg(feature = "torch")]
+use crate::agent::net::NetSpec;
+use crate::agent::normalize::{RewardScaler, RunningMeanStd};
+use crate::agent::timings::Timings;
+
+/// run.json: what a run trains on and how.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// Registered env id.
+    pub env: String,
+    /// The env's config as given.
+    pub env_config: serde_json::Value,
+    /// Hyperparameters.
+    pub train: TrainConfig,
+    /// Seed: the batch's env i is seeded with seed + i; libtorch's generator with seed.
+    pub seed: u64,
+    /// Network shape (obs/action sizes from the env).
+    #[cfg(feature = "torch")]
+    pub net: NetSpec,
+    /// Action bounds of the env.
+    pub action_low: Vec<f32>,
+    /// Action bounds of the env.
+    pub action_high: Vec<f32>,
+    /// The env's `reward_max_per_step × max_episode_steps`, when it has one (for regret).
+    pub optimal_episode_return: Option<f64>,
+    /// ferrogym version that wrote it.
+    pub version: String,
+}
+
+/// Writes an f64 with `P` decimals (`{:.P}`): the fixed formats metrics.csv has always used.
+fn fixed<const P: usize, S: Serializer>(v: &f64, s: S) -> std::result::Result<S::Ok, S::Error> {
+    s.collect_str(&format_args!("{v:.prec$}", prec = P))
+}
+
+/// Writes an f64 in scientific notation (`{:e}`, e.g. 3e-4).
+fn scientific<S: Serializer>(v: &f64, s: S) -> std::result::Result<S::Ok, S::Error> {
+    s.collect_str(&format_args!("{v:e}"))
+}
+
+/// What one rollout + update reports: one row of metrics.csv.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct IterationMetrics {
+    /// Rollouts done, counting this one.
+    pub iteration: u64,
+    /// Env steps so far (all envs).
+    pub global_step: u64,
+    /// Wall time of the run so far (s), over all resumes.
+    #[serde(serialize_with = "fixed::<3, _>")]
+    pub time_s: f64,
+    /// Env steps per second of this iteration (rollout + update).
+    #[serde(serialize_with = "fixed::<1, _>")]
+    pub steps_per_s: f64,
+    /// Episodes finished so far.
+    pub episodes: u64,
+    /// Mean return of the last `return_window` finished episodes (NaN before the first).
+    #[serde(serialize_with = "fixed::<3, _>")]
+    pub mean_return: f64,
+    /// Mean length of those episodes.
+    #[serde(serialize_with = "fixed::<1, _>")]
+    pub mean_length: f64,
+    /// Learning rate used.
+    #[serde(serialize_with = "scientific")]
+    pub learning_rate: f64,
+    /// Mean policy loss over the gradient steps.
+    #[serde(serialize_with = "fixed::<6, _>")]
+    pub policy_loss: f64,
+    /// Mean value loss.
+    #[serde(serialize_with = "fixed::<6, _>")]
+    pub value_loss: f64,
+    /// Mean policy entropy.
+    #[serde(serialize_with = "fixed::<5, _>")]
+    pub entropy: f64,
+    /// Mean approximate KL between the rollout policy and the updated one.
+    #[serde(serialize_with = "fixed::<6, _>")]
+    pub approx_kl: f64,
+    /// Mean fraction of clipped ratios (PPO).
+    #[serde(serialize_with = "fixed::<4, _>")]
+    pub clip_fraction: f64,
+    /// Explained variance of the value targets by the rollout's values.
+    #[serde(serialize_with = "fixed::<4, _>")]
+    pub explained_variance: f64,
+    /// Mean σ of the policy.
+    #[serde(serialize_with = "fixed::<4, _>")]
+    pub action_std: f64,
+    /// Cumulative seconds in batch.step (physics).
+    #[serde(serialize_with = "fixed::<3, _>")]
+    pub sim_s: f64,
+    /// Cumulative seconds choosing actions and recording steps during rollouts.
+    #[serde(serialize_with = "fixed::<3, _>")]
+    pub act_s: f64,
+    /// Cumulative seconds in GAE and gradient updates.
+    #[serde(serialize_with = "fixed::<3, _>")]
+    pub learn_s: f64,
+}
+
+/// One finished training episode: one row of episodes.csv.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRow {
+    /// Env steps of the run when it ended.
+    pub global_step: u64,
+    /// Env that ran it.
+    pub env: u32,
+    /// Sum of (unscaled) rewards.
+    #[serde(serialize_with = "fixed::<4, _>")]
+    pub episode_return: f64,
+    /// Env steps.
+    pub length: u32,
+}
+
+/// What a checkpoint holds besides the weights (checkpoint.json).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CheckpointState {
+    /// Rollouts done.
+    pub iteration: u64,
+    /// Env steps done.
+    pub global_step: u64,
+    /// File (in the run folder) with the network weights.
+    pub weights: String,
+    /// Observation statistics.
+    pub obs_rms: RunningMeanStd,
+    /// Reward scaler.
+    pub reward_scaler: RewardScaler,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Recent episode returns and lengths (for the running mean).
+    pub recent: Vec<(f64, u32)>,
+    /// Cumulative timings (s), stored as [wall, sim, act, learn].
+    pub timings: Timings,
+}
+
+/// policy.json: what a policy needs besides its weights.
+#[cfg(feature = "torch")]
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct PolicyFile {
+    /// Network shape.
+    pub net: NetSpec,
+    /// Observation statistics (None when trained without normalisation).
+    pub obs_rms: Option<RunningMeanStd>,
+    /// Clip of normalised observations.
+    pub obs_clip: f64,
+    /// Weights file in the run folder.
+    pub weights: String,
+    /// Env steps it was trained for.
+    pub global_step: u64,
+}
+
+/// summary.json: how a finished run went.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Summary {
+    /// Env id.
+    pub env: String,
+    /// Learning rule.
+    pub algo: Algo,
+    /// The run's seed.
+    pub seed: u64,
+    /// Env steps trained.
+    pub global_step: u64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Mean return of the last `return_window` episodes (null before the first).
+    pub final_mean_return: f64,
+    /// Episodes in that mean.
+    pub return_window: usize,
+    /// Wall time over all sessions of the run (s).
+    pub wall_s: f64,
+    /// Env steps per second of wall time.
+    pub steps_per_s: f64,
+    /// Where the wall time went (s).
+    pub time_split_s: TimeSplit,
+    /// The return level asked for (`--target-return`), if any.
+    pub target_return: Option<f64>,
+    /// When the mean return first reached it (null: not asked for, or never).
+    pub reached_target_at: Option<ReachedTarget>,
+}
+
+/// A run's wall time split (s), as [`Timings`] has it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TimeSplit {
+    /// In the simulation.
+    pub simulation: f64,
+    /// Choosing actions and recording steps.
+    pub acting: f64,
+    /// Bootstrapping, GAE and gradient steps.
+    pub learning: f64,
+    /// The rest.
+    pub other: f64,
+}
+
+/// When a run's mean return first reached its target.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReachedTarget {
+    /// Env steps.
+    pub global_step: u64,
+    /// Wall time (s).
+    pub wall_s: f64,
+}
+
+impl Summary {
+    /// The summary of a run whose last rollout reported `last`.
+    pub fn new(info: &RunInfo, last: &IterationMetrics, target_return: Option<f64>, reached: Option<ReachedTarget>) -> Summary {
+        Summary {
+            env: info.env.clone(),
+            algo: info.train.algo,
+            seed: info.seed,
+            global_step: last.global_step,
+            episodes: last.episodes,
+            final_mean_return: last.mean_return,
+            return_window: info.train.return_window,
+            wall_s: last.time_s,
+            steps_per_s: last.global_step as f64 / last.time_s.max(1e-9),
+            time_split_s: TimeSplit {
+                simulation: last.sim_s,
+                acting: last.act_s,
+                learning: last.learn_s,
+                other: last.time_s - last.sim_s - last.act_s - last.learn_s,
+            },
+            target_return,
+            reached_target_at: reached,
+        }
+    }
+}
