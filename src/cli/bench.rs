@@ -123,7 +123,8 @@ fn raw_limit(starts: &[Data], actions: &[Vec<f32>], a: usize, substeps: u32, thr
 /// Runs the benchmark.
 pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     anyhow::ensure!(args.steps >= 1 && args.rounds >= 1, "--steps and --rounds must be at least 1");
-    let mut batch = args.env.batch(AutoresetMode::NextStep)?;
+    let env = args.env.resolve()?;
+    let mut batch = args.env.batch(&env.id, &env.config, AutoresetMode::NextStep)?;
     let spec = batch.spec().clone();
     let (n, a) = (batch.num_envs(), spec.action.size());
     let threads = batch.threads();
@@ -247,17 +248,17 @@ async fn grpc_steps(client: &mut Client, session: &str, n: usize, a: usize, acti
 fn measure_grpc(args: &BenchArgs, addr: &str) -> anyhow::Result<GrpcReport> {
     use ferrogym::proto::v1 as pb;
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
-    let mut batch = args.env.batch(AutoresetMode::NextStep)?;
+    let env = args.env.resolve()?;
+    let mut batch = args.env.batch(&env.id, &env.config, AutoresetMode::NextStep)?;
     let spec = batch.spec().clone();
     let (n, a) = (batch.num_envs(), spec.action.size());
-    let config = args.env.config_value()?;
     let mut rng = seeded_rng(args.seed);
     let actions: Vec<Vec<f32>> = (0..args.steps)
         .map(|_| (0..n * a).map(|j| rng.gen_range(spec.action.low[j % a]..=spec.action.high[j % a])).collect())
         .collect();
     rt.block_on(async {
         let mut client = connect(addr, args.token.as_deref()).await?;
-        let (session, _) = grpc_session(&mut client, &args.env.env, &config, n, batch.threads(), args.seed).await?;
+        let (session, _) = grpc_session(&mut client, &env.id, &env.config, n, batch.threads(), args.seed).await?;
         let (mut grpc_rates, mut local_rates) = (Vec::new(), Vec::new());
         grpc_steps(&mut client, &session, n, a, &actions[..actions.len().min(3)]).await?;
         for _ in 0..args.rounds {

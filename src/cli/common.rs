@@ -1,33 +1,29 @@
 //! Arguments shared by the commands that build envs: which env, its config, the models folder.
+//!
+//! One scheme in every command: the env's config is `--env-config FILE` (TOML, or JSON when the
+//! name ends in .json) and then `--set KEY=VALUE` fields; the trainer's config (train only) is
+//! `--train-config FILE` and then `--hp KEY=VALUE` fields. Configs travel as values
+//! (`serde_json::Value` for envs, `toml::Table` for the trainer) straight to where they are used.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Args;
+use ferrogym::agent::RunDir;
 use ferrogym::batch::{AutoresetMode, Batch, BatchOptions};
 use ferrogym::envs::EnvContext;
 
-/// Which env to build and how.
-#[derive(Args, Debug, Clone)]
-pub struct EnvArgs {
-    /// Registered env id (see `ferrogym envs`), e.g. panda-reach or mjcf.
-    pub env: String,
-    /// Config file (TOML, or JSON when it ends in .json) with the env's config fields.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// A config field as KEY=VALUE (VALUE parsed as JSON, else taken as a string); repeatable,
-    /// applied after --config. Example: --set task=task2 --set gravity_compensation=false
+/// An env's config on the command line: a file, then single fields.
+#[derive(Args, Debug, Clone, Default)]
+pub struct EnvConfigArgs {
+    /// Env config file: a table of the env's config fields (see `ferrogym envs`), in TOML, or in
+    /// JSON when the name ends in .json.
+    #[arg(long, value_name = "FILE")]
+    pub env_config: Option<PathBuf>,
+    /// An env config field as KEY=VALUE (VALUE parsed as JSON, else taken as a string); repeatable,
+    /// applied after --env-config. Example: --set task=task2 --set gravity_compensation=false
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
-    /// Models directory the `mjcf` env may load from.
-    #[arg(long, default_value = "models")]
-    pub models_dir: PathBuf,
-    /// Number of envs in the batch.
-    #[arg(long, default_value_t = 16)]
-    pub num_envs: usize,
-    /// Worker threads (0: one per core).
-    #[arg(long, default_value_t = 0)]
-    pub threads: usize,
 }
 
 /// Reads a config file (TOML or JSON) into a JSON value.
@@ -40,16 +36,17 @@ pub fn read_config_file(path: &Path) -> anyhow::Result<serde_json::Value> {
     Ok(serde_json::to_value(value)?)
 }
 
-impl EnvArgs {
-    /// The env config: the file's fields, then each --set.
-    pub fn config_value(&self) -> anyhow::Result<serde_json::Value> {
-        let mut value = match &self.config {
+impl EnvConfigArgs {
+    /// The env config: `base` (e.g. a training run's env config), or the --env-config file's
+    /// fields in its place when one is given, then each --set.
+    pub fn apply_to(&self, base: serde_json::Value) -> anyhow::Result<serde_json::Value> {
+        let mut value = match &self.env_config {
             Some(path) => read_config_file(path)?,
-            None => serde_json::json!({}),
+            None => base,
         };
         let map = value
             .as_object_mut()
-            .ok_or_else(|| anyhow::anyhow!("the config file must hold a table of fields"))?;
+            .ok_or_else(|| anyhow::anyhow!("an env config must be a table of fields"))?;
         for kv in &self.set {
             let (k, v) = kv
                 .split_once('=')
@@ -60,17 +57,73 @@ impl EnvArgs {
         Ok(value)
     }
 
-    /// Builds the batch.
-    pub fn batch(&self, autoreset: AutoresetMode) -> anyhow::Result<Batch> {
-        let ctx = EnvContext::new(&self.models_dir);
-        let options = BatchOptions { threads: self.threads, autoreset };
-        Ok(Batch::new(&ctx, &self.env, &self.config_value()?, self.num_envs, options)?)
+    /// The env config from --env-config and --set alone.
+    pub fn value(&self) -> anyhow::Result<serde_json::Value> {
+        self.apply_to(serde_json::json!({}))
     }
 }
 
-/// A config (a JSON table) as `--set KEY=VALUE` entries (values in JSON, as `--set` parses them).
-pub fn config_as_sets(config: &serde_json::Value) -> Vec<String> {
-    config.as_object().map(|m| m.iter().map(|(k, v)| format!("{k}={v}")).collect()).unwrap_or_default()
+/// Which env to build and how.
+#[derive(Args, Debug, Clone)]
+pub struct EnvArgs {
+    /// Registered env id (see `ferrogym envs`), e.g. panda-reach or mjcf; or a training run
+    /// folder, meaning its env with its env config (which --env-config replaces and --set
+    /// amends).
+    pub env: String,
+    /// The env's config.
+    #[command(flatten)]
+    pub config: EnvConfigArgs,
+    /// Models directory the `mjcf` env may load from.
+    #[arg(long, default_value = "models")]
+    pub models_dir: PathBuf,
+    /// Number of envs in the batch.
+    #[arg(long, default_value_t = 16)]
+    pub num_envs: usize,
+    /// Worker threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+/// The env a command builds: its id and config, and the run folder it came from.
+#[derive(Clone, Debug)]
+pub struct EnvChoice {
+    /// Registered env id.
+    pub id: String,
+    /// The env's config.
+    pub config: serde_json::Value,
+    /// The training run folder named instead of an env id, if one was.
+    pub run: Option<PathBuf>,
+}
+
+/// True when `path` is a training run folder.
+pub fn is_run_dir(path: &Path) -> bool {
+    RunDir::new(path).holds_run()
+}
+
+impl EnvArgs {
+    /// The env of the env argument with its config (see [`EnvArgs::resolve_name`]).
+    pub fn resolve(&self) -> anyhow::Result<EnvChoice> {
+        self.resolve_name(&self.env)
+    }
+
+    /// The env `name` stands for: a registered id with the config of --env-config and --set; or,
+    /// when `name` is a training run folder, that run's env with its env config (replaced by
+    /// --env-config when given), then --set.
+    pub fn resolve_name(&self, name: &str) -> anyhow::Result<EnvChoice> {
+        let path = Path::new(name);
+        if !is_run_dir(path) {
+            return Ok(EnvChoice { id: name.to_string(), config: self.config.value()?, run: None });
+        }
+        let info = RunDir::new(path).read_info()?;
+        Ok(EnvChoice { id: info.env, config: self.config.apply_to(info.env_config)?, run: Some(path.to_path_buf()) })
+    }
+
+    /// Builds a batch of --num-envs envs `env_id` with `config`, on --threads workers.
+    pub fn batch(&self, env_id: &str, config: &serde_json::Value, autoreset: AutoresetMode) -> anyhow::Result<Batch> {
+        let ctx = EnvContext::new(&self.models_dir);
+        let options = BatchOptions { threads: self.threads, autoreset };
+        Ok(Batch::new(&ctx, env_id, config, self.num_envs, options)?)
+    }
 }
 
 /// A policy named on the command line: `zero`, `random`, or a training run folder.
@@ -92,31 +145,6 @@ impl std::str::FromStr for PolicyChoice {
             "random" => PolicyChoice::Random,
             path => PolicyChoice::Run(PathBuf::from(path)),
         })
-    }
-}
-
-/// True when `path` is a training run folder.
-pub fn is_run_dir(path: &Path) -> bool {
-    path.join("run.json").is_file()
-}
-
-impl EnvArgs {
-    /// When the env argument names a training run folder, switch to that run's env and env
-    /// config (any --set still applies on top) and return the folder.
-    pub fn resolve_run(&mut self) -> anyhow::Result<Option<PathBuf>> {
-        let path = PathBuf::from(&self.env);
-        if !is_run_dir(&path) {
-            return Ok(None);
-        }
-        let info: ferrogym::agent::RunInfo = serde_json::from_str(&std::fs::read_to_string(path.join("run.json"))?)
-            .with_context(|| format!("parsing {}", path.join("run.json").display()))?;
-        self.env = info.env.clone();
-        if self.config.is_none() {
-            let mut sets = config_as_sets(&info.env_config);
-            sets.append(&mut self.set);
-            self.set = sets;
-        }
-        Ok(Some(path))
     }
 }
 

@@ -10,7 +10,7 @@ use ferrogym::eval::{run_episodes, summarize, TrackingStats, HEAT_NX, HEAT_NY, T
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 
-use super::common::{config_as_sets, make_actor, EnvArgs, PolicyChoice};
+use super::common::{make_actor, EnvArgs, PolicyChoice};
 
 /// Arguments of `ferrogym eval`.
 #[derive(Args, Debug)]
@@ -47,16 +47,14 @@ pub struct EvalArgs {
 /// One scenario's episodes plus the step count, with tracking statistics where the env has them.
 fn evaluate(
     env_args: &EnvArgs,
+    env_id: &str,
     config: &serde_json::Value,
     choice: &PolicyChoice,
     episodes: usize,
     seed: u64,
     label: &str,
 ) -> anyhow::Result<(Vec<ferrogym::eval::EpisodeRecord>, Option<TrackingStats>, ferrogym::envs::EnvSpec, Vec<(u64, f64)>)> {
-    let mut env_args = env_args.clone();
-    env_args.config = None;
-    env_args.set = config_as_sets(config);
-    let mut batch = env_args.batch(AutoresetMode::NextStep)?;
+    let mut batch = env_args.batch(env_id, config, AutoresetMode::NextStep)?;
     let spec = batch.spec().clone();
     let k = spec.info.len();
     let mut tracking = TrackingStats::for_spec(&spec, batch.num_envs());
@@ -138,25 +136,25 @@ fn scenarios(env: &str, names: &[String]) -> anyhow::Result<Vec<(String, serde_j
 }
 
 /// Runs the command.
-pub fn run(mut args: EvalArgs) -> anyhow::Result<()> {
+pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.episodes >= 1, "--episodes must be at least 1");
-    let run_dir = args.env.resolve_run()?;
-    let choice = args.policy.clone().or(run_dir.map(PolicyChoice::Run)).unwrap_or(PolicyChoice::Zero);
+    let env = args.env.resolve()?;
+    let choice = args.policy.clone().or(env.run.clone().map(PolicyChoice::Run)).unwrap_or(PolicyChoice::Zero);
     let policy_name = match &choice {
         PolicyChoice::Zero => "zero".to_string(),
         PolicyChoice::Random => "random".to_string(),
         PolicyChoice::Run(p) => p.display().to_string(),
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let base = args.env.config_value()?;
+    let base = env.config.clone();
     let mut report = Vec::new();
     let mut stretches = Vec::new();
-    for (name, patch) in scenarios(&args.env.env, &args.scenarios)? {
+    for (name, patch) in scenarios(&env.id, &args.scenarios)? {
         let mut config = base.clone();
         for (k, v) in patch.as_object().expect("presets are maps") {
             config.as_object_mut().expect("configs are maps").insert(k.clone(), v.clone());
         }
-        let (records, tracking, spec, _) = evaluate(&args.env, &config, &choice, args.episodes, args.seed, &name)?;
+        let (records, tracking, spec, _) = evaluate(&args.env, &env.id, &config, &choice, args.episodes, args.seed, &name)?;
         let s = summarize(&records, SUCCESS_HOLD_S);
         print!("{name:<16} {} episodes  return {:>10.2} ± {:<9.2} length {:>7.1}", s.episodes, s.mean_return, s.std_return, s.mean_length);
         for ((m, d), r) in TOLERANCES.iter().zip(&s.success_rate) {
@@ -184,7 +182,7 @@ pub fn run(mut args: EvalArgs) -> anyhow::Result<()> {
     }
     let mut adaptation = serde_json::Value::Null;
     if let Some(list) = &args.adaptation {
-        anyhow::ensure!(args.env.env == "capsule-track", "--adaptation is for capsule-track");
+        anyhow::ensure!(env.id == "capsule-track", "--adaptation is for capsule-track");
         let stomachs: Vec<String> = if list == "tests" { (0..12).map(|k| format!("test-{k}")).collect() } else { list.split(',').map(|s| s.trim().to_string()).collect() };
         let mut series = Vec::new();
         let mut rows = Vec::new();
@@ -192,7 +190,7 @@ pub fn run(mut args: EvalArgs) -> anyhow::Result<()> {
         for st in &stomachs {
             let mut config = base.clone();
             config.as_object_mut().expect("configs are maps").insert("stomach".into(), json!(st));
-            let (records, tracking, spec, ends) = evaluate(&args.env, &config, &choice, args.episodes, args.seed, st)?;
+            let (records, tracking, spec, ends) = evaluate(&args.env, &env.id, &config, &choice, args.episodes, args.seed, st)?;
             let dt = spec.control_period_s / 60.0;
             let pts: Vec<(f64, f64, f64)> = ends.iter().map(|&(s, r)| (t0 + s as f64 * dt, r, 0.0)).collect();
             t0 = pts.last().map_or(t0, |p| p.0);
@@ -209,7 +207,7 @@ pub fn run(mut args: EvalArgs) -> anyhow::Result<()> {
     }
     let json_path = args.out.join("eval.json");
     std::fs::write(&json_path, serde_json::to_string_pretty(&json!({
-        "env": args.env.env, "policy": policy_name, "seed": args.seed,
+        "env": env.id, "policy": policy_name, "seed": args.seed,
         "success_hold_s": SUCCESS_HOLD_S, "tolerances_m_deg": TOLERANCES, "scenarios": report, "adaptation": adaptation,
     }))?)?;
     println!("wrote {}", json_path.display());
@@ -218,7 +216,7 @@ pub fn run(mut args: EvalArgs) -> anyhow::Result<()> {
         let max = stretches.iter().flat_map(|(_, v)| v.iter().copied()).fold(SUCCESS_HOLD_S * 2.0, f64::max);
         ferrogym::plot::histogram_png(
             &png,
-            &format!("{}: longest stretch within {{5 cm, 5 deg}} per episode ({policy_name} policy)", args.env.env),
+            &format!("{}: longest stretch within {{5 cm, 5 deg}} per episode ({policy_name} policy)", env.id),
             "longest consecutive time within tolerance (s)",
             &stretches,
             30,

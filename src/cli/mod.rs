@@ -1,8 +1,14 @@
 //! The `ferrogym` command line: one file per command.
+//!
+//! Configs mean the same in every command: `--env-config FILE` (TOML, or JSON by extension) and
+//! `--set KEY=VALUE` give the env's config wherever an env is built (rollout, eval, bench, train);
+//! `--train-config FILE` (TOML) and `--hp KEY=VALUE` give the trainer's (train).
 
 pub mod bench;
 pub mod check;
 pub mod common;
+#[cfg(feature = "torch")]
+pub mod curves;
 pub mod envs;
 pub mod eval;
 pub mod rollout;
@@ -41,7 +47,7 @@ pub enum Command {
     Train(train::TrainArgs),
     /// Plot training sessions side by side: mean ± std of episodic reward, cumulative regret.
     #[cfg(feature = "torch")]
-    Curves(train::CurvesArgs),
+    Curves(curves::CurvesArgs),
 }
 
 /// Runs the parsed command.
@@ -56,6 +62,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         #[cfg(feature = "torch")]
         Command::Train(args) => train::run(args),
         #[cfg(feature = "torch")]
-        Command::Curves(args) => train::run_curves(args),
+        Command::Curves(args) => curves::run(args),
     }
 }

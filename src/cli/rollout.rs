@@ -36,19 +36,17 @@ pub struct RolloutArgs {
 }
 
 /// Runs the command.
-pub fn run(mut args: RolloutArgs) -> anyhow::Result<()> {
+pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.steps >= 1, "--steps must be at least 1");
-    let run_dir = args.env.resolve_run()?;
-    if let (None, Some(PolicyChoice::Run(dir))) = (&run_dir, &args.policy) {
+    let mut env = args.env.resolve()?;
+    if let (None, Some(PolicyChoice::Run(dir))) = (&env.run, &args.policy) {
         // `rollout ENV --policy RUN`: ENV must be the run's env; take the run's env config.
-        let mut from_run = args.env.clone();
-        from_run.env = dir.display().to_string();
-        from_run.resolve_run()?;
-        anyhow::ensure!(from_run.env == args.env.env, "{} was trained on {}, not {}", dir.display(), from_run.env, args.env.env);
-        args.env = from_run;
+        let from_run = args.env.resolve_name(&dir.display().to_string())?;
+        anyhow::ensure!(from_run.id == env.id, "{} was trained on {}, not {}", dir.display(), from_run.id, env.id);
+        env = from_run;
     }
-    let choice = args.policy.clone().or(run_dir.map(PolicyChoice::Run)).unwrap_or(PolicyChoice::Random);
-    let mut batch = args.env.batch(args.autoreset)?;
+    let choice = args.policy.clone().or(env.run.clone().map(PolicyChoice::Run)).unwrap_or(PolicyChoice::Random);
+    let mut batch = args.env.batch(&env.id, &env.config, args.autoreset)?;
     let spec = batch.spec().clone();
     let (n, o, a, k, t) = (
         batch.num_envs(),

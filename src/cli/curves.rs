@@ -1,0 +1,136 @@
+//! `ferrogym curves`, and the figures of training runs: one run's learning curve, and mean ± std
+//! of the episodic reward and cumulative regret over sessions.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::Args;
+use ferrogym::agent::report::{binned_returns, cumulative_regret, first_reaching, mean_std};
+use ferrogym::agent::{RunDir, RunInfo};
+use serde_json::json;
+
+/// A run's episodes as (global step at the end, return).
+fn episodes(run: &RunDir) -> anyhow::Result<Vec<(u64, f64)>> {
+    Ok(run.read_episodes()?.into_iter().map(|e| (e.global_step, e.episode_return)).collect())
+}
+
+/// Per-run figure: episodic returns (binned, and each episode) against env steps.
+pub fn plot_run(run: &RunDir, info: &RunInfo) -> anyhow::Result<()> {
+    let eps = episodes(run)?;
+    let bins = 50usize;
+    let curve: Vec<(f64, f64, f64)> = binned_returns(&eps, info.train.total_steps, bins).into_iter().map(|(x, y)| (x, y, 0.0)).collect();
+    let raw: Vec<(f64, f64, f64)> = eps.iter().map(|&(s, r)| (s as f64, r, 0.0)).collect();
+    let title = format!("{} {:?} seed {}: episodic reward", info.env, info.train.algo, info.seed);
+    let mut series = vec![("episodes".to_string(), raw), (format!("mean per {} steps", info.train.total_steps / bins as u64), curve)];
+    series.retain(|s| !s.1.is_empty());
+    ferrogym::plot::lines_png(
+        &run.path().join("learning_curve.png"),
+        &title,
+        "env steps",
+        "episodic reward",
+        &series,
+        info.optimal_episode_return.map(|o| (o, "maximum")),
+    )?;
+    Ok(())
+}
+
+/// Figures over sessions: mean ± std of the binned episodic reward, and cumulative regret.
+pub fn plot_sessions(groups: &[(String, Vec<PathBuf>)], out: &Path, title: &str) -> anyhow::Result<serde_json::Value> {
+    let bins = 50usize;
+    let mut reward_series = Vec::new();
+    let mut regret_series = Vec::new();
+    let mut report = Vec::new();
+    let mut optimal = None;
+    for (label, dirs) in groups {
+        let mut curves = Vec::new();
+        let mut regrets = Vec::new();
+        let mut finals = Vec::new();
+        for d in dirs {
+            let run = RunDir::new(d);
+            let info = run.read_info()?;
+            let eps = episodes(&run)?;
+            let c = binned_returns(&eps, info.train.total_steps, bins);
+            finals.push(c.last().map_or(f64::NAN, |p| p.1));
+            curves.push(c);
+            if let Some(o) = info.optimal_episode_return {
+                optimal = Some(o);
+                regrets.push(cumulative_regret(&eps, o, info.train.total_steps, bins));
+            }
+        }
+        let ms = mean_std(&curves);
+        let mean_curve: Vec<(f64, f64)> = ms.iter().map(|p| (p.0, p.1)).collect();
+        let regret = mean_std(&regrets);
+        report.push(json!({
+            "label": label, "sessions": dirs.len(),
+            "final_binned_return_mean": ms.last().map(|p| p.1), "final_binned_return_std": ms.last().map(|p| p.2),
+            "final_binned_return_per_session": finals,
+            "cumulative_regret_mean": regret.last().map(|p| p.1), "cumulative_regret_std": regret.last().map(|p| p.2),
+            "first_step_mean_reaches_30000": first_reaching(&mean_curve, 30_000.0),
+        }));
+        reward_series.push((format!("{label} (mean ± std, {} sessions)", dirs.len()), ms));
+        if !regret.is_empty() {
+            regret_series.push((label.clone(), regret));
+        }
+    }
+    std::fs::create_dir_all(out)?;
+    ferrogym::plot::lines_png(
+        &out.join("sessions_reward.png"),
+        &format!("{title}: episodic reward"),
+        "env steps",
+        "episodic reward",
+        &reward_series,
+        optimal.map(|o| (o, "maximum")),
+    )?;
+    if !regret_series.is_empty() {
+        ferrogym::plot::lines_png(
+            &out.join("sessions_regret.png"),
+            &format!("{title}: cumulative regret (optimal − episodic reward, summed)"),
+            "env steps",
+            "cumulative regret",
+            &regret_series,
+            None,
+        )?;
+    }
+    Ok(json!(report))
+}
+
+/// Arguments of `ferrogym curves`.
+#[derive(Args, Debug)]
+pub struct CurvesArgs {
+    /// Groups as LABEL=DIR: DIR is a `--sessions` folder (its session-* runs) or one run.
+    /// Example: "with GC=runs/gc" "without GC=runs/nogc"
+    #[arg(required = true)]
+    pub groups: Vec<String>,
+    /// Figure title.
+    #[arg(long, default_value = "training sessions")]
+    pub title: String,
+    /// Output folder for sessions_reward.png, sessions_regret.png and curves.json.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Runs `ferrogym curves`.
+pub fn run(args: CurvesArgs) -> anyhow::Result<()> {
+    let mut groups = Vec::new();
+    for g in &args.groups {
+        let (label, dir) = g.split_once('=').ok_or_else(|| anyhow::anyhow!("expected LABEL=DIR, got {g:?}"))?;
+        let dir = PathBuf::from(dir);
+        let mut runs: Vec<PathBuf> = if RunDir::new(&dir).holds_run() {
+            vec![dir.clone()]
+        } else {
+            std::fs::read_dir(&dir)
+                .with_context(|| format!("reading {}", dir.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| RunDir::new(p).holds_run())
+                .collect()
+        };
+        runs.sort();
+        anyhow::ensure!(!runs.is_empty(), "{} holds no training runs", dir.display());
+        groups.push((label.to_string(), runs));
+    }
+    let report = plot_sessions(&groups, &args.out, &args.title)?;
+    std::fs::write(args.out.join("curves.json"), serde_json::to_string_pretty(&report)?)?;
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
