@@ -85,3 +85,39 @@ fn eval_writes_success_rates_and_the_stretch_histogram() {
     let bad = ferrogym(&["eval", "servicer-sync", "--scenario", "nope", "--out", dir.path().to_str().unwrap()]);
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("multi-axis"));
 }
+
+#[test]
+fn env_configs_take_the_same_flags_in_every_command() {
+    for cmd in ["rollout", "eval", "bench", "train"] {
+        let help = String::from_utf8_lossy(&ferrogym(&[cmd, "--help"]).stdout).to_string();
+        assert!(help.contains("--env-config <FILE>") && help.contains("--set <KEY=VALUE>"), "{cmd}: {help}");
+        assert!(!help.contains("--config <"), "{cmd}: {help}");
+    }
+    let help = String::from_utf8_lossy(&ferrogym(&["train", "--help"]).stdout).to_string();
+    assert!(help.contains("--train-config <FILE>") && help.contains("--hp <KEY=VALUE>"), "{help}");
+
+    let dir = tempfile::tempdir().unwrap();
+    let toml_cfg = dir.path().join("env.toml");
+    std::fs::write(&toml_cfg, "gravity_compensation = false\ntask = \"task2\"\n").unwrap();
+    let json_cfg = dir.path().join("env.json");
+    std::fs::write(&json_cfg, r#"{"gravity_compensation": false, "task": "task2"}"#).unwrap();
+    let rollout = |name: &str, extra: &[&str]| -> Vec<u8> {
+        let out = dir.path().join(name);
+        let mut args = vec!["rollout", "panda-reach", "--num-envs", "2", "--threads", "1", "--steps", "5", "--seed", "3", "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let run = ferrogym(&args);
+        assert!(run.status.success(), "{extra:?}: {}", String::from_utf8_lossy(&run.stderr));
+        std::fs::read(out).unwrap()
+    };
+    let from_toml = rollout("toml.npz", &["--env-config", toml_cfg.to_str().unwrap()]);
+    let from_json = rollout("json.npz", &["--env-config", json_cfg.to_str().unwrap()]);
+    let from_sets = rollout("sets.npz", &["--set", "gravity_compensation=false", "--set", "task=task2"]);
+    let defaults = rollout("defaults.npz", &[]);
+    assert!(from_toml == from_json && from_json == from_sets, "the same config three ways");
+    assert!(from_toml != defaults);
+    // --set applies after the file.
+    let over = ferrogym(&["rollout", "panda-reach", "--env-config", toml_cfg.to_str().unwrap(), "--set", "task=task9", "--steps", "1", "--out", "/tmp/never.npz"]);
+    assert!(!over.status.success() && String::from_utf8_lossy(&over.stderr).contains("task9"));
+    let old = ferrogym(&["rollout", "panda-reach", "--config", toml_cfg.to_str().unwrap(), "--steps", "1", "--out", "/tmp/never.npz"]);
+    assert!(!old.status.success() && String::from_utf8_lossy(&old.stderr).contains("--config"));
+}

@@ -117,3 +117,38 @@ fn bad_trainer_configs_are_rejected_with_the_field_named() {
         assert!(!r.join("run.json").exists(), "nothing written for a bad config");
     }
 }
+
+#[test]
+fn trainer_and_env_configs_come_from_files_with_hp_and_set_on_top() {
+    let tmp = tempfile::tempdir().unwrap();
+    // A multi-line array in the file, replaced as a whole by --hp.
+    let train_cfg = tmp.path().join("ppo.toml");
+    std::fs::write(&train_cfg, "learning_rate = 1e-3\nactor_hidden = [\n    32,\n    32,\n]\nn_steps = 8\n[unused_table_would_fail]\n").unwrap();
+    let env_cfg = tmp.path().join("env.json");
+    std::fs::write(&env_cfg, r#"{"max_episode_steps": 20, "gravity_compensation": false}"#).unwrap();
+    let run = tmp.path().join("run");
+    let r = run.to_str().unwrap();
+    let (t, e) = (train_cfg.to_str().unwrap(), env_cfg.to_str().unwrap());
+    let base = ["train", "panda-reach", "--out", r, "--total-steps", "32", "--num-envs", "2", "--quiet", "--train-config", t];
+    // The file's table is a field the trainer does not know: named in the error.
+    let bad = ferrogym(&base);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("unused_table_would_fail"));
+    std::fs::write(&train_cfg, "learning_rate = 1e-3\nactor_hidden = [\n    32,\n    32,\n]\nn_steps = 8\n").unwrap();
+    let mut args = base.to_vec();
+    args.extend_from_slice(&["--hp", "actor_hidden=[16]", "--hp", "num_minibatches=2", "--hp", "update_epochs=1"]);
+    args.extend_from_slice(&["--env-config", e, "--set", "max_episode_steps=10"]);
+    ok(&args);
+    let info: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
+    assert_eq!(info["train"]["actor_hidden"], serde_json::json!([16]));
+    assert_eq!(info["net"]["actor_hidden"], serde_json::json!([16]));
+    assert_eq!(info["train"]["learning_rate"], 1e-3);
+    assert_eq!(info["train"]["n_steps"], 8);
+    assert_eq!(info["env_config"], serde_json::json!({"max_episode_steps": 10, "gravity_compensation": false}));
+    // Episodes of 10 steps: 2 envs × 16 steps end 2 × 1 episodes.
+    let eps = rows(&run.join("episodes.csv"));
+    assert_eq!(eps.len(), 2, "{eps:?}");
+    assert!(eps.iter().all(|row| row[3] == "10"));
+    // `--config` meant different things in different commands; it is gone.
+    let old = ferrogym(&["train", "panda-reach", "--config", t, "--out", tmp.path().join("old").to_str().unwrap()]);
+    assert!(!old.status.success() && String::from_utf8_lossy(&old.stderr).contains("--config"));
+}

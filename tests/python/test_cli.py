@@ -86,6 +86,22 @@ def test_bench_json_reports_the_limit_beside_the_measurement():
     assert abs(r["ratio"] - r["physics_steps_per_s"] / r["limit_physics_steps_per_s"]) < 0.5
 
 
+def test_rollout_env_config_file_equals_set_flags(tmp_path):
+    import numpy as np
+
+    cfg = tmp_path / "env.json"
+    cfg.write_text(json.dumps({"gravity_compensation": False, "task": "task3"}))
+    common = ("rollout", "panda-reach", "--num-envs", "2", "--steps", "4", "--seed", "1", "--threads", "1")
+    a, b = tmp_path / "file.npz", tmp_path / "set.npz"
+    res = run(*common, "--env-config", str(cfg), "--out", str(a))
+    assert res.returncode == 0, res.stderr
+    res = run(*common, "--set", "gravity_compensation=false", "--set", "task=task3", "--out", str(b))
+    assert res.returncode == 0, res.stderr
+    da, db = np.load(a), np.load(b)
+    for key in ("obs", "actions", "rewards"):
+        np.testing.assert_array_equal(da[key], db[key])
+
+
 def test_bad_config_is_a_clear_cli_error():
     res = run("rollout", "panda-reach", "--set", "task=task9", "--steps", "1", "--out", "/tmp/never.npz")
     assert res.returncode == 1
