@@ -135,6 +135,11 @@ impl Default for TrainConfig {
     }
 }
 
+/// x > 0 (false for NaN).
+fn is_positive(x: f64) -> bool {
+    x > 0.0
+}
+
 /// A trainer config error.
 fn invalid(message: String) -> Error {
     Error::InvalidConfig { env: "trainer".into(), message }
@@ -234,7 +239,7 @@ impl TrainConfig {
         if !(0.0..=1.0).contains(&self.gamma) || !(0.0..=1.0).contains(&self.gae_lambda) {
             return bad("gamma and gae_lambda must lie in [0, 1]".into());
         }
-        if !(self.learning_rate > 0.0 && self.learning_rate.is_finite()) {
+        if !(is_positive(self.learning_rate) && self.learning_rate.is_finite()) {
             return bad(format!("learning_rate must be positive, got {}", self.learning_rate));
         }
         if self.algo == Algo::Ppo {
@@ -244,14 +249,14 @@ impl TrainConfig {
                     self.batch_size()
                 ));
             }
-            if !(self.clip_coef > 0.0) {
+            if !is_positive(self.clip_coef) {
                 return bad("clip_coef must be positive".into());
             }
         }
         if self.actor_hidden.is_empty() || self.actor_hidden.contains(&0) || self.critic_hidden.contains(&0) {
             return bad("actor_hidden needs at least one layer and no layer may have 0 units".into());
         }
-        if !(self.max_grad_norm > 0.0) || !(self.obs_clip > 0.0) || !(self.reward_clip > 0.0) {
+        if !is_positive(self.max_grad_norm) || !is_positive(self.obs_clip) || !is_positive(self.reward_clip) {
             return bad("max_grad_norm, obs_clip and reward_clip must be positive".into());
         }
         if self.checkpoint_every == 0 || self.return_window == 0 {

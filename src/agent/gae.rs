@@ -35,7 +35,7 @@ pub struct GaeInput<'a> {
 pub fn compute_gae(input: &GaeInput<'_>, gamma: f32, lambda: f32, adv: &mut [f32], returns: &mut [f32]) {
     let n = input.num_envs;
     let len = input.rewards.len();
-    assert!(n > 0 && len % n == 0, "rollout length {len} is not a multiple of {n} envs");
+    assert!(n > 0 && len.is_multiple_of(n), "rollout length {len} is not a multiple of {n} envs");
     for s in [input.values.len(), input.next_values.len(), input.terminated.len(), input.truncated.len(), adv.len(), returns.len()] {
         assert_eq!(s, len, "rollout arrays differ in length");
     }

@@ -44,6 +44,10 @@ pub struct EvalArgs {
     pub adaptation: Option<String>,
 }
 
+/// One scenario's evaluation: the episodes, tracking statistics where the env has them, the
+/// env's spec, and (step, reward per step) at each episode's end.
+type ScenarioResult = (Vec<ferrogym::eval::EpisodeRecord>, Option<TrackingStats>, ferrogym::envs::EnvSpec, Vec<(u64, f64)>);
+
 /// One scenario's episodes plus the step count, with tracking statistics where the env has them.
 fn evaluate(
     env_args: &EnvArgs,
@@ -53,7 +57,7 @@ fn evaluate(
     episodes: usize,
     seed: u64,
     label: &str,
-) -> anyhow::Result<(Vec<ferrogym::eval::EpisodeRecord>, Option<TrackingStats>, ferrogym::envs::EnvSpec, Vec<(u64, f64)>)> {
+) -> anyhow::Result<ScenarioResult> {
     let mut batch = env_args.batch(env_id, config, AutoresetMode::NextStep)?;
     let spec = batch.spec().clone();
     let k = spec.info.len();
