@@ -121,3 +121,25 @@ fn env_configs_take_the_same_flags_in_every_command() {
     let old = ferrogym(&["rollout", "panda-reach", "--config", toml_cfg.to_str().unwrap(), "--steps", "1", "--out", "/tmp/never.npz"]);
     assert!(!old.status.success() && String::from_utf8_lossy(&old.stderr).contains("--config"));
 }
+
+#[test]
+fn eval_sweeps_a_config_key_with_the_envs_own_metrics() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = ferrogym(&[
+        "eval", "capsule-track", "--episodes", "2", "--num-envs", "2", "--policy", "random", "--set", "episode_s=4",
+        "--sweep", "stomach=test-0,test-1", "--out", dir.path().to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("eval.json")).unwrap()).unwrap();
+    let sweep = report["sweep"].as_array().unwrap();
+    assert_eq!(sweep.len(), 2);
+    assert_eq!(sweep[1]["value"], "test-1");
+    // capsule-track's metrics (declared by its registry entry) ran for each value.
+    assert!(sweep[0]["metrics"]["motions"].as_u64().unwrap() > 0, "{}", sweep[0]);
+    assert!(report["scenarios"][0]["metrics"]["translational_error_mm"].as_f64().unwrap() > 0.0);
+    for png in ["sweep.png", "reward_heatmap_baseline.png", "reward_heatmap_stomach-test-1.png"] {
+        assert_eq!(&std::fs::read(dir.path().join(png)).unwrap()[..8], b"\x89PNG\r\n\x1a\n", "{png}");
+    }
+    let bad = ferrogym(&["eval", "capsule-track", "--sweep", "stomach", "--out", dir.path().to_str().unwrap()]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("KEY=V1"));
+}

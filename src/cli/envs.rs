@@ -70,6 +70,7 @@ pub fn run(args: EnvsArgs) -> anyhow::Result<()> {
                     "config": e.config,
                     "default_spec": e.default_spec.as_ref().ok(),
                     "default_spec_error": e.default_spec.as_ref().err().map(|e| e.to_string()),
+                    "eval_scenarios": e.scenarios,
                 })
             })
             .collect();
@@ -87,12 +88,13 @@ pub fn run(args: EnvsArgs) -> anyhow::Result<()> {
         }
         println!("  config fields:");
         for f in &e.config {
-            println!("    {:<20} {:<8} default {:<24} [{}]", f.name, f.type_name, f.default.to_string(), f.unit);
+            println!("    {:<22} {:<14} default {:<24} [{}]", f.name, f.type_name, f.default.to_string(), f.unit);
             println!("        {}", f.doc);
             if !f.choices.is_empty() {
                 println!("        one of: {}", f.choices.join(", "));
             }
         }
+        println!("  eval scenarios (`ferrogym eval --scenario`): {}", e.scenarios.join(", "));
         println!();
     }
     Ok(())

@@ -1,12 +1,16 @@
 //! `ferrogym eval`: Monte Carlo evaluation of a policy, per scenario, with figures.
+//!
+//! Generic over envs: the scenarios and the env's own metrics (success rates, tracking errors,
+//! heatmaps) come from its registry entry (src/envs/evaluation.rs), never from a match on its id.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Args;
-use ferrogym::batch::AutoresetMode;
-use ferrogym::envs::servicer::SUCCESS_HOLD_S;
-use ferrogym::eval::{run_episodes, summarize, TrackingStats, HEAT_NX, HEAT_NY, TOLERANCES};
+use ferrogym::batch::{AutoresetMode, BatchOutput};
+use ferrogym::envs::evaluation::{EpisodeHistogram, Metrics, MetricsReport};
+use ferrogym::envs::{lookup, EnvEntry, EnvSpec};
+use ferrogym::eval::{run_episodes, summarize, EpisodeRecord};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 
@@ -26,8 +30,8 @@ pub struct EvalArgs {
     /// zero). Trained policies act deterministically (the Gaussian's mean).
     #[arg(long)]
     pub policy: Option<PolicyChoice>,
-    /// Scenario presets (repeatable), applied over the config: for servicer-sync baseline,
-    /// sync-error, large-target, nav-noise, locked-joint-1 … locked-joint-7, multi-axis, or all.
+    /// Scenario (repeatable): `baseline`, a named config patch the env offers (`ferrogym envs`
+    /// lists them; e.g. servicer-sync's robustness cases locked-joint-3 or multi-axis), or `all`.
     #[arg(long = "scenario", default_value = "baseline")]
     pub scenarios: Vec<String>,
     /// Seed: env i of a scenario's batch is seeded with SEED + i.
@@ -36,197 +40,215 @@ pub struct EvalArgs {
     /// Folder for eval.json and the figures.
     #[arg(long, default_value = "runs/eval")]
     pub out: PathBuf,
-    /// capsule-track: after the scenarios, move the policy through these stomachs in turn
-    /// (comma-separated, e.g. test-0,test-1,test-2; `tests` for all 12) and plot reward against
-    /// time (the paper's Fig. 10). A frozen policy shows how it transfers; train with
-    /// `ferrogym train --init-from RUN` on a new stomach to see it adapt.
-    #[arg(long)]
-    pub adaptation: Option<String>,
+    /// After the scenarios, evaluate through these values of one env config key in turn and plot
+    /// the reward per step against simulated time, e.g. capsule-track's adaptation to new
+    /// stomachs (paper 000 Fig. 10): `--sweep stomach=test-0,test-1,test-2`. A frozen policy
+    /// shows how it transfers; train with `ferrogym train --init-from RUN` to see it adapt.
+    #[arg(long, value_name = "KEY=V1,V2,…")]
+    pub sweep: Option<String>,
 }
 
-/// One scenario's evaluation: the episodes, tracking statistics where the env has them, the
-/// env's spec, and (step, reward per step) at each episode's end.
-type ScenarioResult = (Vec<ferrogym::eval::EpisodeRecord>, Option<TrackingStats>, ferrogym::envs::EnvSpec, Vec<(u64, f64)>);
+/// What evaluating one config gave.
+struct Evaluation {
+    records: Vec<EpisodeRecord>,
+    metrics: Option<Box<dyn Metrics>>,
+    spec: EnvSpec,
+    /// (batch step, mean reward per step) of every episode that ended, in order.
+    ends: Vec<(u64, f64)>,
+}
 
-/// One scenario's episodes plus the step count, with tracking statistics where the env has them.
-fn evaluate(
-    env_args: &EnvArgs,
-    env_id: &str,
-    config: &serde_json::Value,
-    choice: &PolicyChoice,
-    episodes: usize,
-    seed: u64,
-    label: &str,
-) -> anyhow::Result<ScenarioResult> {
-    let mut batch = env_args.batch(env_id, config, AutoresetMode::NextStep)?;
-    let spec = batch.spec().clone();
-    let k = spec.info.len();
-    let mut tracking = TrackingStats::for_spec(&spec, batch.num_envs());
-    let bar = ProgressBar::new(episodes as u64).with_style(
-        ProgressStyle::with_template(&format!("{{spinner}} {label:<16} {{bar:40}} {{pos}}/{{len}} episodes  eta {{eta}}")).expect("valid template"),
-    );
-    let mut actor = make_actor(choice, &spec, seed ^ 0xE7A1)?;
-    let mut steps = 0u64;
-    let mut ends = Vec::new();
-    let mut observe = |out: &ferrogym::batch::BatchOutput| {
-        steps += 1;
-        if let Some(t) = tracking.as_mut() {
-            t.observe(out, k);
-        }
-        for i in 0..out.rows {
-            if (out.terminated[i] || out.truncated[i]) && out.episode_length[i] > 0 {
-                ends.push((steps, out.episode_return[i] / f64::from(out.episode_length[i])));
+/// Everything one evaluation needs besides the config.
+struct Evaluator<'a> {
+    args: &'a EvalArgs,
+    entry: &'static EnvEntry,
+    choice: PolicyChoice,
+    policy_name: String,
+}
+
+impl Evaluator<'_> {
+    /// Runs `--episodes` episodes of the env with `config`.
+    fn evaluate(&self, config: &serde_json::Value, label: &str) -> anyhow::Result<Evaluation> {
+        let mut batch = self.args.env.batch(self.entry.id, config, AutoresetMode::NextStep)?;
+        let spec = batch.spec().clone();
+        let mut metrics = self.entry.metrics.map(|make| make(&spec, batch.num_envs()));
+        let bar = ProgressBar::new(self.args.episodes as u64).with_style(
+            ProgressStyle::with_template(&format!("{{spinner}} {label:<16} {{bar:40}} {{pos}}/{{len}} episodes  eta {{eta}}"))
+                .expect("valid template"),
+        );
+        let mut actor = make_actor(&self.choice, &spec, self.args.seed ^ 0xE7A1)?;
+        let mut steps = 0u64;
+        let mut ends = Vec::new();
+        let mut observe = |out: &BatchOutput| {
+            steps += 1;
+            for i in 0..out.rows {
+                if (out.terminated[i] || out.truncated[i]) && out.episode_length[i] > 0 {
+                    ends.push((steps, out.episode_return[i] / f64::from(out.episode_length[i])));
+                }
             }
-        }
-    };
-    let records = run_episodes(&mut batch, episodes, seed, actor.as_mut(), &mut observe, |d| bar.set_position(d as u64))?;
-    bar.finish_and_clear();
-    Ok((records, tracking, spec, ends))
+        };
+        let records = run_episodes(
+            &mut batch,
+            self.args.episodes,
+            self.args.seed,
+            actor.as_mut(),
+            metrics.as_deref_mut().map(|m| m as &mut dyn Metrics),
+            &mut observe,
+            |d| bar.set_position(d as u64),
+        )?;
+        bar.finish_and_clear();
+        Ok(Evaluation { records, metrics, spec, ends })
+    }
+
+    /// The env's metrics report for a finished evaluation (empty when the env has none).
+    fn metrics_report(&self, e: &Evaluation, name: &str) -> anyhow::Result<MetricsReport> {
+        Ok(match &e.metrics {
+            Some(m) => m.report(name, &self.args.out, &self.policy_name)?,
+            None => MetricsReport::default(),
+        })
+    }
 }
 
-fn tracking_report(name: &str, t: &TrackingStats, out: &std::path::Path, policy_name: &str) -> anyhow::Result<serde_json::Value> {
-    let (et, eo, n) = t.last_motions(100);
-    println!(
-        "{:<16} last {n} motions: translational error {et:.2} mm, orientational error {eo:.3} rad (paper's criterion: 3.0 mm and 0.05 rad: {})",
-        "",
-        if et <= 3.0 && eo <= 0.05 { "met" } else { "not met" }
-    );
-    let png = out.join(format!("reward_heatmap_{name}.png"));
-    ferrogym::plot::heatmap_png(
-        &png,
-        &format!("{name}: normalised reward over the workspace, 600 cells ({policy_name} policy)"),
-        ("x (cm)", "y (cm)"),
-        (HEAT_NX, HEAT_NY),
-        ((-15.0, 15.0), (-10.0, 10.0)),
-        &t.normalized_heatmap(),
-    )?;
-    println!("wrote {}", png.display());
-    Ok(json!({"motions": t.motions.len(), "last_motions": n, "translational_error_mm": et, "orientational_error_rad": eo,
-              "criterion_met": et <= 3.0 && eo <= 0.05, "heatmap": png.file_name().map(|f| f.to_string_lossy().to_string())}))
-}
-
-const SERVICER_SCENARIOS: &[(&str, &str)] = &[
-    ("baseline", "{}"),
-    ("sync-error", r#"{"sync_error_deg_s": 0.5}"#),
-    ("large-target", r#"{"target_radius_m": 0.645}"#),
-    ("nav-noise", r#"{"nav_noise": 0.01}"#),
-    ("locked-joint-1", r#"{"locked_joint": 1}"#),
-    ("locked-joint-2", r#"{"locked_joint": 2}"#),
-    ("locked-joint-3", r#"{"locked_joint": 3}"#),
-    ("locked-joint-4", r#"{"locked_joint": 4}"#),
-    ("locked-joint-5", r#"{"locked_joint": 5}"#),
-    ("locked-joint-6", r#"{"locked_joint": 6}"#),
-    ("locked-joint-7", r#"{"locked_joint": 7}"#),
-    ("multi-axis", r#"{"multi_axis": true}"#),
-];
-
-fn scenarios(env: &str, names: &[String]) -> anyhow::Result<Vec<(String, serde_json::Value)>> {
-    let table: &[(&str, &str)] = if env == "servicer-sync" { SERVICER_SCENARIOS } else { &[("baseline", "{}")] };
+/// The scenarios named on the command line, from the env's own list.
+fn scenarios(entry: &EnvEntry, names: &[String]) -> anyhow::Result<Vec<(String, serde_json::Value)>> {
+    let parse = |patch: &str| serde_json::from_str::<serde_json::Value>(patch).expect("scenario patches are JSON");
     let mut out = Vec::new();
     for name in names {
         if name == "all" {
-            out.extend(table.iter().map(|(n, c)| (n.to_string(), serde_json::from_str(c).expect("valid preset"))));
+            out.extend(entry.scenarios.iter().map(|s| (s.name.to_string(), parse(s.patch))));
             continue;
         }
-        let (n, c) = table.iter().find(|(n, _)| n == name).ok_or_else(|| {
-            anyhow::anyhow!(
-                "unknown scenario {name:?} for {env}; known: {}",
-                table.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
-            )
+        let s = entry.scenarios.iter().find(|s| s.name == name).ok_or_else(|| {
+            let known: Vec<&str> = entry.scenarios.iter().map(|s| s.name).collect();
+            anyhow::anyhow!("unknown scenario {name:?} for {}; known: {}, all", entry.id, known.join(", "))
         })?;
-        out.push((n.to_string(), serde_json::from_str(c).expect("valid preset")));
+        out.push((s.name.to_string(), parse(s.patch)));
     }
     Ok(out)
+}
+
+/// `config` with the keys of `patch` replaced.
+fn patched(config: &serde_json::Value, patch: &serde_json::Value) -> serde_json::Value {
+    let mut config = config.clone();
+    if let (Some(c), Some(p)) = (config.as_object_mut(), patch.as_object()) {
+        c.extend(p.iter().map(|(k, v)| (k.clone(), v.clone())));
+    }
+    config
+}
+
+/// `--sweep KEY=V1,V2,…` as the key and its values (each parsed as JSON, else a string).
+fn parse_sweep(text: &str) -> anyhow::Result<(String, Vec<serde_json::Value>)> {
+    let (key, values) = text.split_once('=').ok_or_else(|| anyhow::anyhow!("--sweep expects KEY=V1,V2,…, got {text:?}"))?;
+    let values: Vec<serde_json::Value> = values
+        .split(',')
+        .map(str::trim)
+        .filter(|v| !v.is_empty())
+        .map(|v| serde_json::from_str(v).unwrap_or_else(|_| serde_json::Value::String(v.to_string())))
+        .collect();
+    anyhow::ensure!(!values.is_empty(), "--sweep {key}= names no values");
+    Ok((key.trim().to_string(), values))
+}
+
+/// The lines printed for a scenario's episodes: returns, lengths, task metrics at the end.
+fn print_summary(name: &str, e: &Evaluation, s: &ferrogym::eval::Summary, report: &MetricsReport) {
+    println!("{name:<16} {} episodes  return {:>10.2} ± {:<9.2} length {:>7.1}", s.episodes, s.mean_return, s.std_return, s.mean_length);
+    let at_end: Vec<String> = e
+        .spec
+        .info
+        .iter()
+        .zip(&s.final_info_mean)
+        .filter(|(i, _)| !i.reward_term)
+        .map(|(i, v)| format!("{} {v:.4}{}", i.name, if i.unit.is_empty() { String::new() } else { format!(" {}", i.unit) }))
+        .collect();
+    if !at_end.is_empty() {
+        println!("{:<16} at episode end (mean): {}", "", at_end.join(", "));
+    }
+    for line in &report.lines {
+        println!("{:<16} {line}", "");
+    }
+}
+
+/// One figure per histogram the env's metrics asked for, a series per scenario.
+fn write_histograms(out: &Path, policy: &str, hists: &[(String, EpisodeHistogram)]) -> anyhow::Result<()> {
+    let mut files: Vec<&str> = hists.iter().map(|(_, h)| h.file).collect();
+    files.sort_unstable();
+    files.dedup();
+    for file in files {
+        let of_file: Vec<&(String, EpisodeHistogram)> = hists.iter().filter(|(_, h)| h.file == file).collect();
+        let first = &of_file[0].1;
+        let series: Vec<(String, Vec<f64>)> = of_file.iter().map(|(n, h)| (n.clone(), h.values.clone())).collect();
+        let max = series.iter().flat_map(|(_, v)| v.iter().copied()).fold(first.x_min_range, f64::max);
+        let png = out.join(file);
+        ferrogym::plot::histogram_png(&png, &format!("{} ({policy} policy)", first.title), &first.x_label, &series, 30, max)?;
+        println!("wrote {}", png.display());
+    }
+    Ok(())
 }
 
 /// Runs the command.
 pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.episodes >= 1, "--episodes must be at least 1");
     let env = args.env.resolve()?;
+    let entry = lookup(&env.id)?;
     let choice = args.policy.clone().or(env.run.clone().map(PolicyChoice::Run)).unwrap_or(PolicyChoice::Zero);
     let policy_name = match &choice {
         PolicyChoice::Zero => "zero".to_string(),
         PolicyChoice::Random => "random".to_string(),
         PolicyChoice::Run(p) => p.display().to_string(),
     };
+    let scenario_list = scenarios(entry, &args.scenarios)?;
+    let sweep = args.sweep.as_deref().map(parse_sweep).transpose()?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let base = env.config.clone();
+    let ev = Evaluator { args: &args, entry, choice, policy_name };
     let mut report = Vec::new();
-    let mut stretches = Vec::new();
-    for (name, patch) in scenarios(&env.id, &args.scenarios)? {
-        let mut config = base.clone();
-        for (k, v) in patch.as_object().expect("presets are maps") {
-            config.as_object_mut().expect("configs are maps").insert(k.clone(), v.clone());
+    let mut hists = Vec::new();
+    for (name, patch) in scenario_list {
+        let config = patched(&env.config, &patch);
+        let e = ev.evaluate(&config, &name)?;
+        let s = summarize(&e.records);
+        let m = ev.metrics_report(&e, &name)?;
+        print_summary(&name, &e, &s, &m);
+        if let Some(h) = m.histogram.clone() {
+            hists.push((name.clone(), h));
         }
-        let (records, tracking, spec, _) = evaluate(&args.env, &env.id, &config, &choice, args.episodes, args.seed, &name)?;
-        let s = summarize(&records, SUCCESS_HOLD_S);
-        print!("{name:<16} {} episodes  return {:>10.2} ± {:<9.2} length {:>7.1}", s.episodes, s.mean_return, s.std_return, s.mean_length);
-        for ((m, d), r) in TOLERANCES.iter().zip(&s.success_rate) {
-            print!("  {{{:.1} cm, {} deg}} {:>5.1}%", m * 100.0, d, r * 100.0);
-        }
-        println!();
-        let metrics: Vec<String> = spec
-            .info
-            .iter()
-            .zip(&s.final_info_mean)
-            .filter(|(i, _)| !i.reward_term)
-            .map(|(i, v)| format!("{} {v:.4}{}", i.name, if i.unit.is_empty() { String::new() } else { format!(" {}", i.unit) }))
-            .collect();
-        if !metrics.is_empty() {
-            println!("{:<16} at episode end (mean): {}", "", metrics.join(", "));
-        }
-        if !s.success_rate.is_empty() {
-            stretches.push((name.clone(), records.iter().map(|r| r.longest_stretch_s[0]).collect::<Vec<f64>>()));
-        }
-        let track = match &tracking {
-            Some(t) => tracking_report(&name, t, &args.out, &policy_name)?,
-            None => serde_json::Value::Null,
-        };
-        report.push(json!({"scenario": name, "config": config, "summary": s, "tracking": track, "episodes": records}));
+        report.push(json!({"scenario": name, "config": config, "summary": s, "metrics": m.json, "episodes": e.records}));
     }
-    let mut adaptation = serde_json::Value::Null;
-    if let Some(list) = &args.adaptation {
-        anyhow::ensure!(env.id == "capsule-track", "--adaptation is for capsule-track");
-        let stomachs: Vec<String> = if list == "tests" { (0..12).map(|k| format!("test-{k}")).collect() } else { list.split(',').map(|s| s.trim().to_string()).collect() };
+    let mut sweep_report = serde_json::Value::Null;
+    if let Some((key, values)) = &sweep {
         let mut series = Vec::new();
         let mut rows = Vec::new();
         let mut t0 = 0.0;
-        for st in &stomachs {
-            let mut config = base.clone();
-            config.as_object_mut().expect("configs are maps").insert("stomach".into(), json!(st));
-            let (records, tracking, spec, ends) = evaluate(&args.env, &env.id, &config, &choice, args.episodes, args.seed, st)?;
-            let dt = spec.control_period_s / 60.0;
-            let pts: Vec<(f64, f64, f64)> = ends.iter().map(|&(s, r)| (t0 + s as f64 * dt, r, 0.0)).collect();
+        for value in values {
+            let label = value.as_str().map_or_else(|| value.to_string(), str::to_string);
+            let config = patched(&env.config, &json!({ key.as_str(): value }));
+            let e = ev.evaluate(&config, &label)?;
+            let dt = e.spec.control_period_s / 60.0;
+            let pts: Vec<(f64, f64, f64)> = e.ends.iter().map(|&(s, r)| (t0 + s as f64 * dt, r, 0.0)).collect();
             t0 = pts.last().map_or(t0, |p| p.0);
-            let (et, eo, _) = tracking.as_ref().map_or((f64::NAN, f64::NAN, 0), |t| t.last_motions(100));
-            let s = summarize(&records, SUCCESS_HOLD_S);
-            println!("{st:<16} mean reward per step {:.3}; last 100 motions {et:.2} mm, {eo:.3} rad", s.mean_return / s.mean_length.max(1.0));
-            rows.push(json!({"stomach": st, "mean_return": s.mean_return, "translational_error_mm": et, "orientational_error_rad": eo}));
-            series.push((st.clone(), pts));
+            let s = summarize(&e.records);
+            let m = ev.metrics_report(&e, &format!("{key}-{label}"))?;
+            println!("{label:<16} mean reward per step {:.3}", s.mean_return / s.mean_length.max(1.0));
+            for line in &m.lines {
+                println!("{:<16} {line}", "");
+            }
+            rows.push(json!({ "key": key, "value": value, "summary": s, "metrics": m.json }));
+            series.push((label, pts));
         }
-        let png = args.out.join("adaptation.png");
-        ferrogym::plot::lines_png(&png, &format!("capsule-track: reward per step through new stomachs ({policy_name} policy)"), "simulated time (min)", "mean reward per step (episode)", &series, None)?;
-        println!("wrote {}", png.display());
-        adaptation = json!(rows);
-    }
-    let json_path = args.out.join("eval.json");
-    std::fs::write(&json_path, serde_json::to_string_pretty(&json!({
-        "env": env.id, "policy": policy_name, "seed": args.seed,
-        "success_hold_s": SUCCESS_HOLD_S, "tolerances_m_deg": TOLERANCES, "scenarios": report, "adaptation": adaptation,
-    }))?)?;
-    println!("wrote {}", json_path.display());
-    if !stretches.is_empty() {
-        let png = args.out.join("longest_stretch.png");
-        let max = stretches.iter().flat_map(|(_, v)| v.iter().copied()).fold(SUCCESS_HOLD_S * 2.0, f64::max);
-        ferrogym::plot::histogram_png(
+        let png = args.out.join("sweep.png");
+        ferrogym::plot::lines_png(
             &png,
-            &format!("{}: longest stretch within {{5 cm, 5 deg}} per episode ({policy_name} policy)", env.id),
-            "longest consecutive time within tolerance (s)",
-            &stretches,
-            30,
-            max,
+            &format!("{}: reward per step through {key} ({} policy)", env.id, ev.policy_name),
+            "simulated time (min)",
+            "mean reward per step (episode)",
+            &series,
+            None,
         )?;
         println!("wrote {}", png.display());
+        sweep_report = json!(rows);
     }
+    let json_path = args.out.join("eval.json");
+    let doc = json!({"env": env.id, "policy": ev.policy_name, "seed": args.seed, "scenarios": report, "sweep": sweep_report});
+    std::fs::write(&json_path, serde_json::to_string_pretty(&doc)?)?;
+    println!("wrote {}", json_path.display());
+    write_histograms(&args.out, &ev.policy_name, &hists)?;
     Ok(())
 }

@@ -21,6 +21,7 @@ use super::{
     parse_config, run_substeps, scale_action, EndReason, Env, EnvConfig, EnvContext, EnvEntry,
     EnvSpec, EpisodeClock, InfoSpec, StepOutcome, TensorSpec,
 };
+use super::evaluation::BASELINE;
 use crate::rng::EnvRng;
 use crate::mujoco::{BodyId, Data, Model};
 use crate::{env_config, Result};
@@ -32,6 +33,8 @@ pub const ENTRY: EnvEntry = EnvEntry {
     summary: "any MJCF model inside the models directory; obs qpos+qvel, actions scaled to ctrlrange",
     config_schema: MjcfConfig::schema,
     make: |ctx, config| Ok(Box::new(MjcfEnv::new(ctx, parse_config("mjcf", config)?)?)),
+    scenarios: &[BASELINE],
+    metrics: None,
 };
 
 env_config! {

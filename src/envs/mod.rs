@@ -8,6 +8,7 @@
 
 pub mod capsule_track;
 pub mod config;
+pub mod evaluation;
 pub mod mjcf;
 pub mod panda_reach;
 pub mod registry;

@@ -44,6 +44,7 @@ use super::{
     parse_config, run_controlled_substeps, EndReason, Env, EnvConfig, EnvContext, EnvEntry,
     EnvSpec, EpisodeClock, InfoSpec, StepOutcome, TensorSpec,
 };
+use super::evaluation::BASELINE;
 use crate::rng::EnvRng;
 use crate::control::GravityCompensation;
 use crate::mujoco::{BodyId, Data, JointId, Model};
@@ -55,6 +56,8 @@ pub const ENTRY: EnvEntry = EnvEntry {
     summary: "Franka Panda (robosuite 1.5.2) reaching a goal by joint torques, with/without gravity compensation (paper 002)",
     config_schema: PandaReachConfig::schema,
     make: |ctx, config| Ok(Box::new(PandaReachEnv::new(ctx, parse_config("panda-reach", config)?)?)),
+    scenarios: &[BASELINE],
+    metrics: None,
 };
 
 env_config! {

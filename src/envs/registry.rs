@@ -4,6 +4,7 @@ use std::collections::HashMap;
 use std::path::{Component, Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
+use super::evaluation::{MakeMetrics, Scenario};
 use super::{ConfigField, Env};
 use crate::mujoco::{LoadOptions, MjError, Model};
 use crate::{Error, Result};
@@ -18,6 +19,10 @@ pub struct EnvEntry {
     pub config_schema: fn() -> Vec<ConfigField>,
     /// Makes one instance from a JSON config (missing keys take defaults, unknown keys fail).
     pub make: fn(&EnvContext, &serde_json::Value) -> Result<Box<dyn Env>>,
+    /// The named config patches `ferrogym eval --scenario` offers; the first is the baseline.
+    pub scenarios: &'static [Scenario],
+    /// The env's own evaluation metrics (what its paper judges by), if any.
+    pub metrics: Option<MakeMetrics>,
 }
 
 static REGISTRY: &[EnvEntry] = &[super::mjcf::ENTRY, super::panda_reach::ENTRY, super::servicer::ENTRY, super::capsule_track::ENTRY];
@@ -147,6 +152,8 @@ pub struct EnvListing {
     /// The spec with the default config (the spec can depend on the config, e.g. the model),
     /// or why it cannot be built (e.g. a missing asset).
     pub default_spec: Result<super::EnvSpec>,
+    /// The names of the evaluation scenarios the env offers (`ferrogym eval --scenario`).
+    pub scenarios: Vec<&'static str>,
 }
 
 /// Every registered env, in registry order, with its config schema and its default spec made
@@ -159,6 +166,7 @@ pub fn listing(ctx: &EnvContext) -> Vec<EnvListing> {
             summary: e.summary,
             config: (e.config_schema)(),
             default_spec: (e.make)(ctx, &serde_json::Value::Null).map(|env| env.spec().clone()),
+            scenarios: e.scenarios.iter().map(|s| s.name).collect(),
         })
         .collect()
 }

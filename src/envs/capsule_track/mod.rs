@@ -60,6 +60,7 @@
 //! Version history: v0 — first version.
 
 pub mod coils;
+pub mod evaluation;
 pub mod hall;
 mod layout;
 mod scene;
@@ -75,6 +76,7 @@ use super::{
     parse_config, run_controlled_substeps, run_substeps, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec,
     EpisodeClock, StepOutcome,
 };
+use super::evaluation::BASELINE;
 use crate::mujoco::Data;
 use crate::rng::EnvRng;
 use crate::{env_config, Error, Result};
@@ -93,6 +95,8 @@ pub const ENTRY: EnvEntry = EnvEntry {
     summary: "magnetic capsule endoscope steered by 9 coils over seeded stomach floors, tracking random poses (paper 000)",
     config_schema: CapsuleTrackConfig::schema,
     make: |ctx, config| Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config("capsule-track", config)?)?)),
+    scenarios: &[BASELINE],
+    metrics: Some(evaluation::make_metrics),
 };
 
 crate::config_enum! {

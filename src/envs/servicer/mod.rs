@@ -30,7 +30,7 @@
 //! | **Scenarios** | `sync_error_deg_s` (a relative rotation about L̂ of U[−s, s] deg/s), `target_radius_m`, `nav_noise`, `locked_joint` = k (joint k held at its initial angle by a stiff PD brake, ω_n = 5 rad/s, ζ = 1, whatever the action), `multi_axis`. |
 //!
 //! Success (evaluated by `ferrogym eval`): the end-effector within {5 cm, 5 deg} for ≥ 30 s
-//! consecutively; see [`longest_stretch_s`].
+//! consecutively; see [`evaluation`] (the tolerance stretches and the robustness scenarios).
 //!
 //! Files: this one holds the config, the tracking errors (observation and reward) and the
 //! [`Env`] impl; `control.rs` the controller (gains, DoF layout, set-points, eq. 7);
@@ -41,6 +41,7 @@
 
 mod control;
 mod episode;
+pub mod evaluation;
 mod target;
 
 use nalgebra::{SMatrix, SVector, Vector3};
@@ -51,6 +52,7 @@ use self::control::{Controller, Layout, TargetState, ARM_JOINTS, SERVICER_DOF};
 pub use self::control::{KD_ARM, KD_BASE, KP_ARM, KP_BASE};
 use self::episode::{draw_arm, Episode};
 use self::target::{arm_collides, load_model};
+pub use self::evaluation::{longest_stretch_s, SUCCESS_HOLD_S, TOLERANCES};
 pub use self::target::target_inertia;
 use super::{
     parse_config, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec, EpisodeClock, InfoSpec,
@@ -70,6 +72,8 @@ pub const ENTRY: EnvEntry = EnvEntry {
     summary: "free-flying servicer with a 7-DoF arm synchronising with a tumbling target (paper 001)",
     config_schema: ServicerConfig::schema,
     make: |ctx, config| Ok(Box::new(ServicerEnv::new(ctx, parse_config("servicer-sync", config)?)?)),
+    scenarios: evaluation::SCENARIOS,
+    metrics: Some(evaluation::make_metrics),
 };
 
 env_config! {
@@ -151,27 +155,8 @@ pub const NOMINAL_DISTANCE_M: f64 = 5.0;
 pub const GRASP_OFFSET_M: f64 = 0.35;
 /// Success tolerances of the paper: position (m), attitude (deg).
 pub const TOLERANCE: (f64, f64) = (0.05, 5.0);
-/// Consecutive time inside the tolerance for success (s).
-pub const SUCCESS_HOLD_S: f64 = 30.0;
 /// Observation size: joint angles and rates, then the four tracking errors.
 const OBS_SIZE: usize = 26;
-
-/// The longest stretch (s) during which both errors stay within the tolerances, given per-step
-/// errors sampled every `dt` seconds. A step counts when position ≤ `tol_m` and attitude ≤ `tol_deg`.
-pub fn longest_stretch_s(position_m: &[f32], attitude_deg: &[f32], dt: f64, tol_m: f64, tol_deg: f64) -> f64 {
-    let (mut best, mut run) = (0usize, 0usize);
-    // Compare in f32, the precision the errors are reported in (0.05 m stays 0.05 m).
-    let (tol_m, tol_deg) = (tol_m as f32, tol_deg as f32);
-    for (p, a) in position_m.iter().zip(attitude_deg) {
-        if *p <= tol_m && *a <= tol_deg {
-            run += 1;
-            best = best.max(run);
-        } else {
-            run = 0;
-        }
-    }
-    best as f64 * dt
-}
 
 /// The servicer env.
 pub struct ServicerEnv {
