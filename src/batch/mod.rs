@@ -437,8 +437,4 @@ impl Batch {
         result.map(|()| &self.out)
     }
 
-    /// Number of finished async steps waiting for `recv`.
-    pub fn ready(&self) -> usize {
-        self.pool.completed_len()
-    }
 }

@@ -96,10 +96,6 @@ impl Pool {
         }
     }
 
-    /// Number of completed envs not yet taken.
-    pub fn completed_len(&self) -> usize {
-        lock(&self.shared.queues).completed.len()
-    }
 }
 
 impl Drop for Pool {

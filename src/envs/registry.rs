@@ -69,12 +69,6 @@ impl EnvContext {
         }
     }
 
-    /// Replaces the load options (applies to models loaded afterwards).
-    pub fn with_load_options(mut self, options: LoadOptions) -> Self {
-        self.load_options = options;
-        self
-    }
-
     /// The models directory.
     pub fn models_dir(&self) -> &Path {
         &self.models_dir

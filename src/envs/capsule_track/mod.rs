@@ -283,11 +283,6 @@ impl CapsuleTrackEnv {
         (Vector3::new(xy[0], xy[1], self.floor_z(&xy) + CAPSULE_RADIUS_M), self.motion.axis(t))
     }
 
-    /// The magnet's dipole moment (A·m²).
-    pub fn magnet_moment(&self) -> Vector3<f64> {
-        self.pose().1 * self.config.magnet_moment_am2
-    }
-
     /// The coil array.
     pub fn coils(&self) -> &CoilArray {
         &self.coils
