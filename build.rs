@@ -44,9 +44,7 @@ fn main() {
         .expect("bindgen failed on the MuJoCo headers");
 
     let out_dir = PathBuf::from(env::var("OUT_DIR").unwrap());
-    bindings
-        .write_to_file(out_dir.join("mujoco_sys.rs"))
-        .expect("could not write the MuJoCo bindings");
+    bindings.write_to_file(out_dir.join("mujoco_sys.rs")).expect("could not write the MuJoCo bindings");
 
     // The gRPC protocol (protoc from Debian's protobuf-compiler), plus a descriptor set for
     // server reflection.

@@ -14,10 +14,7 @@ fn venv_candidates(root: &Path) -> Vec<PathBuf> {
     let Ok(entries) = std::fs::read_dir(&lib) else {
         return Vec::new();
     };
-    entries
-        .filter_map(|e| e.ok())
-        .map(|e| e.path().join("site-packages/robosuite"))
-        .collect()
+    entries.filter_map(|e| e.ok()).map(|e| e.path().join("site-packages/robosuite")).collect()
 }
 
 /// The installed robosuite package folder (the one holding `models/assets`).
@@ -34,10 +31,7 @@ pub fn robosuite_dir() -> Result<PathBuf> {
         return if dir.join("models/assets").is_dir() {
             Ok(dir)
         } else {
-            Err(Error::AssetMissing(format!(
-                "${ROBOSUITE_DIR_VAR}={} has no models/assets folder",
-                dir.display()
-            )))
+            Err(Error::AssetMissing(format!("${ROBOSUITE_DIR_VAR}={} has no models/assets folder", dir.display())))
         };
     }
     let mut roots: Vec<PathBuf> = Vec::new();

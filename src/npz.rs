@@ -70,9 +70,7 @@ impl<W: Write + Seek> NpzWriter<W> {
             .compression_method(zip::CompressionMethod::Stored)
             .large_file(bytes.len() > u32::MAX as usize / 2);
         let io = |e: std::io::Error| Error::Io { context: format!("writing {name}.npy"), source: e };
-        self.zip
-            .start_file(format!("{name}.npy"), options)
-            .map_err(|e| io(std::io::Error::other(e)))?;
+        self.zip.start_file(format!("{name}.npy"), options).map_err(|e| io(std::io::Error::other(e)))?;
         self.zip.write_all(bytes).map_err(io)
     }
 
@@ -119,9 +117,8 @@ impl<W: Write + Seek> NpzWriter<W> {
     /// # Errors
     /// An I/O failure.
     pub fn finish(self) -> Result<W> {
-        self.zip.finish().map_err(|e| Error::Io {
-            context: "finishing the .npz archive".into(),
-            source: std::io::Error::other(e),
-        })
+        self.zip
+            .finish()
+            .map_err(|e| Error::Io { context: "finishing the .npz archive".into(), source: std::io::Error::other(e) })
     }
 }

@@ -10,10 +10,8 @@ use plotters::prelude::*;
 
 use crate::{Error, Result};
 
-const FONT_PATHS: &[&str] = &[
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-];
+const FONT_PATHS: &[&str] =
+    &["/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", "/usr/share/fonts/dejavu/DejaVuSans.ttf"];
 
 static FONT: Once = Once::new();
 
@@ -90,7 +88,14 @@ const COLORS: [RGBColor; 6] = [
 ///
 /// # Errors
 /// No font, or the PNG cannot be written.
-pub fn histogram_png(path: &Path, title: &str, x_label: &str, series: &[(String, Vec<f64>)], bins: usize, max: f64) -> Result<()> {
+pub fn histogram_png(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    series: &[(String, Vec<f64>)],
+    bins: usize,
+    max: f64,
+) -> Result<()> {
     register_font()?;
     let bins = bins.max(1);
     let width = max / bins as f64;
@@ -119,7 +124,13 @@ pub fn histogram_png(path: &Path, title: &str, x_label: &str, series: &[(String,
             .label(name.clone())
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled()));
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 15)).draw().map_err(plot_err)?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(plot_err)?;
     root.present().map_err(plot_err)?;
     Ok(())
 }
@@ -181,7 +192,13 @@ pub fn lines_png(
             .label(label.to_string())
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK.mix(0.5)));
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 15)).draw().map_err(plot_err)?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(plot_err)?;
     root.present().map_err(plot_err)?;
     Ok(())
 }

@@ -24,7 +24,11 @@ struct Run {
 }
 
 fn start(e: &mut CapsuleTrackEnv, seed: u64) -> Run {
-    let mut r = Run { obs: vec![0.0; e.spec().observation.size()], info: vec![0.0; e.spec().info.len()], rng: seeded_rng(seed) };
+    let mut r = Run {
+        obs: vec![0.0; e.spec().observation.size()],
+        info: vec![0.0; e.spec().info.len()],
+        rng: seeded_rng(seed),
+    };
     e.reset(&mut r.rng, &mut r.obs, &mut r.info).unwrap();
     r
 }
@@ -166,7 +170,8 @@ fn the_capsule_rests_on_the_generated_floor_where_the_generator_says_it_is() {
 fn desired_motions_respect_the_paper_limits_and_the_curriculum() {
     for &motion in MotionKind::ALL {
         let mut e = env(CapsuleTrackConfig { motion, stomach: StomachName::Train(1), ..Default::default() });
-        let field = |e: &CapsuleTrackEnv, n: &str| e.spec().observation.fields.iter().find(|f| f.name == n).unwrap().offset;
+        let field =
+            |e: &CapsuleTrackEnv, n: &str| e.spec().observation.fields.iter().find(|f| f.name == n).unwrap().offset;
         let (dp, dv, dw) = (field(&e, "desired_position"), field(&e, "desired_velocity"), field(&e, "desired_axis"));
         let mut r = start(&mut e, 9);
         let (p0, w0) = (r.obs[dp..dp + 2].to_vec(), r.obs[dw..dw + 3].to_vec());
@@ -179,7 +184,10 @@ fn desired_motions_respect_the_paper_limits_and_the_curriculum() {
             assert!(v[0].abs() <= 2.3 + 1e-4 && v[1].abs() <= 2.3 + 1e-4, "{v:?}");
             let (c, h) = e.stomach().region;
             let p = &r.obs[dp..dp + 2];
-            assert!((p[0] / 100.0 - c[0] as f32).abs() <= h[0] as f32 + 1e-4 && (p[1] / 100.0 - c[1] as f32).abs() <= h[1] as f32 + 1e-4);
+            assert!(
+                (p[0] / 100.0 - c[0] as f32).abs() <= h[0] as f32 + 1e-4
+                    && (p[1] / 100.0 - c[1] as f32).abs() <= h[1] as f32 + 1e-4
+            );
             let w = &r.obs[dw..dw + 3];
             assert!((w[0] * w[0] + w[1] * w[1] + w[2] * w[2] - 1.0).abs() < 1e-4 && w[2].abs() <= 0.5f32.sin() + 1e-4);
             match motion {
@@ -221,7 +229,10 @@ fn hall_localisation_tracks_the_true_pose_within_millimetres() {
 fn enumerated_settings_parse_from_their_names_and_bad_names_fail_in_deserialisation() {
     let parse = |v: serde_json::Value| parse_config::<CapsuleTrackConfig>("capsule-track", &v);
     let c = parse(serde_json::json!({"stomach": "test-11", "motion": "rotation", "localization": "hall"})).unwrap();
-    assert_eq!((c.stomach, c.motion, c.localization), (StomachName::Test(11), MotionKind::Rotation, Localization::Hall));
+    assert_eq!(
+        (c.stomach, c.motion, c.localization),
+        (StomachName::Test(11), MotionKind::Rotation, Localization::Hall)
+    );
     let c = parse(serde_json::json!({"stomach": "glass-box", "box_position": 5})).unwrap();
     assert_eq!(c.stomach.at(c.box_position), Ok(StomachId::GlassBox(5)));
     for (bad, needle) in [
@@ -235,5 +246,8 @@ fn enumerated_settings_parse_from_their_names_and_bad_names_fail_in_deserialisat
     }
     // The defaults serialise to the names a config file uses.
     let v = serde_json::to_value(CapsuleTrackConfig::default()).unwrap();
-    assert_eq!((v["stomach"].as_str(), v["motion"].as_str(), v["localization"].as_str()), (Some("train-0"), Some("combined"), Some("optitrack")));
+    assert_eq!(
+        (v["stomach"].as_str(), v["motion"].as_str(), v["localization"].as_str()),
+        (Some("train-0"), Some("combined"), Some("optitrack"))
+    );
 }

@@ -14,7 +14,17 @@ fn ferrogym(args: &[&str]) -> std::process::Output {
 
 #[test]
 fn every_command_has_help() {
-    for args in [vec!["--help"], vec!["envs", "--help"], vec!["check", "--help"], vec!["rollout", "--help"], vec!["bench", "--help"], vec!["eval", "--help"], vec!["serve", "--help"], vec!["train", "--help"], vec!["curves", "--help"]] {
+    for args in [
+        vec!["--help"],
+        vec!["envs", "--help"],
+        vec!["check", "--help"],
+        vec!["rollout", "--help"],
+        vec!["bench", "--help"],
+        vec!["eval", "--help"],
+        vec!["serve", "--help"],
+        vec!["train", "--help"],
+        vec!["curves", "--help"],
+    ] {
         let out = ferrogym(&args);
         assert!(out.status.success(), "{args:?}");
         let text = String::from_utf8_lossy(&out.stdout);
@@ -70,14 +80,28 @@ fn check_fails_cleanly_on_bad_models() {
 fn eval_writes_success_rates_and_the_stretch_histogram() {
     let dir = tempfile::tempdir().unwrap();
     let out = ferrogym(&[
-        "eval", "servicer-sync", "--episodes", "3", "--num-envs", "3", "--policy", "zero",
-        "--set", "episode_s=6", "--scenario", "baseline", "--scenario", "locked-joint-2",
-        "--out", dir.path().to_str().unwrap(),
+        "eval",
+        "servicer-sync",
+        "--episodes",
+        "3",
+        "--num-envs",
+        "3",
+        "--policy",
+        "zero",
+        "--set",
+        "episode_s=6",
+        "--scenario",
+        "baseline",
+        "--scenario",
+        "locked-joint-2",
+        "--out",
+        dir.path().to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("{5.0 cm, 5 deg}") && text.contains("{5.0 cm, 10 deg}"), "{text}");
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("eval.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("eval.json")).unwrap()).unwrap();
     assert_eq!(report["scenarios"].as_array().unwrap().len(), 2);
     assert_eq!(report["scenarios"][1]["config"]["locked_joint"], 2);
     let png = std::fs::read(dir.path().join("longest_stretch.png")).unwrap();
@@ -103,7 +127,20 @@ fn env_configs_take_the_same_flags_in_every_command() {
     std::fs::write(&json_cfg, r#"{"gravity_compensation": false, "task": "task2"}"#).unwrap();
     let rollout = |name: &str, extra: &[&str]| -> Vec<u8> {
         let out = dir.path().join(name);
-        let mut args = vec!["rollout", "panda-reach", "--num-envs", "2", "--threads", "1", "--steps", "5", "--seed", "3", "--out", out.to_str().unwrap()];
+        let mut args = vec![
+            "rollout",
+            "panda-reach",
+            "--num-envs",
+            "2",
+            "--threads",
+            "1",
+            "--steps",
+            "5",
+            "--seed",
+            "3",
+            "--out",
+            out.to_str().unwrap(),
+        ];
         args.extend_from_slice(extra);
         let run = ferrogym(&args);
         assert!(run.status.success(), "{extra:?}: {}", String::from_utf8_lossy(&run.stderr));
@@ -116,9 +153,29 @@ fn env_configs_take_the_same_flags_in_every_command() {
     assert!(from_toml == from_json && from_json == from_sets, "the same config three ways");
     assert!(from_toml != defaults);
     // --set applies after the file.
-    let over = ferrogym(&["rollout", "panda-reach", "--env-config", toml_cfg.to_str().unwrap(), "--set", "task=task9", "--steps", "1", "--out", "/tmp/never.npz"]);
+    let over = ferrogym(&[
+        "rollout",
+        "panda-reach",
+        "--env-config",
+        toml_cfg.to_str().unwrap(),
+        "--set",
+        "task=task9",
+        "--steps",
+        "1",
+        "--out",
+        "/tmp/never.npz",
+    ]);
     assert!(!over.status.success() && String::from_utf8_lossy(&over.stderr).contains("task9"));
-    let old = ferrogym(&["rollout", "panda-reach", "--config", toml_cfg.to_str().unwrap(), "--steps", "1", "--out", "/tmp/never.npz"]);
+    let old = ferrogym(&[
+        "rollout",
+        "panda-reach",
+        "--config",
+        toml_cfg.to_str().unwrap(),
+        "--steps",
+        "1",
+        "--out",
+        "/tmp/never.npz",
+    ]);
     assert!(!old.status.success() && String::from_utf8_lossy(&old.stderr).contains("--config"));
 }
 
@@ -126,11 +183,24 @@ fn env_configs_take_the_same_flags_in_every_command() {
 fn eval_sweeps_a_config_key_with_the_envs_own_metrics() {
     let dir = tempfile::tempdir().unwrap();
     let out = ferrogym(&[
-        "eval", "capsule-track", "--episodes", "2", "--num-envs", "2", "--policy", "random", "--set", "episode_s=4",
-        "--sweep", "stomach=test-0,test-1", "--out", dir.path().to_str().unwrap(),
+        "eval",
+        "capsule-track",
+        "--episodes",
+        "2",
+        "--num-envs",
+        "2",
+        "--policy",
+        "random",
+        "--set",
+        "episode_s=4",
+        "--sweep",
+        "stomach=test-0,test-1",
+        "--out",
+        dir.path().to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("eval.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("eval.json")).unwrap()).unwrap();
     let sweep = report["sweep"].as_array().unwrap();
     assert_eq!(sweep.len(), 2);
     assert_eq!(sweep[1]["value"], "test-1");

@@ -17,15 +17,18 @@ fn rollout(env: &mut dyn Env, seed: u64, steps: usize) -> Vec<f32> {
     assert!(spec.observation.contains(&obs), "{}: reset obs within bounds: {obs:?}", spec.id);
     let mut trace = obs.clone();
     for t in 0..steps {
-        let action: Vec<f32> = (0..a)
-            .map(|i| act_rng.gen_range(spec.action.low[i]..=spec.action.high[i]))
-            .collect();
+        let action: Vec<f32> = (0..a).map(|i| act_rng.gen_range(spec.action.low[i]..=spec.action.high[i])).collect();
         let out = env.step(&action, &mut rng, &mut obs, &mut info).unwrap();
         assert!(obs.iter().all(|v| v.is_finite()), "{}: NaN/Inf obs at step {t}", spec.id);
         assert!(spec.observation.contains(&obs), "{}: obs out of bounds at step {t}: {obs:?}", spec.id);
         assert!(out.reward.is_finite() && info.iter().all(|v| v.is_finite()));
         let terms: f32 = spec.info.iter().zip(&info).filter(|(s, _)| s.reward_term).map(|(_, v)| v).sum();
-        assert!((terms - out.reward).abs() <= 1e-5 * out.reward.abs().max(1.0), "{}: terms {terms} vs reward {}", spec.id, out.reward);
+        assert!(
+            (terms - out.reward).abs() <= 1e-5 * out.reward.abs().max(1.0),
+            "{}: terms {terms} vs reward {}",
+            spec.id,
+            out.reward
+        );
         assert_eq!(out.truncated || out.terminated, out.end.is_some());
         trace.extend_from_slice(&obs);
         trace.push(out.reward);
@@ -51,7 +54,13 @@ fn every_registered_env_conforms() {
             assert_eq!(t.low.len(), t.size());
             assert_eq!(t.high.len(), t.size());
             assert!(t.low.iter().zip(&t.high).all(|(l, h)| l <= h));
-            assert_eq!(t.fields.iter().map(|f| f.len).sum::<usize>(), t.size(), "{}: fields cover {}", entry.id, t.name);
+            assert_eq!(
+                t.fields.iter().map(|f| f.len).sum::<usize>(),
+                t.size(),
+                "{}: fields cover {}",
+                entry.id,
+                t.name
+            );
         }
         assert!(spec.action.low.iter().chain(&spec.action.high).all(|v| v.is_finite()), "bounded actions");
         assert!(spec.control_period_s > 0.0 && spec.max_episode_steps > 0);

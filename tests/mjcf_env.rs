@@ -3,8 +3,8 @@
 mod common;
 
 use ferrogym::envs::{self, EndReason, Env, EnvContext};
-use ferrogym::rng::seeded_rng;
 use ferrogym::mujoco::Warning;
+use ferrogym::rng::seeded_rng;
 use ferrogym::Error;
 use serde_json::json;
 
@@ -60,12 +60,9 @@ fn spec_matches_the_model_and_actions_map_to_ctrlrange() {
 #[test]
 fn forward_reward_terms_sum_to_the_reward_and_match_the_velocity() {
     let c = ctx();
-    let mut env = envs::make(
-        &c,
-        "mjcf",
-        &json!({"forward_body": "cart", "ctrl_cost_weight": 0.5, "reset_noise_scale": 0.0}),
-    )
-    .unwrap();
+    let mut env =
+        envs::make(&c, "mjcf", &json!({"forward_body": "cart", "ctrl_cost_weight": 0.5, "reset_noise_scale": 0.0}))
+            .unwrap();
     let spec = env.spec().clone();
     let mut rng = seeded_rng(0);
     let mut obs = vec![0.0; 4];
@@ -191,9 +188,7 @@ fn envs_of_one_context_share_one_model() {
 #[test]
 fn robosuite_panda_loads_small() {
     let path = ferrogym::assets::robosuite_panda_xml().expect("scripts/setup.sh installs robosuite");
-    let m = std::sync::Arc::new(
-        ferrogym::mujoco::Model::from_xml(&path, &Default::default()).unwrap(),
-    );
+    let m = std::sync::Arc::new(ferrogym::mujoco::Model::from_xml(&path, &Default::default()).unwrap());
     assert_eq!((m.nq(), m.nv(), m.nu()), (7, 7, 7));
     let d = ferrogym::mujoco::Data::new(m);
     assert!(d.reserved_bytes() < 60_000_000, "{} bytes per mjData", d.reserved_bytes());

@@ -109,9 +109,7 @@ fn roll(d: &mut Data, steps: usize, seed: u64) -> Vec<f64> {
 #[test]
 fn two_threads_sharing_a_model_match_sequential_stepping() {
     let m = model(common::CART_POINT_MASS_XML);
-    let sequential: Vec<Vec<f64>> = (0..2)
-        .map(|s| roll(&mut Data::new(Arc::clone(&m)), 2000, s))
-        .collect();
+    let sequential: Vec<Vec<f64>> = (0..2).map(|s| roll(&mut Data::new(Arc::clone(&m)), 2000, s)).collect();
     let threaded: Vec<Vec<f64>> = std::thread::scope(|scope| {
         let hs: Vec<_> = (0..2u64)
             .map(|s| {
@@ -134,8 +132,7 @@ fn missing_file_is_a_clear_error() {
 
 #[test]
 fn malformed_xml_carries_mujocos_message() {
-    let err = Model::from_xml_string("<mujoco><worldbody><body></mujoco>", &LoadOptions::default())
-        .unwrap_err();
+    let err = Model::from_xml_string("<mujoco><worldbody><body></mujoco>", &LoadOptions::default()).unwrap_err();
     let MjError::Load { message, .. } = &err else { panic!("expected a load error, got {err}") };
     assert!(message.contains("XML"), "MuJoCo's parser message: {message}");
 

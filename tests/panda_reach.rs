@@ -5,8 +5,8 @@ mod common;
 use ferrogym::control::GravityCompensation;
 use ferrogym::envs::panda_reach::{PandaReachConfig, PandaReachEnv, Task, TASK1_Q_MEAN, TASK23_Q_MEAN};
 use ferrogym::envs::{Env, EnvContext};
-use ferrogym::rng::seeded_rng;
 use ferrogym::mujoco::Data;
+use ferrogym::rng::seeded_rng;
 use rand::Rng;
 
 fn env(config: PandaReachConfig) -> PandaReachEnv {
@@ -26,12 +26,12 @@ fn dist_cm(a: [f64; 3], b_cm: [f64; 3]) -> f64 {
 
 #[test]
 fn mean_initial_poses_reproduce_table_2() {
-    for (task, x_ini) in [(Task::Task1, [44.48, 0.00, 10.81]), (Task::Task2, [43.70, -43.64, 31.78]), (Task::Task3, [43.70, -43.64, 31.78])] {
-        let mut e = env(PandaReachConfig {
-            task,
-            init_variance_rad2: Some(0.0),
-            ..Default::default()
-        });
+    for (task, x_ini) in [
+        (Task::Task1, [44.48, 0.00, 10.81]),
+        (Task::Task2, [43.70, -43.64, 31.78]),
+        (Task::Task3, [43.70, -43.64, 31.78]),
+    ] {
+        let mut e = env(PandaReachConfig { task, init_variance_rad2: Some(0.0), ..Default::default() });
         reset(&mut e, 0);
         let ee = e.end_effector();
         let err = dist_cm(ee, x_ini);
@@ -137,7 +137,12 @@ fn reward_at_known_distances_follows_eq_13() {
 
 #[test]
 fn episodes_truncate_at_500_steps_and_observations_stay_in_bounds() {
-    let mut e = env(PandaReachConfig { gravity_compensation: false, append_goal_and_ee: true, task: Task::Random, ..Default::default() });
+    let mut e = env(PandaReachConfig {
+        gravity_compensation: false,
+        append_goal_and_ee: true,
+        task: Task::Random,
+        ..Default::default()
+    });
     let spec = e.spec().clone();
     assert_eq!(spec.observation.size(), 20);
     let mut obs = reset(&mut e, 5);
@@ -159,7 +164,8 @@ fn applied_torques_follow_eq_5_and_6_clipped_to_the_motor_limits() {
     let limits = [80.0, 80.0, 80.0, 80.0, 80.0, 12.0, 12.0];
     let action = [0.5f32, -1.0, 1.0, 0.25, -0.5, 1.0, -0.75];
     // Without compensation (eq. 6): τ = a·τ_max exactly.
-    let mut e = env(PandaReachConfig { gravity_compensation: false, init_variance_rad2: Some(0.0), ..Default::default() });
+    let mut e =
+        env(PandaReachConfig { gravity_compensation: false, init_variance_rad2: Some(0.0), ..Default::default() });
     reset(&mut e, 0);
     let (mut obs, mut info) = (vec![0.0; 14], vec![0.0; 3]);
     e.step(&action, &mut seeded_rng(0), &mut obs, &mut info).unwrap();
@@ -168,7 +174,8 @@ fn applied_torques_follow_eq_5_and_6_clipped_to_the_motor_limits() {
     }
     // With compensation (eq. 5): τ = clip(Ĝ(q) + a·τ_max), Ĝ at the last substep's pose; a full
     // positive command on a joint that gravity also loads saturates at the limit.
-    let mut e = env(PandaReachConfig { gravity_compensation: true, init_variance_rad2: Some(0.0), ..Default::default() });
+    let mut e =
+        env(PandaReachConfig { gravity_compensation: true, init_variance_rad2: Some(0.0), ..Default::default() });
     reset(&mut e, 0);
     e.step(&[0.0; 7], &mut seeded_rng(0), &mut obs, &mut info).unwrap();
     let g0 = e.last_torque();

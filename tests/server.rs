@@ -40,7 +40,8 @@ async fn round_trip_for_every_registered_env() {
 fn in_process(env: &str, config: &str, n: usize, seed: u64, steps: usize, a: usize) -> Vec<Vec<f32>> {
     let ctx = EnvContext::new(common::models_dir());
     let cfg: serde_json::Value = serde_json::from_str(config).unwrap();
-    let mut b = Batch::new(&ctx, env, &cfg, n, BatchOptions { threads: 1, autoreset: AutoresetMode::NextStep }).unwrap();
+    let mut b =
+        Batch::new(&ctx, env, &cfg, n, BatchOptions { threads: 1, autoreset: AutoresetMode::NextStep }).unwrap();
     let mut out = vec![b.reset(None, Some(seed)).unwrap().obs.clone()];
     for t in 0..steps {
         let act: Vec<f32> = (0..n * a).map(|k| ((t + k) as f32 * 0.13).sin()).collect();
@@ -52,7 +53,15 @@ fn in_process(env: &str, config: &str, n: usize, seed: u64, steps: usize, a: usi
     out
 }
 
-async fn over_grpc(c: &mut ferrogym::proto::v1::ferro_gym_client::FerroGymClient<tonic::transport::Channel>, env: &str, config: &str, n: usize, seed: u64, steps: usize, a: usize) -> Vec<Vec<f32>> {
+async fn over_grpc(
+    c: &mut ferrogym::proto::v1::ferro_gym_client::FerroGymClient<tonic::transport::Channel>,
+    env: &str,
+    config: &str,
+    n: usize,
+    seed: u64,
+    steps: usize,
+    a: usize,
+) -> Vec<Vec<f32>> {
     let s = create(c, env, n as u32, config, pb::AutoresetMode::NextStep).await.unwrap();
     let mut out = vec![decode_f32(&reset(c, &s.session_id, Some(seed)).await.unwrap().obs)];
     for t in 0..steps {
@@ -124,15 +133,82 @@ async fn bad_requests_get_their_status_and_the_server_keeps_serving() {
     assert_eq!(err.code(), Code::FailedPrecondition, "{}", err.message());
     check_good(&mut c).await;
     let steps: Vec<(pb::StepRequest, Code)> = vec![
-        (pb::StepRequest { session_id: "nope".into(), actions: Some(f32_tensor(vec![2, 1], &[0.0, 0.0])), env_ids: vec![], batch_size: None }, Code::NotFound),
-        (pb::StepRequest { session_id: id.clone(), actions: Some(f32_tensor(vec![3, 1], &[0.0; 3])), env_ids: vec![], batch_size: None }, Code::InvalidArgument),
-        (pb::StepRequest { session_id: id.clone(), actions: Some(f32_tensor(vec![2, 1], &[0.0, f32::NAN])), env_ids: vec![], batch_size: None }, Code::InvalidArgument),
-        (pb::StepRequest { session_id: id.clone(), actions: Some(f32_tensor(vec![2, 1], &[f32::INFINITY, 0.0])), env_ids: vec![], batch_size: None }, Code::InvalidArgument),
-        (pb::StepRequest { session_id: id.clone(), actions: Some(pb::Tensor { shape: vec![2, 1], dtype: pb::Dtype::Float64 as i32, data: vec![0; 16] }), env_ids: vec![], batch_size: None }, Code::InvalidArgument),
-        (pb::StepRequest { session_id: id.clone(), actions: Some(pb::Tensor { shape: vec![2, 1], dtype: pb::Dtype::Float32 as i32, data: vec![0; 5] }), env_ids: vec![], batch_size: None }, Code::InvalidArgument),
-        (pb::StepRequest { session_id: id.clone(), actions: None, env_ids: vec![], batch_size: None }, Code::InvalidArgument),
-        (pb::StepRequest { session_id: id.clone(), actions: Some(f32_tensor(vec![1, 1], &[0.0])), env_ids: vec![7], batch_size: None }, Code::InvalidArgument),
-        (pb::StepRequest { session_id: id.clone(), actions: Some(f32_tensor(vec![1, 1], &[0.0])), env_ids: vec![0], batch_size: Some(2) }, Code::InvalidArgument),
+        (
+            pb::StepRequest {
+                session_id: "nope".into(),
+                actions: Some(f32_tensor(vec![2, 1], &[0.0, 0.0])),
+                env_ids: vec![],
+                batch_size: None,
+            },
+            Code::NotFound,
+        ),
+        (
+            pb::StepRequest {
+                session_id: id.clone(),
+                actions: Some(f32_tensor(vec![3, 1], &[0.0; 3])),
+                env_ids: vec![],
+                batch_size: None,
+            },
+            Code::InvalidArgument,
+        ),
+        (
+            pb::StepRequest {
+                session_id: id.clone(),
+                actions: Some(f32_tensor(vec![2, 1], &[0.0, f32::NAN])),
+                env_ids: vec![],
+                batch_size: None,
+            },
+            Code::InvalidArgument,
+        ),
+        (
+            pb::StepRequest {
+                session_id: id.clone(),
+                actions: Some(f32_tensor(vec![2, 1], &[f32::INFINITY, 0.0])),
+                env_ids: vec![],
+                batch_size: None,
+            },
+            Code::InvalidArgument,
+        ),
+        (
+            pb::StepRequest {
+                session_id: id.clone(),
+                actions: Some(pb::Tensor { shape: vec![2, 1], dtype: pb::Dtype::Float64 as i32, data: vec![0; 16] }),
+                env_ids: vec![],
+                batch_size: None,
+            },
+            Code::InvalidArgument,
+        ),
+        (
+            pb::StepRequest {
+                session_id: id.clone(),
+                actions: Some(pb::Tensor { shape: vec![2, 1], dtype: pb::Dtype::Float32 as i32, data: vec![0; 5] }),
+                env_ids: vec![],
+                batch_size: None,
+            },
+            Code::InvalidArgument,
+        ),
+        (
+            pb::StepRequest { session_id: id.clone(), actions: None, env_ids: vec![], batch_size: None },
+            Code::InvalidArgument,
+        ),
+        (
+            pb::StepRequest {
+                session_id: id.clone(),
+                actions: Some(f32_tensor(vec![1, 1], &[0.0])),
+                env_ids: vec![7],
+                batch_size: None,
+            },
+            Code::InvalidArgument,
+        ),
+        (
+            pb::StepRequest {
+                session_id: id.clone(),
+                actions: Some(f32_tensor(vec![1, 1], &[0.0])),
+                env_ids: vec![0],
+                batch_size: Some(2),
+            },
+            Code::InvalidArgument,
+        ),
     ];
     for (req, code) in steps {
         let what = format!("{req:?}");
@@ -159,7 +235,12 @@ async fn async_steps_and_the_stream_match_sync() {
     let reqs: Vec<pb::StepRequest> = (0..6)
         .map(|t| {
             let act: Vec<f32> = (0..2).map(|k| ((t + k) as f32 * 0.13).sin()).collect();
-            pb::StepRequest { session_id: s.session_id.clone(), actions: Some(f32_tensor(vec![2, 1], &act)), env_ids: vec![], batch_size: None }
+            pb::StepRequest {
+                session_id: s.session_id.clone(),
+                actions: Some(f32_tensor(vec![2, 1], &act)),
+                env_ids: vec![],
+                batch_size: None,
+            }
         })
         .collect();
     let mut stream = c.step_stream(tokio_stream::iter(reqs)).await.unwrap().into_inner();
@@ -176,9 +257,31 @@ async fn async_steps_and_the_stream_match_sync() {
     let s = create(&mut c, "mjcf", 2, "{}", pb::AutoresetMode::NextStep).await.unwrap();
     reset(&mut c, &s.session_id, Some(3)).await.unwrap();
     let act: Vec<f32> = (0..2).map(|k| (k as f32 * 0.13).sin()).collect();
-    let r = c.step(pb::StepRequest { session_id: s.session_id.clone(), actions: Some(f32_tensor(vec![1, 1], &act[1..])), env_ids: vec![1], batch_size: Some(0) }).await.unwrap().into_inner().result.unwrap();
+    let r = c
+        .step(pb::StepRequest {
+            session_id: s.session_id.clone(),
+            actions: Some(f32_tensor(vec![1, 1], &act[1..])),
+            env_ids: vec![1],
+            batch_size: Some(0),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .result
+        .unwrap();
     assert!(r.env_ids.is_empty());
-    let r = c.step(pb::StepRequest { session_id: s.session_id.clone(), actions: Some(f32_tensor(vec![1, 1], &act[..1])), env_ids: vec![0], batch_size: Some(2) }).await.unwrap().into_inner().result.unwrap();
+    let r = c
+        .step(pb::StepRequest {
+            session_id: s.session_id.clone(),
+            actions: Some(f32_tensor(vec![1, 1], &act[..1])),
+            env_ids: vec![0],
+            batch_size: Some(2),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .result
+        .unwrap();
     let obs = decode_f32(&r.obs);
     for (row, &env) in r.env_ids.iter().enumerate() {
         assert_eq!(obs[row * 4..row * 4 + 4], want[1][env as usize * 4..env as usize * 4 + 4]);
@@ -273,7 +376,10 @@ async fn reflection_lists_the_services() {
     let server = ServerProcess::start(&[]);
     let channel = tonic::transport::Channel::from_shared(server.url()).unwrap().connect().await.unwrap();
     let mut c = ServerReflectionClient::new(channel);
-    let req = ServerReflectionRequest { host: String::new(), message_request: Some(MessageRequest::ListServices(String::new())) };
+    let req = ServerReflectionRequest {
+        host: String::new(),
+        message_request: Some(MessageRequest::ListServices(String::new())),
+    };
     let mut stream = c.server_reflection_info(tokio_stream::iter(vec![req])).await.unwrap().into_inner();
     let resp = stream.message().await.unwrap().unwrap();
     let Some(MessageResponse::ListServicesResponse(list)) = resp.message_response else { panic!("{resp:?}") };
@@ -308,7 +414,9 @@ async fn reset_with(
     seed: Option<u64>,
     seeds: Vec<u64>,
 ) -> Result<pb::StepResult, tonic::Status> {
-    c.reset(pb::ResetRequest { session_id: id.into(), env_ids, seed, seeds }).await.map(|r| r.into_inner().result.unwrap())
+    c.reset(pb::ResetRequest { session_id: id.into(), env_ids, seed, seeds })
+        .await
+        .map(|r| r.into_inner().result.unwrap())
 }
 
 #[tokio::test]

@@ -6,8 +6,8 @@ use std::sync::Arc;
 
 use ferrogym::envs::servicer::{longest_stretch_s, ServicerConfig, ServicerEnv, KD_ARM, KP_ARM, SERVICER_XML};
 use ferrogym::envs::{Env, EnvContext};
-use ferrogym::rng::seeded_rng;
 use ferrogym::mujoco::{Data, LoadOptions, Model};
+use ferrogym::rng::seeded_rng;
 use rand::Rng;
 
 fn env(config: ServicerConfig) -> ServicerEnv {
@@ -95,7 +95,8 @@ fn the_arm_controller_step_response_matches_its_gains() {
     for k in 1..=100 {
         e.step(&[0.0; 7], &mut rng, &mut obs, &mut info).unwrap();
         let t = 0.3 * k as f64;
-        let want = 0.1 * (1.0 - (-zeta * wn * t).exp() * ((wd * t).cos() + zeta / (1.0 - zeta * zeta).sqrt() * (wd * t).sin()));
+        let want = 0.1
+            * (1.0 - (-zeta * wn * t).exp() * ((wd * t).cos() + zeta / (1.0 - zeta * zeta).sqrt() * (wd * t).sin()));
         let got = e.data().qpos()[7 + 3] - q4;
         worst = worst.max((got - want).abs());
         overshoot = overshoot.max(got - 0.1);

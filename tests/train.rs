@@ -18,7 +18,12 @@ fn ferrogym(args: &[&str]) -> std::process::Output {
 
 fn ok(args: &[&str]) -> String {
     let out = ferrogym(args);
-    assert!(out.status.success(), "{args:?}: {}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{args:?}: {}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
     String::from_utf8_lossy(&out.stdout).to_string()
 }
 
@@ -26,7 +31,19 @@ fn rows(path: &Path) -> Vec<Vec<String>> {
     std::fs::read_to_string(path).unwrap().lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect()
 }
 
-const SMALL: &[&str] = &["--num-envs", "4", "--hp", "n_steps=32", "--hp", "num_minibatches=4", "--hp", "update_epochs=2", "--hp", "checkpoint_every=2", "--quiet"];
+const SMALL: &[&str] = &[
+    "--num-envs",
+    "4",
+    "--hp",
+    "n_steps=32",
+    "--hp",
+    "num_minibatches=4",
+    "--hp",
+    "update_epochs=2",
+    "--hp",
+    "checkpoint_every=2",
+    "--quiet",
+];
 
 #[test]
 fn a_run_writes_metrics_checkpoints_and_a_policy_and_resumes_where_it_stopped() {
@@ -36,18 +53,34 @@ fn a_run_writes_metrics_checkpoints_and_a_policy_and_resumes_where_it_stopped() 
     let mut args = vec!["train", "panda-reach", "--out", r, "--total-steps", "384", "--seed", "3"];
     args.extend_from_slice(SMALL);
     ok(&args);
-    for f in ["run.json", "metrics.csv", "episodes.csv", "checkpoint.json", "policy.json", "policy.safetensors", "learning_curve.png", "summary.json"] {
+    for f in [
+        "run.json",
+        "metrics.csv",
+        "episodes.csv",
+        "checkpoint.json",
+        "policy.json",
+        "policy.safetensors",
+        "learning_curve.png",
+        "summary.json",
+    ] {
         assert!(run.join(f).is_file(), "{f} missing");
     }
     let m = rows(&run.join("metrics.csv"));
     assert_eq!(m.len(), 3, "384 steps / (4 envs × 32) = 3 rollouts");
     assert_eq!(m.last().unwrap()[1], "384");
-    let ckpt: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("checkpoint.json")).unwrap()).unwrap();
+    let ckpt: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("checkpoint.json")).unwrap()).unwrap();
     assert_eq!(ckpt["iteration"], 3);
     assert!(run.join(ckpt["weights"].as_str().unwrap()).is_file());
-    let leftovers: Vec<_> = std::fs::read_dir(&run).unwrap().filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().to_string()).filter(|n| n.contains("tmp") || (n.starts_with("weights-") && n != ckpt["weights"].as_str().unwrap())).collect();
+    let leftovers: Vec<_> = std::fs::read_dir(&run)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains("tmp") || (n.starts_with("weights-") && n != ckpt["weights"].as_str().unwrap()))
+        .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
     let split = &summary["time_split_s"];
     assert!(split["simulation"].as_f64().unwrap() > 0.0 && split["learning"].as_f64().unwrap() > 0.0);
 
@@ -70,16 +103,29 @@ fn a_run_writes_metrics_checkpoints_and_a_policy_and_resumes_where_it_stopped() 
     let e = eval_dir.to_str().unwrap();
     let a = ok(&["eval", r, "--episodes", "2", "--num-envs", "2", "--threads", "1", "--out", e]);
     assert!(a.contains("return") && a.contains("distance_m"), "{a}");
-    let first: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(eval_dir.join("eval.json")).unwrap()).unwrap();
+    let first: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(eval_dir.join("eval.json")).unwrap()).unwrap();
     ok(&["eval", r, "--episodes", "2", "--num-envs", "2", "--threads", "1", "--out", e]);
-    let second: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(eval_dir.join("eval.json")).unwrap()).unwrap();
+    let second: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(eval_dir.join("eval.json")).unwrap()).unwrap();
     assert_eq!(first["scenarios"][0]["summary"]["mean_return"], second["scenarios"][0]["summary"]["mean_return"]);
     assert_eq!(first["policy"], r);
     let npz = tmp.path().join("r.npz");
     ok(&["rollout", "panda-reach", "--policy", r, "--num-envs", "2", "--steps", "5", "--out", npz.to_str().unwrap()]);
     assert!(npz.is_file());
     // A policy cannot be replayed on another env.
-    let wrong = ferrogym(&["rollout", "capsule-track", "--policy", r, "--num-envs", "1", "--steps", "1", "--out", npz.to_str().unwrap()]);
+    let wrong = ferrogym(&[
+        "rollout",
+        "capsule-track",
+        "--policy",
+        r,
+        "--num-envs",
+        "1",
+        "--steps",
+        "1",
+        "--out",
+        npz.to_str().unwrap(),
+    ]);
     assert!(!wrong.status.success());
 }
 
@@ -93,16 +139,24 @@ fn sessions_and_curves_plot_mean_std_and_regret() {
     let text = ok(&args);
     assert!(out.join("session-0/policy.json").is_file() && out.join("session-1/policy.json").is_file());
     assert!(out.join("sessions_reward.png").is_file() && out.join("sessions_regret.png").is_file());
-    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("sessions.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sessions.json")).unwrap()).unwrap();
     // Regret: 130 · 20 − return per episode, summed; every return is below the maximum.
     assert!(report[0]["cumulative_regret_mean"].as_f64().unwrap() > 0.0, "{text}");
-    let run: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("session-1/run.json")).unwrap()).unwrap();
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("session-1/run.json")).unwrap()).unwrap();
     assert_eq!(run["seed"], 1);
     assert_eq!(run["train"]["algo"], "a2c");
     assert_eq!(run["optimal_episode_return"], 2600.0);
     assert!(report[0]["final_binned_return_mean"].as_f64().unwrap() < 2600.0);
     let fig = tmp.path().join("fig");
-    ok(&["curves", &format!("a={o}"), &format!("b={}", out.join("session-0").display()), "--out", fig.to_str().unwrap()]);
+    ok(&[
+        "curves",
+        &format!("a={o}"),
+        &format!("b={}", out.join("session-0").display()),
+        "--out",
+        fig.to_str().unwrap(),
+    ]);
     assert!(fig.join("sessions_reward.png").is_file());
 }
 
@@ -110,10 +164,18 @@ fn sessions_and_curves_plot_mean_std_and_regret() {
 fn bad_trainer_configs_are_rejected_with_the_field_named() {
     let tmp = tempfile::tempdir().unwrap();
     let r = tmp.path().join("x");
-    for (hp, needle) in [("learning_rate=-1", "learning_rate"), ("no_such_field=1", "no_such_field"), ("num_minibatches=0", "num_minibatches")] {
+    for (hp, needle) in [
+        ("learning_rate=-1", "learning_rate"),
+        ("no_such_field=1", "no_such_field"),
+        ("num_minibatches=0", "num_minibatches"),
+    ] {
         let out = ferrogym(&["train", "panda-reach", "--out", r.to_str().unwrap(), "--hp", hp]);
         assert!(!out.status.success());
-        assert!(String::from_utf8_lossy(&out.stderr).contains(needle), "{hp}: {}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(needle),
+            "{hp}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         assert!(!r.join("run.json").exists(), "nothing written for a bad config");
     }
 }
@@ -123,13 +185,18 @@ fn trainer_and_env_configs_come_from_files_with_hp_and_set_on_top() {
     let tmp = tempfile::tempdir().unwrap();
     // A multi-line array in the file, replaced as a whole by --hp.
     let train_cfg = tmp.path().join("ppo.toml");
-    std::fs::write(&train_cfg, "learning_rate = 1e-3\nactor_hidden = [\n    32,\n    32,\n]\nn_steps = 8\n[unused_table_would_fail]\n").unwrap();
+    std::fs::write(
+        &train_cfg,
+        "learning_rate = 1e-3\nactor_hidden = [\n    32,\n    32,\n]\nn_steps = 8\n[unused_table_would_fail]\n",
+    )
+    .unwrap();
     let env_cfg = tmp.path().join("env.json");
     std::fs::write(&env_cfg, r#"{"max_episode_steps": 20, "gravity_compensation": false}"#).unwrap();
     let run = tmp.path().join("run");
     let r = run.to_str().unwrap();
     let (t, e) = (train_cfg.to_str().unwrap(), env_cfg.to_str().unwrap());
-    let base = ["train", "panda-reach", "--out", r, "--total-steps", "32", "--num-envs", "2", "--quiet", "--train-config", t];
+    let base =
+        ["train", "panda-reach", "--out", r, "--total-steps", "32", "--num-envs", "2", "--quiet", "--train-config", t];
     // The file's table is a field the trainer does not know: named in the error.
     let bad = ferrogym(&base);
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("unused_table_would_fail"));
@@ -138,7 +205,8 @@ fn trainer_and_env_configs_come_from_files_with_hp_and_set_on_top() {
     args.extend_from_slice(&["--hp", "actor_hidden=[16]", "--hp", "num_minibatches=2", "--hp", "update_epochs=1"]);
     args.extend_from_slice(&["--env-config", e, "--set", "max_episode_steps=10"]);
     ok(&args);
-    let info: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
     assert_eq!(info["train"]["actor_hidden"], serde_json::json!([16]));
     assert_eq!(info["net"]["actor_hidden"], serde_json::json!([16]));
     assert_eq!(info["train"]["learning_rate"], 1e-3);

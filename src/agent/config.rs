@@ -152,9 +152,8 @@ fn invalid(message: String) -> Error {
 /// # Errors
 /// [`Error::InvalidConfig`] when there is no `=` or KEY is empty.
 pub fn set_field(table: &mut toml::Table, assignment: &str) -> Result<()> {
-    let (key, value) = assignment
-        .split_once('=')
-        .ok_or_else(|| invalid(format!("expected KEY=VALUE, got {assignment:?}")))?;
+    let (key, value) =
+        assignment.split_once('=').ok_or_else(|| invalid(format!("expected KEY=VALUE, got {assignment:?}")))?;
     let (key, value) = (key.trim(), value.trim());
     if key.is_empty() {
         return Err(invalid(format!("expected KEY=VALUE, got {assignment:?}")));
@@ -295,6 +294,9 @@ mod tests {
         let mut table = toml::Table::new();
         set_field(&mut table, "learning_rate=fast").unwrap();
         assert!(TrainConfig::from_table(Algo::Ppo, table).is_err());
-        assert!(TrainConfig::from_toml(Algo::Ppo, "learning_rate = -1").unwrap_err().to_string().contains("learning_rate"));
+        assert!(TrainConfig::from_toml(Algo::Ppo, "learning_rate = -1")
+            .unwrap_err()
+            .to_string()
+            .contains("learning_rate"));
     }
 }

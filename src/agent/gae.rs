@@ -36,7 +36,14 @@ pub fn compute_gae(input: &GaeInput<'_>, gamma: f32, lambda: f32, adv: &mut [f32
     let n = input.num_envs;
     let len = input.rewards.len();
     assert!(n > 0 && len.is_multiple_of(n), "rollout length {len} is not a multiple of {n} envs");
-    for s in [input.values.len(), input.next_values.len(), input.terminated.len(), input.truncated.len(), adv.len(), returns.len()] {
+    for s in [
+        input.values.len(),
+        input.next_values.len(),
+        input.terminated.len(),
+        input.truncated.len(),
+        adv.len(),
+        returns.len(),
+    ] {
         assert_eq!(s, len, "rollout arrays differ in length");
     }
     let steps = len / n;
@@ -93,7 +100,14 @@ mod tests {
         let truncated = [false, false, true, false, false, false];
         let (mut adv, mut ret) = ([0.0f32; 6], [0.0f32; 6]);
         compute_gae(
-            &GaeInput { num_envs: 2, rewards: &rewards, values: &values, next_values: &next_values, terminated: &terminated, truncated: &truncated },
+            &GaeInput {
+                num_envs: 2,
+                rewards: &rewards,
+                values: &values,
+                next_values: &next_values,
+                terminated: &terminated,
+                truncated: &truncated,
+            },
             g,
             l,
             &mut adv,

@@ -116,7 +116,13 @@ impl Learner {
                 let loss = match cfg.algo {
                     Algo::Ppo => ppo_loss(
                         &x,
-                        PpoCoefs { clip: cfg.clip_coef, clip_vloss: cfg.clip_vloss, ent: cfg.ent_coef, vf: cfg.vf_coef, norm_adv: cfg.norm_adv },
+                        PpoCoefs {
+                            clip: cfg.clip_coef,
+                            clip_vloss: cfg.clip_vloss,
+                            ent: cfg.ent_coef,
+                            vf: cfg.vf_coef,
+                            norm_adv: cfg.norm_adv,
+                        },
                     ),
                     Algo::A2c => a2c_loss(&x, cfg.ent_coef, cfg.vf_coef, cfg.norm_adv),
                 };
@@ -148,7 +154,8 @@ impl Learner {
             }
         }
         let c = sums.steps.max(1) as f64;
-        let action_std = tch::no_grad(|| self.net.forward(&obs_t.narrow(0, 0, 1)).1.exp().mean(Kind::Float).double_value(&[]));
+        let action_std =
+            tch::no_grad(|| self.net.forward(&obs_t.narrow(0, 0, 1)).1.exp().mean(Kind::Float).double_value(&[]));
         Ok(UpdateStats {
             policy_loss: sums.policy / c,
             value_loss: sums.value / c,

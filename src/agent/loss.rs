@@ -104,7 +104,14 @@ pub fn a2c_loss(x: &LossInput<'_>, ent: f64, vf: f64, norm_adv: bool) -> Loss {
         let lr = x.new_log_prob - x.old_log_prob;
         (scalar(&((lr.exp() - 1.0) - &lr).mean(Kind::Float)), ())
     });
-    Loss { policy: scalar(&policy), value: scalar(&value), entropy: scalar(&entropy), approx_kl, clip_fraction: 0.0, total }
+    Loss {
+        policy: scalar(&policy),
+        value: scalar(&value),
+        entropy: scalar(&entropy),
+        approx_kl,
+        clip_fraction: 0.0,
+        total,
+    }
 }
 
 #[cfg(test)]

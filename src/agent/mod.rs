@@ -20,20 +20,20 @@
 
 pub mod config;
 pub mod gae;
-pub mod normalize;
-pub mod report;
-pub mod run_dir;
-pub mod timings;
 #[cfg(feature = "torch")]
 pub mod learner;
 #[cfg(feature = "torch")]
 pub mod loss;
 #[cfg(feature = "torch")]
 pub mod net;
+pub mod normalize;
 #[cfg(feature = "torch")]
 pub mod policy;
+pub mod report;
 #[cfg(feature = "torch")]
 pub mod rollout;
+pub mod run_dir;
+pub mod timings;
 #[cfg(feature = "torch")]
 pub mod trainer;
 

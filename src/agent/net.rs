@@ -56,7 +56,8 @@ pub struct ActorCritic {
 }
 
 fn layer(p: nn::Path<'_>, i: i64, o: i64, gain: f64) -> nn::Linear {
-    let cfg = nn::LinearConfig { ws_init: nn::Init::Orthogonal { gain }, bs_init: Some(nn::Init::Const(0.0)), bias: true };
+    let cfg =
+        nn::LinearConfig { ws_init: nn::Init::Orthogonal { gain }, bs_init: Some(nn::Init::Const(0.0)), bias: true };
     nn::linear(p, i, o, cfg)
 }
 
@@ -76,7 +77,8 @@ impl ActorCritic {
         let vs = nn::VarStore::new(tch::Device::Cpu);
         let root = vs.root();
         let actor = trunk(&root, "actor", spec.obs_dim, &spec.actor_hidden);
-        let critic = if spec.shared_trunk { Vec::new() } else { trunk(&root, "critic", spec.obs_dim, &spec.critic_hidden) };
+        let critic =
+            if spec.shared_trunk { Vec::new() } else { trunk(&root, "critic", spec.obs_dim, &spec.critic_hidden) };
         let a_out = *spec.actor_hidden.last().unwrap_or(&spec.obs_dim) as i64;
         let c_out = if spec.shared_trunk { a_out } else { *spec.critic_hidden.last().unwrap_or(&spec.obs_dim) as i64 };
         let mean_head = layer(&root / "mean", a_out, spec.act_dim as i64, 0.01);
@@ -126,7 +128,11 @@ impl ActorCritic {
 pub fn gaussian_log_prob(action: &Tensor, mean: &Tensor, log_std: &Tensor) -> Tensor {
     let var = (log_std * 2.0).exp();
     let ln2pi = (2.0 * std::f64::consts::PI).ln();
-    ((action - mean).pow_tensor_scalar(2) / (var * 2.0) * -1.0 - log_std - 0.5 * ln2pi).sum_dim_intlist(-1, false, Kind::Float)
+    ((action - mean).pow_tensor_scalar(2) / (var * 2.0) * -1.0 - log_std - 0.5 * ln2pi).sum_dim_intlist(
+        -1,
+        false,
+        Kind::Float,
+    )
 }
 
 /// Entropy of the diagonal Gaussian summed over the action dimensions: [B].

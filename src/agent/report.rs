@@ -52,7 +52,8 @@ pub fn mean_std(curves: &[Vec<(f64, f64)>]) -> Vec<(f64, f64, f64)> {
     xs.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
     xs.into_iter()
         .map(|x| {
-            let ys: Vec<f64> = curves.iter().filter_map(|c| c.iter().find(|p| (p.0 - x).abs() < 1e-9).map(|p| p.1)).collect();
+            let ys: Vec<f64> =
+                curves.iter().filter_map(|c| c.iter().find(|p| (p.0 - x).abs() < 1e-9).map(|p| p.1)).collect();
             let m = ys.iter().sum::<f64>() / ys.len() as f64;
             let v = ys.iter().map(|y| (y - m).powi(2)).sum::<f64>() / ys.len() as f64;
             (x, m, v.sqrt())

@@ -174,13 +174,21 @@ impl Rollout {
     ///
     /// # Errors
     /// Batch errors; a non-finite reward.
-    pub fn collect(&mut self, batch: &mut Batch, net: &ActorCritic, norm: &mut Normalizers, start_step: u64, timings: &mut Timings) -> Result<()> {
+    pub fn collect(
+        &mut self,
+        batch: &mut Batch,
+        net: &ActorCritic,
+        norm: &mut Normalizers,
+        start_step: u64,
+        timings: &mut Timings,
+    ) -> Result<()> {
         let (n, o, a) = (self.num_envs, self.obs_dim, self.act_dim);
         let env_id = batch.spec().id.clone();
         self.next_values.fill(0.0);
         self.episodes.clear();
         for step in 0..self.steps {
-            let (rows, obs_rows, act_rows) = (step * n..(step + 1) * n, step * n * o..(step + 1) * n * o, step * n * a..(step + 1) * n * a);
+            let (rows, obs_rows, act_rows) =
+                (step * n..(step + 1) * n, step * n * o..(step + 1) * n * o, step * n * a..(step + 1) * n * a);
             let t0 = Instant::now();
             let x = &mut self.obs[obs_rows];
             x.copy_from_slice(&self.next_obs);

@@ -182,7 +182,13 @@ impl Trainer {
         let before = self.timings;
         let lr = self.learning_rate();
         self.learner.set_learning_rate(lr);
-        self.rollout.collect(&mut self.batch, &self.learner.net, &mut self.norm, self.global_step, &mut self.timings)?;
+        self.rollout.collect(
+            &mut self.batch,
+            &self.learner.net,
+            &mut self.norm,
+            self.global_step,
+            &mut self.timings,
+        )?;
         self.episodes.record(self.rollout.episodes());
         self.global_step = self.rollout.end_step();
         let learn_start = Instant::now();
@@ -190,7 +196,8 @@ impl Trainer {
         let stats = self.learner.update(&self.rollout)?;
         self.timings.learn += learn_start.elapsed().as_secs_f64();
         let elapsed = start.elapsed().as_secs_f64();
-        let parts = (self.timings.sim - before.sim) + (self.timings.act - before.act) + (self.timings.learn - before.learn);
+        let parts =
+            (self.timings.sim - before.sim) + (self.timings.act - before.act) + (self.timings.learn - before.learn);
         self.timings.other += (elapsed - parts).max(0.0);
         self.iteration += 1;
         let metrics = IterationMetrics {

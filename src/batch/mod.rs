@@ -67,10 +67,7 @@ pub struct BatchOptions {
 
 impl Default for BatchOptions {
     fn default() -> Self {
-        BatchOptions {
-            threads: 0,
-            autoreset: AutoresetMode::NextStep,
-        }
+        BatchOptions { threads: 0, autoreset: AutoresetMode::NextStep }
     }
 }
 
@@ -104,9 +101,7 @@ impl Batch {
         if num_envs == 0 {
             return Err(Error::InvalidArgument("num_envs must be at least 1".into()));
         }
-        let envs = (0..num_envs)
-            .map(|_| envs::make(ctx, env_id, config))
-            .collect::<Result<Vec<_>>>()?;
+        let envs = (0..num_envs).map(|_| envs::make(ctx, env_id, config)).collect::<Result<Vec<_>>>()?;
         Batch::from_envs(envs, options)
     }
 
@@ -135,11 +130,7 @@ impl Batch {
             t => t,
         }
         .min(n);
-        let slots = envs
-            .into_iter()
-            .enumerate()
-            .map(|(i, e)| Slot::new(e, i, options.autoreset))
-            .collect();
+        let slots = envs.into_iter().enumerate().map(|(i, e)| Slot::new(e, i, options.autoreset)).collect();
         let out = BatchOutput::new(n, spec.observation.size(), spec.info.len());
         Ok(Batch {
             pool: Pool::new(slots, threads),
@@ -213,9 +204,7 @@ impl Batch {
 
     fn check_idle(&self, ids: &[usize]) -> Result<()> {
         if let Some(&i) = ids.iter().find(|&&i| self.in_flight[i]) {
-            return Err(Error::FailedPrecondition(format!(
-                "env {i} has an async step in flight; recv() it first"
-            )));
+            return Err(Error::FailedPrecondition(format!("env {i} has an async step in flight; recv() it first")));
         }
         Ok(())
     }
@@ -231,9 +220,7 @@ impl Batch {
             }
         }
         if !fresh.is_empty() {
-            return Err(Error::FailedPrecondition(format!(
-                "envs {fresh:?} must be reset before stepping"
-            )));
+            return Err(Error::FailedPrecondition(format!("envs {fresh:?} must be reset before stepping")));
         }
         if !ended.is_empty() {
             return Err(Error::FailedPrecondition(format!(
@@ -436,5 +423,4 @@ impl Batch {
         self.ids = ids;
         result.map(|()| &self.out)
     }
-
 }

@@ -95,7 +95,6 @@ impl Pool {
             take(id);
         }
     }
-
 }
 
 impl Drop for Pool {

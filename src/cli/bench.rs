@@ -14,8 +14,8 @@ use std::time::Instant;
 
 use clap::Args;
 use ferrogym::batch::AutoresetMode;
-use ferrogym::rng::seeded_rng;
 use ferrogym::mujoco::Data;
+use ferrogym::rng::seeded_rng;
 use ferrogym::sysinfo::rss_bytes;
 use rand::Rng;
 
@@ -153,11 +153,7 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     }
     // Each round pairs a batch run with a limit run under the same machine load: the ratio is the
     // median of the per-round ratios.
-    let ratios: Vec<f64> = env_rates
-        .iter()
-        .zip(&limit_rates)
-        .map(|(e, l)| e * f64::from(substeps) / l)
-        .collect();
+    let ratios: Vec<f64> = env_rates.iter().zip(&limit_rates).map(|(e, l)| e * f64::from(substeps) / l).collect();
     let env_steps_per_s = median(env_rates);
     let physics_steps_per_s = env_steps_per_s * f64::from(substeps);
     let limit = median(limit_rates);
@@ -195,7 +191,10 @@ impl tonic::service::Interceptor for Auth {
 async fn connect(addr: &str, token: Option<&str>) -> anyhow::Result<Client> {
     use anyhow::Context;
     let url = if addr.contains("://") { addr.to_string() } else { format!("http://{addr}") };
-    let channel = tonic::transport::Channel::from_shared(url)?.connect().await.with_context(|| format!("connecting to {addr}"))?;
+    let channel = tonic::transport::Channel::from_shared(url)?
+        .connect()
+        .await
+        .with_context(|| format!("connecting to {addr}"))?;
     let auth = Auth(token.map(|t| format!("Bearer {t}").parse()).transpose()?);
     Ok(ferrogym::proto::v1::ferro_gym_client::FerroGymClient::with_interceptor(channel, auth)
         .max_decoding_message_size(1 << 30)
@@ -223,12 +222,20 @@ async fn grpc_session(
         })
         .await?
         .into_inner();
-    client.reset(pb::ResetRequest { session_id: s.session_id.clone(), env_ids: vec![], seed: Some(seed), seeds: vec![] }).await?;
+    client
+        .reset(pb::ResetRequest { session_id: s.session_id.clone(), env_ids: vec![], seed: Some(seed), seeds: vec![] })
+        .await?;
     let a = s.spec.and_then(|s| s.action).map(|t| t.shape.iter().product::<u32>() as usize).unwrap_or(0);
     Ok((s.session_id, a))
 }
 
-async fn grpc_steps(client: &mut Client, session: &str, n: usize, a: usize, actions: &[Vec<f32>]) -> anyhow::Result<f64> {
+async fn grpc_steps(
+    client: &mut Client,
+    session: &str,
+    n: usize,
+    a: usize,
+    actions: &[Vec<f32>],
+) -> anyhow::Result<f64> {
     use ferrogym::proto::v1 as pb;
     let t0 = Instant::now();
     for act in actions {
@@ -268,7 +275,14 @@ fn measure_grpc(args: &BenchArgs, addr: &str) -> anyhow::Result<GrpcReport> {
                 batch.step(act)?;
             }
             local_rates.push((args.steps * n) as f64 / t0.elapsed().as_secs_f64());
-            client.reset(pb::ResetRequest { session_id: session.clone(), env_ids: vec![], seed: Some(args.seed), seeds: vec![] }).await?;
+            client
+                .reset(pb::ResetRequest {
+                    session_id: session.clone(),
+                    env_ids: vec![],
+                    seed: Some(args.seed),
+                    seeds: vec![],
+                })
+                .await?;
             let secs = grpc_steps(&mut client, &session, n, a, &actions).await?;
             grpc_rates.push((args.steps * n) as f64 / secs);
         }
@@ -313,7 +327,10 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             println!("{}", serde_json::to_string(&g)?);
             return Ok(());
         }
-        println!("{} × {} envs: gRPC to {addr} beside in-process, {} rounds", args.env.env, args.env.num_envs, args.rounds);
+        println!(
+            "{} × {} envs: gRPC to {addr} beside in-process, {} rounds",
+            args.env.env, args.env.num_envs, args.rounds
+        );
         println!("  in-process       {:>12.0} env steps/s", g.in_process_env_steps_per_s);
         println!("  gRPC             {:>12.0} env steps/s", g.grpc_env_steps_per_s);
         println!("  ratio            {:>12.3}", g.grpc_ratio);
@@ -328,9 +345,18 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&r)?);
         return Ok(());
     }
-    println!("{} × {} envs on {} threads ({} physics steps per env step)", r.env, r.num_envs, r.threads, r.physics_steps_per_env_step);
-    println!("  batch            {:>12.0} env steps/s   {:>12.0} physics steps/s", r.env_steps_per_s, r.physics_steps_per_s);
-    println!("  raw mj_step      {:>12}               {:>12.0} physics steps/s  (same model, {} threads: the limit)", "", r.limit_physics_steps_per_s, r.threads);
+    println!(
+        "{} × {} envs on {} threads ({} physics steps per env step)",
+        r.env, r.num_envs, r.threads, r.physics_steps_per_env_step
+    );
+    println!(
+        "  batch            {:>12.0} env steps/s   {:>12.0} physics steps/s",
+        r.env_steps_per_s, r.physics_steps_per_s
+    );
+    println!(
+        "  raw mj_step      {:>12}               {:>12.0} physics steps/s  (same model, {} threads: the limit)",
+        "", r.limit_physics_steps_per_s, r.threads
+    );
     println!("  ratio            {:>12.3}", r.ratio);
     println!("  rss              {:>12.1} MB", r.rss_mb);
     Ok(())

@@ -73,10 +73,7 @@ fn radical_inverse(mut index: u64, base: u64) -> f64 {
 pub fn run(args: CheckArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.threads >= 1, "--threads must be at least 1");
     anyhow::ensure!(args.steps >= 1, "--steps must be at least 1");
-    let options = LoadOptions {
-        max_nconmax: args.max_nconmax,
-        max_njmax: args.max_njmax,
-    };
+    let options = LoadOptions { max_nconmax: args.max_nconmax, max_njmax: args.max_njmax };
     let model = Arc::new(Model::from_xml(&args.model, &options)?);
     let (req_con, req_jmax, _) = model.requested_sizes();
 
@@ -131,8 +128,7 @@ pub fn run(args: CheckArgs) -> anyhow::Result<()> {
         handles.into_iter().map(|h| h.join().expect("stepping thread panicked")).collect()
     });
     let wall = start.elapsed().as_secs_f64();
-    let per_thread =
-        results.iter().map(|(t, _, _)| args.steps as f64 / t).sum::<f64>() / args.threads as f64;
+    let per_thread = results.iter().map(|(t, _, _)| args.steps as f64 / t).sum::<f64>() / args.threads as f64;
     let report = Report {
         model: args.model.display().to_string(),
         mujoco_version: ferrogym::mujoco::version_string(),
@@ -179,10 +175,7 @@ pub fn run(args: CheckArgs) -> anyhow::Result<()> {
         report.timestep_s,
         args.ctrl_noise
     );
-    println!(
-        "contacts   {:.2} per step; unstable resets {}",
-        report.contacts_per_step, report.unstable_resets
-    );
+    println!("contacts   {:.2} per step; unstable resets {}", report.contacts_per_step, report.unstable_resets);
     Ok(())
 }
 

@@ -44,13 +44,9 @@ impl EnvConfigArgs {
             Some(path) => read_config_file(path)?,
             None => base,
         };
-        let map = value
-            .as_object_mut()
-            .ok_or_else(|| anyhow::anyhow!("an env config must be a table of fields"))?;
+        let map = value.as_object_mut().ok_or_else(|| anyhow::anyhow!("an env config must be a table of fields"))?;
         for kv in &self.set {
-            let (k, v) = kv
-                .split_once('=')
-                .ok_or_else(|| anyhow::anyhow!("--set expects KEY=VALUE, got {kv:?}"))?;
+            let (k, v) = kv.split_once('=').ok_or_else(|| anyhow::anyhow!("--set expects KEY=VALUE, got {kv:?}"))?;
             let v = serde_json::from_str(v).unwrap_or_else(|_| serde_json::Value::String(v.to_string()));
             map.insert(k.to_string(), v);
         }
@@ -149,7 +145,11 @@ impl std::str::FromStr for PolicyChoice {
 }
 
 /// Builds the actor for a policy choice on an env with `spec`.
-pub fn make_actor(choice: &PolicyChoice, spec: &ferrogym::envs::EnvSpec, seed: u64) -> anyhow::Result<Box<dyn ferrogym::eval::Actor>> {
+pub fn make_actor(
+    choice: &PolicyChoice,
+    spec: &ferrogym::envs::EnvSpec,
+    seed: u64,
+) -> anyhow::Result<Box<dyn ferrogym::eval::Actor>> {
     match choice {
         PolicyChoice::Zero => Ok(Box::new(ferrogym::eval::ZeroActor)),
         PolicyChoice::Random => Ok(Box::new(ferrogym::eval::RandomActor::new(spec, seed))),

@@ -18,10 +18,14 @@ fn episodes(run: &RunDir) -> anyhow::Result<Vec<(u64, f64)>> {
 pub fn plot_run(run: &RunDir, info: &RunInfo) -> anyhow::Result<()> {
     let eps = episodes(run)?;
     let bins = 50usize;
-    let curve: Vec<(f64, f64, f64)> = binned_returns(&eps, info.train.total_steps, bins).into_iter().map(|(x, y)| (x, y, 0.0)).collect();
+    let curve: Vec<(f64, f64, f64)> =
+        binned_returns(&eps, info.train.total_steps, bins).into_iter().map(|(x, y)| (x, y, 0.0)).collect();
     let raw: Vec<(f64, f64, f64)> = eps.iter().map(|&(s, r)| (s as f64, r, 0.0)).collect();
     let title = format!("{} {:?} seed {}: episodic reward", info.env, info.train.algo, info.seed);
-    let mut series = vec![("episodes".to_string(), raw), (format!("mean per {} steps", info.train.total_steps / bins as u64), curve)];
+    let mut series = vec![
+        ("episodes".to_string(), raw),
+        (format!("mean per {} steps", info.train.total_steps / bins as u64), curve),
+    ];
     series.retain(|s| !s.1.is_empty());
     ferrogym::plot::lines_png(
         &run.path().join("learning_curve.png"),

@@ -72,8 +72,10 @@ impl Evaluator<'_> {
         let spec = batch.spec().clone();
         let mut metrics = self.entry.metrics.map(|make| make(&spec, batch.num_envs()));
         let bar = ProgressBar::new(self.args.episodes as u64).with_style(
-            ProgressStyle::with_template(&format!("{{spinner}} {label:<16} {{bar:40}} {{pos}}/{{len}} episodes  eta {{eta}}"))
-                .expect("valid template"),
+            ProgressStyle::with_template(&format!(
+                "{{spinner}} {label:<16} {{bar:40}} {{pos}}/{{len}} episodes  eta {{eta}}"
+            ))
+            .expect("valid template"),
         );
         let mut actor = make_actor(&self.choice, &spec, self.args.seed ^ 0xE7A1)?;
         let mut steps = 0u64;
@@ -137,7 +139,8 @@ fn patched(config: &serde_json::Value, patch: &serde_json::Value) -> serde_json:
 
 /// `--sweep KEY=V1,V2,…` as the key and its values (each parsed as JSON, else a string).
 fn parse_sweep(text: &str) -> anyhow::Result<(String, Vec<serde_json::Value>)> {
-    let (key, values) = text.split_once('=').ok_or_else(|| anyhow::anyhow!("--sweep expects KEY=V1,V2,…, got {text:?}"))?;
+    let (key, values) =
+        text.split_once('=').ok_or_else(|| anyhow::anyhow!("--sweep expects KEY=V1,V2,…, got {text:?}"))?;
     let values: Vec<serde_json::Value> = values
         .split(',')
         .map(str::trim)
@@ -150,14 +153,19 @@ fn parse_sweep(text: &str) -> anyhow::Result<(String, Vec<serde_json::Value>)> {
 
 /// The lines printed for a scenario's episodes: returns, lengths, task metrics at the end.
 fn print_summary(name: &str, e: &Evaluation, s: &ferrogym::eval::Summary, report: &MetricsReport) {
-    println!("{name:<16} {} episodes  return {:>10.2} ± {:<9.2} length {:>7.1}", s.episodes, s.mean_return, s.std_return, s.mean_length);
+    println!(
+        "{name:<16} {} episodes  return {:>10.2} ± {:<9.2} length {:>7.1}",
+        s.episodes, s.mean_return, s.std_return, s.mean_length
+    );
     let at_end: Vec<String> = e
         .spec
         .info
         .iter()
         .zip(&s.final_info_mean)
         .filter(|(i, _)| !i.reward_term)
-        .map(|(i, v)| format!("{} {v:.4}{}", i.name, if i.unit.is_empty() { String::new() } else { format!(" {}", i.unit) }))
+        .map(|(i, v)| {
+            format!("{} {v:.4}{}", i.name, if i.unit.is_empty() { String::new() } else { format!(" {}", i.unit) })
+        })
         .collect();
     if !at_end.is_empty() {
         println!("{:<16} at episode end (mean): {}", "", at_end.join(", "));
@@ -178,7 +186,14 @@ fn write_histograms(out: &Path, policy: &str, hists: &[(String, EpisodeHistogram
         let series: Vec<(String, Vec<f64>)> = of_file.iter().map(|(n, h)| (n.clone(), h.values.clone())).collect();
         let max = series.iter().flat_map(|(_, v)| v.iter().copied()).fold(first.x_min_range, f64::max);
         let png = out.join(file);
-        ferrogym::plot::histogram_png(&png, &format!("{} ({policy} policy)", first.title), &first.x_label, &series, 30, max)?;
+        ferrogym::plot::histogram_png(
+            &png,
+            &format!("{} ({policy} policy)", first.title),
+            &first.x_label,
+            &series,
+            30,
+            max,
+        )?;
         println!("wrote {}", png.display());
     }
     Ok(())
@@ -210,7 +225,8 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         if let Some(h) = m.histogram.clone() {
             hists.push((name.clone(), h));
         }
-        report.push(json!({"scenario": name, "config": config, "summary": s, "metrics": m.json, "episodes": e.records}));
+        report
+            .push(json!({"scenario": name, "config": config, "summary": s, "metrics": m.json, "episodes": e.records}));
     }
     let mut sweep_report = serde_json::Value::Null;
     if let Some((key, values)) = &sweep {
@@ -246,7 +262,8 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         sweep_report = json!(rows);
     }
     let json_path = args.out.join("eval.json");
-    let doc = json!({"env": env.id, "policy": ev.policy_name, "seed": args.seed, "scenarios": report, "sweep": sweep_report});
+    let doc =
+        json!({"env": env.id, "policy": ev.policy_name, "seed": args.seed, "scenarios": report, "sweep": sweep_report});
     std::fs::write(&json_path, serde_json::to_string_pretty(&doc)?)?;
     println!("wrote {}", json_path.display());
     write_histograms(&args.out, &ev.policy_name, &hists)?;

@@ -48,13 +48,7 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     let choice = args.policy.clone().or(env.run.clone().map(PolicyChoice::Run)).unwrap_or(PolicyChoice::Random);
     let mut batch = args.env.batch(&env.id, &env.config, args.autoreset)?;
     let spec = batch.spec().clone();
-    let (n, o, a, k, t) = (
-        batch.num_envs(),
-        spec.observation.size(),
-        spec.action.size(),
-        spec.info.len(),
-        args.steps,
-    );
+    let (n, o, a, k, t) = (batch.num_envs(), spec.observation.size(), spec.action.size(), spec.info.len(), args.steps);
     let mut obs = Vec::with_capacity((t + 1) * n * o);
     let mut actions = vec![0.0f32; t * n * a];
     let (mut rewards, mut info) = (Vec::with_capacity(t * n), Vec::with_capacity(t * n * k));

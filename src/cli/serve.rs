@@ -72,7 +72,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     };
     // One async thread is plenty for request handling (simulation runs on blocking threads); more
     // only compete with the simulation threads for cores.
-    let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(args.runtime_threads.max(1)).enable_all().build()?;
+    let runtime =
+        tokio::runtime::Builder::new_multi_thread().worker_threads(args.runtime_threads.max(1)).enable_all().build()?;
     runtime.block_on(server::serve(config, server::shutdown_signal()))?;
     Ok(())
 }

@@ -162,7 +162,12 @@ fn resume_run(args: &TrainArgs, dir: &Path) -> anyhow::Result<Trainer> {
 }
 
 /// Trains one session to completion; returns its final metrics.
-fn train_one(args: &TrainArgs, dir: &Path, seed: u64, resume: bool) -> anyhow::Result<(RunInfo, IterationMetrics, Option<ReachedTarget>)> {
+fn train_one(
+    args: &TrainArgs,
+    dir: &Path,
+    seed: u64,
+    resume: bool,
+) -> anyhow::Result<(RunInfo, IterationMetrics, Option<ReachedTarget>)> {
     let mut trainer = if resume { resume_run(args, dir)? } else { start_run(args, dir, seed)? };
     let run = RunDir::new(dir);
     let info = trainer.info.clone();
@@ -172,7 +177,8 @@ fn train_one(args: &TrainArgs, dir: &Path, seed: u64, resume: bool) -> anyhow::R
     let total_steps = total * info.train.batch_size() as u64;
     let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(total_steps) };
     bar.set_style(
-        ProgressStyle::with_template("{spinner} {prefix} {bar:30} {human_pos}/{human_len} steps  {msg}  eta {eta}").expect("valid template"),
+        ProgressStyle::with_template("{spinner} {prefix} {bar:30} {human_pos}/{human_len} steps  {msg}  eta {eta}")
+            .expect("valid template"),
     );
     bar.set_prefix(format!("{} seed {seed}", info.env));
     bar.set_position(trainer.global_step);
@@ -183,7 +189,10 @@ fn train_one(args: &TrainArgs, dir: &Path, seed: u64, resume: bool) -> anyhow::R
         if let (Some(level), None) = (args.target_return, reached) {
             if m.mean_return >= level {
                 reached = Some(ReachedTarget { global_step: m.global_step, wall_s: m.time_s });
-                let line = format!("  seed {seed}: mean return {:.0} ≥ {level} at {} steps, {:.1} s", m.mean_return, m.global_step, m.time_s);
+                let line = format!(
+                    "  seed {seed}: mean return {:.0} ≥ {level} at {} steps, {:.1} s",
+                    m.mean_return, m.global_step, m.time_s
+                );
                 if args.quiet {
                     eprintln!("{line}");
                 } else {
@@ -192,14 +201,20 @@ fn train_one(args: &TrainArgs, dir: &Path, seed: u64, resume: bool) -> anyhow::R
             }
         }
         bar.set_position(m.global_step);
-        bar.set_message(format!("{:>6.0} steps/s  return {:>9.1}  kl {:.4}", m.steps_per_s, m.mean_return, m.approx_kl));
+        bar.set_message(format!(
+            "{:>6.0} steps/s  return {:>9.1}  kl {:.4}",
+            m.steps_per_s, m.mean_return, m.approx_kl
+        ));
         if m.iteration % info.train.checkpoint_every as u64 == 0 || m.iteration == total {
             trainer.save_checkpoint()?;
             plot_run(&run, &info)?;
             if args.quiet {
                 eprintln!(
                     "{} seed {seed}: {} steps, mean return {:.1}, {:.0} steps/s",
-                    info.env, m.global_step, m.mean_return, m.global_step as f64 / m.time_s.max(1e-9)
+                    info.env,
+                    m.global_step,
+                    m.mean_return,
+                    m.global_step as f64 / m.time_s.max(1e-9)
                 );
             }
         }

@@ -52,7 +52,8 @@ impl GravityCompensation {
             let a = Vector3::from_column_slice(&axis[3 * j..3 * j + 3]);
             let f = g * mass[b];
             let generalized = if hinge {
-                let r = Vector3::from_column_slice(&com[3 * b..3 * b + 3]) - Vector3::from_column_slice(&anchor[3 * j..3 * j + 3]);
+                let r = Vector3::from_column_slice(&com[3 * b..3 * b + 3])
+                    - Vector3::from_column_slice(&anchor[3 * j..3 * j + 3]);
                 a.dot(&r.cross(&f))
             } else {
                 a.dot(&f)

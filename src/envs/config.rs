@@ -78,14 +78,9 @@ pub fn parse_config<C: EnvConfig>(env: &str, value: &serde_json::Value) -> Resul
             message: format!("a config must be a map of keys to values, got {value}"),
         });
     }
-    let config: C = serde_json::from_value(value).map_err(|e| Error::InvalidConfig {
-        env: env.into(),
-        message: e.to_string(),
-    })?;
-    config.validate().map_err(|message| Error::InvalidConfig {
-        env: env.into(),
-        message,
-    })?;
+    let config: C =
+        serde_json::from_value(value).map_err(|e| Error::InvalidConfig { env: env.into(), message: e.to_string() })?;
+    config.validate().map_err(|message| Error::InvalidConfig { env: env.into(), message })?;
     Ok(config)
 }
 

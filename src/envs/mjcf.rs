@@ -17,13 +17,13 @@
 
 use std::sync::Arc;
 
-use super::{
-    parse_config, run_substeps, scale_action, EndReason, Env, EnvConfig, EnvContext, EnvEntry,
-    EnvSpec, EpisodeClock, InfoSpec, StepOutcome, TensorSpec,
-};
 use super::evaluation::BASELINE;
-use crate::rng::EnvRng;
+use super::{
+    parse_config, run_substeps, scale_action, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec, EpisodeClock,
+    InfoSpec, StepOutcome, TensorSpec,
+};
 use crate::mujoco::{BodyId, Data, Model};
+use crate::rng::EnvRng;
 use crate::{env_config, Result};
 use rand::Rng;
 
@@ -116,11 +116,7 @@ impl MjcfEnv {
     /// # Errors
     /// An unknown `forward_body`.
     pub fn from_model(model: Arc<Model>, config: MjcfConfig) -> Result<Self> {
-        let forward_body = if config.forward_body.is_empty() {
-            None
-        } else {
-            Some(model.body(&config.forward_body)?)
-        };
+        let forward_body = if config.forward_body.is_empty() { None } else { Some(model.body(&config.forward_body)?) };
         let nu = model.nu();
         let ctrl_ranges: Vec<_> = model.actuators().map(|a| model.actuator_ctrlrange(a)).collect();
         let unbounded = (f32::NEG_INFINITY, f32::INFINITY);
@@ -219,13 +215,7 @@ impl Env for MjcfEnv {
         Ok(())
     }
 
-    fn step(
-        &mut self,
-        action: &[f32],
-        _rng: &mut EnvRng,
-        obs: &mut [f32],
-        info: &mut [f32],
-    ) -> Result<StepOutcome> {
+    fn step(&mut self, action: &[f32], _rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<StepOutcome> {
         self.spec.action.check_input(action)?;
         for ((c, a), range) in self.data.ctrl_mut().iter_mut().zip(action).zip(&self.ctrl_ranges) {
             *c = match range {
@@ -235,14 +225,11 @@ impl Env for MjcfEnv {
         }
         let x_before = self.forward_x();
         let unstable = run_substeps(&mut self.data, self.config.frame_skip, |_| {});
-        let x_velocity = if unstable.is_some() {
-            0.0
-        } else {
-            (self.forward_x() - x_before) / self.spec.control_period_s
-        };
+        let x_velocity =
+            if unstable.is_some() { 0.0 } else { (self.forward_x() - x_before) / self.spec.control_period_s };
         let forward = self.config.forward_weight * x_velocity;
-        let ctrl = -self.config.ctrl_cost_weight
-            * action.iter().map(|a| f64::from(a.clamp(-1.0, 1.0)).powi(2)).sum::<f64>();
+        let ctrl =
+            -self.config.ctrl_cost_weight * action.iter().map(|a| f64::from(a.clamp(-1.0, 1.0)).powi(2)).sum::<f64>();
         info[INFO_FORWARD] = forward as f32;
         info[INFO_CTRL] = ctrl as f32;
         info[INFO_XVEL] = x_velocity as f32;

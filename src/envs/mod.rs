@@ -64,12 +64,7 @@ impl StepOutcome {
     /// The outcome of a step during which MuJoCo found a blow-up and reset the state: no
     /// reward, truncated with the warning as the reason.
     pub fn unstable(w: Warning) -> Self {
-        StepOutcome {
-            reward: 0.0,
-            terminated: false,
-            truncated: true,
-            end: Some(EndReason::Unstable(w)),
-        }
+        StepOutcome { reward: 0.0, terminated: false, truncated: true, end: Some(EndReason::Unstable(w)) }
     }
 }
 
@@ -103,13 +98,7 @@ pub trait Env: Send {
     /// # Errors
     /// [`crate::Error::InvalidAction`] for a wrong length or a non-finite value; the env's state
     /// is then unchanged. Values outside the action bounds are clipped to them.
-    fn step(
-        &mut self,
-        action: &[f32],
-        rng: &mut EnvRng,
-        obs: &mut [f32],
-        info: &mut [f32],
-    ) -> Result<StepOutcome>;
+    fn step(&mut self, action: &[f32], rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<StepOutcome>;
 }
 
 /// Counts env steps in an episode and says when the time limit is reached.
@@ -146,11 +135,7 @@ impl EpisodeClock {
 /// Afterwards body and site poses are recomputed from the final qpos (`mj_kinematics`): after
 /// `mj_step` MuJoCo's poses describe the start of the last step, and observations and rewards
 /// built from them would lag qpos by one physics step.
-pub fn run_substeps(
-    data: &mut Data,
-    n: u32,
-    mut before_each: impl FnMut(&mut Data),
-) -> Option<Warning> {
+pub fn run_substeps(data: &mut Data, n: u32, mut before_each: impl FnMut(&mut Data)) -> Option<Warning> {
     for _ in 0..n {
         before_each(data);
         if let Some(bad) = data.step().instability() {
@@ -167,11 +152,7 @@ pub fn run_substeps(
 /// MuJoCo's documented way to run state-feedback controllers; it requires the Euler integrator
 /// (MuJoCo falls back to Euler otherwise). Stops at the first blow-up as [`run_substeps`] does,
 /// and recomputes poses from the final qpos at the end.
-pub fn run_controlled_substeps(
-    data: &mut Data,
-    n: u32,
-    mut control: impl FnMut(&mut Data),
-) -> Option<Warning> {
+pub fn run_controlled_substeps(data: &mut Data, n: u32, mut control: impl FnMut(&mut Data)) -> Option<Warning> {
     for _ in 0..n {
         if let Some(bad) = data.step1().instability() {
             return Some(bad);

@@ -40,20 +40,21 @@ use std::sync::Arc;
 use rand::Rng;
 use rand_distr::StandardNormal;
 
-use super::{
-    parse_config, run_controlled_substeps, EndReason, Env, EnvConfig, EnvContext, EnvEntry,
-    EnvSpec, EpisodeClock, InfoSpec, StepOutcome, TensorSpec,
-};
 use super::evaluation::BASELINE;
-use crate::rng::EnvRng;
+use super::{
+    parse_config, run_controlled_substeps, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec, EpisodeClock,
+    InfoSpec, StepOutcome, TensorSpec,
+};
 use crate::control::GravityCompensation;
 use crate::mujoco::{BodyId, Data, JointId, Model};
+use crate::rng::EnvRng;
 use crate::{assets, env_config, Error, Result};
 
 /// Registry entry.
 pub const ENTRY: EnvEntry = EnvEntry {
     id: "panda-reach",
-    summary: "Franka Panda (robosuite 1.5.2) reaching a goal by joint torques, with/without gravity compensation (paper 002)",
+    summary:
+        "Franka Panda (robosuite 1.5.2) reaching a goal by joint torques, with/without gravity compensation (paper 002)",
     config_schema: PandaReachConfig::schema,
     make: |ctx, config| Ok(Box::new(PandaReachEnv::new(ctx, parse_config("panda-reach", config)?)?)),
     scenarios: &[BASELINE],
@@ -195,10 +196,8 @@ pub fn scene_xml(robot_xml: &str, panda_dir: &std::path::Path) -> Result<String>
 fn load_model(ctx: &EnvContext) -> Result<Arc<Model>> {
     let path = assets::robosuite_panda_xml()?;
     ctx.cached("panda-reach:robosuite-1.5.2", || {
-        let text = std::fs::read_to_string(&path).map_err(|source| Error::Io {
-            context: format!("reading {}", path.display()),
-            source,
-        })?;
+        let text = std::fs::read_to_string(&path)
+            .map_err(|source| Error::Io { context: format!("reading {}", path.display()), source })?;
         let dir = path.parent().expect("robot.xml has a parent folder");
         let mut model = Model::from_xml_string(&scene_xml(&text, dir)?, ctx.load_options())?;
         if (model.nq(), model.nv(), model.nu()) != (7, 7, 7) {
@@ -244,9 +243,8 @@ impl PandaReachEnv {
     pub fn new(ctx: &EnvContext, config: PandaReachConfig) -> Result<Self> {
         let task = config.task;
         let model = load_model(ctx)?;
-        let joints: Vec<JointId> = (1..=7)
-            .map(|i| model.joint(&format!("joint{i}")))
-            .collect::<std::result::Result<_, _>>()?;
+        let joints: Vec<JointId> =
+            (1..=7).map(|i| model.joint(&format!("joint{i}"))).collect::<std::result::Result<_, _>>()?;
         let gravity = GravityCompensation::new(&model, &joints)?;
         let hand = model.body("right_hand")?;
         let mut joint_ranges = [(0.0, 0.0); 7];
@@ -256,7 +254,11 @@ impl PandaReachEnv {
         let unit = |n: usize| vec![(0.0_f32, 1.0_f32); n];
         let mut fields = vec![
             ("joint_angles".to_string(), "joint angles, scaled from each joint's range to [0, 1]".to_string(), unit(7)),
-            ("joint_velocities".to_string(), "joint velocities, scaled from ±rated speed to [0, 1] (clipped)".to_string(), unit(7)),
+            (
+                "joint_velocities".to_string(),
+                "joint velocities, scaled from ±rated speed to [0, 1] (clipped)".to_string(),
+                unit(7),
+            ),
         ];
         if config.append_goal_and_ee {
             fields.push(("goal".into(), "goal position (m, paper origin)".into(), vec![(-1.25, 1.25); 3]));
@@ -407,13 +409,7 @@ impl Env for PandaReachEnv {
         Ok(())
     }
 
-    fn step(
-        &mut self,
-        action: &[f32],
-        _rng: &mut EnvRng,
-        obs: &mut [f32],
-        info: &mut [f32],
-    ) -> Result<StepOutcome> {
+    fn step(&mut self, action: &[f32], _rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<StepOutcome> {
         self.spec.action.check_input(action)?;
         let mut command = [0.0; 7];
         for i in 0..7 {
@@ -443,11 +439,6 @@ impl Env for PandaReachEnv {
         };
         self.write_obs(obs);
         let reward = self.write_reward(info);
-        Ok(StepOutcome {
-            reward,
-            terminated: false,
-            truncated: end.is_some(),
-            end,
-        })
+        Ok(StepOutcome { reward, terminated: false, truncated: end.is_some(), end })
     }
 }

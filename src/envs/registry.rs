@@ -25,7 +25,8 @@ pub struct EnvEntry {
     pub metrics: Option<MakeMetrics>,
 }
 
-static REGISTRY: &[EnvEntry] = &[super::mjcf::ENTRY, super::panda_reach::ENTRY, super::servicer::ENTRY, super::capsule_track::ENTRY];
+static REGISTRY: &[EnvEntry] =
+    &[super::mjcf::ENTRY, super::panda_reach::ENTRY, super::servicer::ENTRY, super::capsule_track::ENTRY];
 
 /// All registered envs.
 pub fn registry() -> &'static [EnvEntry] {
@@ -85,10 +86,7 @@ impl EnvContext {
     /// [`Error::PathEscape`] for absolute paths, `..`, or a symlink that leads outside;
     /// [`MjError::FileNotFound`] when there is no such file.
     pub fn resolve_model_path(&self, relative: &str) -> Result<PathBuf> {
-        let escape = || Error::PathEscape {
-            path: relative.to_string(),
-            models_dir: self.models_dir.clone(),
-        };
+        let escape = || Error::PathEscape { path: relative.to_string(), models_dir: self.models_dir.clone() };
         let rel = Path::new(relative);
         if relative.is_empty() || !rel.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir)) {
             return Err(escape());
@@ -101,10 +99,9 @@ impl EnvContext {
             context: format!("models directory {}", self.models_dir.display()),
             source,
         })?;
-        let real = joined.canonicalize().map_err(|source| Error::Io {
-            context: format!("model path {}", joined.display()),
-            source,
-        })?;
+        let real = joined
+            .canonicalize()
+            .map_err(|source| Error::Io { context: format!("model path {}", joined.display()), source })?;
         if !real.starts_with(&root) {
             return Err(escape());
         }

@@ -39,24 +39,13 @@ impl TensorSpec {
         let mut high = Vec::new();
         let mut fields = Vec::new();
         for (field, doc, bounds) in parts {
-            fields.push(FieldSpec {
-                name: field,
-                offset: low.len(),
-                len: bounds.len(),
-                doc,
-            });
+            fields.push(FieldSpec { name: field, offset: low.len(), len: bounds.len(), doc });
             for (lo, hi) in bounds {
                 low.push(lo);
                 high.push(hi);
             }
         }
-        TensorSpec {
-            name: name.to_string(),
-            shape: vec![low.len()],
-            low,
-            high,
-            fields,
-        }
+        TensorSpec { name: name.to_string(), shape: vec![low.len()], low, high, fields }
     }
 
     /// Number of elements.
@@ -67,10 +56,7 @@ impl TensorSpec {
     /// True when every element lies within its bounds (NaN never does).
     pub fn contains(&self, x: &[f32]) -> bool {
         x.len() == self.size()
-            && x
-                .iter()
-                .zip(self.low.iter().zip(&self.high))
-                .all(|(v, (lo, hi))| *v >= *lo && *v <= *hi)
+            && x.iter().zip(self.low.iter().zip(&self.high)).all(|(v, (lo, hi))| *v >= *lo && *v <= *hi)
     }
 
     /// Checks an action-like input: right length, every value finite.
@@ -88,10 +74,7 @@ impl TensorSpec {
             )));
         }
         if let Some((i, v)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(Error::InvalidAction(format!(
-                "{}[{i}] is {v}; every value must be finite",
-                self.name
-            )));
+            return Err(Error::InvalidAction(format!("{}[{i}] is {v}; every value must be finite", self.name)));
         }
         Ok(())
     }
@@ -113,21 +96,11 @@ pub struct InfoSpec {
 impl InfoSpec {
     /// A reward term.
     pub fn reward(name: &str, doc: &str) -> InfoSpec {
-        InfoSpec {
-            name: name.into(),
-            doc: doc.into(),
-            unit: String::new(),
-            reward_term: true,
-        }
+        InfoSpec { name: name.into(), doc: doc.into(), unit: String::new(), reward_term: true }
     }
     /// A diagnostic that is not part of the reward.
     pub fn metric(name: &str, unit: &str, doc: &str) -> InfoSpec {
-        InfoSpec {
-            name: name.into(),
-            doc: doc.into(),
-            unit: unit.into(),
-            reward_term: false,
-        }
+        InfoSpec { name: name.into(), doc: doc.into(), unit: unit.into(), reward_term: false }
     }
 }
 

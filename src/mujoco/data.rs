@@ -84,12 +84,7 @@ impl Data {
         // aborts the process, so a null return is not expected; it is still checked.
         let raw = unsafe { sys::mj_makeData(model.as_ptr()) };
         let raw = NonNull::new(raw).expect("mj_makeData returned null");
-        let mut data = Data {
-            raw,
-            model,
-            warning_totals: [0; Warning::ALL.len()],
-            warning_messages: 0,
-        };
+        let mut data = Data { raw, model, warning_totals: [0; Warning::ALL.len()], warning_messages: 0 };
         let _ = data.forward();
         data
     }
@@ -176,31 +171,31 @@ impl Data {
     pub fn step_with_control(&mut self, control: impl FnOnce(&mut Data)) -> Warnings {
         let rk4 = self.model.raw().opt.integrator as u32 == sys::mjtIntegrator__mjINT_RK4;
         self.watch_warnings(|data| {
-        let (m, d) = (data.model.as_ptr(), data.raw.as_ptr());
-        // SAFETY: as in `step`: model and data belong together, the data is exclusively borrowed
-        // and the model only read. For RK4 these are the calls mj_step makes, in its order.
-        unsafe {
-            if rk4 {
-                sys::mj_checkPos(m, d);
-                sys::mj_checkVel(m, d);
-                sys::mj_forward(m, d);
-            } else {
-                sys::mj_step1(m, d);
+            let (m, d) = (data.model.as_ptr(), data.raw.as_ptr());
+            // SAFETY: as in `step`: model and data belong together, the data is exclusively borrowed
+            // and the model only read. For RK4 these are the calls mj_step makes, in its order.
+            unsafe {
+                if rk4 {
+                    sys::mj_checkPos(m, d);
+                    sys::mj_checkVel(m, d);
+                    sys::mj_forward(m, d);
+                } else {
+                    sys::mj_step1(m, d);
+                }
             }
-        }
-        control(data);
-        let (m, d) = (data.model.as_ptr(), data.raw.as_ptr());
-        // SAFETY: as above. mj_forwardSkip(.., mjSTAGE_VEL, ..) redoes only the acceleration
-        // stage, which reads the controls and applied forces `control` may have changed.
-        unsafe {
-            if rk4 {
-                sys::mj_forwardSkip(m, d, sys::mjtStage__mjSTAGE_VEL as i32, 0);
-                sys::mj_checkAcc(m, d);
-                sys::mj_RungeKutta(m, d, 4);
-            } else {
-                sys::mj_step2(m, d);
+            control(data);
+            let (m, d) = (data.model.as_ptr(), data.raw.as_ptr());
+            // SAFETY: as above. mj_forwardSkip(.., mjSTAGE_VEL, ..) redoes only the acceleration
+            // stage, which reads the controls and applied forces `control` may have changed.
+            unsafe {
+                if rk4 {
+                    sys::mj_forwardSkip(m, d, sys::mjtStage__mjSTAGE_VEL as i32, 0);
+                    sys::mj_checkAcc(m, d);
+                    sys::mj_RungeKutta(m, d, 4);
+                } else {
+                    sys::mj_step2(m, d);
+                }
             }
-        }
         })
     }
 
@@ -351,11 +346,7 @@ impl Data {
         if buf.len() == expected {
             Ok(())
         } else {
-            Err(MjError::Length {
-                what,
-                expected,
-                got: buf.len(),
-            })
+            Err(MjError::Length { what, expected, got: buf.len() })
         }
     }
 
@@ -386,13 +377,7 @@ impl Data {
         // SAFETY: both buffers hold 3·nv values; the id is in range (checked above); mj_jacBody
         // only reads model and data (it takes them as const).
         unsafe {
-            sys::mj_jacBody(
-                self.model.as_ptr(),
-                self.raw.as_ptr(),
-                jacp.as_mut_ptr(),
-                jacr.as_mut_ptr(),
-                b.0 as i32,
-            )
+            sys::mj_jacBody(self.model.as_ptr(), self.raw.as_ptr(), jacp.as_mut_ptr(), jacr.as_mut_ptr(), b.0 as i32)
         };
         Ok(())
     }
@@ -408,17 +393,10 @@ impl Data {
         assert!(s.0 < self.model.nsite(), "site id from another model");
         // SAFETY: as in `jac_body`.
         unsafe {
-            sys::mj_jacSite(
-                self.model.as_ptr(),
-                self.raw.as_ptr(),
-                jacp.as_mut_ptr(),
-                jacr.as_mut_ptr(),
-                s.0 as i32,
-            )
+            sys::mj_jacSite(self.model.as_ptr(), self.raw.as_ptr(), jacp.as_mut_ptr(), jacr.as_mut_ptr(), s.0 as i32)
         };
         Ok(())
     }
-
 
     /// Copies the full state of `other` (same model) into `self` (`mj_copyData`).
     ///

@@ -68,10 +68,7 @@ pub fn init() -> Result<(), MjError> {
     });
     match outcome {
         Ok(()) => Ok(()),
-        Err((library, headers)) => Err(MjError::VersionMismatch {
-            library: *library,
-            headers: *headers,
-        }),
+        Err((library, headers)) => Err(MjError::VersionMismatch { library: *library, headers: *headers }),
     }
 }
 
@@ -80,7 +77,6 @@ pub fn version_string() -> String {
     // SAFETY: mj_versionString returns a pointer to a static NUL-terminated string.
     unsafe { message_text(sys::mj_versionString()) }
 }
-
 
 fn thread_warning_messages() -> u64 {
     THREAD_WARNINGS.with(|c| c.get())

@@ -30,10 +30,7 @@ pub struct LoadOptions {
 
 impl Default for LoadOptions {
     fn default() -> Self {
-        LoadOptions {
-            max_nconmax: 100,
-            max_njmax: 500,
-        }
+        LoadOptions { max_nconmax: 100, max_njmax: 500 }
     }
 }
 
@@ -110,10 +107,7 @@ impl Drop for Model {
 
 impl std::fmt::Debug for Model {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Model")
-            .field("source", &self.source)
-            .field("counts", &self.counts())
-            .finish()
+        f.debug_struct("Model").field("source", &self.source).field("counts", &self.counts()).finish()
     }
 }
 
@@ -151,9 +145,7 @@ impl Model {
         init()?;
         let path = path.as_ref();
         if !path.is_file() {
-            return Err(MjError::FileNotFound {
-                path: path.to_path_buf(),
-            });
+            return Err(MjError::FileNotFound { path: path.to_path_buf() });
         }
         let c_path = CString::new(path.to_string_lossy().as_bytes())
             .map_err(|_| MjError::Invalid(format!("path {} contains a NUL byte", path.display())))?;
@@ -163,14 +155,7 @@ impl Model {
             let _guard = LOAD_LOCK.lock().unwrap_or_else(|e| e.into_inner());
             // SAFETY: `c_path` is NUL-terminated; a null VFS means "read from disk"; `error` is a
             // writable buffer whose length we pass, and MuJoCo NUL-terminates what it writes.
-            unsafe {
-                sys::mj_loadXML(
-                    c_path.as_ptr(),
-                    std::ptr::null(),
-                    error.as_mut_ptr(),
-                    error.len() as i32,
-                )
-            }
+            unsafe { sys::mj_loadXML(c_path.as_ptr(), std::ptr::null(), error.as_mut_ptr(), error.len() as i32) }
         };
         Self::finish_load(raw, &error, source, options)
     }
@@ -184,8 +169,8 @@ impl Model {
         init()?;
         const NAME: &CStr = c"model.xml";
         let bytes = xml.as_bytes();
-        let len = i32::try_from(bytes.len())
-            .map_err(|_| MjError::Invalid("the XML text is larger than 2 GiB".into()))?;
+        let len =
+            i32::try_from(bytes.len()).map_err(|_| MjError::Invalid("the XML text is larger than 2 GiB".into()))?;
         let mut error = [0 as c_char; 1024];
         let layout = std::alloc::Layout::new::<sys::mjVFS>();
         // SAFETY: mjVFS is plain C data for which all-zero bytes is a valid value; the layout is
@@ -205,12 +190,7 @@ impl Model {
                 let dst = (*vfs).filedata[index] as *mut u8;
                 std::ptr::copy_nonoverlapping(bytes.as_ptr(), dst, bytes.len());
                 let _guard = LOAD_LOCK.lock().unwrap_or_else(|e| e.into_inner());
-                Some(sys::mj_loadXML(
-                    NAME.as_ptr(),
-                    vfs,
-                    error.as_mut_ptr(),
-                    error.len() as i32,
-                ))
+                Some(sys::mj_loadXML(NAME.as_ptr(), vfs, error.as_mut_ptr(), error.len() as i32))
             };
             sys::mj_deleteVFS(vfs);
             std::alloc::dealloc(vfs as *mut u8, layout);
@@ -229,28 +209,14 @@ impl Model {
         let Some(raw) = NonNull::new(raw) else {
             // SAFETY: `error` is NUL-terminated: MuJoCo writes a terminated string and the
             // buffer started zeroed.
-            let message = unsafe { CStr::from_ptr(error.as_ptr()) }
-                .to_string_lossy()
-                .trim()
-                .to_string();
-            let message = if message.is_empty() {
-                "unknown error".to_string()
-            } else {
-                message
-            };
-            return Err(MjError::Load {
-                source_name: source,
-                message,
-            });
+            let message = unsafe { CStr::from_ptr(error.as_ptr()) }.to_string_lossy().trim().to_string();
+            let message = if message.is_empty() { "unknown error".to_string() } else { message };
+            return Err(MjError::Load { source_name: source, message });
         };
         // SAFETY: `raw` is a valid model just returned by mj_loadXML.
         let m = unsafe { raw.as_ref() };
         let requested = (m.nconmax, m.njmax, m.nstack);
-        let mut model = Model {
-            raw,
-            source,
-            requested,
-        };
+        let mut model = Model { raw, source, requested };
         model.apply_size_caps(options);
         Ok(model)
     }
@@ -357,16 +323,12 @@ impl Model {
     }
 
     fn lookup(&self, kind: ObjKind, name: &str) -> Result<usize, MjError> {
-        let unknown = || MjError::UnknownName {
-            kind: kind.name(),
-            name: name.to_string(),
-        };
+        let unknown = || MjError::UnknownName { kind: kind.name(), name: name.to_string() };
         let c_name = CString::new(name).map_err(|_| unknown())?;
         // SAFETY: the model pointer is valid and only read; `c_name` is NUL-terminated.
         let id = unsafe { sys::mj_name2id(self.as_ptr(), kind.raw() as i32, c_name.as_ptr()) };
         usize::try_from(id).map_err(|_| unknown())
     }
-
 
     /// Looks up a body by name.
     ///

@@ -48,7 +48,6 @@ pub fn rotation_vector(r: &Rotation3<f64>) -> Vector3<f64> {
     quat_from_rotation(r).scaled_axis()
 }
 
-
 #[cfg(test)]
 mod tests {
     use std::f64::consts::FRAC_PI_2;

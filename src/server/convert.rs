@@ -187,10 +187,7 @@ pub fn step_result(out: &BatchOutput, spec: &EnvSpec) -> pb::StepResult {
         has_final: Some(tensor(vec![r as u32], &out.has_final[..r])),
         final_obs: Some(tensor(rows_of(final_rows), &out.final_obs[..final_rows * o])),
         final_info: Some(tensor(vec![final_rows as u32, k as u32], &out.final_info[..final_rows * k])),
-        end_reasons: out.end_reason[..r]
-            .iter()
-            .map(|e| e.map(|e| e.describe()).unwrap_or_default())
-            .collect(),
+        end_reasons: out.end_reason[..r].iter().map(|e| e.map(|e| e.describe()).unwrap_or_default()).collect(),
         episode_return: Some(tensor(vec![r as u32], &out.episode_return[..r])),
         episode_length: Some(tensor(vec![r as u32], &out.episode_length[..r])),
     }

@@ -59,14 +59,13 @@ impl Default for ServerConfig {
     }
 }
 
-fn check_token(expected: Option<Arc<str>>) -> impl FnMut(tonic::Request<()>) -> Result<tonic::Request<()>, tonic::Status> + Clone {
+fn check_token(
+    expected: Option<Arc<str>>,
+) -> impl FnMut(tonic::Request<()>) -> Result<tonic::Request<()>, tonic::Status> + Clone {
     move |req: tonic::Request<()>| {
         let Some(token) = &expected else { return Ok(req) };
-        let given = req
-            .metadata()
-            .get("authorization")
-            .and_then(|v| v.to_str().ok())
-            .and_then(|v| v.strip_prefix("Bearer "));
+        let given =
+            req.metadata().get("authorization").and_then(|v| v.to_str().ok()).and_then(|v| v.strip_prefix("Bearer "));
         // Compare without an early exit on the first differing byte.
         let ok = given.is_some_and(|g| {
             g.len() == token.len() && g.bytes().zip(token.bytes()).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0
@@ -95,10 +94,9 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
             config.addr
         )));
     }
-    let listener = tokio::net::TcpListener::bind(config.addr).await.map_err(|source| Error::Io {
-        context: format!("binding {}", config.addr),
-        source,
-    })?;
+    let listener = tokio::net::TcpListener::bind(config.addr)
+        .await
+        .map_err(|source| Error::Io { context: format!("binding {}", config.addr), source })?;
     let local = listener.local_addr().map_err(|source| Error::Io { context: "local address".into(), source })?;
 
     let sessions = Arc::new(Sessions::new(config.models_dir.clone(), config.limits.clone()));
@@ -110,9 +108,13 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
         extra.push("token-auth");
     }
     let max = config.limits.max_message_bytes;
-    let service = pb::ferro_gym_server::FerroGymServer::new(Service::new(Arc::clone(&sessions), config.models_dir.clone(), &extra))
-        .max_decoding_message_size(max)
-        .max_encoding_message_size(max);
+    let service = pb::ferro_gym_server::FerroGymServer::new(Service::new(
+        Arc::clone(&sessions),
+        config.models_dir.clone(),
+        &extra,
+    ))
+    .max_decoding_message_size(max)
+    .max_encoding_message_size(max);
 
     let (health_reporter, health_service) = tonic_health::server::health_reporter();
     health_reporter.set_serving::<pb::ferro_gym_server::FerroGymServer<Service>>().await;
@@ -124,7 +126,9 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
 
     let mut builder = Server::builder();
     if let Some((cert, key)) = &config.tls {
-        let read = |p: &PathBuf| std::fs::read(p).map_err(|source| Error::Io { context: format!("reading {}", p.display()), source });
+        let read = |p: &PathBuf| {
+            std::fs::read(p).map_err(|source| Error::Io { context: format!("reading {}", p.display()), source })
+        };
         let identity = Identity::from_pem(read(cert)?, read(key)?);
         builder = builder
             .tls_config(ServerTlsConfig::new().identity(identity))
@@ -134,7 +138,8 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
 
     // Idle reclamation.
     let reaper_sessions = Arc::clone(&sessions);
-    let period = (config.limits.idle_timeout / 4).clamp(std::time::Duration::from_millis(100), std::time::Duration::from_secs(5));
+    let period = (config.limits.idle_timeout / 4)
+        .clamp(std::time::Duration::from_millis(100), std::time::Duration::from_secs(5));
     let reaper = tokio::spawn(async move {
         let mut tick = tokio::time::interval(period);
         loop {

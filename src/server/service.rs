@@ -64,10 +64,8 @@ fn step_session(session: &Arc<Session>, req: &pb::StepRequest) -> Result<pb::Ste
     let mut batch = session.batch.lock().unwrap_or_else(|e| e.into_inner());
     let mut actions = session.actions.lock().unwrap_or_else(|e| e.into_inner());
     let a = session.spec.action.size();
-    let tensor = req
-        .actions
-        .as_ref()
-        .ok_or_else(|| Error::InvalidAction("the request has no actions tensor".into()))?;
+    let tensor =
+        req.actions.as_ref().ok_or_else(|| Error::InvalidAction("the request has no actions tensor".into()))?;
     let out = if req.env_ids.is_empty() {
         decode_actions(tensor, session.num_envs, a, &mut actions)?;
         batch.step(&actions)?
@@ -84,17 +82,11 @@ fn step_session(session: &Arc<Session>, req: &pb::StepRequest) -> Result<pb::Ste
         }
         batch.send(&env_ids, &actions)?;
         match batch_size {
-            0 => {
-                return Ok(pb::StepResponse {
-                    result: Some(pb::StepResult::default()),
-                })
-            }
+            0 => return Ok(pb::StepResponse { result: Some(pb::StepResult::default()) }),
             k => batch.recv(k)?,
         }
     };
-    Ok(pb::StepResponse {
-        result: Some(step_result(out, &session.spec)),
-    })
+    Ok(pb::StepResponse { result: Some(step_result(out, &session.spec)) })
 }
 
 #[tonic::async_trait]

@@ -90,12 +90,7 @@ pub struct Sessions {
 impl Sessions {
     /// An empty registry.
     pub fn new(models_dir: std::path::PathBuf, limits: Limits) -> Self {
-        Sessions {
-            models_dir,
-            limits,
-            map: Mutex::new(HashMap::new()),
-            total_envs: AtomicUsize::new(0),
-        }
+        Sessions { models_dir, limits, map: Mutex::new(HashMap::new()), total_envs: AtomicUsize::new(0) }
     }
 
     /// The caps.
@@ -223,7 +218,8 @@ impl Sessions {
             .values()
             .filter(|s| {
                 s.busy.load(Ordering::SeqCst) == 0
-                    && now.duration_since(*s.last_used.lock().unwrap_or_else(|e| e.into_inner())) > self.limits.idle_timeout
+                    && now.duration_since(*s.last_used.lock().unwrap_or_else(|e| e.into_inner()))
+                        > self.limits.idle_timeout
             })
             .map(|s| s.id.clone())
             .collect();

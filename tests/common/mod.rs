@@ -56,7 +56,5 @@ pub fn box_pile_xml(n: usize, size_elem: &str) -> String {
             r#"<body pos="{x} 0 {z}"><freejoint/><geom type="box" size="0.02 0.02 0.02" mass="0.1"/></body>"#
         ));
     }
-    format!(
-        r#"<mujoco>{size_elem}<worldbody><geom type="plane" size="2 2 0.1"/>{bodies}</worldbody></mujoco>"#
-    )
+    format!(r#"<mujoco>{size_elem}<worldbody><geom type="plane" size="2 2 0.1"/>{bodies}</worldbody></mujoco>"#)
 }

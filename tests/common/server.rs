@@ -83,13 +83,23 @@ pub async fn create(
     .map(|r| r.into_inner())
 }
 
-pub async fn reset(c: &mut FerroGymClient<Channel>, id: &str, seed: Option<u64>) -> Result<pb::StepResult, tonic::Status> {
+pub async fn reset(
+    c: &mut FerroGymClient<Channel>,
+    id: &str,
+    seed: Option<u64>,
+) -> Result<pb::StepResult, tonic::Status> {
     c.reset(pb::ResetRequest { session_id: id.into(), env_ids: vec![], seed, seeds: vec![] })
         .await
         .map(|r| r.into_inner().result.unwrap())
 }
 
-pub async fn step(c: &mut FerroGymClient<Channel>, id: &str, rows: u32, a: u32, actions: &[f32]) -> Result<pb::StepResult, tonic::Status> {
+pub async fn step(
+    c: &mut FerroGymClient<Channel>,
+    id: &str,
+    rows: u32,
+    a: u32,
+    actions: &[f32],
+) -> Result<pb::StepResult, tonic::Status> {
     c.step(pb::StepRequest {
         session_id: id.into(),
         actions: Some(f32_tensor(vec![rows, a], actions)),

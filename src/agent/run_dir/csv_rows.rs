@@ -101,18 +101,27 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let run = RunDir::new(dir.path());
         run.append_episodes(&[]).unwrap();
-        assert_eq!(std::fs::read_to_string(dir.path().join("episodes.csv")).unwrap(), "global_step,env,episode_return,length\n");
-        run.append_episodes(&[EpisodeRow { global_step: 500, env: 3, episode_return: 12.345678, length: 500 }]).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(dir.path().join("episodes.csv")).unwrap(),
+            "global_step,env,episode_return,length\n"
+        );
+        run.append_episodes(&[EpisodeRow { global_step: 500, env: 3, episode_return: 12.345678, length: 500 }])
+            .unwrap();
         assert_eq!(
             std::fs::read_to_string(dir.path().join("episodes.csv")).unwrap(),
             "global_step,env,episode_return,length\n500,3,12.3457,500\n"
         );
         // As the hand-written CSV of earlier versions had it.
-        std::fs::write(dir.path().join("episodes.csv"), "global_step,env,episode_return,length\n40,0,-3.5000,20\n80,1,NaN,20\n").unwrap();
+        std::fs::write(
+            dir.path().join("episodes.csv"),
+            "global_step,env,episode_return,length\n40,0,-3.5000,20\n80,1,NaN,20\n",
+        )
+        .unwrap();
         let eps = run.read_episodes().unwrap();
         assert_eq!(eps[0], EpisodeRow { global_step: 40, env: 0, episode_return: -3.5, length: 20 });
         assert!(eps[1].episode_return.is_nan());
-        std::fs::write(dir.path().join("episodes.csv"), "global_step,env,episode_return,length\n40,zero,1.0,2\n").unwrap();
+        std::fs::write(dir.path().join("episodes.csv"), "global_step,env,episode_return,length\n40,zero,1.0,2\n")
+            .unwrap();
         let err = run.read_episodes().unwrap_err().to_string();
         assert!(err.contains("episodes.csv"), "{err}");
     }

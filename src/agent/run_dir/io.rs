@@ -32,6 +32,7 @@ pub(super) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
 
 /// Reads a JSON file into `T`.
 pub(super) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::InvalidArgument(format!("reading {}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::InvalidArgument(format!("reading {}: {e}", path.display())))?;
     serde_json::from_str(&text).map_err(|e| Error::InvalidArgument(format!("parsing {}: {e}", path.display())))
 }

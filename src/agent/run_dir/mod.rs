@@ -23,12 +23,12 @@ mod records;
 
 use std::path::{Path, PathBuf};
 
+use crate::{Error, Result};
 use csv_rows::{append_rows, keep_rows_upto, read_rows};
 use io::{io_at, read_json, write_json};
 #[cfg(feature = "torch")]
 pub use records::PolicyFile;
 pub use records::{CheckpointState, EpisodeRow, IterationMetrics, ReachedTarget, RunInfo, Summary, TimeSplit};
-use crate::{Error, Result};
 
 /// A run folder (its path; nothing is read or written until asked).
 #[derive(Clone, Debug)]
@@ -86,7 +86,10 @@ impl RunDir {
     /// [`Error::InvalidArgument`] when the folder has no readable run.json.
     pub fn read_info(&self) -> Result<RunInfo> {
         read_json(&self.file("run.json")).map_err(|e| {
-            Error::InvalidArgument(format!("{} is not a training run folder (no readable run.json): {e}", self.path.display()))
+            Error::InvalidArgument(format!(
+                "{} is not a training run folder (no readable run.json): {e}",
+                self.path.display()
+            ))
         })
     }
 
@@ -260,8 +263,16 @@ mod tests {
             optimal_episode_return: None,
             version: "0".into(),
         };
-        let last = IterationMetrics { global_step: 100, time_s: 2.0, sim_s: 1.0, act_s: 0.5, learn_s: 0.25, ..Default::default() };
-        run.write_summary(&Summary::new(&info, &last, Some(5.0), Some(ReachedTarget { global_step: 50, wall_s: 1.0 }))).unwrap();
+        let last = IterationMetrics {
+            global_step: 100,
+            time_s: 2.0,
+            sim_s: 1.0,
+            act_s: 0.5,
+            learn_s: 0.25,
+            ..Default::default()
+        };
+        run.write_summary(&Summary::new(&info, &last, Some(5.0), Some(ReachedTarget { global_step: 50, wall_s: 1.0 })))
+            .unwrap();
         let text = std::fs::read_to_string(dir.path().join("summary.json")).unwrap();
         let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
         assert_eq!(doc["time_split_s"]["other"], 0.25);

@@ -204,7 +204,12 @@ pub struct ReachedTarget {
 
 impl Summary {
     /// The summary of a run whose last rollout reported `last`.
-    pub fn new(info: &RunInfo, last: &IterationMetrics, target_return: Option<f64>, reached: Option<ReachedTarget>) -> Summary {
+    pub fn new(
+        info: &RunInfo,
+        last: &IterationMetrics,
+        target_return: Option<f64>,
+        reached: Option<ReachedTarget>,
+    ) -> Summary {
         Summary {
             env: info.env.clone(),
             algo: info.train.algo,

@@ -56,7 +56,9 @@ fn parse_table(text: &str, what: &str) -> Result<Vec<Vec<f64>>> {
         .filter(|l| !l.trim().is_empty())
         .map(|l| {
             l.split_whitespace()
-                .map(|v| v.parse::<f64>().map_err(|e| Error::InvalidArgument(format!("{what}: {v:?} is not a number ({e})"))))
+                .map(|v| {
+                    v.parse::<f64>().map_err(|e| Error::InvalidArgument(format!("{what}: {v:?} is not a number ({e})")))
+                })
                 .collect()
         })
         .collect()
@@ -113,7 +115,12 @@ impl CoilArray {
 
     /// The field (T) at `p` with the force (N) and torque (N·m) on a magnet of moment `m`
     /// there, each dipole's moment computed once.
-    pub fn field_and_wrench(&self, p: &Vector3<f64>, m: &Vector3<f64>, currents: &Currents) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    pub fn field_and_wrench(
+        &self,
+        p: &Vector3<f64>,
+        m: &Vector3<f64>,
+        currents: &Currents,
+    ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
         let (mut b, mut g) = (Vector3::zeros(), Matrix3::zeros());
         for (j, r0) in self.positions.iter().enumerate() {
             let (r, mj) = (p - r0, self.moment(j, currents));

@@ -38,7 +38,12 @@ impl TrackingMetrics {
     pub fn new(spec: &EnvSpec, num_envs: usize) -> TrackingMetrics {
         let names = ["motion_id", "translational_error_mm", "orientational_error_rad", "x_cm", "y_cm"];
         let idx = names.map(|n| spec.info_index(n).unwrap_or_else(|| panic!("capsule-track reports {n}")));
-        TrackingMetrics { idx, current: vec![None; num_envs], motions: Vec::new(), cells: vec![(0.0, 0); HEAT_NX * HEAT_NY] }
+        TrackingMetrics {
+            idx,
+            current: vec![None; num_envs],
+            motions: Vec::new(),
+            cells: vec![(0.0, 0); HEAT_NX * HEAT_NY],
+        }
     }
 
     /// Mean (translational mm, orientational rad) error over the last `n` motions, and how many
@@ -55,7 +60,20 @@ impl TrackingMetrics {
         let means: Vec<f64> = self.cells.iter().map(|&(s, n)| if n > 0 { s / n as f64 } else { f64::NAN }).collect();
         let lo = means.iter().copied().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
         let hi = means.iter().copied().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
-        means.iter().map(|v| if v.is_finite() { if hi > lo { (v - lo) / (hi - lo) } else { 1.0 } } else { f64::NAN }).collect()
+        means
+            .iter()
+            .map(|v| {
+                if v.is_finite() {
+                    if hi > lo {
+                        (v - lo) / (hi - lo)
+                    } else {
+                        1.0
+                    }
+                } else {
+                    f64::NAN
+                }
+            })
+            .collect()
     }
 
     fn close_motion(&mut self, env: usize) {

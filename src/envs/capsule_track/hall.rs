@@ -66,7 +66,12 @@ pub struct PoseEstimate {
 
 impl Default for PoseEstimate {
     fn default() -> Self {
-        PoseEstimate { position: Vector3::zeros(), axis: Vector3::x(), velocity: Vector3::zeros(), angular_velocity: Vector3::zeros() }
+        PoseEstimate {
+            position: Vector3::zeros(),
+            axis: Vector3::x(),
+            velocity: Vector3::zeros(),
+            angular_velocity: Vector3::zeros(),
+        }
     }
 }
 
@@ -103,7 +108,14 @@ impl HallArray {
     }
 
     /// Simulated readings (T) for a magnet of moment `m` at `p` and the coils at `currents`.
-    pub fn read(&self, coils: &CoilArray, currents: &Currents, p: &Vector3<f64>, m: &Vector3<f64>, rng: &mut impl Rng) -> Readings {
+    pub fn read(
+        &self,
+        coils: &CoilArray,
+        currents: &Currents,
+        p: &Vector3<f64>,
+        m: &Vector3<f64>,
+        rng: &mut impl Rng,
+    ) -> Readings {
         let mut readings = [Vector3::zeros(); N_SENSORS];
         for (reading, s) in readings.iter_mut().zip(&self.sensors) {
             *reading = coils.field(s, currents) + dipole_field(&(s - p), m);

@@ -41,7 +41,11 @@ pub fn spec(max_current_a: f64, control_hz: f64, substeps: u32, max_steps: u32) 
     let observation = TensorSpec::from_fields(
         "observation",
         vec![
-            ("position".into(), "capsule position (cm): x, y from the workspace centre, z above its plane".into(), pos_b.clone()),
+            (
+                "position".into(),
+                "capsule position (cm): x, y from the workspace centre, z above its plane".into(),
+                pos_b.clone(),
+            ),
             ("axis".into(), "unit magnet axis (world)".into(), unit.clone()),
             ("velocity".into(), "capsule velocity (cm/s)".into(), vec![inf; 3]),
             ("angular_velocity".into(), "capsule angular velocity (rad/s, world)".into(), vec![inf; 3]),
@@ -55,7 +59,11 @@ pub fn spec(max_current_a: f64, control_hz: f64, substeps: u32, max_steps: u32) 
     );
     let action = TensorSpec::from_fields(
         "action",
-        vec![("currents".into(), format!("commanded coil currents in [-1, 1] × {} A", max_current_a), vec![(-1.0, 1.0); N_COILS])],
+        vec![(
+            "currents".into(),
+            format!("commanded coil currents in [-1, 1] × {} A", max_current_a),
+            vec![(-1.0, 1.0); N_COILS],
+        )],
     );
     EnvSpec {
         id: "capsule-track".into(),

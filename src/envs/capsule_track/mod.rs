@@ -72,17 +72,19 @@ use std::sync::Arc;
 use nalgebra::{Vector2, Vector3};
 use rand::Rng;
 
+use super::evaluation::BASELINE;
 use super::{
     parse_config, run_controlled_substeps, run_substeps, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec,
     EpisodeClock, StepOutcome,
 };
-use super::evaluation::BASELINE;
 use crate::mujoco::Data;
 use crate::rng::EnvRng;
 use crate::{env_config, Error, Result};
 use coils::{CoilArray, Currents};
 use hall::{HallArray, PoseEstimate};
-use layout::{I_EORI, I_ETRANS, I_FIELD, I_FORCE, I_LOC, I_MOTION, I_ORI, I_POS, I_SPEED, I_STEP, I_TORQUE, I_VEL, I_X, I_Y};
+use layout::{
+    I_EORI, I_ETRANS, I_FIELD, I_FORCE, I_LOC, I_MOTION, I_ORI, I_POS, I_SPEED, I_STEP, I_TORQUE, I_VEL, I_X, I_Y,
+};
 use scene::{CapsuleBody, MagneticLoad};
 pub use scene::{CAPSULE_HALF_CYL_M, CAPSULE_MASS_KG, CAPSULE_RADIUS_M, PHYSICS_DT};
 use stomach::{Stomach, StomachName, WORKSPACE_HALF_M, WORKSPACE_Z_M};
@@ -92,7 +94,8 @@ use trajectory::{Motion, MotionLimits};
 /// Registry entry.
 pub const ENTRY: EnvEntry = EnvEntry {
     id: "capsule-track",
-    summary: "magnetic capsule endoscope steered by 9 coils over seeded stomach floors, tracking random poses (paper 000)",
+    summary:
+        "magnetic capsule endoscope steered by 9 coils over seeded stomach floors, tracking random poses (paper 000)",
     config_schema: CapsuleTrackConfig::schema,
     make: |ctx, config| Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config("capsule-track", config)?)?)),
     scenarios: &[BASELINE],
@@ -161,7 +164,10 @@ impl EnvConfig for CapsuleTrackConfig {
         self.stomach.at(self.box_position)?;
         let sub = 1.0 / (self.control_hz * PHYSICS_DT);
         if !(self.control_hz >= 1.0 && self.control_hz <= 20.0 && (sub - sub.round()).abs() < 1e-6) {
-            return Err(format!("control_hz must be in [1, 20] with 500/control_hz whole (5, 10, 20, …), got {}", self.control_hz));
+            return Err(format!(
+                "control_hz must be in [1, 20] with 500/control_hz whole (5, 10, 20, …), got {}",
+                self.control_hz
+            ));
         }
         let ranges = [
             ("max_current_a", self.max_current_a, 0.01, 50.0),
@@ -218,7 +224,10 @@ impl CapsuleTrackEnv {
     /// Invalid configs (checked by [`parse_config`]; here only the glass box position) and MuJoCo
     /// errors.
     pub fn new(ctx: &EnvContext, config: CapsuleTrackConfig) -> Result<Self> {
-        let id = config.stomach.at(config.box_position).map_err(|message| Error::InvalidConfig { env: "capsule-track".into(), message })?;
+        let id = config
+            .stomach
+            .at(config.box_position)
+            .map_err(|message| Error::InvalidConfig { env: "capsule-track".into(), message })?;
         let stomach = Arc::new(Stomach::generate(id));
         let model = scene::load_model(ctx, &stomach)?;
         let capsule = CapsuleBody::find(&model)?;
@@ -412,7 +421,8 @@ impl Env for CapsuleTrackEnv {
         self.data.reset();
         self.currents = Currents::zeros();
         let (centre, half) = self.stomach.region;
-        let xy = Vector2::new(centre[0] + rng.gen_range(-half[0]..=half[0]), centre[1] + rng.gen_range(-half[1]..=half[1]));
+        let xy =
+            Vector2::new(centre[0] + rng.gen_range(-half[0]..=half[0]), centre[1] + rng.gen_range(-half[1]..=half[1]));
         let yaw = rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI);
         self.place(Vector3::new(xy[0], xy[1], self.floor_z(&xy) + CAPSULE_RADIUS_M + 0.002), yaw);
         // Settle onto the floor with the coils off.
@@ -422,7 +432,10 @@ impl Env for CapsuleTrackEnv {
         if let Some(w) = run_substeps(&mut self.data, 150, |d| {
             cap.apply_wrench(d, coils, &zero, moment, drag);
         }) {
-            return Err(Error::Internal(format!("capsule-track: the capsule did not settle on {} ({w:?})", self.stomach.id.name())));
+            return Err(Error::Internal(format!(
+                "capsule-track: the capsule did not settle on {} ({w:?})",
+                self.stomach.id.name()
+            )));
         }
         self.data.xfrc_applied_mut().fill(0.0);
         let (p, w) = self.pose();

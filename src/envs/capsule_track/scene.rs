@@ -152,7 +152,14 @@ impl CapsuleBody {
     /// Writes the coils' wrench on a magnet of `moment` (A·m²) along the capsule axis plus the
     /// viscous drag (`drag`: N·s/m, N·m·s/rad) into the capsule's xfrc_applied, from the current
     /// pose and velocity; returns the magnetic part.
-    pub fn apply_wrench(self, d: &mut Data, coils: &CoilArray, currents: &Currents, moment: f64, drag: (f64, f64)) -> MagneticLoad {
+    pub fn apply_wrench(
+        self,
+        d: &mut Data,
+        coils: &CoilArray,
+        currents: &Currents,
+        moment: f64,
+        drag: (f64, f64),
+    ) -> MagneticLoad {
         let (p, axis) = self.pose(d);
         let (v, w) = self.velocity(d);
         let (field, force, torque) = coils.field_and_wrench(&p, &(axis * moment), currents);

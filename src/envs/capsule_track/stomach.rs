@@ -45,8 +45,24 @@ pub enum StomachName {
 
 /// Every accepted name, in order (the schema's choices).
 pub const STOMACH_NAMES: [&str; 18] = [
-    "train-0", "train-1", "train-2", "train-3", "train-4", "test-0", "test-1", "test-2", "test-3", "test-4", "test-5",
-    "test-6", "test-7", "test-8", "test-9", "test-10", "test-11", "glass-box",
+    "train-0",
+    "train-1",
+    "train-2",
+    "train-3",
+    "train-4",
+    "test-0",
+    "test-1",
+    "test-2",
+    "test-3",
+    "test-4",
+    "test-5",
+    "test-6",
+    "test-7",
+    "test-8",
+    "test-9",
+    "test-10",
+    "test-11",
+    "glass-box",
 ];
 
 impl StomachName {
@@ -59,7 +75,9 @@ impl StomachName {
         match self {
             StomachName::Train(k) => Ok(StomachId::Train(k)),
             StomachName::Test(k) => Ok(StomachId::Test(k)),
-            StomachName::GlassBox if (box_position as usize) < GLASS_BOX_POSITIONS_M.len() => Ok(StomachId::GlassBox(box_position)),
+            StomachName::GlassBox if (box_position as usize) < GLASS_BOX_POSITIONS_M.len() => {
+                Ok(StomachId::GlassBox(box_position))
+            }
             StomachName::GlassBox => Err(format!("box_position must be 0…5, got {box_position}")),
         }
     }
@@ -69,7 +87,9 @@ impl std::str::FromStr for StomachName {
     type Err = String;
 
     fn from_str(name: &str) -> Result<Self, String> {
-        let bad = || format!("stomach must be \"train-0\"…\"train-4\", \"test-0\"…\"test-11\" or \"glass-box\", got {name:?}");
+        let bad = || {
+            format!("stomach must be \"train-0\"…\"train-4\", \"test-0\"…\"test-11\" or \"glass-box\", got {name:?}")
+        };
         if name == "glass-box" {
             return Ok(StomachName::GlassBox);
         }
@@ -259,8 +279,10 @@ impl Stomach {
         if self.heights.is_empty() {
             return 0.0;
         }
-        let fx = ((x + self.half_m[0]) / (2.0 * self.half_m[0]) * (self.ncol - 1) as f64).clamp(0.0, (self.ncol - 1) as f64);
-        let fy = ((y + self.half_m[1]) / (2.0 * self.half_m[1]) * (self.nrow - 1) as f64).clamp(0.0, (self.nrow - 1) as f64);
+        let fx =
+            ((x + self.half_m[0]) / (2.0 * self.half_m[0]) * (self.ncol - 1) as f64).clamp(0.0, (self.ncol - 1) as f64);
+        let fy =
+            ((y + self.half_m[1]) / (2.0 * self.half_m[1]) * (self.nrow - 1) as f64).clamp(0.0, (self.nrow - 1) as f64);
         let (c0, r0) = (fx.floor() as usize, fy.floor() as usize);
         let (c1, r1) = ((c0 + 1).min(self.ncol - 1), (r0 + 1).min(self.nrow - 1));
         let (tx, ty) = (fx - c0 as f64, fy - r0 as f64);

@@ -77,9 +77,17 @@ impl Motion {
         let (centre, half) = l.region;
         let mut duration = rng.gen_range(l.min_s..=l.max_s);
         let s = l.max_speed_m_s;
-        let mut v = if l.kind.translates() { Vector2::new(rng.gen_range(-s..=s), rng.gen_range(-s..=s)) } else { Vector2::zeros() };
+        let mut v = if l.kind.translates() {
+            Vector2::new(rng.gen_range(-s..=s), rng.gen_range(-s..=s))
+        } else {
+            Vector2::zeros()
+        };
         let w = l.max_rate_rad_s;
-        let mut omega = if l.kind.rotates() { Vector2::new(rng.gen_range(-w..=w), rng.gen_range(-w..=w)) } else { Vector2::zeros() };
+        let mut omega = if l.kind.rotates() {
+            Vector2::new(rng.gen_range(-w..=w), rng.gen_range(-w..=w))
+        } else {
+            Vector2::zeros()
+        };
         // Stay inside the region: reverse a velocity component that would leave it soon, then
         // shorten the motion to the time it takes to reach the border.
         for k in 0..2 {

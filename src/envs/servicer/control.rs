@@ -123,7 +123,11 @@ impl Layout {
             ee: model.site("ee")?,
             joint_ranges,
         };
-        assert_eq!((layout.base_v, layout.arm_v, layout.target_v), (0, 6, SERVICER_DOF), "servicer dofs first, then the target");
+        assert_eq!(
+            (layout.base_v, layout.arm_v, layout.target_v),
+            (0, 6, SERVICER_DOF),
+            "servicer dofs first, then the target"
+        );
         Ok(layout)
     }
 
@@ -150,7 +154,10 @@ impl Layout {
     /// The points the collision check tests (m, world): the origins of link4–link7 and the
     /// end-effector; current after `kinematics` or `forward`.
     pub fn arm_points<'a>(&'a self, d: &'a Data) -> impl Iterator<Item = Vector3<f64>> + 'a {
-        self.arm_bodies.iter().map(|&b| Vector3::from(d.body_pos(b))).chain(std::iter::once(Vector3::from(d.site_pos(self.ee))))
+        self.arm_bodies
+            .iter()
+            .map(|&b| Vector3::from(d.body_pos(b)))
+            .chain(std::iter::once(Vector3::from(d.site_pos(self.ee))))
     }
 }
 
@@ -260,8 +267,10 @@ mod tests {
         let mut rng = seeded_rng(seed);
         let mut u = |s: f64| rng.gen_range(-s..=s);
         let rv = |u: &mut dyn FnMut(f64) -> f64, s: f64| Vector3::new(u(s), u(s), u(s));
-        let (base_quat, target_quat) = (UnitQuaternion::from_scaled_axis(rv(&mut u, 2.0)), UnitQuaternion::from_scaled_axis(rv(&mut u, 2.0)));
-        let (base_pos, base_vel, base_w, target_w) = (rv(&mut u, 5.0), rv(&mut u, 0.1), rv(&mut u, 0.05), rv(&mut u, 0.05));
+        let (base_quat, target_quat) =
+            (UnitQuaternion::from_scaled_axis(rv(&mut u, 2.0)), UnitQuaternion::from_scaled_axis(rv(&mut u, 2.0)));
+        let (base_pos, base_vel, base_w, target_w) =
+            (rv(&mut u, 5.0), rv(&mut u, 0.1), rv(&mut u, 0.05), rv(&mut u, 0.05));
         let q = d.qpos_mut();
         q[l.base_q..l.base_q + 3].copy_from_slice(base_pos.as_slice());
         q[l.base_q + 3..l.base_q + 7].copy_from_slice(&quat_to_mujoco(&base_quat));

@@ -66,8 +66,17 @@ impl Default for Episode {
     fn default() -> Episode {
         Episode {
             target_spin: Vector3::zeros(),
-            sync: BaseSync { l_hat: Vector3::z(), distance: NOMINAL_DISTANCE_M, sync_rate: 0.0, offset: Rotation3::identity() },
-            goal: Goal { grasp_t: Vector3::z() * TARGET_HALF_HEIGHT, normal_t: Vector3::z(), rot_t: Rotation3::identity() },
+            sync: BaseSync {
+                l_hat: Vector3::z(),
+                distance: NOMINAL_DISTANCE_M,
+                sync_rate: 0.0,
+                offset: Rotation3::identity(),
+            },
+            goal: Goal {
+                grasp_t: Vector3::z() * TARGET_HALF_HEIGHT,
+                normal_t: Vector3::z(),
+                rot_t: Rotation3::identity(),
+            },
             noise_offset: [0.0; OBS_SIZE],
         }
     }
@@ -86,7 +95,10 @@ impl Episode {
             Vector3::new(0.0, 0.0, uniform(rng, c.tumble_rate_max_deg_s) * DEG)
         };
         // The target starts at the origin with the identity attitude: body frame = world frame.
-        let l_hat = target_inertia(c.target_radius_m).component_mul(&target_spin).try_normalize(1e-12).unwrap_or_else(Vector3::z);
+        let l_hat = target_inertia(c.target_radius_m)
+            .component_mul(&target_spin)
+            .try_normalize(1e-12)
+            .unwrap_or_else(Vector3::z);
         // The face toward the servicer: the one whose normal points along L̂.
         let face = if l_hat.z >= 0.0 { 1.0 } else { -1.0 };
         let normal_t = Vector3::new(0.0, 0.0, face);
@@ -134,7 +146,13 @@ impl Episode {
 /// Draws the initial joint angles, each the nominal angle + U[−p, p] (`joint_perturbation_deg`)
 /// within its range, redrawn while `collides` finds the arm in collision (at most
 /// [`ARM_DRAWS`] draws; the last is kept). Leaves them in `d` with its poses current.
-pub(super) fn draw_arm(c: &ServicerConfig, rng: &mut EnvRng, d: &mut Data, l: &Layout, collides: impl Fn(&Data) -> bool) -> [f64; ARM_JOINTS] {
+pub(super) fn draw_arm(
+    c: &ServicerConfig,
+    rng: &mut EnvRng,
+    d: &mut Data,
+    l: &Layout,
+    collides: impl Fn(&Data) -> bool,
+) -> [f64; ARM_JOINTS] {
     let p = c.joint_perturbation_deg * DEG;
     let mut q0 = NOMINAL_Q;
     for _ in 0..ARM_DRAWS {
@@ -180,12 +198,20 @@ mod tests {
             // The bus x axis points at the target (−L̂), its frame right-handed and orthonormal.
             let m = s.offset.matrix();
             assert!((m.column(0) + s.l_hat).norm() < 1e-15);
-            assert!((m.transpose() * m - nalgebra::Matrix3::identity()).norm() < 1e-14 && (m.determinant() - 1.0).abs() < 1e-14);
+            assert!(
+                (m.transpose() * m - nalgebra::Matrix3::identity()).norm() < 1e-14
+                    && (m.determinant() - 1.0).abs() < 1e-14
+            );
             // The goal: tool x into the face toward the servicer, the grasp point on that face.
             let g = &e.goal;
             assert!(g.normal_t.dot(&s.l_hat) > 0.0);
-            assert!((g.rot_t.matrix().column(0) + g.normal_t).norm() < 1e-15 && (g.rot_t.matrix().determinant() - 1.0).abs() < 1e-15);
-            assert!(g.grasp_t.xy().norm() <= c.target_radius_m && (g.grasp_t.z.abs() - TARGET_HALF_HEIGHT).abs() < 1e-15);
+            assert!(
+                (g.rot_t.matrix().column(0) + g.normal_t).norm() < 1e-15
+                    && (g.rot_t.matrix().determinant() - 1.0).abs() < 1e-15
+            );
+            assert!(
+                g.grasp_t.xy().norm() <= c.target_radius_m && (g.grasp_t.z.abs() - TARGET_HALF_HEIGHT).abs() < 1e-15
+            );
             assert!((s.distance - NOMINAL_DISTANCE_M).abs() <= c.distance_offset_max_m);
             assert!(s.sync_rate.abs() <= 0.5 * DEG);
             assert!(e.noise_offset.iter().all(|&o| o == 0.0), "no nav_noise, no offsets");

@@ -51,12 +51,12 @@ use rand_distr::StandardNormal;
 use self::control::{Controller, Layout, TargetState, ARM_JOINTS, SERVICER_DOF};
 pub use self::control::{KD_ARM, KD_BASE, KP_ARM, KP_BASE};
 use self::episode::{draw_arm, Episode};
-use self::target::{arm_collides, load_model};
 pub use self::evaluation::{longest_stretch_s, SUCCESS_HOLD_S, TOLERANCES};
 pub use self::target::target_inertia;
+use self::target::{arm_collides, load_model};
 use super::{
-    parse_config, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec, EpisodeClock, InfoSpec,
-    StepOutcome, TensorSpec,
+    parse_config, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec, EpisodeClock, InfoSpec, StepOutcome,
+    TensorSpec,
 };
 use crate::mujoco::Data;
 use crate::physics::rotation::{rotation_from_mujoco, rotation_vector, vec3};
@@ -119,7 +119,10 @@ impl EnvConfig for ServicerConfig {
     fn validate(&self) -> std::result::Result<(), String> {
         let steps = self.agent_step_s / PHYSICS_DT;
         if !(self.agent_step_s > 0.0 && (steps - steps.round()).abs() < 1e-9 && steps.round() >= 1.0) {
-            return Err(format!("agent_step_s must be a positive multiple of {PHYSICS_DT} s, got {}", self.agent_step_s));
+            return Err(format!(
+                "agent_step_s must be a positive multiple of {PHYSICS_DT} s, got {}",
+                self.agent_step_s
+            ));
         }
         if !(self.episode_s >= self.agent_step_s && self.episode_s <= 1e5) {
             return Err(format!("episode_s must be in [agent_step_s, 1e5], got {}", self.episode_s));
@@ -247,12 +250,20 @@ impl ServicerEnv {
         let mut observation = TensorSpec::from_fields(
             "observation",
             vec![
-                ("joint_angles".into(), "arm joint angles (rad)".into(), layout.joint_ranges.iter().map(|(l, h)| (*l as f32, *h as f32)).collect()),
+                (
+                    "joint_angles".into(),
+                    "arm joint angles (rad)".into(),
+                    layout.joint_ranges.iter().map(|(l, h)| (*l as f32, *h as f32)).collect(),
+                ),
                 ("joint_rates".into(), "arm joint rates (rad/s)".into(), vec![inf; 7]),
                 ("position_error".into(), "goal − end-effector position, bus frame (m)".into(), vec![inf; 3]),
                 ("attitude_error".into(), "rotation vector of R_goal R_eeᵀ, bus frame (rad)".into(), vec![inf; 3]),
                 ("velocity_error".into(), "goal − end-effector velocity, bus frame (m/s)".into(), vec![inf; 3]),
-                ("angular_velocity_error".into(), "goal − end-effector angular velocity, bus frame (rad/s)".into(), vec![inf; 3]),
+                (
+                    "angular_velocity_error".into(),
+                    "goal − end-effector angular velocity, bus frame (rad/s)".into(),
+                    vec![inf; 3],
+                ),
             ],
         );
         if config.nav_noise > 0.0 {
@@ -262,7 +273,11 @@ impl ServicerEnv {
         }
         let action = TensorSpec::from_fields(
             "action",
-            vec![("joint_rate_setpoints".into(), format!("desired joint rates in [-1, 1] × {} rad/s", config.max_joint_rate_rad_s), vec![(-1.0, 1.0); 7])],
+            vec![(
+                "joint_rate_setpoints".into(),
+                format!("desired joint rates in [-1, 1] × {} rad/s", config.max_joint_rate_rad_s),
+                vec![(-1.0, 1.0); 7],
+            )],
         );
         EnvSpec {
             id: "servicer-sync".into(),
@@ -276,7 +291,11 @@ impl ServicerEnv {
                 InfoSpec::metric("attitude_error_deg", "deg", "end-effector attitude error angle"),
                 InfoSpec::metric("in_tolerance", "", "1 within {5 cm, 5 deg}, else 0"),
                 InfoSpec::metric("base_position_error_m", "m", "bus position error from its synchronised set-point"),
-                InfoSpec::metric("base_attitude_error_deg", "deg", "bus attitude error from its synchronised set-point"),
+                InfoSpec::metric(
+                    "base_attitude_error_deg",
+                    "deg",
+                    "bus attitude error from its synchronised set-point",
+                ),
                 InfoSpec::metric("potential", "", "U of eq. 6"),
             ],
             control_period_s: config.agent_step_s,
@@ -413,7 +432,8 @@ impl Env for ServicerEnv {
 
     fn step(&mut self, action: &[f32], rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<StepOutcome> {
         self.spec.action.check_input(action)?;
-        let rates: [f64; ARM_JOINTS] = std::array::from_fn(|i| f64::from(action[i].clamp(-1.0, 1.0)) * self.config.max_joint_rate_rad_s);
+        let rates: [f64; ARM_JOINTS] =
+            std::array::from_fn(|i| f64::from(action[i].clamp(-1.0, 1.0)) * self.config.max_joint_rate_rad_s);
         let mut unstable = None;
         for _ in 0..self.substeps {
             // Eq. 7 needs H and C·q̇ of the current state: computed inside the step, before the
@@ -447,11 +467,8 @@ impl Env for ServicerEnv {
         self.write_obs(&e, rng, obs);
         let time_up = self.clock.tick();
         let terminated = collided && self.config.terminate_on_collision;
-        let end = if terminated {
-            Some(EndReason::Terminated("collision"))
-        } else {
-            time_up.then_some(EndReason::TimeLimit)
-        };
+        let end =
+            if terminated { Some(EndReason::Terminated("collision")) } else { time_up.then_some(EndReason::TimeLimit) };
         Ok(StepOutcome {
             reward: info[I_POT] + info[I_TIME] + info[I_COLL],
             terminated,
