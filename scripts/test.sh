@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Every test: sets up what is missing, then runs the Rust tests (unit + integration, real
-# MuJoCo) and the Python tests (pytest, against the real binary).
+# Every test: sets up what is missing, checks formatting (cargo fmt) and lints (clippy, warnings
+# are errors), then runs the Rust tests (unit + integration, real MuJoCo) and the Python tests
+# (pytest, against the real binary).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -8,6 +9,12 @@ bash scripts/setup.sh
 # The trainer (cargo feature `torch`, on by default) links the venv's PyTorch: torch-sys asks the
 # venv's python where libtorch is; build.rs bakes that folder into the binary's rpath.
 export VIRTUAL_ENV="$ROOT/.venv" PATH="$ROOT/.venv/bin:$PATH" LIBTORCH_USE_PYTORCH=1
+if ! cargo fmt --version >/dev/null 2>&1 || ! cargo clippy --version >/dev/null 2>&1; then
+  echo "[test] error: cargo fmt and cargo clippy are needed (rustup component add rustfmt clippy)" >&2
+  exit 1
+fi
+cargo fmt --check
+cargo clippy --all-targets --quiet -- -D warnings
 cargo test --all-targets
 cargo build --quiet
 FERROGYM_BIN="$ROOT/target/debug/ferrogym" .venv/bin/python -m pytest -q -p no:cacheprovider tests/python clients/python/tests

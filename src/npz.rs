@@ -87,7 +87,7 @@ impl<W: Write + Seek> NpzWriter<W> {
             )));
         }
         let mut bytes = npy_header(T::DESCR, shape);
-        bytes.reserve(data.len() * std::mem::size_of::<T>());
+        bytes.reserve(std::mem::size_of_val(data));
         for v in data {
             v.put(&mut bytes);
         }

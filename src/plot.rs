@@ -135,6 +135,9 @@ pub fn histogram_png(
     Ok(())
 }
 
+/// A named line for [`lines_png`]: (x, y, ± band half-width) points.
+pub type NamedLine = (String, Vec<(f64, f64, f64)>);
+
 /// One line per series (x, y), optionally with a ±band (x, y, half-width) per series.
 ///
 /// # Errors
@@ -144,7 +147,7 @@ pub fn lines_png(
     title: &str,
     x_label: &str,
     y_label: &str,
-    series: &[(String, Vec<(f64, f64, f64)>)],
+    series: &[NamedLine],
     hline: Option<(f64, &str)>,
 ) -> Result<()> {
     register_font()?;
@@ -243,11 +246,11 @@ pub fn heatmap_png(
             Rectangle::new([(x0, y0), (x0 + dx, y0 + dy)], colour(values[r * nx + c]).filled())
         }))
         .map_err(plot_err)?;
-    let steps = 50;
-    let h = 520 / steps as i32;
+    let steps: i32 = 50;
+    let h = 520 / steps;
     for k in 0..steps {
-        let v = 1.0 - k as f64 / (steps - 1) as f64;
-        let y = 50 + k as i32 * h;
+        let v = 1.0 - f64::from(k) / f64::from(steps - 1);
+        let y = 50 + k * h;
         bar.draw(&Rectangle::new([(20, y), (50, y + h)], colour(v).filled())).map_err(plot_err)?;
     }
     for (v, y) in [(1.0, 50), (0.5, 50 + 260), (0.0, 50 + 520)] {

@@ -60,9 +60,9 @@ fn async_send_recv_matches_sync_per_env() {
     let mut want = vec![Vec::new(); n];
     for t in 0..steps {
         let out = sync.step(&actions(n, a, t)).unwrap();
-        for i in 0..n {
-            want[i].extend_from_slice(&out.obs[i * o..(i + 1) * o]);
-            want[i].push(out.reward[i]);
+        for (i, w) in want.iter_mut().enumerate() {
+            w.extend_from_slice(&out.obs[i * o..(i + 1) * o]);
+            w.push(out.reward[i]);
         }
     }
     let mut asyn = batch("mjcf", config, n, 2, AutoresetMode::NextStep);

@@ -39,10 +39,10 @@ fn mean_initial_poses_reproduce_table_2() {
     }
     let mut e = env(PandaReachConfig { task: Task::Task1, init_variance_rad2: Some(0.0), ..Default::default() });
     reset(&mut e, 0);
-    assert_eq!(&e.data().qpos()[..], &TASK1_Q_MEAN[..]);
+    assert_eq!(e.data().qpos(), &TASK1_Q_MEAN[..]);
     let mut e = env(PandaReachConfig { task: Task::Task2, init_variance_rad2: Some(0.0), ..Default::default() });
     reset(&mut e, 0);
-    assert_eq!(&e.data().qpos()[..], &TASK23_Q_MEAN[..]);
+    assert_eq!(e.data().qpos(), &TASK23_Q_MEAN[..]);
     assert_eq!(e.goal(), [0.40, 0.40, 0.0]);
 }
 
@@ -76,8 +76,8 @@ fn gravity_compensation_equals_mujocos_bias_at_rest() {
         let _ = d.forward();
         let mut g = [0.0; 7];
         gc.compute(&d, &mut g);
-        for i in 0..7 {
-            assert!((g[i] - d.qfrc_bias()[i]).abs() < 1e-9, "joint {i}: {} vs RNE {}", g[i], d.qfrc_bias()[i]);
+        for (i, (gi, bias)) in g.iter().zip(d.qfrc_bias()).enumerate() {
+            assert!((gi - bias).abs() < 1e-9, "joint {i}: {gi} vs RNE {bias}");
         }
         max_shoulder = max_shoulder.max(g[1].abs());
     }

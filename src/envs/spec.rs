@@ -32,9 +32,13 @@ pub struct TensorSpec {
     pub fields: Vec<FieldSpec>,
 }
 
+/// One named part of a flat tensor as [`TensorSpec::from_fields`] takes it: name, doc, and the
+/// (low, high) bounds of each of its elements.
+pub type FieldParts = (String, String, Vec<(f32, f32)>);
+
 impl TensorSpec {
     /// Builds a flat tensor spec from its parts: each part has a name, doc and per-element bounds.
-    pub fn from_fields(name: &str, parts: Vec<(String, String, Vec<(f32, f32)>)>) -> TensorSpec {
+    pub fn from_fields(name: &str, parts: Vec<FieldParts>) -> TensorSpec {
         let mut low = Vec::new();
         let mut high = Vec::new();
         let mut fields = Vec::new();
