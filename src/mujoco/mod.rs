@@ -14,6 +14,7 @@
 mod data;
 mod error;
 mod ids;
+mod load;
 mod model;
 mod sys;
 
@@ -24,7 +25,8 @@ use std::sync::OnceLock;
 pub use data::{Contact, Data};
 pub use error::MjError;
 pub use ids::{ActuatorId, BodyId, GeomId, JointId, ObjKind, SensorId, SiteId};
-pub use model::{JointKind, LoadOptions, Model, ModelCounts};
+pub use load::LoadOptions;
+pub use model::{JointKind, Model, ModelCounts};
 
 /// The MuJoCo version of the headers the crate was built with (`mjVERSION_HEADER`, e.g. 222).
 pub const HEADER_VERSION: i32 = sys::mjVERSION_HEADER as i32;
