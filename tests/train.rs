@@ -95,6 +95,13 @@ fn a_run_writes_metrics_checkpoints_and_a_policy_and_resumes_where_it_stopped() 
     let m = rows(&run.join("metrics.csv"));
     let its: Vec<u64> = m.iter().map(|row| row[0].parse().unwrap()).collect();
     assert_eq!(its, vec![1, 2, 3, 4, 5]);
+    let event_files: Vec<_> = std::fs::read_dir(&run)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.starts_with("events.out.tfevents.") && n.ends_with(".ferrogym"))
+        .collect();
+    assert_eq!(event_files.len(), 1, "one TensorBoard event file, continued by the resume: {event_files:?}");
     let steps: Vec<u64> = rows(&run.join("episodes.csv")).iter().map(|row| row[0].parse().unwrap()).collect();
     assert!(steps.windows(2).all(|w| w[0] <= w[1]), "episodes.csv is in step order");
 

@@ -9,7 +9,7 @@ use super::io::{io_at, write_atomic};
 use crate::{Error, Result};
 
 /// The CSV header of rows of type `T`: its serde field names.
-fn header<T: Serialize + Default>() -> Result<csv::StringRecord> {
+pub(super) fn header<T: Serialize + Default>() -> Result<csv::StringRecord> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.serialize(T::default()).map_err(|e| Error::Internal(format!("CSV header: {e}")))?;
     let bytes = w.into_inner().map_err(|e| Error::Internal(format!("CSV header: {e}")))?;

@@ -4,22 +4,27 @@
 //! |---|---|---|
 //! | run.json | at the start (and by a resume that extends the run) | [`RunInfo`]: env, env config, trainer config, seed, network shape |
 //! | metrics.csv | after each rollout | one [`IterationMetrics`] row per rollout |
+//! | events.out.tfevents.*.ferrogym | after each rollout | the same rows for TensorBoard: every column a scalar `train/<column>` at step `global_step` |
 //! | episodes.csv | after each rollout | one [`EpisodeRow`] per finished episode |
 //! | checkpoint.json + weights-NNNNNN.safetensors | every `checkpoint_every` rollouts | [`CheckpointState`] and the latest weights |
 //! | summary.json | at the end | [`Summary`]: time split, steps/s, when a target return was reached |
 //! | policy.json + policy.safetensors | at the end | [`PolicyFile`]: the final policy |
 //!
 //! (learning_curve.png is drawn by the command line from episodes.csv.) Every file but the CSVs
-//! is replaced atomically; the CSVs are appended to, and a resume first drops the rows written
-//! after the checkpoint it restarts from. The CSVs are read and written with the `csv` crate
-//! from the row structs, so their headers are the structs' field names.
+//! and the event file is replaced atomically; those are appended to, and a resume first drops
+//! the rows and events written after the checkpoint it restarts from, then continues them. The
+//! CSVs are read and written with the `csv` crate from the row structs, so their headers are the
+//! structs' field names.
 //!
 //! records.rs holds the files' contents (serde structs), csv_rows.rs the CSV reading and
-//! writing, io.rs atomic replacement and JSON.
+//! writing, tensorboard.rs the event file (tfrecord.rs its framing), io.rs atomic replacement and
+//! JSON.
 
 mod csv_rows;
 mod io;
 mod records;
+mod tensorboard;
+mod tfrecord;
 
 use std::path::{Path, PathBuf};
 
@@ -110,7 +115,8 @@ impl RunDir {
     }
 
     /// Reads the checkpoint a resume starts from and drops the metrics.csv and episodes.csv
-    /// rows written after it (so the resumed run does not repeat them).
+    /// rows and the TensorBoard events written after it (so the resumed run does not repeat
+    /// them).
     ///
     /// # Errors
     /// Missing or malformed checkpoint or CSV files; I/O errors.
@@ -118,15 +124,18 @@ impl RunDir {
         let state = self.read_checkpoint()?;
         keep_rows_upto(&self.file("metrics.csv"), state.iteration)?;
         keep_rows_upto(&self.file("episodes.csv"), state.global_step)?;
+        tensorboard::keep_events_upto(&self.path, state.global_step)?;
         Ok(state)
     }
 
-    /// Appends one row to metrics.csv (created with its header when new).
+    /// Appends one row to metrics.csv (created with its header when new) and its scalars to the
+    /// TensorBoard event file (created when the folder has none).
     ///
     /// # Errors
     /// I/O errors.
     pub fn append_metrics(&self, row: &IterationMetrics) -> Result<()> {
-        append_rows(&self.file("metrics.csv"), std::slice::from_ref(row))
+        append_rows(&self.file("metrics.csv"), std::slice::from_ref(row))?;
+        tensorboard::append_metrics(&self.path, row)
     }
 
     /// Appends rows to episodes.csv (created with its header when new, even without rows).

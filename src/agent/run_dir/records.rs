@@ -100,6 +100,32 @@ pub struct IterationMetrics {
     pub learn_s: f64,
 }
 
+impl IterationMetrics {
+    /// Every column but `global_step` (the x axis), in the CSV's order, by its column name: the
+    /// scalars of the run's TensorBoard event file.
+    pub fn scalars(&self) -> [(&'static str, f64); 17] {
+        [
+            ("iteration", self.iteration as f64),
+            ("time_s", self.time_s),
+            ("steps_per_s", self.steps_per_s),
+            ("episodes", self.episodes as f64),
+            ("mean_return", self.mean_return),
+            ("mean_length", self.mean_length),
+            ("learning_rate", self.learning_rate),
+            ("policy_loss", self.policy_loss),
+            ("value_loss", self.value_loss),
+            ("entropy", self.entropy),
+            ("approx_kl", self.approx_kl),
+            ("clip_fraction", self.clip_fraction),
+            ("explained_variance", self.explained_variance),
+            ("action_std", self.action_std),
+            ("sim_s", self.sim_s),
+            ("act_s", self.act_s),
+            ("learn_s", self.learn_s),
+        ]
+    }
+}
+
 /// One finished training episode: one row of episodes.csv.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeRow {
