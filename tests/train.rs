@@ -227,3 +227,48 @@ fn trainer_and_env_configs_come_from_files_with_hp_and_set_on_top() {
     let old = ferrogym(&["train", "panda-reach", "--config", t, "--out", tmp.path().join("old").to_str().unwrap()]);
     assert!(!old.status.success() && String::from_utf8_lossy(&old.stderr).contains("--config"));
 }
+
+#[test]
+fn a_preset_is_the_first_layer_under_train_config_hp_and_the_shortcuts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    let r = run.to_str().unwrap();
+    let unknown = ferrogym(&["train", "panda-reach", "--preset", "nope", "--out", r]);
+    let err = String::from_utf8_lossy(&unknown.stderr);
+    assert!(!unknown.status.success(), "{err}");
+    for name in ["nope", "001-thesis", "002-ppo2-gc", "002-ppo2-nogc"] {
+        assert!(err.contains(name), "{err}");
+    }
+    let file = tmp.path().join("over.toml");
+    std::fs::write(&file, "ent_coef = 0.5\nvf_coef = 2.0\n").unwrap();
+    ok(&[
+        "train",
+        "panda-reach",
+        "--preset",
+        "002-ppo2-nogc",
+        "--train-config",
+        file.to_str().unwrap(),
+        "--hp",
+        "vf_coef=3.0",
+        "--hp",
+        "n_steps=8",
+        "--num-envs",
+        "2",
+        "--total-steps",
+        "16",
+        "--set",
+        "max_episode_steps=20",
+        "--quiet",
+        "--out",
+        r,
+    ]);
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
+    let t = &info["train"];
+    assert_eq!((t["learning_rate"].as_f64(), t["norm_obs"].as_bool()), (Some(7.2e-4), Some(false)), "the preset");
+    assert_eq!((t["update_epochs"].as_u64(), t["num_minibatches"].as_u64()), (Some(4), Some(4)), "the preset");
+    assert_eq!(t["ent_coef"], 0.5, "the file over the preset");
+    assert_eq!(t["vf_coef"], 3.0, "--hp over the file");
+    assert_eq!((t["n_steps"].as_u64(), t["num_envs"].as_u64()), (Some(8), Some(2)), "--hp and --num-envs");
+    assert_eq!(rows(&run.join("metrics.csv")).len(), 1);
+}

@@ -2,10 +2,11 @@
 //!
 //! Plain Rust:
 //! - [`config`]: hyperparameters (TOML), documented defaults per algorithm; `--hp` overrides.
+//! - [`presets`]: named trainer configs shipped in presets/ (`--preset`), with their sources.
 //! - [`gae`], [`normalize`]: advantage estimation and running normalisation.
 //! - [`timings`]: where a run's wall time goes (simulation, acting, learning, other).
-//! - [`run_dir`]: a run folder and all its files (run.json, metrics.csv, episodes.csv,
-//!   checkpoint, summary, policy files).
+//! - [`run_dir`]: a run folder and all its files (run.json, metrics.csv, episodes.csv, the
+//!   TensorBoard event file, checkpoint, summary, policy files).
 //! - [`report`]: learning curves over sessions (mean ± std), cumulative regret.
 //!
 //! On libtorch (feature `torch`):
@@ -29,6 +30,7 @@ pub mod net;
 pub mod normalize;
 #[cfg(feature = "torch")]
 pub mod policy;
+pub mod presets;
 pub mod report;
 #[cfg(feature = "torch")]
 pub mod rollout;

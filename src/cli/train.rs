@@ -1,14 +1,16 @@
-//! `ferrogym train`: PPO or A2C on the in-process batch engine, with a progress bar, metrics.csv,
-//! learning curves, atomic checkpoints (`--resume`), and `--sessions K` seeds with mean ± std and
-//! cumulative regret. The run folder's files are ferrogym::agent::run_dir's; the figures are
+//! `ferrogym train`: PPO or A2C on the in-process batch engine, with named presets, a progress
+//! bar, metrics.csv (and its TensorBoard event file), learning curves, atomic checkpoints
+//! (`--resume`), and `--sessions K` seeds with mean ± std and cumulative regret. The run folder's files are ferrogym::agent::run_dir's; the figures are
 //! cli/curves.rs's.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use clap::builder::{PossibleValue, PossibleValuesParser};
 use clap::{Args, ValueEnum};
 use ferrogym::agent::config::set_field;
 use ferrogym::agent::net::NetSpec;
+use ferrogym::agent::presets::{self, PRESETS};
 use ferrogym::agent::run_dir::{IterationMetrics, ReachedTarget, Summary};
 use ferrogym::agent::trainer::Trainer;
 use ferrogym::agent::{Algo, RunDir, RunInfo, TrainConfig};
@@ -36,8 +38,13 @@ pub struct TrainArgs {
     /// Learning rule (the trainer config's `algo` field wins when it sets one).
     #[arg(long, value_enum, default_value_t = AlgoArg::Ppo)]
     pub algo: AlgoArg,
-    /// Trainer config file (TOML) over the algorithm's defaults; see src/agent/config.rs or the
-    /// README for every field.
+    /// A named trainer config shipped in the repository's presets/ folder (its file says where
+    /// every number comes from), applied first: --train-config and --hp override its fields.
+    /// `--help` describes each; an unknown name (e.g. `list`) fails listing their names.
+    #[arg(long, value_name = "NAME", value_parser = preset_names())]
+    pub preset: Option<String>,
+    /// Trainer config file (TOML) over the algorithm's defaults and the preset; see
+    /// src/agent/config.rs or the README for every field.
     #[arg(long, value_name = "FILE")]
     pub train_config: Option<PathBuf>,
     /// A trainer config field as KEY=VALUE (VALUE a TOML value, else taken as a string), applied
@@ -82,20 +89,27 @@ pub struct TrainArgs {
     pub quiet: bool,
 }
 
-/// The trainer config: the algorithm's defaults, the --train-config file's fields, each --hp,
-/// then the --total-steps and --num-envs shortcuts.
+/// The names --preset accepts, with their summaries for --help.
+fn preset_names() -> PossibleValuesParser {
+    PossibleValuesParser::new(PRESETS.iter().map(|p| PossibleValue::new(p.name).help(p.summary())))
+}
+
+/// The trainer config: the algorithm's defaults, the preset's fields, the --train-config file's
+/// fields, each --hp, then the --total-steps and --num-envs shortcuts (each layer replacing the
+/// values of the keys it names).
 fn train_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     let algo = match args.algo {
         AlgoArg::Ppo => Algo::Ppo,
         AlgoArg::A2c => Algo::A2c,
     };
-    let mut table = match &args.train_config {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            toml::from_str::<toml::Table>(&text).with_context(|| format!("parsing {} as TOML", p.display()))?
-        }
+    let mut table = match &args.preset {
+        Some(name) => presets::find(name)?.table()?,
         None => toml::Table::new(),
     };
+    if let Some(p) = &args.train_config {
+        let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+        table.extend(toml::from_str::<toml::Table>(&text).with_context(|| format!("parsing {} as TOML", p.display()))?);
+    }
     for kv in &args.hp {
         set_field(&mut table, kv).with_context(|| format!("--hp {kv}"))?;
     }
