@@ -1,7 +1,7 @@
 //! `ferrogym train`: PPO or A2C on the in-process batch engine, with named presets, a progress
 //! bar, metrics.csv (and its TensorBoard event file), learning curves, atomic checkpoints
-//! (`--resume`), and `--sessions K` seeds with mean ± std and cumulative regret. The run folder's files are ferrogym::agent::run_dir's; the figures are
-//! cli/curves.rs's.
+//! (`--resume`), and `--sessions K` seeds with mean ± std and cumulative regret. The run folder's
+//! files are ferrogym::agent::run_dir's; the figures are cli/curves.rs's.
 
 use std::path::{Path, PathBuf};
 
