@@ -31,6 +31,18 @@ impl NpyElement for u32 {
         out.extend_from_slice(&self.to_le_bytes());
     }
 }
+impl NpyElement for u64 {
+    const DESCR: &'static str = "<u8";
+    fn put(self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+}
+impl NpyElement for u8 {
+    const DESCR: &'static str = "|u1";
+    fn put(self, out: &mut Vec<u8>) {
+        out.push(self);
+    }
+}
 impl NpyElement for bool {
     const DESCR: &'static str = "|b1";
     fn put(self, out: &mut Vec<u8>) {

@@ -498,3 +498,80 @@ async fn finals_are_empty_unless_a_row_has_one() {
         }
     }
 }
+
+type Client = ferrogym::proto::v1::ferro_gym_client::FerroGymClient<tonic::transport::Channel>;
+
+/// Steps `steps` times with fixed actions; every obs, reward and flag of every row, as bits.
+async fn snapshot_trace(c: &mut Client, id: &str, steps: usize) -> Vec<u32> {
+    let mut out = Vec::new();
+    for t in 0..steps {
+        let r = step(c, id, 2, 1, &[(t as f32 * 0.37).sin(), (t as f32 * 0.91).cos()]).await.unwrap();
+        out.extend(decode_f32(&r.obs).iter().chain(&decode_f32(&r.reward)).map(|v| v.to_bits()));
+        for flags in [&r.terminated, &r.truncated, &r.is_first] {
+            out.extend(flags.as_ref().unwrap().data.iter().map(|&b| u32::from(b)));
+        }
+    }
+    out
+}
+
+async fn set_state(c: &mut Client, id: &str, env_ids: Vec<u32>, snaps: Vec<Vec<u8>>) -> Result<pb::StepResult, tonic::Status> {
+    c.set_state(pb::SetStateRequest { session_id: id.into(), env_ids, snapshots: snaps })
+        .await
+        .map(|r| r.into_inner().result.unwrap())
+}
+
+#[tokio::test]
+async fn snapshots_restore_across_sessions_and_server_restarts_and_bad_ones_are_refused() {
+    let config = r#"{"max_episode_steps": 4}"#;
+    let mut server = ServerProcess::start(&[]);
+    let mut c = server.client().await;
+    let s1 = create(&mut c, "mjcf", 2, config, pb::AutoresetMode::NextStep).await.unwrap().session_id;
+    reset(&mut c, &s1, Some(3)).await.unwrap();
+    snapshot_trace(&mut c, &s1, 2).await;
+    let last = step(&mut c, &s1, 2, 1, &[0.5, -0.5]).await.unwrap();
+    let got = c.get_state(pb::GetStateRequest { session_id: s1.clone(), env_ids: vec![] }).await.unwrap().into_inner();
+    assert_eq!(got.env_ids, vec![0, 1]);
+    let one = c.get_state(pb::GetStateRequest { session_id: s1.clone(), env_ids: vec![1] }).await.unwrap().into_inner();
+    assert_eq!((one.env_ids, &one.snapshots[0]), (vec![1], &got.snapshots[1]));
+    // 6 steps from the snapshot cross an episode end (4-step episodes) and its autoreset.
+    let expected = snapshot_trace(&mut c, &s1, 6).await;
+    assert!(expected.len() > 12);
+
+    // Another session of the same env and config.
+    let s2 = create(&mut c, "mjcf", 2, config, pb::AutoresetMode::NextStep).await.unwrap().session_id;
+    let restored = set_state(&mut c, &s2, vec![], got.snapshots.clone()).await.unwrap();
+    assert_eq!(restored.env_ids, vec![0, 1]);
+    assert_eq!(decode_f32(&restored.obs), decode_f32(&last.obs), "SetState returns the saved rows");
+    assert_eq!(decode_f32(&restored.reward), decode_f32(&last.reward));
+    assert_eq!(snapshot_trace(&mut c, &s2, 6).await, expected, "another session continues bit for bit");
+
+    // Bad snapshots: INVALID_ARGUMENT with the reason; the session keeps serving, unchanged.
+    set_state(&mut c, &s2, vec![], got.snapshots.clone()).await.unwrap();
+    let mut truncated = got.snapshots.clone();
+    let half = truncated[1].len() / 2;
+    truncated[1].truncate(half);
+    let err = set_state(&mut c, &s2, vec![], truncated).await.unwrap_err();
+    assert_eq!(err.code(), Code::InvalidArgument);
+    assert!(err.message().contains("truncated"), "{}", err.message());
+    let err = set_state(&mut c, &s2, vec![0], got.snapshots.clone()).await.unwrap_err();
+    assert_eq!(err.code(), Code::InvalidArgument);
+    let mut nan = got.snapshots[0].clone();
+    let at = nan.windows(10).position(|w| w == b"\x06\0\0\0mujoco").unwrap() + 14;
+    nan[at..at + 8].copy_from_slice(&f64::NAN.to_le_bytes());
+    let err = set_state(&mut c, &s2, vec![0], vec![nan]).await.unwrap_err();
+    assert!(err.code() == Code::InvalidArgument && err.message().contains("NaN"), "{}", err.message());
+    let other = create(&mut c, "mjcf", 2, r#"{"max_episode_steps": 5}"#, pb::AutoresetMode::NextStep).await.unwrap();
+    let err = set_state(&mut c, &other.session_id, vec![], got.snapshots.clone()).await.unwrap_err();
+    assert!(err.code() == Code::InvalidArgument && err.message().contains("max_episode_steps"), "{}", err.message());
+    assert_eq!(snapshot_trace(&mut c, &s2, 6).await, expected, "refused restores changed nothing");
+
+    // A fresh server process: the snapshot carries everything.
+    drop(c);
+    let code = tokio::task::spawn_blocking(move || server.terminate()).await.unwrap();
+    assert_eq!(code, Some(0));
+    let server = ServerProcess::start(&[]);
+    let mut c = server.client().await;
+    let s3 = create(&mut c, "mjcf", 2, config, pb::AutoresetMode::NextStep).await.unwrap().session_id;
+    set_state(&mut c, &s3, vec![], got.snapshots.clone()).await.unwrap();
+    assert_eq!(snapshot_trace(&mut c, &s3, 6).await, expected, "restores after a server restart");
+}

@@ -13,10 +13,14 @@
 //! * **Seeding**: a reset with seed `s` seeds env i with `s + i`; [`Batch::reset_with_seeds`]
 //!   gives each env reset its own seed. Every env draws only from its own RNG and owns its own
 //!   MuJoCo state, so results are bit-identical whatever the worker count and the async order.
+//! * **Snapshots**: [`Batch::get_states`] / [`Batch::set_states`] save and restore envs (MuJoCo's
+//!   state, the env's own, the slot's counters, row and RNG position); a restored env continues
+//!   bit for bit (see `snapshot.rs`).
 
 mod output;
 mod pool;
 mod slot;
+mod snapshot;
 
 use serde::{Deserialize, Serialize};
 

@@ -33,11 +33,56 @@ pub struct RolloutArgs {
     /// Output archive (.npz).
     #[arg(long)]
     pub out: PathBuf,
+    /// Also store env snapshots (see the server's GetState): after the reset and after every
+    /// `--save-every` steps. When all snapshots have one length L (the usual case) they are
+    /// `states` (uint8, [S, N, L]); otherwise `states_flat` (uint8) with `states_offsets` (uint64,
+    /// S·N + 1: snapshot j of env i is flat[offsets[j·N + i]..offsets[j·N + i + 1]]). `state_steps`
+    /// (uint32, [S]) gives the steps taken before each.
+    #[arg(long)]
+    pub save_states: bool,
+    /// With --save-states: steps between snapshots (1: after every step).
+    #[arg(long, default_value_t = 1)]
+    pub save_every: usize,
+}
+
+/// The snapshots a rollout stores, and the step count each was taken after.
+#[derive(Default)]
+struct SavedStates {
+    steps: Vec<u32>,
+    snapshots: Vec<Vec<u8>>,
+}
+
+impl SavedStates {
+    fn take(&mut self, batch: &mut ferrogym::batch::Batch, step: usize) -> anyhow::Result<()> {
+        self.steps.push(step as u32);
+        self.snapshots.extend(batch.get_states(None)?);
+        Ok(())
+    }
+
+    fn write(&self, npz: &mut NpzWriter<impl std::io::Write + std::io::Seek>, n: usize) -> anyhow::Result<()> {
+        let s = self.steps.len();
+        npz.add("state_steps", &[s], &self.steps)?;
+        let len = self.snapshots[0].len();
+        let flat: Vec<u8> = self.snapshots.concat();
+        if self.snapshots.iter().all(|x| x.len() == len) {
+            npz.add("states", &[s, n, len], &flat)?;
+        } else {
+            let mut offsets = vec![0u64];
+            offsets.extend(self.snapshots.iter().scan(0u64, |at, x| {
+                *at += x.len() as u64;
+                Some(*at)
+            }));
+            npz.add("states_flat", &[flat.len()], &flat)?;
+            npz.add("states_offsets", &[offsets.len()], &offsets)?;
+        }
+        Ok(())
+    }
 }
 
 /// Runs the command.
 pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.steps >= 1, "--steps must be at least 1");
+    anyhow::ensure!(args.save_every >= 1, "--save-every must be at least 1");
     let mut env = args.env.resolve()?;
     if let (None, Some(PolicyChoice::Run(dir))) = (&env.run, &args.policy) {
         // `rollout ENV --policy RUN`: ENV must be the run's env; take the run's env config.
@@ -56,6 +101,10 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     let (mut has_final, mut final_obs) = (Vec::new(), Vec::new());
     let (mut ep_return, mut ep_length) = (Vec::new(), Vec::new());
     obs.extend_from_slice(&batch.reset(None, Some(args.seed))?.obs);
+    let mut states = SavedStates::default();
+    if args.save_states {
+        states.take(&mut batch, 0)?;
+    }
     let mut actor = make_actor(&choice, &spec, args.seed ^ 0x5EED_AC71_0000_0001)?;
     let bar = ProgressBar::new(t as u64).with_style(
         ProgressStyle::with_template("{spinner} rollout {bar:40} {pos}/{len} steps  {per_sec}  eta {eta}")
@@ -83,6 +132,9 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
                 batch.reset(Some(&done), None)?;
             }
         }
+        if args.save_states && (step + 1) % args.save_every == 0 {
+            states.take(&mut batch, step + 1)?;
+        }
         bar.inc(1);
     }
     bar.finish_and_clear();
@@ -101,6 +153,9 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     if args.autoreset == AutoresetMode::SameStep {
         npz.add("has_final", &[t, n], &has_final)?;
         npz.add("final_obs", &[t, n, o], &final_obs)?;
+    }
+    if args.save_states {
+        states.write(&mut npz, n)?;
     }
     npz.finish()?;
     let episodes = terminated.iter().zip(&truncated).filter(|(a, b)| **a || **b).count();

@@ -19,8 +19,8 @@ use std::sync::Arc;
 
 use super::evaluation::BASELINE;
 use super::{
-    parse_config, run_substeps, scale_action, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec, EpisodeClock,
-    InfoSpec, StepOutcome, TensorSpec,
+    parse_config, run_substeps, scale_action, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec, EnvState,
+    EpisodeClock, InfoSpec, SnapshotReader, SnapshotWriter, StepOutcome, TensorSpec,
 };
 use crate::mujoco::{BodyId, Data, Model};
 use crate::rng::EnvRng;
@@ -184,6 +184,27 @@ impl MjcfEnv {
 
     fn forward_x(&self) -> f64 {
         self.forward_body.map_or(0.0, |b| self.data.body_pos(b)[0])
+    }
+}
+
+impl EnvState for MjcfEnv {
+    fn config_json(&self) -> serde_json::Value {
+        serde_json::to_value(&self.config).expect("configs serialise")
+    }
+    fn physics_data_mut(&mut self) -> &mut Data {
+        &mut self.data
+    }
+    fn termination_reasons(&self) -> &'static [&'static str] {
+        &[]
+    }
+    /// The episode clock and the last observation (repeated on a blow-up).
+    fn save_state(&self, w: &mut SnapshotWriter) {
+        self.clock.save_state(w);
+        w.f32s(&self.last_obs);
+    }
+    fn restore_state(&mut self, r: &mut SnapshotReader<'_>) -> Result<()> {
+        self.clock.restore_state(r)?;
+        r.f32s_into("last observation", &mut self.last_obs)
     }
 }
 

@@ -13,10 +13,12 @@ pub mod mjcf;
 pub mod panda_reach;
 pub mod registry;
 pub mod servicer;
+pub mod snapshot;
 pub mod spec;
 
 pub use config::{parse_config, ConfigField, ConfigType, EnvConfig};
 pub use registry::{lookup, make, registry, EnvContext, EnvEntry};
+pub use snapshot::{EnvState, SnapshotReader, SnapshotWriter};
 pub use spec::{EnvSpec, FieldSpec, InfoSpec, TensorSpec};
 
 use std::sync::Arc;
@@ -73,7 +75,7 @@ impl StepOutcome {
 /// Buffers: `obs` has `spec().observation.size()` elements, `info` has `spec().info.len()`.
 /// `step` must be called after `reset`; after an outcome with `terminated` or `truncated`, call
 /// `reset` before stepping again (the batch engine's autoreset does this).
-pub trait Env: Send {
+pub trait Env: Send + EnvState {
     /// What this instance observes, accepts and reports.
     fn spec(&self) -> &EnvSpec;
 
@@ -125,6 +127,44 @@ impl EpisodeClock {
     /// Steps taken in this episode.
     pub fn steps(&self) -> u32 {
         self.steps
+    }
+    /// Writes the step count (the limit is config).
+    pub fn save_state(&self, w: &mut SnapshotWriter) {
+        w.u32(self.steps);
+    }
+    /// Reads the step count back.
+    ///
+    /// # Errors
+    /// A malformed snapshot, or a count past the limit.
+    pub fn restore_state(&mut self, r: &mut SnapshotReader<'_>) -> Result<()> {
+        let steps = r.u32("episode clock")?;
+        if steps > self.limit {
+            return Err(crate::Error::InvalidArgument(format!(
+                "bad snapshot: episode clock at step {steps}, past this env's limit {}",
+                self.limit
+            )));
+        }
+        self.steps = steps;
+        Ok(())
+    }
+}
+
+impl EndReason {
+    /// The reason [`EndReason::describe`] named, given the env's termination reasons.
+    ///
+    /// # Errors
+    /// [`crate::Error::InvalidArgument`] for a name this env does not produce.
+    pub fn from_description(name: &str, terminations: &[&'static str]) -> Result<EndReason> {
+        if name == "time_limit" {
+            return Ok(EndReason::TimeLimit);
+        }
+        if let Some(w) = name.strip_prefix("unstable:").and_then(|w| Warning::ALL.into_iter().find(|x| x.name() == w)) {
+            return Ok(EndReason::Unstable(w));
+        }
+        if let Some(t) = name.strip_prefix("terminated:").and_then(|t| terminations.iter().find(|x| **x == t)) {
+            return Ok(EndReason::Terminated(t));
+        }
+        Err(crate::Error::InvalidArgument(format!("bad snapshot: end reason {name:?} is not one this env gives")))
     }
 }
 

@@ -42,8 +42,8 @@ use rand_distr::StandardNormal;
 
 use super::evaluation::BASELINE;
 use super::{
-    parse_config, run_controlled_substeps, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec, EpisodeClock,
-    InfoSpec, StepOutcome, TensorSpec,
+    parse_config, run_controlled_substeps, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec, EnvState,
+    EpisodeClock, InfoSpec, SnapshotReader, SnapshotWriter, StepOutcome, TensorSpec,
 };
 use crate::control::GravityCompensation;
 use crate::mujoco::{BodyId, Data, JointId, Model};
@@ -373,6 +373,32 @@ impl PandaReachEnv {
         info[INFO_BONUS] = bonus as f32;
         info[INFO_DIST] = d as f32;
         info[INFO_TANH] + info[INFO_BONUS]
+    }
+}
+
+impl EnvState for PandaReachEnv {
+    fn config_json(&self) -> serde_json::Value {
+        serde_json::to_value(&self.config).expect("configs serialise")
+    }
+    fn physics_data_mut(&mut self) -> &mut Data {
+        &mut self.data
+    }
+    fn termination_reasons(&self) -> &'static [&'static str] {
+        &[]
+    }
+    /// The goal, the episode clock, the last observation and the last substep's torques.
+    fn save_state(&self, w: &mut SnapshotWriter) {
+        w.f64s(&self.goal);
+        self.clock.save_state(w);
+        w.f32s(&self.last_obs);
+        w.f64s(&self.torque);
+    }
+    fn restore_state(&mut self, r: &mut SnapshotReader<'_>) -> Result<()> {
+        self.goal = r.f64_array("goal")?;
+        self.clock.restore_state(r)?;
+        r.f32s_into("last observation", &mut self.last_obs)?;
+        self.torque = r.f64_array("torque")?;
+        Ok(())
     }
 }
 

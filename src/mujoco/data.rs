@@ -89,12 +89,12 @@ impl Data {
         data
     }
 
-    fn raw(&self) -> &sys::mjData {
+    pub(super) fn raw(&self) -> &sys::mjData {
         // SAFETY: `raw` is valid for the life of `self`.
         unsafe { self.raw.as_ref() }
     }
 
-    fn raw_mut(&mut self) -> &mut sys::mjData {
+    pub(super) fn raw_mut(&mut self) -> &mut sys::mjData {
         // SAFETY: `&mut self` is the only reference.
         unsafe { self.raw.as_mut() }
     }

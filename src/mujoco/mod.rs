@@ -5,6 +5,9 @@
 //! * [`Data`] — one `mjData`: owns its buffers, keeps its model alive, `Send` but not `Sync`.
 //!   [`Data::step`] reports the warnings MuJoCo raised during the step, so that an env notices
 //!   when MuJoCo silently reset a blown-up simulation (`mj_checkPos/Vel/Acc`).
+//! * [`PhysicsState`] — a copy of one [`Data`]'s integration state (time, qpos, qvel, act, the
+//!   warmstart, controls, applied forces, mocap poses, userdata): restoring it continues the run
+//!   bit for bit (MuJoCo 2.2.2 has no `mj_getState`).
 //! * [`init`] — called once before anything else (every constructor calls it too): checks the
 //!   library version against the headers and installs error and warning handlers.
 
@@ -16,6 +19,7 @@ mod error;
 mod ids;
 mod load;
 mod model;
+mod state;
 mod sys;
 
 use std::ffi::{c_char, CStr};
@@ -27,6 +31,7 @@ pub use error::MjError;
 pub use ids::{ActuatorId, BodyId, GeomId, JointId, ObjKind, SensorId, SiteId};
 pub use load::LoadOptions;
 pub use model::{JointKind, Model, ModelCounts};
+pub use state::PhysicsState;
 
 /// The MuJoCo version of the headers the crate was built with (`mjVERSION_HEADER`, e.g. 222).
 pub const HEADER_VERSION: i32 = sys::mjVERSION_HEADER as i32;

@@ -37,6 +37,7 @@ impl Service {
             "autoreset:next-step",
             "autoreset:same-step",
             "autoreset:disabled",
+            "snapshots",
         ]
         .iter()
         .map(|s| s.to_string())
@@ -211,6 +212,38 @@ impl FerroGym for Service {
             }
         });
         Ok(Response::new(Box::pin(tokio_stream::wrappers::ReceiverStream::new(rx))))
+    }
+
+    async fn get_state(&self, request: Request<pb::GetStateRequest>) -> Result<Response<pb::GetStateResponse>, Status> {
+        let req = request.into_inner();
+        let session = self.sessions.get(&req.session_id)?;
+        let resp = blocking(move || {
+            let _busy = session.enter();
+            let mut batch = session.batch.lock().unwrap_or_else(|e| e.into_inner());
+            let env_ids = ids(&req.env_ids);
+            let chosen = if env_ids.is_empty() { None } else { Some(&env_ids[..]) };
+            let snapshots = batch.get_states(chosen)?;
+            let env_ids = if req.env_ids.is_empty() { (0..session.num_envs as u32).collect() } else { req.env_ids };
+            Ok(pb::GetStateResponse { env_ids, snapshots })
+        })
+        .await?;
+        Ok(Response::new(resp))
+    }
+
+    async fn set_state(&self, request: Request<pb::SetStateRequest>) -> Result<Response<pb::SetStateResponse>, Status> {
+        let req = request.into_inner();
+        let session = self.sessions.get(&req.session_id)?;
+        let result = blocking(move || {
+            let _busy = session.enter();
+            let mut batch = session.batch.lock().unwrap_or_else(|e| e.into_inner());
+            let env_ids = ids(&req.env_ids);
+            let chosen = if env_ids.is_empty() { None } else { Some(&env_ids[..]) };
+            let snapshots: Vec<&[u8]> = req.snapshots.iter().map(|s| &s[..]).collect();
+            let out = batch.set_states(chosen, &snapshots)?;
+            Ok(step_result(out, &session.spec))
+        })
+        .await?;
+        Ok(Response::new(pb::SetStateResponse { result: Some(result) }))
     }
 
     async fn close_session(

@@ -102,6 +102,16 @@ impl HallArray {
         HallArray { sensors, noise_t, estimate: None }
     }
 
+    /// The estimator's state: the position the next fix starts from (for snapshots).
+    pub fn estimator_state(&self) -> Option<Vector3<f64>> {
+        self.estimate
+    }
+
+    /// Restores [`HallArray::estimator_state`].
+    pub fn set_estimator_state(&mut self, estimate: Option<Vector3<f64>>) {
+        self.estimate = estimate;
+    }
+
     /// Forgets the previous estimate (the next fix starts from `guess`).
     pub fn restart(&mut self, guess: Vector3<f64>) {
         self.estimate = Some(guess);

@@ -55,7 +55,7 @@
 //! | **Episode end** | truncation after episode_s (60 s = 300 steps at 5 Hz); terminated (`left_workspace`) if the capsule leaves the workspace by 2 cm or the floor; MuJoCo blow-ups truncate with `unstable:<warning>` |
 //!
 //! The desired motions are drawn in `trajectory.rs`, the scene (capsule body, floor geoms, model
-//! cache) is built in `scene.rs`.
+//! cache) is built in `scene.rs`; `snapshot.rs` holds the env's state in snapshots.
 //!
 //! Version history: v0 — first version.
 
@@ -64,6 +64,7 @@ pub mod evaluation;
 pub mod hall;
 mod layout;
 mod scene;
+mod snapshot;
 pub mod stomach;
 mod trajectory;
 

@@ -35,13 +35,14 @@
 //! Files: this one holds the config, the tracking errors (observation and reward) and the
 //! [`Env`] impl; `control.rs` the controller (gains, DoF layout, set-points, eq. 7);
 //! `episode.rs` the episode's randomisation and start state; `target.rs` the target's mass
-//! properties, scene and collision check.
+//! properties, scene and collision check; `snapshot.rs` its state in snapshots.
 //!
 //! Version history: v0 — first version.
 
 mod control;
 mod episode;
 pub mod evaluation;
+mod snapshot;
 mod target;
 
 use nalgebra::{SMatrix, SVector, Vector3};
