@@ -213,3 +213,38 @@ fn eval_sweeps_a_config_key_with_the_envs_own_metrics() {
     let bad = ferrogym(&["eval", "capsule-track", "--sweep", "stomach", "--out", dir.path().to_str().unwrap()]);
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("KEY=V1"));
 }
+
+/// The bytes and header of one array of an .npz written by `rollout`.
+fn npz_array(path: &std::path::Path, name: &str) -> (String, Vec<u8>) {
+    use std::io::Read;
+    let mut zip = zip::ZipArchive::new(std::fs::File::open(path).unwrap()).unwrap();
+    let mut bytes = Vec::new();
+    zip.by_name(&format!("{name}.npy")).unwrap().read_to_end(&mut bytes).unwrap();
+    let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    (String::from_utf8_lossy(&bytes[10..10 + header_len]).to_string(), bytes[10 + header_len..].to_vec())
+}
+
+#[test]
+fn rollout_saves_snapshots_that_restore() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("states.npz");
+    let args = ["rollout", "mjcf", "--num-envs", "2", "--threads", "1", "--steps", "5", "--seed", "3"];
+    let run = ferrogym(&[&args[..], &["--save-states", "--save-every", "2", "--out", out.to_str().unwrap()]].concat());
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let (header, steps) = npz_array(&out, "state_steps");
+    assert!(header.contains("(3,)"), "{header}");
+    assert_eq!(steps, [0u32, 2, 4].iter().flat_map(|s| s.to_le_bytes()).collect::<Vec<_>>());
+    let (header, states) = npz_array(&out, "states");
+    assert!(header.contains("'|u1'") && header.contains("(3, 2, "), "{header}");
+    let len = states.len() / 6;
+    // The last row (after 4 steps) restores into a fresh batch of the same env and config.
+    let ctx = ferrogym::envs::EnvContext::new(common::models_dir());
+    let mut batch = ferrogym::batch::Batch::new(&ctx, "mjcf", &serde_json::json!({}), 2, Default::default()).unwrap();
+    let rows: Vec<&[u8]> = states[4 * len..].chunks(len).collect();
+    let restored = batch.set_states(None, &rows).unwrap();
+    assert_eq!(restored.rows, 2);
+    assert!(ferrogym::batch::Batch::new(&ctx, "mjcf", &serde_json::json!({}), 1, Default::default())
+        .unwrap()
+        .set_states(None, &rows[..1])
+        .is_ok());
+}

@@ -224,3 +224,45 @@ fn heightfield_data_set_before_sharing_is_the_ground_a_ball_rests_on() {
         assert!(d.qvel()[2].abs() < 1e-3, "at rest");
     }
 }
+
+/// Every qpos and qvel bit over `steps` steps.
+fn state_bits(d: &mut Data, steps: usize) -> Vec<u64> {
+    let mut out = Vec::new();
+    for _ in 0..steps {
+        assert!(d.step().instability().is_none());
+        out.extend(d.qpos().iter().chain(d.qvel()).map(|v| v.to_bits()));
+    }
+    out
+}
+
+#[test]
+fn a_restored_physics_state_continues_bit_for_bit_and_needs_the_warmstart() {
+    let m = model(&common::box_pile_xml(20, ""));
+    let mut a = Data::new(m.clone());
+    for (i, x) in a.xfrc_applied_mut().iter_mut().enumerate() {
+        *x = 0.01 * ((i % 7) as f64 - 3.0);
+    }
+    let _ = state_bits(&mut a, 100);
+    let saved = a.save_state();
+    let expected = state_bits(&mut a, 400);
+    // A fresh data: the same 400 steps, bit for bit.
+    let mut b = Data::new(m.clone());
+    b.restore_state(&saved).unwrap();
+    assert_eq!(b.save_state(), saved, "restoring writes back exactly what was saved");
+    assert_eq!(state_bits(&mut b, 400), expected);
+    // Without the warmstart the run drifts: the test above could fail.
+    let mut cold = saved.clone();
+    cold.arrays[3].fill(0.0);
+    let mut c = Data::new(m.clone());
+    c.restore_state(&cold).unwrap();
+    assert_ne!(state_bits(&mut c, 400), expected, "the warmstart is part of the state");
+    // Wrong sizes and NaN are refused, the data unchanged.
+    let mut short = saved.clone();
+    short.arrays[0].pop();
+    assert!(matches!(c.restore_state(&short), Err(MjError::Invalid(_))));
+    let mut nan = saved.clone();
+    nan.arrays[1][0] = f64::NAN;
+    let before = c.save_state();
+    assert!(c.restore_state(&nan).is_err());
+    assert_eq!(c.save_state(), before);
+}

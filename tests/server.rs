@@ -514,7 +514,12 @@ async fn snapshot_trace(c: &mut Client, id: &str, steps: usize) -> Vec<u32> {
     out
 }
 
-async fn set_state(c: &mut Client, id: &str, env_ids: Vec<u32>, snaps: Vec<Vec<u8>>) -> Result<pb::StepResult, tonic::Status> {
+async fn set_state(
+    c: &mut Client,
+    id: &str,
+    env_ids: Vec<u32>,
+    snaps: Vec<Vec<u8>>,
+) -> Result<pb::StepResult, tonic::Status> {
     c.set_state(pb::SetStateRequest { session_id: id.into(), env_ids, snapshots: snaps })
         .await
         .map(|r| r.into_inner().result.unwrap())

@@ -306,7 +306,10 @@ pub fn read_env<'a>(env: &dyn super::Env, r: &mut SnapshotReader<'a>) -> Result<
     let config = r.str("config")?;
     let ours = canonical_config(env);
     if config != ours {
-        return Err(bad(format!("its config differs from this env's: {}", config_difference(config, &env.config_json()))));
+        return Err(bad(format!(
+            "its config differs from this env's: {}",
+            config_difference(config, &env.config_json())
+        )));
     }
     let mut m = r.section("mujoco")?;
     let time = m.f64("time")?;

@@ -29,7 +29,7 @@ const STATE_ARRAYS: [&str; 10] = [
 pub struct PhysicsState {
     /// Simulation time (s).
     pub time: f64,
-    /// The arrays named by [`STATE_ARRAYS`], in that order, each as long as the model makes it.
+    /// The arrays named by [`PhysicsState::NAMES`], in that order, each as long as the model makes it.
     pub arrays: [Vec<f64>; 10],
 }
 
@@ -39,7 +39,7 @@ impl PhysicsState {
 }
 
 impl Data {
-    /// The length of each state array for this data's model, in [`STATE_ARRAYS`] order.
+    /// The length of each state array for this data's model, in [`PhysicsState::NAMES`] order.
     pub fn state_lengths(&self) -> [usize; 10] {
         let m = self.model().raw();
         let n = |x: i32| x.max(0) as usize;
