@@ -29,7 +29,8 @@ const STATE_ARRAYS: [&str; 10] = [
 pub struct PhysicsState {
     /// Simulation time (s).
     pub time: f64,
-    /// The arrays named by [`PhysicsState::NAMES`], in that order, each as long as the model makes it.
+    /// The arrays named by [`PhysicsState::NAMES`], in that order, each as long as the model
+    /// makes it.
     pub arrays: [Vec<f64>; 10],
 }
 
