@@ -258,6 +258,13 @@ fn bad_snapshots_are_refused_and_change_nothing() {
         assert!(a.set_states(None, &[&a_snap_other[0], &a_snap_other[1]]).is_err());
         // Nothing changed: `a` continues as its twin restored from `good`.
         assert_eq!(steps_trace(&mut a, 2, 8), steps_trace(&mut twin, 2, 8), "{}: refusals changed nothing", entry.id);
+        // An env with an async step in flight can be neither saved nor restored.
+        let one_action = step_actions(&a, 0)[..a.spec().action.size()].to_vec();
+        a.send(&[0], &one_action).unwrap();
+        assert!(matches!(a.get_states(None), Err(ferrogym::Error::FailedPrecondition(_))));
+        assert!(matches!(a.set_states(Some(&[0]), &refs[..1]), Err(ferrogym::Error::FailedPrecondition(_))));
+        assert_eq!(a.get_states(Some(&[1])).unwrap().len(), 1, "the idle env can");
+        a.recv(1).unwrap();
     }
 }
 
