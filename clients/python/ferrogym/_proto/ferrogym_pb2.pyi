@@ -282,3 +282,35 @@ class CloseSessionRequest(_message.Message):
 class CloseSessionResponse(_message.Message):
     __slots__ = ()
     def __init__(self) -> None: ...
+
+class GetStateRequest(_message.Message):
+    __slots__ = ("session_id", "env_ids")
+    SESSION_ID_FIELD_NUMBER: _ClassVar[int]
+    ENV_IDS_FIELD_NUMBER: _ClassVar[int]
+    session_id: str
+    env_ids: _containers.RepeatedScalarFieldContainer[int]
+    def __init__(self, session_id: _Optional[str] = ..., env_ids: _Optional[_Iterable[int]] = ...) -> None: ...
+
+class GetStateResponse(_message.Message):
+    __slots__ = ("env_ids", "snapshots")
+    ENV_IDS_FIELD_NUMBER: _ClassVar[int]
+    SNAPSHOTS_FIELD_NUMBER: _ClassVar[int]
+    env_ids: _containers.RepeatedScalarFieldContainer[int]
+    snapshots: _containers.RepeatedScalarFieldContainer[bytes]
+    def __init__(self, env_ids: _Optional[_Iterable[int]] = ..., snapshots: _Optional[_Iterable[bytes]] = ...) -> None: ...
+
+class SetStateRequest(_message.Message):
+    __slots__ = ("session_id", "env_ids", "snapshots")
+    SESSION_ID_FIELD_NUMBER: _ClassVar[int]
+    ENV_IDS_FIELD_NUMBER: _ClassVar[int]
+    SNAPSHOTS_FIELD_NUMBER: _ClassVar[int]
+    session_id: str
+    env_ids: _containers.RepeatedScalarFieldContainer[int]
+    snapshots: _containers.RepeatedScalarFieldContainer[bytes]
+    def __init__(self, session_id: _Optional[str] = ..., env_ids: _Optional[_Iterable[int]] = ..., snapshots: _Optional[_Iterable[bytes]] = ...) -> None: ...
+
+class SetStateResponse(_message.Message):
+    __slots__ = ("result",)
+    RESULT_FIELD_NUMBER: _ClassVar[int]
+    result: StepResult
+    def __init__(self, result: _Optional[_Union[StepResult, _Mapping]] = ...) -> None: ...

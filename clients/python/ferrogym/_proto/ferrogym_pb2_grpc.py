@@ -69,6 +69,16 @@ class FerroGymStub:
                 request_serializer=ferrogym_dot_v1_dot_ferrogym__pb2.CloseSessionRequest.SerializeToString,
                 response_deserializer=ferrogym_dot_v1_dot_ferrogym__pb2.CloseSessionResponse.FromString,
                 _registered_method=True)
+        self.GetState = channel.unary_unary(
+                '/ferrogym.v1.FerroGym/GetState',
+                request_serializer=ferrogym_dot_v1_dot_ferrogym__pb2.GetStateRequest.SerializeToString,
+                response_deserializer=ferrogym_dot_v1_dot_ferrogym__pb2.GetStateResponse.FromString,
+                _registered_method=True)
+        self.SetState = channel.unary_unary(
+                '/ferrogym.v1.FerroGym/SetState',
+                request_serializer=ferrogym_dot_v1_dot_ferrogym__pb2.SetStateRequest.SerializeToString,
+                response_deserializer=ferrogym_dot_v1_dot_ferrogym__pb2.SetStateResponse.FromString,
+                _registered_method=True)
 
 
 class FerroGymServicer:
@@ -117,6 +127,18 @@ class FerroGymServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def GetState(self, request, context):
+        """Missing associated documentation comment in .proto file."""
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def SetState(self, request, context):
+        """Missing associated documentation comment in .proto file."""
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
 
 def add_FerroGymServicer_to_server(servicer, server):
     rpc_method_handlers = {
@@ -154,6 +176,16 @@ def add_FerroGymServicer_to_server(servicer, server):
                     servicer.CloseSession,
                     request_deserializer=ferrogym_dot_v1_dot_ferrogym__pb2.CloseSessionRequest.FromString,
                     response_serializer=ferrogym_dot_v1_dot_ferrogym__pb2.CloseSessionResponse.SerializeToString,
+            ),
+            'GetState': grpc.unary_unary_rpc_method_handler(
+                    servicer.GetState,
+                    request_deserializer=ferrogym_dot_v1_dot_ferrogym__pb2.GetStateRequest.FromString,
+                    response_serializer=ferrogym_dot_v1_dot_ferrogym__pb2.GetStateResponse.SerializeToString,
+            ),
+            'SetState': grpc.unary_unary_rpc_method_handler(
+                    servicer.SetState,
+                    request_deserializer=ferrogym_dot_v1_dot_ferrogym__pb2.SetStateRequest.FromString,
+                    response_serializer=ferrogym_dot_v1_dot_ferrogym__pb2.SetStateResponse.SerializeToString,
             ),
     }
     generic_handler = grpc.method_handlers_generic_handler(
@@ -345,6 +377,60 @@ class FerroGym:
             '/ferrogym.v1.FerroGym/CloseSession',
             ferrogym_dot_v1_dot_ferrogym__pb2.CloseSessionRequest.SerializeToString,
             ferrogym_dot_v1_dot_ferrogym__pb2.CloseSessionResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def GetState(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/ferrogym.v1.FerroGym/GetState',
+            ferrogym_dot_v1_dot_ferrogym__pb2.GetStateRequest.SerializeToString,
+            ferrogym_dot_v1_dot_ferrogym__pb2.GetStateResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def SetState(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/ferrogym.v1.FerroGym/SetState',
+            ferrogym_dot_v1_dot_ferrogym__pb2.SetStateRequest.SerializeToString,
+            ferrogym_dot_v1_dot_ferrogym__pb2.SetStateResponse.FromString,
             options,
             channel_credentials,
             insecure,
