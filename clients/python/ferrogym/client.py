@@ -1,6 +1,6 @@
 """`Client`: server info, env list with specs, sessions (the records they return are in
-`records`). Server errors become `ServerError` exceptions that keep the gRPC status code and
-message."""
+`records`), env state snapshots (`Session.get_state`/`set_state`). Server errors become
+`ServerError` exceptions that keep the gRPC status code and message."""
 from __future__ import annotations
 
 import json
@@ -65,6 +65,35 @@ class Session:
         if batch_size is not None:
             req.batch_size = batch_size
         return StepResult.from_proto(self._client._rpc("Step", req).result)
+
+    def get_state(self, env_ids: Optional[Sequence[int]] = None) -> list[bytes]:
+        """Snapshots of all envs, or of `env_ids`: one opaque byte string per env, in that order.
+
+        A snapshot holds the env's whole state (MuJoCo's, the env's own, the episode's return,
+        length and end, the random stream's position); `set_state` restores it into any session of
+        the same env id and config, also on another server process, and stepping the restored env
+        with the same actions gives the same results bit for bit.
+        """
+        resp = self._client._rpc("GetState", pb.GetStateRequest(session_id=self.id, env_ids=list(env_ids or [])))
+        wanted = list(env_ids) if env_ids else list(range(self.num_envs))
+        if list(resp.env_ids) != wanted:
+            raise RuntimeError(f"server sent snapshots of envs {list(resp.env_ids)}, asked for {wanted}")
+        return list(resp.snapshots)
+
+    def set_state(self, snapshots: Sequence[bytes], env_ids: Optional[Sequence[int]] = None) -> StepResult:
+        """Restores all envs, or `env_ids`, from `snapshots` (one per env, in that order, as
+        `get_state` returned them) and returns the restored rows: observation, info, episode
+        return and length as they were when saved.
+
+        The server checks every snapshot before applying any: a truncated or corrupted one, one of
+        another env id or config, or a count other than the number of envs is refused with
+        `ServerError` code INVALID_ARGUMENT, and the session is left as it was.
+        """
+        if isinstance(snapshots, (bytes, bytearray, memoryview)):
+            raise TypeError("snapshots is a sequence of byte strings, one per env (got one byte string)")
+        req = pb.SetStateRequest(session_id=self.id, env_ids=list(env_ids or []),
+                                 snapshots=[bytes(s) for s in snapshots])
+        return StepResult.from_proto(self._client._rpc("SetState", req).result)
 
     def close(self) -> None:
         """Frees the session on the server (idempotent)."""

@@ -1,4 +1,4 @@
-"""`RemoteEnv`: one server env as a gymnasium.Env."""
+"""`RemoteEnv`: one server env as a gymnasium.Env, with state snapshots (`get_state`/`set_state`)."""
 from __future__ import annotations
 
 import os
@@ -29,6 +29,9 @@ class RemoteEnv(gym.Env):
     env's config fields (see `ferrogym envs`), e.g. `RemoteEnv("panda-reach", task="task2")`.
     Episodes end exactly as on the server (terminated and truncated kept apart); the info dict
     holds the env's named per-step scalars (reward terms, errors) and `end_reason` when it ended.
+    `get_state()`/`set_state(snapshot)` save and restore the env (see `Session.get_state`); under
+    `gym.make` call them on `env.unwrapped`, after a first `reset()` (Gymnasium's order-enforcing
+    wrapper refuses a step before one).
     """
 
     metadata = {"render_modes": []}
@@ -68,6 +71,26 @@ class RemoteEnv(gym.Env):
             bool(r.truncated[0]),
             info_dict(self.info_names, r.info[0], r.end_reasons[0]),
         )
+
+    def get_state(self) -> bytes:
+        """A snapshot of this env: opaque bytes that `set_state` restores into this or any other
+        `RemoteEnv` of the same env id and config (also on another server)."""
+        return self.session.get_state()[0]
+
+    def set_state(self, snapshot: bytes):
+        """Restores the env from `snapshot` and returns `(obs, info)` as they were when it was
+        taken (info with `end_reason` when the saved episode had ended). The next `step` continues
+        the saved run bit for bit; a snapshot taken at an episode's end needs a `reset` first, as
+        the saved env did, and an unseeded `reset` continues the saved random stream.
+
+        A bad snapshot (truncated, corrupted, of another env id or config) raises `ServerError`
+        with code INVALID_ARGUMENT and leaves the env as it was.
+        """
+        r = self.session.set_state([snapshot])
+        # The snapshot holds the env's random stream position: a later unseeded reset continues
+        # it rather than drawing a fresh seed as a first reset does.
+        self._first_reset = False
+        return r.obs[0].copy(), info_dict(self.info_names, r.info[0], r.end_reasons[0])
 
     def close(self):
         if getattr(self, "session", None) is not None:

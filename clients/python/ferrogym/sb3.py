@@ -3,6 +3,12 @@
 SB3 expects same-step autoreset: when an env's episode ends, `step_wait` returns the new
 episode's first observation and puts the last one in `infos[i]["terminal_observation"]`, with
 `infos[i]["TimeLimit.truncated"]` telling truncation from termination (SB3 then bootstraps).
+
+State snapshots: `get_state(indices)` / `set_state(snapshots, indices)` (between a `step_wait`
+and the next `step_async`) save and restore envs on the server, episode return and length
+included. SB3's own bookkeeping is not in a snapshot: wrappers such as `VecMonitor` (per-env episode
+returns and lengths) or `VecNormalize` (running statistics, discounted returns) are not rewound by
+a restore, so the episode they report across one mixes the two runs.
 """
 from __future__ import annotations
 
@@ -53,6 +59,17 @@ class FerroGymVecEnv(VecEnv):
                     info["end_reason"] = infos["end_reason"][i]
             out.append(info)
         return obs, rewards, dones, out
+
+    def get_state(self, indices=None) -> list[bytes]:
+        """Snapshots of all envs, or of `indices` (see `RemoteVectorEnv.get_state`)."""
+        return self.venv.get_state(None if indices is None else list(self._get_indices(indices)))
+
+    def set_state(self, snapshots: Sequence[bytes], indices=None) -> np.ndarray:
+        """Restores all envs, or `indices`, and returns the observations of all envs (the
+        restored ones as saved), as `reset` would. Call it between a `step_wait` and the next
+        `step_async`: a pending action would be applied to the restored state."""
+        obs, _ = self.venv.set_state(snapshots, None if indices is None else list(self._get_indices(indices)))
+        return obs
 
     def close(self) -> None:
         self.venv.close()

@@ -1,4 +1,5 @@
-"""`RemoteVectorEnv`: one server session of N envs as a gymnasium.vector.VectorEnv."""
+"""`RemoteVectorEnv`: one server session of N envs as a gymnasium.vector.VectorEnv, with state
+snapshots (`get_state`/`set_state`)."""
 from __future__ import annotations
 
 from typing import Optional, Sequence, Union
@@ -34,7 +35,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
     (default), same-step (`infos["final_obs"]`/`infos["final_info"]` with their masks) or
     disabled (reset finished envs with `reset(options={"reset_mask": mask})`). Seeding: an int
     seed gives env i the seed `seed + i`; a list gives env i exactly `seed[i]` (one server call).
-    Other keyword arguments are the env's config fields.
+    Other keyword arguments are the env's config fields. `get_state(env_ids)` and
+    `set_state(snapshots, env_ids)` save and restore envs (see `Session.get_state`).
     """
 
     def __init__(self, env_id: str = "panda-reach", num_envs: int = 1, address: Optional[str] = None,
@@ -108,6 +110,43 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         obs = r.obs.copy()
         self._obs[:] = obs
         return obs, r.reward.copy(), r.terminated.copy(), r.truncated.copy(), infos
+
+    def get_state(self, env_ids: Optional[Sequence[int]] = None) -> list[bytes]:
+        """Snapshots of all envs, or of `env_ids`: one opaque byte string per env, in that order."""
+        return self.session.get_state(env_ids=None if env_ids is None else [int(i) for i in env_ids])
+
+    def set_state(self, snapshots: Sequence[bytes], env_ids: Optional[Sequence[int]] = None):
+        """Restores all envs, or `env_ids`, from `snapshots` (one per env, in that order) and
+        returns `(obs, infos)` as `reset` does: the observations of all envs, the restored rows as
+        they were when saved, and infos masked to the restored envs (with `end_reason` where the
+        saved episode had ended). The others are untouched.
+
+        Autoreset is the server's: a restored env whose saved episode had ended is reset by its
+        next step (next-step mode), as the saved env would have been. A bad snapshot or a count
+        other than the number of envs raises `ServerError` with code INVALID_ARGUMENT and changes
+        no env.
+        """
+        ids = None if env_ids is None else [int(i) for i in env_ids]
+        if ids == []:  # nothing to restore (an empty env_ids would mean all envs)
+            if len(snapshots):
+                raise ValueError(f"env_ids is empty but {len(snapshots)} snapshots were given")
+            return self._obs.copy(), self._infos(np.zeros((self.num_envs, len(self.info_names)), np.float32),
+                                                 np.zeros(self.num_envs, dtype=bool))
+        r = self.session.set_state(snapshots, env_ids=ids)
+        info = np.zeros((self.num_envs, len(self.info_names)), dtype=np.float32)
+        self._obs[r.env_ids] = r.obs
+        info[r.env_ids] = r.info
+        restored = np.zeros(self.num_envs, dtype=bool)
+        restored[r.env_ids] = True
+        infos = self._infos(info, restored)
+        ended = np.zeros(self.num_envs, dtype=bool)
+        ended[r.env_ids] = r.terminated | r.truncated
+        if ended.any():
+            reasons = np.full(self.num_envs, "", dtype=object)
+            reasons[r.env_ids] = r.end_reasons
+            infos["end_reason"] = reasons
+            infos["_end_reason"] = ended
+        return self._obs.copy(), infos
 
     def __enter__(self) -> "RemoteVectorEnv":
         return self
