@@ -74,8 +74,9 @@ class Session:
         the same env id and config, also on another server process, and stepping the restored env
         with the same actions gives the same results bit for bit.
         """
-        resp = self._client._rpc("GetState", pb.GetStateRequest(session_id=self.id, env_ids=list(env_ids or [])))
-        wanted = list(env_ids) if env_ids else list(range(self.num_envs))
+        ids = [] if env_ids is None else [int(i) for i in env_ids]
+        resp = self._client._rpc("GetState", pb.GetStateRequest(session_id=self.id, env_ids=ids))
+        wanted = ids or list(range(self.num_envs))
         if list(resp.env_ids) != wanted:
             raise RuntimeError(f"server sent snapshots of envs {list(resp.env_ids)}, asked for {wanted}")
         return list(resp.snapshots)
@@ -91,7 +92,8 @@ class Session:
         """
         if isinstance(snapshots, (bytes, bytearray, memoryview)):
             raise TypeError("snapshots is a sequence of byte strings, one per env (got one byte string)")
-        req = pb.SetStateRequest(session_id=self.id, env_ids=list(env_ids or []),
+        ids = [] if env_ids is None else [int(i) for i in env_ids]
+        req = pb.SetStateRequest(session_id=self.id, env_ids=ids,
                                  snapshots=[bytes(s) for s in snapshots])
         return StepResult.from_proto(self._client._rpc("SetState", req).result)
 
