@@ -205,8 +205,10 @@ def test_bad_snapshots_are_refused_and_change_nothing(address):
         snap = env.get_state()
         refused(lambda: env.set_state(snap[: len(snap) // 2]))
         refused(lambda: env.set_state(snap[:-1]))
+        refused(lambda: env.set_state(snap + b"\0"))
+        refused(lambda: env.set_state(bytes([snap[0] ^ 0xFF]) + snap[1:]))
         refused(lambda: env.set_state(b""))
-        refused(lambda: env.set_state(other_config.get_state()))
+        assert "frame_skip" in refused(lambda: env.set_state(other_config.get_state()))
         refused(lambda: env.session.set_state([snap, snap]))
         refused(lambda: env.session.set_state([]))
         # The env was left as it was: it continues exactly as a restore of its state does.
