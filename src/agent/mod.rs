@@ -8,6 +8,8 @@
 //! - [`run_dir`]: a run folder and all its files (run.json, metrics.csv, episodes.csv, the
 //!   TensorBoard event file, checkpoint, summary, policy files).
 //! - [`report`]: learning curves over sessions (mean ± std), cumulative regret.
+//! - [`replay`]: the off-policy learners' replay buffer (a preallocated ring, uniform sampling;
+//!   truncation bootstraps, termination does not).
 //!
 //! On libtorch (feature `torch`):
 //! - `net`, `loss`: the Gaussian actor-critic and the two losses.
@@ -15,9 +17,13 @@
 //! - `learner`: the networks' optimiser and one update from a rollout.
 //! - `trainer`: the training loop over a run folder, with atomic checkpoints.
 //! - `policy`: a trained policy loaded from a run folder, for evaluation and replay.
+//! - `sac_net`: soft actor-critic's networks (tanh-squashed Gaussian actor, twin Q critics) and
+//!   the soft update of target networks.
+//! - `sac`: soft actor-critic's update step (twin critics with soft-updated targets, learned
+//!   temperature) on minibatches from `replay`; not yet wired into the trainer (`--algo`).
 //!
 //! Imports go one way: trainer → learner → rollout → (net, normalize, gae, run_dir) → config;
-//! policy → (net, run_dir).
+//! policy → (net, run_dir); sac → (sac_net, replay, net).
 
 pub mod config;
 pub mod gae;
@@ -31,10 +37,15 @@ pub mod normalize;
 #[cfg(feature = "torch")]
 pub mod policy;
 pub mod presets;
+pub mod replay;
 pub mod report;
 #[cfg(feature = "torch")]
 pub mod rollout;
 pub mod run_dir;
+#[cfg(feature = "torch")]
+pub mod sac;
+#[cfg(feature = "torch")]
+pub mod sac_net;
 pub mod timings;
 #[cfg(feature = "torch")]
 pub mod trainer;
