@@ -350,4 +350,48 @@ mod tests {
         let sampled = vector(&sac.act(&batch.obs, false));
         assert!(sampled.iter().all(|a| a.abs() <= 1.0));
     }
+
+    /// A one-step bandit from replay: reward −(a − 0.5)², every episode terminating at once.
+    /// The critics learn the parabola and, with a small fixed α (a large one pulls the squashed
+    /// mean towards the centre of the box), the actor's mean action moves to its top.
+    #[test]
+    fn sac_from_replay_finds_the_best_action_of_a_one_step_bandit() {
+        use rand::{Rng, SeedableRng};
+
+        use super::super::replay::{BatchStep, ReplayBuffer};
+
+        let mut rng = crate::rng::EnvRng::seed_from_u64(3);
+        let mut replay = ReplayBuffer::new(2048, 1, 1);
+        let n = 2048;
+        let actions: Vec<f32> = (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        let rewards: Vec<f32> = actions.iter().map(|a| -(a - 0.5) * (a - 0.5)).collect();
+        let (zeros, done) = (vec![0.0; n], vec![true; n]);
+        let step = BatchStep {
+            rows: n,
+            obs: &zeros,
+            actions: &actions,
+            rewards: &rewards,
+            terminated: &done,
+            truncated: &vec![false; n],
+            next_obs: &zeros,
+            has_final: &done,
+            final_obs: &zeros,
+        };
+        replay.push(&step).unwrap();
+        let params = SacParams {
+            hidden: vec![32, 32],
+            policy_lr: 1e-3,
+            autotune: false,
+            init_alpha: 0.01,
+            ..SacParams::default()
+        };
+        let mut sac = Sac::new(&params, 1, &[-1.0], &[1.0]).unwrap();
+        let mut sample = ReplaySample::new(128, 1, 1);
+        for _ in 0..600 {
+            replay.sample(&mut sample, &mut rng).unwrap();
+            sac.update(&SacBatch::from_sample(&sample)).unwrap();
+        }
+        let best = sac.act(&Tensor::zeros([1, 1], (Kind::Float, Device::Cpu)), true).double_value(&[0, 0]);
+        assert!((best - 0.5).abs() < 0.1, "mean action {best}, alpha {}", sac.alpha());
+    }
 }
