@@ -272,3 +272,103 @@ fn a_preset_is_the_first_layer_under_train_config_hp_and_the_shortcuts() {
     assert_eq!((t["n_steps"].as_u64(), t["num_envs"].as_u64()), (Some(8), Some(2)), "--hp and --num-envs");
     assert_eq!(rows(&run.join("metrics.csv")).len(), 1);
 }
+
+/// A tiny SAC run: 4 envs × 16 batch steps per iteration, warm-up of 64 random steps.
+const SAC: &[&str] = &[
+    "--algo",
+    "sac",
+    "--num-envs",
+    "4",
+    "--hp",
+    "learning_starts=64",
+    "--hp",
+    "batch_size=32",
+    "--hp",
+    "checkpoint_every=2",
+    "--set",
+    "max_episode_steps=20",
+    "--quiet",
+];
+
+#[test]
+fn a_sac_run_learns_off_policy_evaluates_its_mean_action_and_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("sac");
+    let r = run.to_str().unwrap();
+    let mut args = vec!["train", "panda-reach", "--out", r, "--total-steps", "256", "--seed", "1"];
+    args.extend_from_slice(SAC);
+    ok(&args);
+    for f in ["metrics.csv", "episodes.csv", "checkpoint.json", "policy.json", "policy.safetensors", "summary.json"] {
+        assert!(run.join(f).is_file(), "{f} missing");
+    }
+    let header: Vec<String> = std::fs::read_to_string(run.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let m = rows(&run.join("metrics.csv"));
+    assert_eq!(m.len(), 4, "256 steps / (4 envs × 16 steps) = 4 iterations");
+    assert_eq!(m[3][1], "256");
+    let (q_loss, alpha): (f64, f64) =
+        (m[3][col("value_loss")].parse().unwrap(), m[3][col("clip_fraction")].parse().unwrap());
+    assert!(q_loss.is_finite() && q_loss >= 0.0, "critic loss {q_loss}");
+    assert!(alpha > 0.0 && alpha < 1.0, "α tuned down from 1 by the temperature loss: {alpha}");
+    let episodes = rows(&run.join("episodes.csv"));
+    assert!(episodes.len() >= 12, "64 steps per env, episodes of at most 20: {} rows", episodes.len());
+    assert!(episodes.iter().all(|e| e[3].parse::<u32>().unwrap() <= 20));
+    let policy: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("policy.json")).unwrap()).unwrap();
+    assert_eq!(policy["kind"], "squashed_gaussian");
+
+    // The squashed mean action evaluates deterministically and replays.
+    let eval_dir = tmp.path().join("eval");
+    let e = eval_dir.to_str().unwrap();
+    let eval = ["eval", r, "--episodes", "2", "--num-envs", "2", "--threads", "1", "--out", e];
+    ok(&eval);
+    let first: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(eval_dir.join("eval.json")).unwrap()).unwrap();
+    ok(&eval);
+    let second: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(eval_dir.join("eval.json")).unwrap()).unwrap();
+    let mean = &first["scenarios"][0]["summary"]["mean_return"];
+    assert!(mean.is_number());
+    assert_eq!(mean, &second["scenarios"][0]["summary"]["mean_return"]);
+    let npz = tmp.path().join("sac.npz");
+    ok(&["rollout", "panda-reach", "--policy", r, "--num-envs", "2", "--steps", "5", "--out", npz.to_str().unwrap()]);
+    assert!(npz.is_file());
+
+    // A resume continues from the checkpoint with all four networks.
+    let mut resume = vec!["train", "panda-reach", "--out", r, "--total-steps", "384", "--resume"];
+    resume.extend_from_slice(SAC);
+    ok(&resume);
+    let m = rows(&run.join("metrics.csv"));
+    assert_eq!(m.len(), 6);
+    assert_eq!(m[5][1], "384");
+    assert!(m[5][col("value_loss")].parse::<f64>().unwrap().is_finite(), "the refilled buffer trains again");
+    for part in ["critic", "target", "alpha"] {
+        assert!(run.join(format!("sac-6-{part}.safetensors")).is_file(), "{part}");
+        assert!(!run.join(format!("sac-4-{part}.safetensors")).exists(), "older {part} removed");
+    }
+}
+
+#[test]
+fn bad_sac_fields_are_rejected_with_the_field_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let r = tmp.path().join("x");
+    for (hp, needle) in [
+        ("tau=2", "tau"),
+        ("updates_per_step=0", "updates_per_step"),
+        ("q_lr=0", "q_lr"),
+        ("norm_obs=true", "norm_obs"),
+    ] {
+        let out = ferrogym(&["train", "panda-reach", "--algo", "sac", "--out", r.to_str().unwrap(), "--hp", hp]);
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{hp}: {err}");
+        assert!(!r.join("run.json").exists(), "nothing written for a bad config");
+    }
+}

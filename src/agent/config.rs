@@ -14,6 +14,9 @@ pub enum Algo {
     Ppo,
     /// Advantage actor-critic: one full-batch gradient step per rollout, no clipping.
     A2c,
+    /// Soft actor-critic with automatic entropy tuning, off-policy from a replay buffer, after
+    /// CleanRL's sac_continuous_action (src/agent/sac.rs, src/agent/offpolicy.rs).
+    Sac,
 }
 
 /// Hidden-layer nonlinearity.
@@ -27,7 +30,9 @@ pub enum Activation {
 }
 
 /// Hyperparameters. Defaults are CleanRL's ppo_continuous_action values (for A2C:
-/// Stable-Baselines3's A2C values) adapted to a vectorised batch; see [`TrainConfig::for_algo`].
+/// Stable-Baselines3's A2C values; for SAC: CleanRL's sac_continuous_action values) adapted to
+/// a vectorised batch; see [`TrainConfig::for_algo`]. Fields marked PPO/A2C are unused by SAC
+/// and the SAC fields are unused by PPO and A2C.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
@@ -43,13 +48,14 @@ pub struct TrainConfig {
     /// busy-wait between calls and steal the cores the simulation threads run on (measured:
     /// 597 vs 1152 env steps/s on 2 cores).
     pub torch_threads: usize,
-    /// Env steps per env per rollout. Default 256 (PPO), 5 (A2C).
+    /// Env steps per env per rollout. Default 256 (PPO), 5 (A2C). SAC: batch steps per
+    /// iteration (one metrics.csv row, the unit of `checkpoint_every`), default 16.
     pub n_steps: usize,
     /// Discount γ per env step. Default 0.99.
     pub gamma: f64,
     /// GAE λ. Default 0.95 (PPO), 1.0 (A2C).
     pub gae_lambda: f64,
-    /// Adam learning rate. Default 3e-4 (PPO), 7e-4 (A2C).
+    /// Adam learning rate (PPO/A2C). Default 3e-4 (PPO), 7e-4 (A2C).
     pub learning_rate: f64,
     /// Anneal the learning rate linearly to 0 over the run. Default true (PPO), false (A2C).
     pub anneal_lr: bool,
@@ -72,16 +78,17 @@ pub struct TrainConfig {
     /// Normalise advantages per minibatch. Default true (PPO), false (A2C).
     pub norm_adv: bool,
     /// Running mean/variance normalisation of observations (saved with the checkpoint), clipped
-    /// to ±`obs_clip`. Default true.
+    /// to ±`obs_clip`. Default true (SAC: false, and true is refused).
     pub norm_obs: bool,
     /// Clip of normalised observations. Default 10.
     pub obs_clip: f64,
     /// Scale rewards by the running std of the discounted return (gym's NormalizeReward),
-    /// clipped to ±`reward_clip`. Default true.
+    /// clipped to ±`reward_clip`. Default true (SAC: false, and true is refused).
     pub norm_reward: bool,
     /// Clip of scaled rewards. Default 10.
     pub reward_clip: f64,
-    /// Hidden layer sizes of the policy (actor) network. Default [64, 64].
+    /// Hidden layer sizes of the policy (actor) network. Default [64, 64]. SAC: of the actor and
+    /// of each critic (ReLU, whatever `activation` says), default [256, 256].
     pub actor_hidden: Vec<usize>,
     /// Hidden layer sizes of the value (critic) network. Default [64, 64].
     pub critic_hidden: Vec<usize>,
@@ -96,6 +103,26 @@ pub struct TrainConfig {
     pub checkpoint_every: usize,
     /// Episodes averaged for the progress bar's and metrics.csv's mean return. Default 20.
     pub return_window: usize,
+    /// SAC: replay buffer capacity (transitions, summed over envs). Default 1 000 000.
+    pub buffer_size: usize,
+    /// SAC: transitions per gradient step (minibatch). Default 256.
+    pub batch_size: usize,
+    /// SAC: env steps (summed over envs) of uniform random actions before the policy acts; the
+    /// updates wait until the replay buffer holds this many transitions. Default 5 000.
+    pub learning_starts: u64,
+    /// SAC: soft update rate τ of the target critics per gradient step. Default 0.005.
+    pub tau: f64,
+    /// SAC: Adam learning rate of the actor. Default 3e-4.
+    pub policy_lr: f64,
+    /// SAC: Adam learning rate of the critics and of log α. Default 1e-3.
+    pub q_lr: f64,
+    /// SAC: learn the temperature α towards the entropy −|A|. Default true.
+    pub autotune: bool,
+    /// SAC: α at the start (fixed without `autotune`). Default 1.0 (CleanRL's log α = 0).
+    pub init_alpha: f64,
+    /// SAC: update-to-data ratio, gradient steps per env step (transition); fractional values
+    /// accumulate across batch steps. Default 1.0 (CleanRL: one update per step of one env).
+    pub updates_per_step: f64,
 }
 
 impl Default for TrainConfig {
@@ -131,6 +158,15 @@ impl Default for TrainConfig {
             init_log_std: 0.0,
             checkpoint_every: 10,
             return_window: 20,
+            buffer_size: 1_000_000,
+            batch_size: 256,
+            learning_starts: 5_000,
+            tau: 0.005,
+            policy_lr: 3e-4,
+            q_lr: 1e-3,
+            autotune: true,
+            init_alpha: 1.0,
+            updates_per_step: 1.0,
         }
     }
 }
@@ -179,6 +215,15 @@ impl TrainConfig {
                 norm_adv: false,
                 ..base
             },
+            Algo::Sac => TrainConfig {
+                n_steps: 16,
+                norm_obs: false,
+                norm_reward: false,
+                actor_hidden: vec![256, 256],
+                critic_hidden: vec![256, 256],
+                activation: Activation::Relu,
+                ..base
+            },
         }
     }
 
@@ -208,16 +253,18 @@ impl TrainConfig {
         Ok(config)
     }
 
-    /// Rollout size: `num_envs × n_steps` samples.
+    /// Rollout size: `num_envs × n_steps` samples (SAC: env steps per iteration; the minibatch
+    /// is the `batch_size` field).
     pub fn batch_size(&self) -> usize {
         self.num_envs * self.n_steps
     }
 
-    /// Samples per gradient step.
+    /// Samples per gradient step (SAC: the `batch_size` field).
     pub fn minibatch_size(&self) -> usize {
         match self.algo {
             Algo::Ppo => self.batch_size() / self.num_minibatches,
             Algo::A2c => self.batch_size(),
+            Algo::Sac => self.batch_size,
         }
     }
 
@@ -261,6 +308,35 @@ impl TrainConfig {
         if self.checkpoint_every == 0 || self.return_window == 0 {
             return bad("checkpoint_every and return_window must be at least 1".into());
         }
+        if self.algo == Algo::Sac {
+            self.validate_sac()?;
+        }
+        Ok(())
+    }
+
+    /// Checks SAC's fields.
+    fn validate_sac(&self) -> Result<()> {
+        let bad = |m: String| Err(invalid(m));
+        if self.buffer_size == 0 || self.batch_size == 0 {
+            return bad(format!(
+                "buffer_size and batch_size must be at least 1, got {} and {}",
+                self.buffer_size, self.batch_size
+            ));
+        }
+        for (name, value) in [("policy_lr", self.policy_lr), ("q_lr", self.q_lr), ("init_alpha", self.init_alpha)] {
+            if !(is_positive(value) && value.is_finite()) {
+                return bad(format!("{name} must be positive, got {value}"));
+            }
+        }
+        if !(is_positive(self.tau) && self.tau <= 1.0) {
+            return bad(format!("tau must lie in (0, 1], got {}", self.tau));
+        }
+        if !(is_positive(self.updates_per_step) && self.updates_per_step.is_finite()) {
+            return bad(format!("updates_per_step must be positive, got {}", self.updates_per_step));
+        }
+        if self.norm_obs || self.norm_reward {
+            return bad("norm_obs and norm_reward are not supported with sac (set them false)".into());
+        }
         Ok(())
     }
 }
@@ -298,5 +374,21 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("learning_rate"));
+    }
+
+    #[test]
+    fn sac_has_cleanrl_defaults_and_names_its_bad_fields() {
+        let cfg = TrainConfig::for_algo(Algo::Sac);
+        assert_eq!((cfg.buffer_size, cfg.batch_size, cfg.learning_starts), (1_000_000, 256, 5_000));
+        assert_eq!((cfg.tau, cfg.policy_lr, cfg.q_lr, cfg.gamma), (0.005, 3e-4, 1e-3, 0.99));
+        assert!(cfg.autotune && !cfg.norm_obs && !cfg.norm_reward);
+        assert_eq!(cfg.minibatch_size(), 256);
+        cfg.validate().unwrap();
+        for (field, value) in [("tau", "0"), ("q_lr", "-1"), ("updates_per_step", "0"), ("batch_size", "0")] {
+            let mut table = toml::Table::new();
+            set_field(&mut table, &format!("{field}={value}")).unwrap();
+            let err = TrainConfig::from_table(Algo::Sac, table).unwrap_err().to_string();
+            assert!(err.contains(field), "{field}: {err}");
+        }
     }
 }

@@ -124,7 +124,8 @@ impl Learner {
                             norm_adv: cfg.norm_adv,
                         },
                     ),
-                    Algo::A2c => a2c_loss(&x, cfg.ent_coef, cfg.vf_coef, cfg.norm_adv),
+                    // SAC never reaches this learner (the trainer refuses it).
+                    Algo::A2c | Algo::Sac => a2c_loss(&x, cfg.ent_coef, cfg.vf_coef, cfg.norm_adv),
                 };
                 if !loss.total.double_value(&[]).is_finite() {
                     return Err(Error::Internal(format!(

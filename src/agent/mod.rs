@@ -1,4 +1,4 @@
-//! The in-process trainer: PPO and A2C on libtorch (the `tch` crate), fed by the batch engine.
+//! The in-process trainer: PPO, A2C and SAC on libtorch (the `tch` crate), fed by the batch engine.
 //!
 //! Plain Rust:
 //! - [`config`]: hyperparameters (TOML), documented defaults per algorithm; `--hp` overrides.
@@ -20,10 +20,13 @@
 //! - `sac_net`: soft actor-critic's networks (tanh-squashed Gaussian actor, twin Q critics) and
 //!   the soft update of target networks.
 //! - `sac`: soft actor-critic's update step (twin critics with soft-updated targets, learned
-//!   temperature) on minibatches from `replay`; not yet wired into the trainer (`--algo`).
+//!   temperature) on minibatches from `replay`.
+//! - `offpolicy`: the off-policy training loop (`--algo sac`) over a run folder: random actions
+//!   until `learning_starts`, replay from the batch, updates at the configured ratio.
 //!
 //! Imports go one way: trainer → learner → rollout → (net, normalize, gae, run_dir) → config;
-//! policy → (net, run_dir); sac → (sac_net, replay, net).
+//! policy → (net, sac_net, run_dir); sac → (sac_net, replay, net); offpolicy → (sac, replay,
+//! run_dir, trainer's episode statistics).
 
 pub mod config;
 pub mod gae;
@@ -34,6 +37,8 @@ pub mod loss;
 #[cfg(feature = "torch")]
 pub mod net;
 pub mod normalize;
+#[cfg(feature = "torch")]
+pub mod offpolicy;
 #[cfg(feature = "torch")]
 pub mod policy;
 pub mod presets;

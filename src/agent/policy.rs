@@ -1,25 +1,38 @@
 //! A trained policy loaded from a run folder, for `ferrogym eval RUN` and `ferrogym rollout
-//! --policy RUN`: the Gaussian's mean (deterministic), clipped to the action bounds, behind the
-//! observation normalisation the policy was trained with.
+//! --policy RUN`: deterministic — the Gaussian's mean (PPO, A2C) or SAC's squashed mean action,
+//! clipped to the action bounds, behind the observation normalisation the policy was trained
+//! with (policy.json's `kind` says which network).
 
 use std::path::Path;
 
-use super::net::{copy_into, tensor2, ActorCritic};
+use tch::nn;
+
+use super::net::{copy_into, tensor2, ActorCritic, NetSpec};
 use super::normalize::RunningMeanStd;
-use super::run_dir::{RunDir, RunInfo};
+use super::run_dir::{PolicyKind, RunDir, RunInfo};
+use super::sac_net::SquashedGaussianActor;
 use crate::eval::Actor;
 use crate::Result;
 
+/// The network of a loaded policy.
+enum PolicyNet {
+    /// PPO's and A2C's actor-critic.
+    Gaussian(ActorCritic),
+    /// SAC's actor (its variables kept with it).
+    Squashed { _vs: nn::VarStore, actor: SquashedGaussianActor },
+}
+
 /// A loaded policy.
 pub struct TrainedPolicy {
-    net: ActorCritic,
+    net: PolicyNet,
+    spec: NetSpec,
     obs_rms: Option<RunningMeanStd>,
     obs_clip: f64,
     low: Vec<f32>,
     high: Vec<f32>,
     /// Normalised observations of the last call.
     x: Vec<f32>,
-    /// The Gaussian's means of the last call.
+    /// The mean actions of the last call.
     mean: Vec<f32>,
     /// Env steps it was trained for.
     pub global_step: u64,
@@ -36,10 +49,24 @@ impl TrainedPolicy {
         let info = dir.read_info()?;
         let file = dir.latest_policy(&info)?;
         tch::set_num_threads(1);
-        let mut net = ActorCritic::new(file.net.clone());
-        dir.load_weights(&mut net.vs, &file.weights)?;
+        let net = match file.kind {
+            PolicyKind::Gaussian => {
+                let mut net = ActorCritic::new(file.net.clone());
+                dir.load_weights(&mut net.vs, &file.weights)?;
+                PolicyNet::Gaussian(net)
+            }
+            PolicyKind::SquashedGaussian => {
+                let mut vs = nn::VarStore::new(tch::Device::Cpu);
+                let (low, high) = (&info.action_low, &info.action_high);
+                let actor =
+                    SquashedGaussianActor::new(&vs.root(), file.net.obs_dim, &file.net.actor_hidden, low, high)?;
+                dir.load_weights(&mut vs, &file.weights)?;
+                PolicyNet::Squashed { _vs: vs, actor }
+            }
+        };
         let policy = TrainedPolicy {
             net,
+            spec: file.net.clone(),
             obs_rms: file.obs_rms,
             obs_clip: file.obs_clip,
             low: info.action_low.clone(),
@@ -53,13 +80,13 @@ impl TrainedPolicy {
 
     /// Observation size it expects.
     pub fn obs_dim(&self) -> usize {
-        self.net.spec().obs_dim
+        self.spec.obs_dim
     }
 }
 
 impl Actor for TrainedPolicy {
     fn act(&mut self, obs: &[f32], actions: &mut [f32]) {
-        let (o, a) = (self.net.spec().obs_dim, self.net.spec().act_dim);
+        let (o, a) = (self.spec.obs_dim, self.spec.act_dim);
         let rows = obs.len() / o;
         // Buffers grow to the largest batch seen, then are reused.
         self.x.clear();
@@ -68,7 +95,12 @@ impl Actor for TrainedPolicy {
             rms.normalize(&mut self.x, self.obs_clip);
         }
         self.mean.resize(rows * a, 0.0);
-        tch::no_grad(|| copy_into(&self.net.forward(&tensor2(&self.x, rows, o)).0, &mut self.mean));
+        let x = tensor2(&self.x, rows, o);
+        let mean = tch::no_grad(|| match &self.net {
+            PolicyNet::Gaussian(net) => net.forward(&x).0,
+            PolicyNet::Squashed { actor, .. } => actor.mean_action(&x),
+        });
+        copy_into(&mean, &mut self.mean);
         for (j, (dst, m)) in actions.iter_mut().zip(&self.mean).enumerate() {
             *dst = m.clamp(self.low[j % a], self.high[j % a]);
         }

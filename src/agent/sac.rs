@@ -14,7 +14,7 @@
 //! Departures from CleanRL: the actor and α are updated at every step (CleanRL updates them
 //! twice every second step, the same count on average), and α's loss reuses the actor step's
 //! noise (CleanRL draws a fresh sample). The networks are in [`super::sac_net`]; the
-//! off-policy training loop over the batch engine is not here yet.
+//! off-policy training loop over the batch engine is [`super::offpolicy`].
 
 use tch::nn::{self, OptimizerConfig};
 use tch::{Device, Kind, Tensor};

@@ -7,29 +7,33 @@ use std::collections::VecDeque;
 use std::path::Path;
 use std::time::Instant;
 
+use super::config::Algo;
 use super::learner::Learner;
 use super::normalize::Normalizers;
 use super::rollout::Rollout;
-use super::run_dir::{CheckpointState, EpisodeRow, IterationMetrics, PolicyFile, RunDir, RunInfo};
+use super::run_dir::{CheckpointState, EpisodeRow, IterationMetrics, PolicyFile, PolicyKind, RunDir, RunInfo};
 use super::timings::Timings;
 use crate::batch::{AutoresetMode, Batch};
 use crate::{Error, Result};
 
-/// Finished episodes: how many, and the last `window` of them for the running means.
-struct EpisodeStats {
-    finished: u64,
-    recent: VecDeque<(f64, u32)>,
+/// Finished episodes: how many, and the last `window` of them for the running means (shared
+/// with the off-policy trainer).
+pub(super) struct EpisodeStats {
+    /// Episodes finished.
+    pub(super) finished: u64,
+    /// The last `window` episodes' returns and lengths.
+    pub(super) recent: VecDeque<(f64, u32)>,
     window: usize,
 }
 
 impl EpisodeStats {
-    fn new(window: usize, finished: u64, recent: &[(f64, u32)]) -> EpisodeStats {
+    pub(super) fn new(window: usize, finished: u64, recent: &[(f64, u32)]) -> EpisodeStats {
         let mut deque = VecDeque::with_capacity(window + 1);
         deque.extend(recent.iter().copied());
         EpisodeStats { finished, recent: deque, window }
     }
 
-    fn record(&mut self, rows: &[EpisodeRow]) {
+    pub(super) fn record(&mut self, rows: &[EpisodeRow]) {
         for row in rows {
             self.finished += 1;
             self.recent.push_back((row.episode_return, row.length));
@@ -40,7 +44,7 @@ impl EpisodeStats {
     }
 
     /// Mean return of the recent episodes (NaN before the first).
-    fn mean_return(&self) -> f64 {
+    pub(super) fn mean_return(&self) -> f64 {
         if self.recent.is_empty() {
             return f64::NAN;
         }
@@ -48,7 +52,7 @@ impl EpisodeStats {
     }
 
     /// Mean length of the recent episodes (NaN before the first).
-    fn mean_length(&self) -> f64 {
+    pub(super) fn mean_length(&self) -> f64 {
         if self.recent.is_empty() {
             return f64::NAN;
         }
@@ -84,6 +88,9 @@ impl Trainer {
         let cfg = &info.train;
         if batch.autoreset() != AutoresetMode::SameStep {
             return Err(Error::InvalidArgument("the trainer needs a same-step autoreset batch".into()));
+        }
+        if cfg.algo == Algo::Sac {
+            return Err(Error::InvalidArgument("SAC trains with agent::offpolicy::OffPolicyTrainer".into()));
         }
         tch::manual_seed(info.seed as i64);
         let threads = if cfg.torch_threads == 0 { crate::sysinfo::available_cores() } else { cfg.torch_threads };
@@ -251,6 +258,7 @@ impl Trainer {
     pub fn save_policy(&self) -> Result<()> {
         let cfg = &self.info.train;
         let meta = PolicyFile {
+            kind: PolicyKind::Gaussian,
             net: self.learner.net.spec().clone(),
             obs_rms: cfg.norm_obs.then(|| self.norm.obs.clone()),
             obs_clip: cfg.obs_clip,

@@ -1,4 +1,4 @@
-//! `ferrogym train`: PPO or A2C on the in-process batch engine, with named presets, a progress
+//! `ferrogym train`: PPO, A2C or SAC on the in-process batch engine, with named presets, a progress
 //! bar, metrics.csv (and its TensorBoard event file), learning curves, atomic checkpoints
 //! (`--resume`), and `--sessions K` seeds with mean ± std and cumulative regret. The run folder's
 //! files are ferrogym::agent::run_dir's; the figures are cli/curves.rs's.
@@ -10,6 +10,7 @@ use clap::builder::{PossibleValue, PossibleValuesParser};
 use clap::{Args, ValueEnum};
 use ferrogym::agent::config::set_field;
 use ferrogym::agent::net::NetSpec;
+use ferrogym::agent::offpolicy::OffPolicyTrainer;
 use ferrogym::agent::presets::{self, PRESETS};
 use ferrogym::agent::run_dir::{IterationMetrics, ReachedTarget, Summary};
 use ferrogym::agent::trainer::Trainer;
@@ -28,7 +29,58 @@ pub enum AlgoArg {
     Ppo,
     /// Advantage actor-critic.
     A2c,
+    /// Soft actor-critic (off-policy, replay buffer).
+    Sac,
 }
+
+/// A run being trained: the on-policy [`Trainer`] or the off-policy [`OffPolicyTrainer`].
+trait Session {
+    /// The run's description.
+    fn info(&self) -> &RunInfo;
+    /// Iterations done.
+    fn iteration(&self) -> u64;
+    /// Env steps done.
+    fn global_step(&self) -> u64;
+    /// Iterations in the run.
+    fn total_iterations(&self) -> u64;
+    /// One iteration.
+    fn iterate(&mut self) -> ferrogym::Result<IterationMetrics>;
+    /// Writes a checkpoint.
+    fn save_checkpoint(&self) -> ferrogym::Result<()>;
+    /// Writes the final policy.
+    fn save_policy(&self) -> ferrogym::Result<()>;
+}
+
+/// Implements [`Session`] for a trainer type with those methods and fields.
+macro_rules! session {
+    ($t:ty) => {
+        impl Session for $t {
+            fn info(&self) -> &RunInfo {
+                &self.info
+            }
+            fn iteration(&self) -> u64 {
+                self.iteration
+            }
+            fn global_step(&self) -> u64 {
+                self.global_step
+            }
+            fn total_iterations(&self) -> u64 {
+                <$t>::total_iterations(self)
+            }
+            fn iterate(&mut self) -> ferrogym::Result<IterationMetrics> {
+                <$t>::iterate(self)
+            }
+            fn save_checkpoint(&self) -> ferrogym::Result<()> {
+                <$t>::save_checkpoint(self)
+            }
+            fn save_policy(&self) -> ferrogym::Result<()> {
+                <$t>::save_policy(self)
+            }
+        }
+    };
+}
+session!(Trainer);
+session!(OffPolicyTrainer);
 
 /// Arguments of `ferrogym train`.
 #[derive(Args, Debug)]
@@ -101,6 +153,7 @@ fn train_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     let algo = match args.algo {
         AlgoArg::Ppo => Algo::Ppo,
         AlgoArg::A2c => Algo::A2c,
+        AlgoArg::Sac => Algo::Sac,
     };
     let mut table = match &args.preset {
         Some(name) => presets::find(name)?.table()?,
@@ -130,7 +183,7 @@ fn make_batch(info: &RunInfo, models_dir: &Path) -> anyhow::Result<Batch> {
 }
 
 /// A fresh run in `dir`: configs from the arguments, run.json written once the batch is built.
-fn start_run(args: &TrainArgs, dir: &Path, seed: u64) -> anyhow::Result<Trainer> {
+fn start_run(args: &TrainArgs, dir: &Path, seed: u64) -> anyhow::Result<Box<dyn Session>> {
     anyhow::ensure!(
         !RunDir::new(dir).holds_run(),
         "{} already holds a run; pass --resume to continue it or choose another --out",
@@ -155,16 +208,21 @@ fn start_run(args: &TrainArgs, dir: &Path, seed: u64) -> anyhow::Result<Trainer>
     info.action_low = spec.action.low.clone();
     info.action_high = spec.action.high.clone();
     info.optimal_episode_return = spec.reward_max_per_step.map(|r| r * f64::from(spec.max_episode_steps));
+    if info.train.algo == Algo::Sac {
+        anyhow::ensure!(args.init_from.is_none(), "--init-from is not supported with --algo sac");
+        let run = RunDir::create(dir, &info).with_context(|| format!("creating {}", dir.display()))?;
+        return Ok(Box::new(OffPolicyTrainer::new(run, info, batch)?));
+    }
     let run = RunDir::create(dir, &info).with_context(|| format!("creating {}", dir.display()))?;
     let mut t = Trainer::new(run, info, batch)?;
     if let Some(src) = &args.init_from {
         t.init_from(src)?;
     }
-    Ok(t)
+    Ok(Box::new(t))
 }
 
 /// The run in `dir` continued from its checkpoint (--total-steps may extend it).
-fn resume_run(args: &TrainArgs, dir: &Path) -> anyhow::Result<Trainer> {
+fn resume_run(args: &TrainArgs, dir: &Path) -> anyhow::Result<Box<dyn Session>> {
     let run = RunDir::new(dir);
     let mut info = run.read_info()?;
     if let Some(n) = args.total_steps {
@@ -172,7 +230,10 @@ fn resume_run(args: &TrainArgs, dir: &Path) -> anyhow::Result<Trainer> {
     }
     run.write_info(&info)?;
     let batch = make_batch(&info, &args.models_dir)?;
-    Ok(Trainer::resume(run, info, batch)?)
+    if info.train.algo == Algo::Sac {
+        return Ok(Box::new(OffPolicyTrainer::resume(run, info, batch)?));
+    }
+    Ok(Box::new(Trainer::resume(run, info, batch)?))
 }
 
 /// Trains one session to completion; returns its final metrics.
@@ -184,7 +245,7 @@ fn train_one(
 ) -> anyhow::Result<(RunInfo, IterationMetrics, Option<ReachedTarget>)> {
     let mut trainer = if resume { resume_run(args, dir)? } else { start_run(args, dir, seed)? };
     let run = RunDir::new(dir);
-    let info = trainer.info.clone();
+    let info = trainer.info().clone();
     // A resumed run keeps its own seed, whatever --seed says.
     let seed = info.seed;
     let total = trainer.total_iterations();
@@ -195,10 +256,10 @@ fn train_one(
             .expect("valid template"),
     );
     bar.set_prefix(format!("{} seed {seed}", info.env));
-    bar.set_position(trainer.global_step);
+    bar.set_position(trainer.global_step());
     let mut last = IterationMetrics::default();
     let mut reached: Option<ReachedTarget> = None;
-    while trainer.iteration < total {
+    while trainer.iteration() < total {
         let m = trainer.iterate()?;
         if let (Some(level), None) = (args.target_return, reached) {
             if m.mean_return >= level {
@@ -215,10 +276,9 @@ fn train_one(
             }
         }
         bar.set_position(m.global_step);
-        bar.set_message(format!(
-            "{:>6.0} steps/s  return {:>9.1}  kl {:.4}",
-            m.steps_per_s, m.mean_return, m.approx_kl
-        ));
+        // SAC's clip_fraction column holds α.
+        let (key, value) = if info.train.algo == Algo::Sac { ("α", m.clip_fraction) } else { ("kl", m.approx_kl) };
+        bar.set_message(format!("{:>6.0} steps/s  return {:>9.1}  {key} {value:.4}", m.steps_per_s, m.mean_return));
         if m.iteration % info.train.checkpoint_every as u64 == 0 || m.iteration == total {
             trainer.save_checkpoint()?;
             plot_run(&run, &info)?;

@@ -31,9 +31,9 @@ use std::path::{Path, PathBuf};
 use crate::{Error, Result};
 use csv_rows::{append_rows, keep_rows_upto, read_rows};
 use io::{io_at, read_json, write_json};
-#[cfg(feature = "torch")]
-pub use records::PolicyFile;
 pub use records::{CheckpointState, EpisodeRow, IterationMetrics, ReachedTarget, RunInfo, Summary, TimeSplit};
+#[cfg(feature = "torch")]
+pub use records::{PolicyFile, PolicyKind};
 
 /// A run folder (its path; nothing is read or written until asked).
 #[derive(Clone, Debug)]
@@ -203,6 +203,18 @@ impl RunDir {
         Ok(())
     }
 
+    /// Writes `vs` to the file `name` of this folder atomically (a synced temporary file renamed
+    /// over it): the off-policy trainer's networks beside a checkpoint's weights file.
+    ///
+    /// # Errors
+    /// I/O and libtorch errors.
+    pub fn save_weights(&self, vs: &tch::nn::VarStore, name: &str) -> Result<()> {
+        let tmp = self.file(&format!(".{name}.tmp.safetensors"));
+        vs.save(&tmp).map_err(crate::agent::net::torch_err)?;
+        std::fs::File::open(&tmp).and_then(|f| f.sync_all()).map_err(io_at(&tmp))?;
+        std::fs::rename(&tmp, self.file(name)).map_err(io_at(&tmp))
+    }
+
     /// Writes the final policy: policy.safetensors (the weights) and policy.json (`meta`, whose
     /// `weights` is set to that file), each atomically.
     ///
@@ -234,6 +246,7 @@ impl RunDir {
         }
         let state = self.read_checkpoint()?;
         Ok(PolicyFile {
+            kind: PolicyKind::for_algo(info.train.algo),
             net: info.net.clone(),
             obs_rms: info.train.norm_obs.then_some(state.obs_rms),
             obs_clip: info.train.obs_clip,
@@ -255,6 +268,21 @@ impl RunDir {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[cfg(feature = "torch")]
+    #[test]
+    fn policy_files_without_a_kind_read_as_the_gaussian() {
+        let net = crate::agent::net::NetSpec::new(&crate::agent::config::TrainConfig::default(), 2, 1);
+        let doc = serde_json::json!({
+            "net": net, "obs_rms": null, "obs_clip": 10.0, "weights": "w.safetensors", "global_step": 5
+        });
+        let file: PolicyFile = serde_json::from_value(doc).unwrap();
+        assert_eq!(file.kind, PolicyKind::Gaussian);
+        let sac = crate::agent::config::Algo::Sac;
+        assert_eq!(PolicyKind::for_algo(sac), PolicyKind::SquashedGaussian);
+        let written = serde_json::to_value(PolicyFile { kind: PolicyKind::for_algo(sac), ..file }).unwrap();
+        assert_eq!(written["kind"], "squashed_gaussian");
+    }
 
     #[test]
     fn summaries_keep_their_keys_in_alphabetical_order() {

@@ -44,7 +44,9 @@ fn scientific<S: Serializer>(v: &f64, s: S) -> std::result::Result<S::Ok, S::Err
     s.collect_str(&format_args!("{v:e}"))
 }
 
-/// What one rollout + update reports: one row of metrics.csv.
+/// What one rollout + update reports: one row of metrics.csv. For SAC an iteration is `n_steps`
+/// batch steps with their updates, and the loss columns are means over its updates (NaN when it
+/// made none, e.g. before `learning_starts`), with the meanings given as "SAC:" below.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct IterationMetrics {
     /// Rollouts done, counting this one.
@@ -65,28 +67,30 @@ pub struct IterationMetrics {
     /// Mean length of those episodes.
     #[serde(serialize_with = "fixed::<1, _>")]
     pub mean_length: f64,
-    /// Learning rate used.
+    /// Learning rate used (SAC: `policy_lr`).
     #[serde(serialize_with = "scientific")]
     pub learning_rate: f64,
-    /// Mean policy loss over the gradient steps.
+    /// Mean policy loss over the gradient steps (SAC: the actor loss).
     #[serde(serialize_with = "fixed::<6, _>")]
     pub policy_loss: f64,
-    /// Mean value loss.
+    /// Mean value loss (SAC: the twin critics' loss).
     #[serde(serialize_with = "fixed::<6, _>")]
     pub value_loss: f64,
-    /// Mean policy entropy.
+    /// Mean policy entropy (SAC: −mean log π of the squashed actions).
     #[serde(serialize_with = "fixed::<5, _>")]
     pub entropy: f64,
-    /// Mean approximate KL between the rollout policy and the updated one.
+    /// Mean approximate KL between the rollout policy and the updated one (SAC: the
+    /// temperature loss).
     #[serde(serialize_with = "fixed::<6, _>")]
     pub approx_kl: f64,
-    /// Mean fraction of clipped ratios (PPO).
+    /// Mean fraction of clipped ratios (PPO; SAC: the temperature α).
     #[serde(serialize_with = "fixed::<4, _>")]
     pub clip_fraction: f64,
-    /// Explained variance of the value targets by the rollout's values.
+    /// Explained variance of the value targets by the rollout's values (SAC: mean Q1(s, a) of
+    /// the minibatches).
     #[serde(serialize_with = "fixed::<4, _>")]
     pub explained_variance: f64,
-    /// Mean σ of the policy.
+    /// Mean σ of the policy (SAC: NaN, σ depends on the state).
     #[serde(serialize_with = "fixed::<4, _>")]
     pub action_std: f64,
     /// Cumulative seconds in batch.step (physics).
@@ -161,11 +165,38 @@ pub struct CheckpointState {
     pub timings: Timings,
 }
 
+/// Which network a policy file's weights belong to.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PolicyKind {
+    /// PPO's and A2C's Gaussian actor-critic ([`NetSpec`]); acts with the clipped mean. The
+    /// default, so policy files written before `kind` existed read as this.
+    #[default]
+    Gaussian,
+    /// SAC's tanh-squashed Gaussian actor (ReLU hidden layers `net.actor_hidden`, the run's
+    /// action bounds); acts with the squashed mean.
+    SquashedGaussian,
+}
+
+impl PolicyKind {
+    /// The kind of policy `algo` trains.
+    pub fn for_algo(algo: Algo) -> PolicyKind {
+        match algo {
+            Algo::Ppo | Algo::A2c => PolicyKind::Gaussian,
+            Algo::Sac => PolicyKind::SquashedGaussian,
+        }
+    }
+}
+
 /// policy.json: what a policy needs besides its weights.
 #[cfg(feature = "torch")]
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct PolicyFile {
-    /// Network shape.
+    /// Which network the weights are (absent in older files: Gaussian).
+    #[serde(default)]
+    pub kind: PolicyKind,
+    /// Network shape (sizes and hidden layers; for SAC only `obs_dim`, `act_dim` and
+    /// `actor_hidden` are used).
     pub net: NetSpec,
     /// Observation statistics (None when trained without normalisation).
     pub obs_rms: Option<RunningMeanStd>,

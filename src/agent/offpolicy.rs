@@ -1,0 +1,350 @@
+//! The off-policy training loop (SAC, after CleanRL's sac_continuous_action) over the batch
+//! engine in same-step autoreset mode, so that an episode's final observation is at hand for
+//! its last transition. Each [`OffPolicyTrainer::iterate`] runs `n_steps` batch steps; at every
+//! one it
+//! 1. acts: uniform random actions within the bounds while the run has done fewer than
+//!    `learning_starts` env steps, then actions sampled from the squashed Gaussian;
+//! 2. steps the batch and pushes the `num_envs` transitions into the replay buffer (s′ the final
+//!    observation where an episode ended; both end flags kept, so truncation bootstraps);
+//! 3. once the buffer holds `max(learning_starts, batch_size)` transitions, does
+//!    `updates_per_step × num_envs` SAC updates (fractions carried to the next step) on uniform
+//!    minibatches.
+//!
+//! It then appends one metrics.csv row (columns as [`IterationMetrics`] documents for SAC) and
+//! the finished episodes to episodes.csv, like the on-policy [`super::trainer::Trainer`].
+//!
+//! Checkpoints hold the actor (the checkpoint's weights file, which is also what `eval` of an
+//! unfinished run loads), the critics, the target critics and log α (files
+//! `sac-ITERATION-{critic,target,alpha}.safetensors`). Not checkpointed: the replay buffer and
+//! Adam's moments. A resumed run therefore starts with an empty buffer and makes no update until
+//! it has refilled `max(learning_starts, batch_size)` transitions — acting with its policy (or
+//! randomly while the run is still before `learning_starts`).
+//!
+//! The replay buffer's capacity is `min(buffer_size, total_steps)`: a short run does not allocate
+//! CleanRL's million slots.
+
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+
+use super::config::TrainConfig;
+use super::net::{copy_into, tensor2};
+use super::normalize::{RewardScaler, RunningMeanStd};
+use super::replay::{BatchStep, ReplayBuffer, ReplaySample};
+use super::run_dir::{CheckpointState, EpisodeRow, IterationMetrics, PolicyFile, PolicyKind, RunDir, RunInfo};
+use super::sac::{Sac, SacBatch, SacParams, SacStats};
+use super::timings::Timings;
+use super::trainer::EpisodeStats;
+use crate::batch::{AutoresetMode, Batch};
+use crate::rng::EnvRng;
+use crate::{Error, Result};
+
+/// The networks besides the actor that a checkpoint holds, by file suffix.
+const CHECKPOINT_PARTS: [&str; 3] = ["critic", "target", "alpha"];
+
+/// SAC's parameters from a trainer config.
+fn sac_params(cfg: &TrainConfig) -> SacParams {
+    SacParams {
+        hidden: cfg.actor_hidden.clone(),
+        gamma: cfg.gamma,
+        tau: cfg.tau,
+        policy_lr: cfg.policy_lr,
+        q_lr: cfg.q_lr,
+        autotune: cfg.autotune,
+        init_alpha: cfg.init_alpha,
+    }
+}
+
+/// Sums of the update stats over an iteration.
+#[derive(Default)]
+struct StatSums {
+    sums: SacStats,
+    updates: usize,
+}
+
+impl StatSums {
+    fn add(&mut self, s: &SacStats) {
+        self.sums.q_loss += s.q_loss;
+        self.sums.q_mean += s.q_mean;
+        self.sums.actor_loss += s.actor_loss;
+        self.sums.alpha += s.alpha;
+        self.sums.alpha_loss += s.alpha_loss;
+        self.sums.entropy += s.entropy;
+        self.updates += 1;
+    }
+
+    /// The means (NaN where there was no update).
+    fn mean(&self) -> SacStats {
+        let k = if self.updates == 0 { f64::NAN } else { self.updates as f64 };
+        SacStats {
+            q_loss: self.sums.q_loss / k,
+            q_mean: self.sums.q_mean / k,
+            actor_loss: self.sums.actor_loss / k,
+            alpha: self.sums.alpha / k,
+            alpha_loss: self.sums.alpha_loss / k,
+            entropy: self.sums.entropy / k,
+        }
+    }
+}
+
+/// An off-policy (SAC) run in progress.
+pub struct OffPolicyTrainer {
+    /// The run's description.
+    pub info: RunInfo,
+    /// Iterations (`n_steps` batch steps each) done.
+    pub iteration: u64,
+    /// Env steps done.
+    pub global_step: u64,
+    run: RunDir,
+    batch: Batch,
+    sac: Sac,
+    replay: ReplayBuffer,
+    sample: ReplaySample,
+    /// Draws the random actions and the minibatches.
+    rng: EnvRng,
+    /// Observations the next step acts on [N, O].
+    obs: Vec<f32>,
+    /// Actions of the step [N, A].
+    actions: Vec<f32>,
+    /// Episodes finished in the current iteration.
+    finished: Vec<EpisodeRow>,
+    episodes: EpisodeStats,
+    timings: Timings,
+    /// Updates owed (the fraction of `updates_per_step × num_envs` carried over).
+    update_credit: f64,
+}
+
+impl OffPolicyTrainer {
+    /// A fresh SAC run in `run` (whose run.json holds `info`) on `batch`, which must be in
+    /// same-step autoreset mode: seeds libtorch and the trainer's generator with the run's seed,
+    /// builds the networks and the replay buffer, resets the batch with the seed.
+    ///
+    /// # Errors
+    /// A batch in another autoreset mode or with unbounded actions; batch errors on reset.
+    pub fn new(run: RunDir, info: RunInfo, mut batch: Batch) -> Result<OffPolicyTrainer> {
+        let cfg = &info.train;
+        if batch.autoreset() != AutoresetMode::SameStep {
+            return Err(Error::InvalidArgument("the trainer needs a same-step autoreset batch".into()));
+        }
+        tch::manual_seed(info.seed as i64);
+        let threads = if cfg.torch_threads == 0 { crate::sysinfo::available_cores() } else { cfg.torch_threads };
+        tch::set_num_threads(threads as i32);
+        let (n, spec) = (batch.num_envs(), batch.spec());
+        let (o, a) = (spec.observation.size(), spec.action.size());
+        let sac = Sac::new(&sac_params(cfg), o, &spec.action.low, &spec.action.high)?;
+        let capacity = cfg.buffer_size.min(usize::try_from(cfg.total_steps).unwrap_or(usize::MAX)).max(1);
+        let replay = ReplayBuffer::new(capacity, o, a);
+        let sample = ReplaySample::new(cfg.batch_size, o, a);
+        let obs = batch.reset(None, Some(info.seed))?.obs[..n * o].to_vec();
+        Ok(OffPolicyTrainer {
+            episodes: EpisodeStats::new(cfg.return_window, 0, &[]),
+            rng: EnvRng::seed_from_u64(info.seed),
+            info,
+            iteration: 0,
+            global_step: 0,
+            run,
+            batch,
+            sac,
+            replay,
+            sample,
+            obs,
+            actions: vec![0.0; n * a],
+            finished: Vec::with_capacity(n),
+            timings: Timings::default(),
+            update_credit: 0.0,
+        })
+    }
+
+    /// Continues the run in `run` from its checkpoint (dropping the CSV rows written after it):
+    /// actor, critics, target critics, log α, counters. The envs start fresh episodes (seeded
+    /// with seed + 1 000 003 × iteration); the replay buffer starts empty (see the module docs).
+    ///
+    /// # Errors
+    /// Missing or unreadable checkpoint files, a batch that does not match the run's networks.
+    pub fn resume(run: RunDir, info: RunInfo, batch: Batch) -> Result<OffPolicyTrainer> {
+        let state = run.resume_point()?;
+        let mut t = OffPolicyTrainer::new(run, info, batch)?;
+        t.run.load_weights(&mut t.sac.actor_vs, &state.weights)?;
+        for part in CHECKPOINT_PARTS {
+            let name = part_file(state.iteration, part);
+            let vs = match part {
+                "critic" => &mut t.sac.critic_vs,
+                "target" => &mut t.sac.target_vs,
+                _ => &mut t.sac.alpha_vs,
+            };
+            t.run.load_weights(vs, &name)?;
+        }
+        t.iteration = state.iteration;
+        t.global_step = state.global_step;
+        t.episodes = EpisodeStats::new(t.info.train.return_window, state.episodes, &state.recent);
+        t.timings = state.timings;
+        let seed = t.info.seed ^ (state.iteration << 20);
+        tch::manual_seed(seed as i64);
+        t.rng = EnvRng::seed_from_u64(seed);
+        let n = t.obs.len();
+        let reset_seed = t.info.seed.wrapping_add(state.iteration * 1_000_003);
+        t.obs.copy_from_slice(&t.batch.reset(None, Some(reset_seed))?.obs[..n]);
+        Ok(t)
+    }
+
+    /// Iterations the run will do in total.
+    pub fn total_iterations(&self) -> u64 {
+        self.info.train.iterations()
+    }
+
+    /// `n_steps` batch steps with their updates (see the module docs); appends the finished
+    /// episodes to episodes.csv and the returned metrics to metrics.csv.
+    ///
+    /// # Errors
+    /// Batch errors, non-finite rewards or losses, I/O.
+    pub fn iterate(&mut self) -> Result<IterationMetrics> {
+        let start = Instant::now();
+        let before = self.timings;
+        let cfg = self.info.train.clone();
+        let n = self.batch.num_envs();
+        let obs_dim = self.obs.len() / n;
+        let act_dim = self.actions.len() / n;
+        let mut stats = StatSums::default();
+        self.finished.clear();
+        let mut steps = 0usize;
+        for _ in 0..cfg.n_steps {
+            let t0 = Instant::now();
+            if self.global_step < cfg.learning_starts {
+                let (low, high) = (&self.info.action_low, &self.info.action_high);
+                for (j, dst) in self.actions.iter_mut().enumerate() {
+                    *dst = self.rng.gen_range(low[j % act_dim]..high[j % act_dim]);
+                }
+            } else {
+                let actions = self.sac.act(&tensor2(&self.obs, n, obs_dim), false);
+                copy_into(&actions, &mut self.actions);
+            }
+            self.timings.act += t0.elapsed().as_secs_f64();
+            let t1 = Instant::now();
+            let out = self.batch.step(&self.actions)?;
+            self.timings.sim += t1.elapsed().as_secs_f64();
+            let t2 = Instant::now();
+            if out.reward[..n].iter().any(|r| !r.is_finite()) {
+                let env = &self.info.env;
+                return Err(Error::Internal(format!("non-finite reward from {env} at step {}", self.global_step)));
+            }
+            self.replay.push(&BatchStep::from_output(&self.obs, &self.actions, out))?;
+            self.global_step += n as u64;
+            steps += n;
+            for i in 0..n {
+                if out.terminated[i] || out.truncated[i] {
+                    self.finished.push(EpisodeRow {
+                        global_step: self.global_step,
+                        env: i as u32,
+                        episode_return: out.episode_return[i],
+                        length: out.episode_length[i],
+                    });
+                }
+            }
+            self.obs.copy_from_slice(&out.obs[..n * obs_dim]);
+            self.timings.act += t2.elapsed().as_secs_f64();
+            if self.replay.len() as u64 >= cfg.learning_starts.max(cfg.batch_size as u64) {
+                let t3 = Instant::now();
+                self.update_credit += cfg.updates_per_step * n as f64;
+                while self.update_credit >= 1.0 {
+                    self.update_credit -= 1.0;
+                    self.replay.sample(&mut self.sample, &mut self.rng)?;
+                    stats.add(&self.sac.update(&SacBatch::from_sample(&self.sample))?);
+                }
+                self.timings.learn += t3.elapsed().as_secs_f64();
+            }
+        }
+        self.episodes.record(&self.finished);
+        let elapsed = start.elapsed().as_secs_f64();
+        let parts =
+            (self.timings.sim - before.sim) + (self.timings.act - before.act) + (self.timings.learn - before.learn);
+        self.timings.other += (elapsed - parts).max(0.0);
+        self.iteration += 1;
+        let s = stats.mean();
+        let metrics = IterationMetrics {
+            iteration: self.iteration,
+            global_step: self.global_step,
+            time_s: self.timings.total(),
+            steps_per_s: steps as f64 / elapsed,
+            episodes: self.episodes.finished,
+            mean_return: self.episodes.mean_return(),
+            mean_length: self.episodes.mean_length(),
+            learning_rate: cfg.policy_lr,
+            policy_loss: s.actor_loss,
+            value_loss: s.q_loss,
+            entropy: s.entropy,
+            approx_kl: s.alpha_loss,
+            clip_fraction: s.alpha,
+            explained_variance: s.q_mean,
+            action_std: f64::NAN,
+            sim_s: self.timings.sim,
+            act_s: self.timings.act,
+            learn_s: self.timings.learn,
+        };
+        self.run.append_episodes(&self.finished)?;
+        self.run.append_metrics(&metrics)?;
+        Ok(metrics)
+    }
+
+    /// Writes the critics, target critics and log α, then the actor and checkpoint.json (see
+    /// [`RunDir::save_checkpoint`]), then removes older checkpoints' network files.
+    ///
+    /// # Errors
+    /// I/O and libtorch errors.
+    pub fn save_checkpoint(&self) -> Result<()> {
+        for part in CHECKPOINT_PARTS {
+            let vs = match part {
+                "critic" => &self.sac.critic_vs,
+                "target" => &self.sac.target_vs,
+                _ => &self.sac.alpha_vs,
+            };
+            self.run.save_weights(vs, &part_file(self.iteration, part))?;
+        }
+        let cfg = &self.info.train;
+        let (n, o) = (self.batch.num_envs(), self.obs.len() / self.batch.num_envs());
+        let state = CheckpointState {
+            iteration: self.iteration,
+            global_step: self.global_step,
+            weights: RunDir::checkpoint_weights(self.iteration),
+            obs_rms: RunningMeanStd::new(o),
+            reward_scaler: RewardScaler::new(n, cfg.gamma),
+            episodes: self.episodes.finished,
+            recent: self.episodes.recent.iter().copied().collect(),
+            timings: self.timings,
+        };
+        self.run.save_checkpoint(&self.sac.actor_vs, &state)?;
+        let keep = format!("sac-{}-", self.iteration);
+        let dir = self.run.path();
+        for entry in std::fs::read_dir(dir)
+            .map_err(|source| Error::Io { context: format!("listing {}", dir.display()), source })?
+            .flatten()
+        {
+            let name = entry.file_name().to_string_lossy().to_string();
+            if name.starts_with("sac-") && name.ends_with(".safetensors") && !name.starts_with(&keep) {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes the final policy: the actor as policy.safetensors and policy.json (kind
+    /// `squashed_gaussian`, no observation statistics).
+    ///
+    /// # Errors
+    /// I/O and libtorch errors.
+    pub fn save_policy(&self) -> Result<()> {
+        let meta = PolicyFile {
+            kind: PolicyKind::SquashedGaussian,
+            net: self.info.net.clone(),
+            obs_rms: None,
+            obs_clip: self.info.train.obs_clip,
+            weights: "policy.safetensors".into(),
+            global_step: self.global_step,
+        };
+        self.run.save_policy(&self.sac.actor_vs, &meta)
+    }
+}
+
+/// The checkpoint file of network `part` at `iteration`.
+fn part_file(iteration: u64, part: &str) -> String {
+    format!("sac-{iteration}-{part}.safetensors")
+}
