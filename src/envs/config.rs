@@ -63,6 +63,19 @@ pub trait EnvConfig: Serialize + DeserializeOwned + Default + Clone {
     }
 }
 
+/// Checks `(name, value, low, high)` entries: each value must be finite and in `[low, high]`.
+///
+/// # Errors
+/// The first offender, as "NAME must be in [LOW, HIGH], got VALUE".
+pub fn check_ranges(ranges: &[(&str, f64, f64, f64)]) -> std::result::Result<(), String> {
+    for &(name, v, lo, hi) in ranges {
+        if !(v.is_finite() && (lo..=hi).contains(&v)) {
+            return Err(format!("{name} must be in [{lo}, {hi}], got {v}"));
+        }
+    }
+    Ok(())
+}
+
 /// Parses a config from JSON (missing keys take their defaults) and validates it.
 ///
 /// # Errors

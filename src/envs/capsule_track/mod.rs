@@ -185,11 +185,7 @@ impl EnvConfig for CapsuleTrackConfig {
             ("v_safe_cm_s", self.v_safe_cm_s, 0.0, 100.0),
             ("hall_noise_t", self.hall_noise_t, 0.0, 1e-3),
         ];
-        for (name, v, lo, hi) in ranges {
-            if !(v.is_finite() && (lo..=hi).contains(&v)) {
-                return Err(format!("{name} must be in [{lo}, {hi}], got {v}"));
-            }
-        }
+        super::config::check_ranges(&ranges)?;
         if !(self.motion_max_s >= self.motion_min_s && self.motion_max_s <= 60.0) {
             return Err(format!("motion_max_s must be in [motion_min_s, 60], got {}", self.motion_max_s));
         }

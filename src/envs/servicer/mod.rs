@@ -139,11 +139,7 @@ impl EnvConfig for ServicerConfig {
             ("time_penalty", self.time_penalty, 0.0, 100.0),
             ("collision_penalty", self.collision_penalty, 0.0, 1e4),
         ];
-        for (name, v, lo, hi) in ranges {
-            if !(v.is_finite() && (lo..=hi).contains(&v)) {
-                return Err(format!("{name} must be in [{lo}, {hi}], got {v}"));
-            }
-        }
+        super::config::check_ranges(&ranges)?;
         if self.locked_joint > 7 {
             return Err(format!("locked_joint must be 0 (none) or 1–7, got {}", self.locked_joint));
         }
