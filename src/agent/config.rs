@@ -14,9 +14,47 @@ pub enum Algo {
     Ppo,
     /// Advantage actor-critic: one full-batch gradient step per rollout, no clipping.
     A2c,
+    /// Actor-critic using Kronecker-factored trust region: A2C's n-step returns with a K-FAC
+    /// natural-gradient step scaled into a KL trust region, after Stable-Baselines' ACKTR
+    /// (src/agent/kfac.rs, src/agent/acktr.rs).
+    Acktr,
+    /// Trust region policy optimisation: conjugate gradient on Fisher-vector products and a
+    /// backtracking line search under a KL bound, the value function fitted separately, after
+    /// SB3-contrib's TRPO (src/agent/trpo.rs).
+    Trpo,
+    /// Deep deterministic policy gradient, off-policy from a replay buffer, after CleanRL's
+    /// ddpg_continuous_action (src/agent/td3.rs, src/agent/offpolicy.rs).
+    Ddpg,
+    /// Twin delayed DDPG: twin critics, delayed actor updates, target policy smoothing, after
+    /// CleanRL's td3_continuous_action (src/agent/td3.rs, src/agent/offpolicy.rs).
+    Td3,
     /// Soft actor-critic with automatic entropy tuning, off-policy from a replay buffer, after
     /// CleanRL's sac_continuous_action (src/agent/sac.rs, src/agent/offpolicy.rs).
     Sac,
+}
+
+impl Algo {
+    /// Every learner, in the order the CLI lists them.
+    pub const ALL: [Algo; 7] = [Algo::Ppo, Algo::A2c, Algo::Acktr, Algo::Trpo, Algo::Ddpg, Algo::Td3, Algo::Sac];
+
+    /// Whether it learns off-policy from a replay buffer (DDPG, TD3, SAC: trained by
+    /// `agent::offpolicy`), rather than from fresh rollouts (`agent::trainer`).
+    pub fn is_off_policy(self) -> bool {
+        matches!(self, Algo::Ddpg | Algo::Td3 | Algo::Sac)
+    }
+
+    /// Its lowercase name (the `algo` field's and `--algo`'s spelling).
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Ppo => "ppo",
+            Algo::A2c => "a2c",
+            Algo::Acktr => "acktr",
+            Algo::Trpo => "trpo",
+            Algo::Ddpg => "ddpg",
+            Algo::Td3 => "td3",
+            Algo::Sac => "sac",
+        }
+    }
 }
 
 /// Hidden-layer nonlinearity.
@@ -48,32 +86,39 @@ pub struct TrainConfig {
     /// busy-wait between calls and steal the cores the simulation threads run on (measured:
     /// 597 vs 1152 env steps/s on 2 cores).
     pub torch_threads: usize,
-    /// Env steps per env per rollout. Default 256 (PPO), 5 (A2C). SAC: batch steps per
-    /// iteration (one metrics.csv row, the unit of `checkpoint_every`), default 16.
+    /// Env steps per env per rollout. Default 256 (PPO, TRPO), 5 (A2C), 20 (ACKTR). DDPG, TD3,
+    /// SAC: batch steps per iteration (one metrics.csv row, the unit of `checkpoint_every`),
+    /// default 16.
     pub n_steps: usize,
     /// Discount γ per env step. Default 0.99.
     pub gamma: f64,
-    /// GAE λ. Default 0.95 (PPO), 1.0 (A2C).
+    /// GAE λ. Default 0.95 (PPO, TRPO), 1.0 (A2C, ACKTR: n-step returns bootstrapped at the
+    /// rollout's end).
     pub gae_lambda: f64,
-    /// Adam learning rate (PPO/A2C). Default 3e-4 (PPO), 7e-4 (A2C).
+    /// Learning rate: Adam's (PPO, A2C), the critic's Adam (TRPO), K-FAC's momentum SGD (ACKTR).
+    /// Default 3e-4 (PPO), 7e-4 (A2C), 0.25 (ACKTR), 1e-3 (TRPO).
     pub learning_rate: f64,
-    /// Anneal the learning rate linearly to 0 over the run. Default true (PPO), false (A2C).
+    /// Anneal the learning rate linearly to 0 over the run (SB2's `lr_schedule` linear), else
+    /// constant. Default true (PPO, ACKTR), false (A2C, TRPO).
     pub anneal_lr: bool,
-    /// PPO epochs over each rollout. Default 10 (A2C: 1, fixed).
+    /// PPO epochs over each rollout; TRPO: the critic's epochs (SB3-contrib's
+    /// `n_critic_updates`). Default 10 (A2C, ACKTR: 1, fixed).
     pub update_epochs: usize,
-    /// PPO minibatches per epoch. Default 32 (A2C: 1, fixed).
+    /// PPO minibatches per epoch; TRPO: the critic's minibatches per epoch. Default 32 (TRPO:
+    /// 16, SB3-contrib's batch of 128 from 2048 samples; A2C, ACKTR: 1, fixed).
     pub num_minibatches: usize,
     /// PPO surrogate clip ε. Default 0.2.
     pub clip_coef: f64,
     /// Clip the value loss around the rollout's values (by `clip_coef`). Default true.
     pub clip_vloss: bool,
-    /// Entropy bonus coefficient. Default 0.0.
+    /// Entropy bonus coefficient (unused by TRPO). Default 0.0 (ACKTR: 0.01).
     pub ent_coef: f64,
-    /// Value loss coefficient. Default 0.5.
+    /// Value loss coefficient (unused by TRPO). Default 0.5 (ACKTR: 0.25).
     pub vf_coef: f64,
-    /// Global gradient-norm clip. Default 0.5.
+    /// Global gradient-norm clip (PPO, A2C, ACKTR). Default 0.5.
     pub max_grad_norm: f64,
-    /// Stop an update's epochs early once approx_kl exceeds this (null: never). Default null.
+    /// PPO: stop an update's epochs early once approx_kl exceeds this (null: never), default
+    /// null. TRPO: the KL bound of the line search (required), default 0.01.
     pub target_kl: Option<f64>,
     /// Normalise advantages per minibatch. Default true (PPO), false (A2C).
     pub norm_adv: bool,
@@ -123,6 +168,50 @@ pub struct TrainConfig {
     /// SAC: update-to-data ratio, gradient steps per env step (transition); fractional values
     /// accumulate across batch steps. Default 1.0 (CleanRL: one update per step of one env).
     pub updates_per_step: f64,
+    /// ACKTR: the trust region, the largest quadratic KL estimate ½ lr² gᵀF⁻¹g a step may have;
+    /// larger natural-gradient steps are scaled down to it. Default 0.001 (SB2's `kfac_clip`).
+    pub kfac_clip: f64,
+    /// ACKTR: weight of the value head's Gaussian Fisher term in the joint Fisher loss the
+    /// K-FAC statistics are taken from. Default 1.0 (SB2).
+    pub vf_fisher_coef: f64,
+    /// ACKTR: damping ε added to the products of the factors' eigenvalues before inverting.
+    /// Default 0.01 (SB2's KfacOptimizer `epsilon`).
+    pub kfac_damping: f64,
+    /// ACKTR: momentum of the update (SGD with momentum on the scaled natural gradient).
+    /// Default 0.9 (SB2).
+    pub kfac_momentum: f64,
+    /// ACKTR: decay of the factors' running averages per update. Default 0.99 (SB2's
+    /// `stats_decay`).
+    pub kfac_stats_decay: f64,
+    /// ACKTR: recompute the factors' eigendecompositions every this many updates. Default 1
+    /// (SB2's `kfac_update`).
+    pub kfac_update: usize,
+    /// ACKTR: updates at the start that accumulate statistics and take plain gradient steps
+    /// (at the learning rate, scaled by 1 − momentum) before natural-gradient steps begin.
+    /// Default 10 (SB2's `cold_iter`).
+    pub kfac_cold_iter: usize,
+    /// TRPO: most conjugate-gradient iterations per update. Default 15 (SB3-contrib).
+    pub cg_max_steps: usize,
+    /// TRPO: damping added to the Fisher-vector products (F + damping·I). Default 0.1
+    /// (SB3-contrib).
+    pub cg_damping: f64,
+    /// TRPO: step shrink factor of the backtracking line search. Default 0.8 (SB3-contrib).
+    pub line_search_shrinking_factor: f64,
+    /// TRPO: most line-search steps; the update is rejected (policy unchanged) when none
+    /// satisfies the KL bound and improves the surrogate. Default 10 (SB3-contrib).
+    pub line_search_max_iter: usize,
+    /// DDPG/TD3: standard deviation of the Gaussian exploration noise, as a fraction of the
+    /// action half-range. Default 0.1 (CleanRL).
+    pub exploration_noise: f64,
+    /// DDPG/TD3: update the actor (and move the targets) every this many critic updates.
+    /// Default 2 (CleanRL's `policy_frequency`, for DDPG too).
+    pub policy_frequency: usize,
+    /// TD3: standard deviation of the target policy smoothing noise, as a fraction of the
+    /// action half-range. Default 0.2 (CleanRL).
+    pub target_policy_noise: f64,
+    /// TD3: clip of the target policy smoothing noise, as a fraction of the action half-range.
+    /// Default 0.5 (CleanRL's `noise_clip`).
+    pub target_noise_clip: f64,
 }
 
 impl Default for TrainConfig {
@@ -167,6 +256,21 @@ impl Default for TrainConfig {
             autotune: true,
             init_alpha: 1.0,
             updates_per_step: 1.0,
+            kfac_clip: 0.001,
+            vf_fisher_coef: 1.0,
+            kfac_damping: 0.01,
+            kfac_momentum: 0.9,
+            kfac_stats_decay: 0.99,
+            kfac_update: 1,
+            kfac_cold_iter: 10,
+            cg_max_steps: 15,
+            cg_damping: 0.1,
+            line_search_shrinking_factor: 0.8,
+            line_search_max_iter: 10,
+            exploration_noise: 0.1,
+            policy_frequency: 2,
+            target_policy_noise: 0.2,
+            target_noise_clip: 0.5,
         }
     }
 }
@@ -213,6 +317,39 @@ impl TrainConfig {
                 update_epochs: 1,
                 num_minibatches: 1,
                 norm_adv: false,
+                ..base
+            },
+            Algo::Acktr => TrainConfig {
+                n_steps: 20,
+                gae_lambda: 1.0,
+                learning_rate: 0.25,
+                anneal_lr: true,
+                update_epochs: 1,
+                num_minibatches: 1,
+                ent_coef: 0.01,
+                vf_coef: 0.25,
+                norm_adv: false,
+                ..base
+            },
+            Algo::Trpo => TrainConfig {
+                n_steps: 256,
+                learning_rate: 1e-3,
+                anneal_lr: false,
+                update_epochs: 10,
+                num_minibatches: 16,
+                target_kl: Some(0.01),
+                ..base
+            },
+            Algo::Ddpg | Algo::Td3 => TrainConfig {
+                n_steps: 16,
+                norm_obs: false,
+                norm_reward: false,
+                actor_hidden: vec![256, 256],
+                critic_hidden: vec![256, 256],
+                activation: Activation::Relu,
+                learning_starts: 25_000,
+                policy_lr: 3e-4,
+                q_lr: 3e-4,
                 ..base
             },
             Algo::Sac => TrainConfig {
@@ -262,9 +399,9 @@ impl TrainConfig {
     /// Samples per gradient step (SAC: the `batch_size` field).
     pub fn minibatch_size(&self) -> usize {
         match self.algo {
-            Algo::Ppo => self.batch_size() / self.num_minibatches,
-            Algo::A2c => self.batch_size(),
-            Algo::Sac => self.batch_size,
+            Algo::Ppo | Algo::Trpo => self.batch_size() / self.num_minibatches,
+            Algo::A2c | Algo::Acktr => self.batch_size(),
+            Algo::Ddpg | Algo::Td3 | Algo::Sac => self.batch_size,
         }
     }
 
@@ -288,14 +425,14 @@ impl TrainConfig {
         if !(is_positive(self.learning_rate) && self.learning_rate.is_finite()) {
             return bad(format!("learning_rate must be positive, got {}", self.learning_rate));
         }
-        if self.algo == Algo::Ppo {
+        if matches!(self.algo, Algo::Ppo | Algo::Trpo) {
             if self.update_epochs == 0 || self.num_minibatches == 0 || self.num_minibatches > self.batch_size() {
                 return bad(format!(
                     "update_epochs ≥ 1 and 1 ≤ num_minibatches ≤ num_envs·n_steps = {} required",
                     self.batch_size()
                 ));
             }
-            if !is_positive(self.clip_coef) {
+            if self.algo == Algo::Ppo && !is_positive(self.clip_coef) {
                 return bad("clip_coef must be positive".into());
             }
         }
@@ -308,14 +445,57 @@ impl TrainConfig {
         if self.checkpoint_every == 0 || self.return_window == 0 {
             return bad("checkpoint_every and return_window must be at least 1".into());
         }
-        if self.algo == Algo::Sac {
-            self.validate_sac()?;
+        match self.algo {
+            Algo::Acktr => self.validate_acktr()?,
+            Algo::Trpo => self.validate_trpo()?,
+            Algo::Ddpg | Algo::Td3 | Algo::Sac => self.validate_off_policy()?,
+            Algo::Ppo | Algo::A2c => {}
         }
         Ok(())
     }
 
-    /// Checks SAC's fields.
-    fn validate_sac(&self) -> Result<()> {
+    /// Checks ACKTR's fields.
+    fn validate_acktr(&self) -> Result<()> {
+        for (name, value) in [("kfac_clip", self.kfac_clip), ("kfac_damping", self.kfac_damping)] {
+            if !(is_positive(value) && value.is_finite()) {
+                return Err(invalid(format!("{name} must be positive, got {value}")));
+            }
+        }
+        if !(self.vf_fisher_coef >= 0.0 && self.vf_fisher_coef.is_finite()) {
+            return Err(invalid(format!("vf_fisher_coef must be ≥ 0, got {}", self.vf_fisher_coef)));
+        }
+        for (name, value) in [("kfac_momentum", self.kfac_momentum), ("kfac_stats_decay", self.kfac_stats_decay)] {
+            if !(0.0..1.0).contains(&value) {
+                return Err(invalid(format!("{name} must lie in [0, 1), got {value}")));
+            }
+        }
+        if self.kfac_update == 0 {
+            return Err(invalid("kfac_update must be at least 1".into()));
+        }
+        Ok(())
+    }
+
+    /// Checks TRPO's fields.
+    fn validate_trpo(&self) -> Result<()> {
+        match self.target_kl {
+            Some(kl) if is_positive(kl) && kl.is_finite() => {}
+            other => return Err(invalid(format!("target_kl (TRPO's KL bound) must be positive, got {other:?}"))),
+        }
+        if self.cg_max_steps == 0 || self.line_search_max_iter == 0 {
+            return Err(invalid("cg_max_steps and line_search_max_iter must be at least 1".into()));
+        }
+        if !(self.cg_damping >= 0.0 && self.cg_damping.is_finite()) {
+            return Err(invalid(format!("cg_damping must be ≥ 0, got {}", self.cg_damping)));
+        }
+        let shrink = self.line_search_shrinking_factor;
+        if !(is_positive(shrink) && shrink < 1.0) {
+            return Err(invalid(format!("line_search_shrinking_factor must lie in (0, 1), got {shrink}")));
+        }
+        Ok(())
+    }
+
+    /// Checks the off-policy learners' fields (DDPG, TD3, SAC).
+    fn validate_off_policy(&self) -> Result<()> {
         let bad = |m: String| Err(invalid(m));
         if self.buffer_size == 0 || self.batch_size == 0 {
             return bad(format!(
@@ -335,7 +515,22 @@ impl TrainConfig {
             return bad(format!("updates_per_step must be positive, got {}", self.updates_per_step));
         }
         if self.norm_obs || self.norm_reward {
-            return bad("norm_obs and norm_reward are not supported with sac (set them false)".into());
+            let algo = self.algo.name();
+            return bad(format!("norm_obs and norm_reward are not supported with {algo} (set them false)"));
+        }
+        if matches!(self.algo, Algo::Ddpg | Algo::Td3) {
+            if self.policy_frequency == 0 {
+                return bad("policy_frequency must be at least 1".into());
+            }
+            for (name, value) in [
+                ("exploration_noise", self.exploration_noise),
+                ("target_policy_noise", self.target_policy_noise),
+                ("target_noise_clip", self.target_noise_clip),
+            ] {
+                if !(value >= 0.0 && value.is_finite()) {
+                    return bad(format!("{name} must be ≥ 0, got {value}"));
+                }
+            }
         }
         Ok(())
     }

@@ -74,6 +74,9 @@ impl Learner {
     /// A non-finite loss.
     pub fn update(&mut self, rollout: &Rollout) -> Result<UpdateStats> {
         let cfg = &self.cfg;
+        if !matches!(cfg.algo, Algo::Ppo | Algo::A2c) {
+            return Err(Error::InvalidArgument(format!("{} is not implemented yet", cfg.algo.name())));
+        }
         let len = rollout.len();
         let explained_variance = explained_variance(rollout.values(), rollout.returns());
         let obs_t = rollout.obs_tensor();
@@ -124,8 +127,8 @@ impl Learner {
                             norm_adv: cfg.norm_adv,
                         },
                     ),
-                    // SAC never reaches this learner (the trainer refuses it).
-                    Algo::A2c | Algo::Sac => a2c_loss(&x, cfg.ent_coef, cfg.vf_coef, cfg.norm_adv),
+                    // Only PPO and A2C reach this point (checked above).
+                    _ => a2c_loss(&x, cfg.ent_coef, cfg.vf_coef, cfg.norm_adv),
                 };
                 if !loss.total.double_value(&[]).is_finite() {
                     return Err(Error::Internal(format!(

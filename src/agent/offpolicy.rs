@@ -126,6 +126,9 @@ impl OffPolicyTrainer {
         if batch.autoreset() != AutoresetMode::SameStep {
             return Err(Error::InvalidArgument("the trainer needs a same-step autoreset batch".into()));
         }
+        if cfg.algo != crate::agent::Algo::Sac {
+            return Err(Error::InvalidArgument(format!("{} is not implemented yet", cfg.algo.name())));
+        }
         tch::manual_seed(info.seed as i64);
         let threads = if cfg.torch_threads == 0 { crate::sysinfo::available_cores() } else { cfg.torch_threads };
         tch::set_num_threads(threads as i32);

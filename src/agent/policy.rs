@@ -63,6 +63,12 @@ impl TrainedPolicy {
                 dir.load_weights(&mut vs, &file.weights)?;
                 PolicyNet::Squashed { _vs: vs, actor }
             }
+            PolicyKind::Deterministic => {
+                return Err(crate::Error::InvalidArgument(format!(
+                    "{}: deterministic (DDPG/TD3) policies cannot be loaded yet",
+                    run.display()
+                )))
+            }
         };
         let policy = TrainedPolicy {
             net,

@@ -7,7 +7,6 @@ use std::collections::VecDeque;
 use std::path::Path;
 use std::time::Instant;
 
-use super::config::Algo;
 use super::learner::Learner;
 use super::normalize::Normalizers;
 use super::rollout::Rollout;
@@ -89,8 +88,9 @@ impl Trainer {
         if batch.autoreset() != AutoresetMode::SameStep {
             return Err(Error::InvalidArgument("the trainer needs a same-step autoreset batch".into()));
         }
-        if cfg.algo == Algo::Sac {
-            return Err(Error::InvalidArgument("SAC trains with agent::offpolicy::OffPolicyTrainer".into()));
+        if cfg.algo.is_off_policy() {
+            let algo = cfg.algo.name();
+            return Err(Error::InvalidArgument(format!("{algo} trains with agent::offpolicy::OffPolicyTrainer")));
         }
         tch::manual_seed(info.seed as i64);
         let threads = if cfg.torch_threads == 0 { crate::sysinfo::available_cores() } else { cfg.torch_threads };

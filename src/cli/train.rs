@@ -29,6 +29,14 @@ pub enum AlgoArg {
     Ppo,
     /// Advantage actor-critic.
     A2c,
+    /// Actor-critic using Kronecker-factored trust region.
+    Acktr,
+    /// Trust region policy optimisation.
+    Trpo,
+    /// Deep deterministic policy gradient (off-policy, replay buffer).
+    Ddpg,
+    /// Twin delayed DDPG (off-policy, replay buffer).
+    Td3,
     /// Soft actor-critic (off-policy, replay buffer).
     Sac,
 }
@@ -153,6 +161,10 @@ fn train_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     let algo = match args.algo {
         AlgoArg::Ppo => Algo::Ppo,
         AlgoArg::A2c => Algo::A2c,
+        AlgoArg::Acktr => Algo::Acktr,
+        AlgoArg::Trpo => Algo::Trpo,
+        AlgoArg::Ddpg => Algo::Ddpg,
+        AlgoArg::Td3 => Algo::Td3,
         AlgoArg::Sac => Algo::Sac,
     };
     let mut table = match &args.preset {
@@ -208,8 +220,12 @@ fn start_run(args: &TrainArgs, dir: &Path, seed: u64) -> anyhow::Result<Box<dyn 
     info.action_low = spec.action.low.clone();
     info.action_high = spec.action.high.clone();
     info.optimal_episode_return = spec.reward_max_per_step.map(|r| r * f64::from(spec.max_episode_steps));
-    if info.train.algo == Algo::Sac {
-        anyhow::ensure!(args.init_from.is_none(), "--init-from is not supported with --algo sac");
+    if info.train.algo.is_off_policy() {
+        anyhow::ensure!(
+            args.init_from.is_none(),
+            "--init-from is not supported with --algo {}",
+            info.train.algo.name()
+        );
         let run = RunDir::create(dir, &info).with_context(|| format!("creating {}", dir.display()))?;
         return Ok(Box::new(OffPolicyTrainer::new(run, info, batch)?));
     }
@@ -230,7 +246,7 @@ fn resume_run(args: &TrainArgs, dir: &Path) -> anyhow::Result<Box<dyn Session>> 
     }
     run.write_info(&info)?;
     let batch = make_batch(&info, &args.models_dir)?;
-    if info.train.algo == Algo::Sac {
+    if info.train.algo.is_off_policy() {
         return Ok(Box::new(OffPolicyTrainer::resume(run, info, batch)?));
     }
     Ok(Box::new(Trainer::resume(run, info, batch)?))

@@ -176,13 +176,17 @@ pub enum PolicyKind {
     /// SAC's tanh-squashed Gaussian actor (ReLU hidden layers `net.actor_hidden`, the run's
     /// action bounds); acts with the squashed mean.
     SquashedGaussian,
+    /// DDPG's and TD3's deterministic actor (ReLU hidden layers `net.actor_hidden`, tanh
+    /// output scaled to the run's action bounds).
+    Deterministic,
 }
 
 impl PolicyKind {
     /// The kind of policy `algo` trains.
     pub fn for_algo(algo: Algo) -> PolicyKind {
         match algo {
-            Algo::Ppo | Algo::A2c => PolicyKind::Gaussian,
+            Algo::Ppo | Algo::A2c | Algo::Acktr | Algo::Trpo => PolicyKind::Gaussian,
+            Algo::Ddpg | Algo::Td3 => PolicyKind::Deterministic,
             Algo::Sac => PolicyKind::SquashedGaussian,
         }
     }
