@@ -168,7 +168,7 @@ pub struct TrainConfig {
     /// SAC: update-to-data ratio, gradient steps per env step (transition); fractional values
     /// accumulate across batch steps. Default 1.0 (CleanRL: one update per step of one env).
     pub updates_per_step: f64,
-    /// ACKTR: the trust region, the largest quadratic KL estimate ½ lr² gᵀF⁻¹g a step may have;
+    /// ACKTR: the trust region, the largest quadratic KL estimate lr² gᵀF⁻¹g a step may have;
     /// larger natural-gradient steps are scaled down to it. Default 0.001 (SB2's `kfac_clip`).
     pub kfac_clip: f64,
     /// ACKTR: weight of the value head's Gaussian Fisher term in the joint Fisher loss the

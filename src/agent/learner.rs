@@ -1,9 +1,11 @@
 //! The actor-critic learner: the networks, their Adam optimiser, and one update from a collected
-//! [`Rollout`] — PPO's epochs of shuffled minibatches, or A2C's single full-batch step.
+//! [`Rollout`] — PPO's epochs of shuffled minibatches, A2C's single full-batch step, or ACKTR's
+//! K-FAC step ([`super::acktr`]).
 
 use tch::nn::OptimizerConfig;
 use tch::{Kind, Tensor};
 
+use super::acktr::Acktr;
 use super::config::{Algo, TrainConfig};
 use super::gae::explained_variance;
 use super::loss::{a2c_loss, ppo_loss, LossInput, PpoCoefs};
@@ -46,6 +48,10 @@ pub struct Learner {
     /// The Gaussian actor-critic (its `vs` holds the weights checkpoints save).
     pub net: ActorCritic,
     opt: tch::nn::Optimizer,
+    /// ACKTR's K-FAC state (ACKTR steps with it instead of Adam).
+    acktr: Option<Acktr>,
+    /// The learning rate of the next update.
+    lr: f64,
     cfg: TrainConfig,
 }
 
@@ -58,12 +64,14 @@ impl Learner {
     pub fn new(cfg: &TrainConfig, obs_dim: usize, act_dim: usize) -> Result<Learner> {
         let net = ActorCritic::new(NetSpec::new(cfg, obs_dim, act_dim));
         let opt = tch::nn::Adam::default().eps(1e-5).build(&net.vs, cfg.learning_rate).map_err(torch_err)?;
-        Ok(Learner { net, opt, cfg: cfg.clone() })
+        let acktr = (cfg.algo == Algo::Acktr).then(|| Acktr::new(cfg, &net));
+        Ok(Learner { net, opt, acktr, lr: cfg.learning_rate, cfg: cfg.clone() })
     }
 
     /// Sets the optimiser's learning rate.
     pub fn set_learning_rate(&mut self, lr: f64) {
         self.opt.set_lr(lr);
+        self.lr = lr;
     }
 
     /// One update from `rollout` (after [`Rollout::bootstrap`]): PPO runs `update_epochs`
@@ -73,6 +81,9 @@ impl Learner {
     /// # Errors
     /// A non-finite loss.
     pub fn update(&mut self, rollout: &Rollout) -> Result<UpdateStats> {
+        if let Some(acktr) = &mut self.acktr {
+            return acktr.update(&self.net, rollout, self.lr);
+        }
         let cfg = &self.cfg;
         if !matches!(cfg.algo, Algo::Ppo | Algo::A2c) {
             return Err(Error::InvalidArgument(format!("{} is not implemented yet", cfg.algo.name())));

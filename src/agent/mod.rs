@@ -1,4 +1,4 @@
-//! The in-process trainer: PPO, A2C and SAC on libtorch (the `tch` crate), fed by the batch engine.
+//! The in-process trainer: PPO, A2C, ACKTR, TRPO, DDPG, TD3 and SAC on libtorch (the `tch` crate), fed by the batch engine.
 //!
 //! Plain Rust:
 //! - [`config`]: hyperparameters (TOML), documented defaults per algorithm; `--hp` overrides.
@@ -15,6 +15,9 @@
 //! - `net`, `loss`: the Gaussian actor-critic and the two losses.
 //! - `rollout`: the rollout storage, collected from the batch and bootstrapped (GAE).
 //! - `learner`: the networks' optimiser and one update from a rollout.
+//! - `kfac`: Kronecker-factored approximate curvature (factors, running averages, damped
+//!   eigen-inverse, trust-region scaling, momentum), as Stable-Baselines' KfacOptimizer.
+//! - `acktr`: ACKTR's update (A2C's loss, the joint Fisher loss, one K-FAC step).
 //! - `trainer`: the training loop over a run folder, with atomic checkpoints.
 //! - `policy`: a trained policy loaded from a run folder, for evaluation and replay.
 //! - `sac_net`: soft actor-critic's networks (tanh-squashed Gaussian actor, twin Q critics) and
@@ -24,12 +27,16 @@
 //! - `offpolicy`: the off-policy training loop (`--algo sac`) over a run folder: random actions
 //!   until `learning_starts`, replay from the batch, updates at the configured ratio.
 //!
-//! Imports go one way: trainer → learner → rollout → (net, normalize, gae, run_dir) → config;
+//! Imports go one way: trainer → learner → (acktr → kfac) → rollout → (net, normalize, gae, run_dir) → config;
 //! policy → (net, sac_net, run_dir); sac → (sac_net, replay, net); offpolicy → (sac, replay,
 //! run_dir, trainer's episode statistics).
 
+#[cfg(feature = "torch")]
+pub mod acktr;
 pub mod config;
 pub mod gae;
+#[cfg(feature = "torch")]
+pub mod kfac;
 #[cfg(feature = "torch")]
 pub mod learner;
 #[cfg(feature = "torch")]

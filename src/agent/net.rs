@@ -122,6 +122,62 @@ impl ActorCritic {
     pub fn value(&self, obs: &Tensor) -> Tensor {
         self.forward(obs).2
     }
+
+    /// The linear layers in a fixed order: the actor trunk, the mean head, the critic trunk,
+    /// the value head (the order of [`ActorCritic::forward_traced`]'s traces).
+    pub fn linear_layers(&self) -> Vec<&nn::Linear> {
+        let mut layers: Vec<&nn::Linear> = self.actor.iter().collect();
+        layers.push(&self.mean_head);
+        layers.extend(self.critic.iter());
+        layers.push(&self.value_head);
+        layers
+    }
+
+    /// The state-independent log σ [1, A] (the one parameter outside the linear layers).
+    pub fn log_std(&self) -> &Tensor {
+        &self.log_std
+    }
+
+    /// [`ActorCritic::forward`] that also returns, for every linear layer in
+    /// [`ActorCritic::linear_layers`]' order, its input and its pre-activation output: what
+    /// K-FAC's factors are made of (ACKTR). The outputs equal `forward`'s.
+    pub fn forward_traced(&self, obs: &Tensor) -> (Tensor, Tensor, Tensor, Vec<LayerTrace>) {
+        let mut traces = Vec::with_capacity(self.actor.len() + self.critic.len() + 2);
+        let mut traced = |layer: &nn::Linear, input: &Tensor| {
+            let output = layer.forward(input);
+            traces.push(LayerTrace { input: input.shallow_clone(), output: output.shallow_clone() });
+            output
+        };
+        let activate = |h: Tensor| match self.spec.activation {
+            Activation::Tanh => h.tanh(),
+            Activation::Relu => h.relu(),
+        };
+        let mut a = obs.shallow_clone();
+        for l in &self.actor {
+            a = activate(traced(l, &a));
+        }
+        let mean = traced(&self.mean_head, &a);
+        let trunk = if self.spec.shared_trunk {
+            a
+        } else {
+            let mut c = obs.shallow_clone();
+            for l in &self.critic {
+                c = activate(traced(l, &c));
+            }
+            c
+        };
+        let value = traced(&self.value_head, &trunk).squeeze_dim(-1);
+        let log_std = self.log_std.expand_as(&mean);
+        (mean, log_std, value, traces)
+    }
+}
+
+/// One linear layer's activity in a forward pass: y = x Wᵀ + b.
+pub struct LayerTrace {
+    /// x [B, in].
+    pub input: Tensor,
+    /// y [B, out] (before the activation), part of the autograd graph.
+    pub output: Tensor,
 }
 
 /// log N(a; μ, σ²) summed over the action dimensions: [B].

@@ -18,6 +18,8 @@ pub struct Preset {
 /// Every shipped preset, by name.
 pub const PRESETS: &[Preset] = &[
     Preset { name: "001-thesis", toml: include_str!("../../presets/001-thesis.toml") },
+    Preset { name: "002-acktr-gc", toml: include_str!("../../presets/002-acktr-gc.toml") },
+    Preset { name: "002-acktr-nogc", toml: include_str!("../../presets/002-acktr-nogc.toml") },
     Preset { name: "002-ppo2-gc", toml: include_str!("../../presets/002-ppo2-gc.toml") },
     Preset { name: "002-ppo2-nogc", toml: include_str!("../../presets/002-ppo2-nogc.toml") },
 ];
@@ -94,6 +96,23 @@ mod tests {
     }
 
     #[test]
+    fn the_002_acktr_presets_hold_the_published_numbers() {
+        for (name, lr, anneal, ent, vf) in
+            [("002-acktr-gc", 0.05, false, 0.001, 1.0), ("002-acktr-nogc", 0.12, true, 0.0, 0.75)]
+        {
+            let c = config(name);
+            assert_eq!(c.algo, Algo::Acktr, "{name}");
+            assert_eq!(c.n_steps, 32, "{name}");
+            assert_eq!((c.learning_rate, c.anneal_lr), (lr, anneal), "{name}: schedule");
+            assert_eq!((c.ent_coef, c.vf_coef), (ent, vf), "{name}");
+            assert_eq!((c.kfac_clip, c.vf_fisher_coef), (0.001, 1.0), "{name}");
+            assert_eq!((c.gamma, c.gae_lambda, c.max_grad_norm, c.norm_adv), (0.99, 1.0, 0.5, false), "{name}");
+            assert_eq!((c.kfac_momentum, c.kfac_damping, c.kfac_stats_decay), (0.9, 0.01, 0.99), "{name}");
+            assert_eq!((c.kfac_update, c.kfac_cold_iter), (1, 10), "{name}");
+        }
+    }
+
+    #[test]
     fn the_001_thesis_preset_has_3x300_tanh_networks_and_lr_1e_5() {
         let c = config("001-thesis");
         assert_eq!(c.algo, Algo::Ppo);
@@ -115,7 +134,11 @@ mod tests {
         let c = TrainConfig::from_table(Algo::Ppo, table).unwrap();
         assert_eq!((c.learning_rate, c.vf_coef), (5e-4, 0.25));
         let err = find("nope").unwrap_err().to_string();
-        assert!(err.contains("\"nope\"") && err.contains("001-thesis, 002-ppo2-gc, 002-ppo2-nogc"), "{err}");
+        assert!(
+            err.contains("\"nope\"")
+                && err.contains("001-thesis, 002-acktr-gc, 002-acktr-nogc, 002-ppo2-gc, 002-ppo2-nogc"),
+            "{err}"
+        );
         assert_eq!(
             find("002-ppo2-nogc").unwrap().summary(),
             "PPO2 of paper 002 (Fugal et al. 2021) on panda-reach without gravity compensation."
