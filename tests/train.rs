@@ -163,8 +163,19 @@ fn sessions_and_curves_plot_mean_std_and_regret() {
         &format!("b={}", out.join("session-0").display()),
         "--out",
         fig.to_str().unwrap(),
+        "--steps",
+        "128",
+        "--level=-1e9",
     ]);
     assert!(fig.join("sessions_reward.png").is_file());
+    let curves: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(fig.join("curves.json")).unwrap()).unwrap();
+    // Cut at 128 of the 256 steps: the bins end at 128, and any mean crosses a level of −1e9 in
+    // the first bin that has an episode (episodes last 20 steps, 4 envs: by step 128).
+    let reached = curves[1]["first_step_mean_reaches_level"].as_f64().unwrap();
+    assert!(reached <= 128.0, "{curves}");
+    assert!(curves[1]["steps_per_s_mean"].as_f64().unwrap() > 0.0);
+    assert_eq!(curves[0]["sessions"], 2);
 }
 
 #[test]
@@ -371,4 +382,83 @@ fn bad_sac_fields_are_rejected_with_the_field_named() {
         assert!(err.contains(needle), "{hp}: {err}");
         assert!(!r.join("run.json").exists(), "nothing written for a bad config");
     }
+}
+
+#[test]
+fn acktr_with_the_002_preset_takes_cold_then_trust_region_steps_over_sessions_and_evaluates() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("acktr");
+    let o = out.to_str().unwrap();
+    // 4 envs × 8 steps = 32 samples per update; 14 updates: 10 cold, 4 natural-gradient steps.
+    let args = [
+        "train",
+        "panda-reach",
+        "--preset",
+        "002-acktr-gc",
+        "--out",
+        o,
+        "--total-steps",
+        "448",
+        "--sessions",
+        "2",
+        "--hp",
+        "n_steps=8",
+        "--set",
+        "max_episode_steps=20",
+        "--quiet",
+    ];
+    ok(&args);
+    let run = out.join("session-1");
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
+    assert_eq!((info["train"]["algo"].as_str(), info["train"]["learning_rate"].as_f64()), (Some("acktr"), Some(0.05)));
+    let header: Vec<String> = std::fs::read_to_string(run.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let col = header.iter().position(|h| h == "clip_fraction").unwrap();
+    let m = rows(&run.join("metrics.csv"));
+    assert_eq!(m.len(), 14);
+    for (i, row) in m.iter().enumerate() {
+        let scale: f64 = row[col].parse().unwrap();
+        if i < 10 {
+            assert!(scale.is_nan(), "update {i} is a cold step: {scale}");
+        } else {
+            assert!(scale > 0.0 && scale <= 1.0, "update {i}: trust-region scale {scale}");
+        }
+    }
+    let policy: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("policy.json")).unwrap()).unwrap();
+    assert_eq!(policy["kind"], "gaussian");
+    let e = tmp.path().join("eval");
+    ok(&["eval", run.to_str().unwrap(), "--episodes", "2", "--num-envs", "2", "--out", e.to_str().unwrap()]);
+    assert!(e.join("eval.json").is_file());
+    assert!(out.join("sessions_reward.png").is_file());
+}
+
+#[test]
+fn sac_trains_over_sessions_with_one_summary() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("sac");
+    let mut args =
+        vec!["train", "panda-reach", "--out", out.to_str().unwrap(), "--total-steps", "128", "--sessions", "2"];
+    args.extend_from_slice(SAC);
+    ok(&args);
+    for k in 0..2 {
+        let policy: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join(format!("session-{k}/policy.json"))).unwrap())
+                .unwrap();
+        assert_eq!(policy["kind"], "squashed_gaussian");
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sessions.json")).unwrap()).unwrap();
+    assert_eq!(report[0]["sessions"], 2);
+    // Different seeds, different episodes.
+    let a = std::fs::read_to_string(out.join("session-0/episodes.csv")).unwrap();
+    let b = std::fs::read_to_string(out.join("session-1/episodes.csv")).unwrap();
+    assert_ne!(a, b);
 }

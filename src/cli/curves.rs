@@ -38,8 +38,31 @@ pub fn plot_run(run: &RunDir, info: &RunInfo) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Figures over sessions: mean ± std of the binned episodic reward, and cumulative regret.
-pub fn plot_sessions(groups: &[(String, Vec<PathBuf>)], out: &Path, title: &str) -> anyhow::Result<serde_json::Value> {
+/// What [`plot_sessions`] compares, besides the runs.
+#[derive(Clone, Copy, Debug)]
+pub struct CurveOptions {
+    /// Compare the first this many env steps only (episodes ending later are left out, the bins
+    /// span [0, steps]); None: each run's own `total_steps`.
+    pub steps: Option<u64>,
+    /// The return level whose first crossing by the mean curve the report gives.
+    pub level: f64,
+}
+
+impl Default for CurveOptions {
+    fn default() -> Self {
+        CurveOptions { steps: None, level: 30_000.0 }
+    }
+}
+
+/// Figures over sessions: mean ± std of the binned episodic reward, and cumulative regret; the
+/// report per group has the final binned return, the cumulative regret, the first step where
+/// the mean curve reaches `options.level`, and the runs' mean wall time and env steps/s.
+pub fn plot_sessions(
+    groups: &[(String, Vec<PathBuf>)],
+    out: &Path,
+    title: &str,
+    options: CurveOptions,
+) -> anyhow::Result<serde_json::Value> {
     let bins = 50usize;
     let mut reward_series = Vec::new();
     let mut regret_series = Vec::new();
@@ -49,16 +72,23 @@ pub fn plot_sessions(groups: &[(String, Vec<PathBuf>)], out: &Path, title: &str)
         let mut curves = Vec::new();
         let mut regrets = Vec::new();
         let mut finals = Vec::new();
+        let (mut wall, mut speed) = (Vec::new(), Vec::new());
         for d in dirs {
             let run = RunDir::new(d);
             let info = run.read_info()?;
-            let eps = episodes(&run)?;
-            let c = binned_returns(&eps, info.train.total_steps, bins);
+            let span = options.steps.unwrap_or(info.train.total_steps);
+            let mut eps = episodes(&run)?;
+            eps.retain(|&(step, _)| step <= span);
+            if let Some(last) = run.read_metrics()?.last() {
+                wall.push(last.time_s);
+                speed.push(last.global_step as f64 / last.time_s);
+            }
+            let c = binned_returns(&eps, span, bins);
             finals.push(c.last().map_or(f64::NAN, |p| p.1));
             curves.push(c);
             if let Some(o) = info.optimal_episode_return {
                 optimal = Some(o);
-                regrets.push(cumulative_regret(&eps, o, info.train.total_steps, bins));
+                regrets.push(cumulative_regret(&eps, o, span, bins));
             }
         }
         let ms = mean_std(&curves);
@@ -69,7 +99,9 @@ pub fn plot_sessions(groups: &[(String, Vec<PathBuf>)], out: &Path, title: &str)
             "final_binned_return_mean": ms.last().map(|p| p.1), "final_binned_return_std": ms.last().map(|p| p.2),
             "final_binned_return_per_session": finals,
             "cumulative_regret_mean": regret.last().map(|p| p.1), "cumulative_regret_std": regret.last().map(|p| p.2),
-            "first_step_mean_reaches_30000": first_reaching(&mean_curve, 30_000.0),
+            "level": options.level,
+            "first_step_mean_reaches_level": first_reaching(&mean_curve, options.level),
+            "wall_s_mean": mean(&wall), "steps_per_s_mean": mean(&speed),
         }));
         reward_series.push((format!("{label} (mean ± std, {} sessions)", dirs.len()), ms));
         if !regret.is_empty() {
@@ -98,6 +130,11 @@ pub fn plot_sessions(groups: &[(String, Vec<PathBuf>)], out: &Path, title: &str)
     Ok(json!(report))
 }
 
+/// The mean of `xs` (null when empty).
+fn mean(xs: &[f64]) -> Option<f64> {
+    (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64)
+}
+
 /// Arguments of `ferrogym curves`.
 #[derive(Args, Debug)]
 pub struct CurvesArgs {
@@ -111,6 +148,13 @@ pub struct CurvesArgs {
     /// Output folder for sessions_reward.png, sessions_regret.png and curves.json.
     #[arg(long)]
     pub out: PathBuf,
+    /// Compare the first N env steps of every run (runs trained longer are cut there), e.g. to
+    /// put learners trained for different budgets side by side at equal steps.
+    #[arg(long, value_name = "N")]
+    pub steps: Option<u64>,
+    /// The return level whose first crossing by each group's mean curve curves.json reports.
+    #[arg(long, default_value_t = 30_000.0)]
+    pub level: f64,
 }
 
 /// Runs `ferrogym curves`.
@@ -132,7 +176,7 @@ pub fn run(args: CurvesArgs) -> anyhow::Result<()> {
         anyhow::ensure!(!runs.is_empty(), "{} holds no training runs", dir.display());
         groups.push((label.to_string(), runs));
     }
-    let report = plot_sessions(&groups, &args.out, &args.title)?;
+    let report = plot_sessions(&groups, &args.out, &args.title, CurveOptions { steps: args.steps, level: args.level })?;
     std::fs::write(args.out.join("curves.json"), serde_json::to_string_pretty(&report)?)?;
     println!("{}", serde_json::to_string_pretty(&report)?);
     println!("wrote {}", args.out.display());

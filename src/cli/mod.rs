@@ -42,7 +42,7 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Env steps/s of a batch beside raw mj_step on the same model and threads (the limit).
     Bench(bench::BenchArgs),
-    /// Train a policy (PPO or A2C on libtorch) against the in-process batch engine.
+    /// Train a policy (PPO, A2C, ACKTR, TRPO, DDPG, TD3 or SAC on libtorch) against the in-process batch engine.
     #[cfg(feature = "torch")]
     Train(train::TrainArgs),
     /// Plot training sessions side by side: mean ± std of episodic reward, cumulative regret.

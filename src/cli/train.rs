@@ -20,7 +20,7 @@ use ferrogym::envs::EnvContext;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::common::EnvConfigArgs;
-use super::curves::{plot_run, plot_sessions};
+use super::curves::{plot_run, plot_sessions, CurveOptions};
 
 /// Learning rule.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -350,7 +350,9 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         }
         dirs.push(dir);
     }
-    let report = plot_sessions(&[(args.env.clone(), dirs)], &args.out, &args.env)?;
+    let options =
+        CurveOptions { level: args.target_return.unwrap_or(CurveOptions::default().level), ..CurveOptions::default() };
+    let report = plot_sessions(&[(args.env.clone(), dirs)], &args.out, &args.env, options)?;
     std::fs::write(args.out.join("sessions.json"), serde_json::to_string_pretty(&report)?)?;
     println!("{}", serde_json::to_string_pretty(&report)?);
     println!("wrote {} (sessions_reward.png, sessions_regret.png, sessions.json)", args.out.display());
