@@ -481,6 +481,11 @@ impl TrainConfig {
             Some(kl) if is_positive(kl) && kl.is_finite() => {}
             other => return Err(invalid(format!("target_kl (TRPO's KL bound) must be positive, got {other:?}"))),
         }
+        if self.shared_trunk {
+            return Err(invalid(
+                "shared_trunk must be false for TRPO (the critic is fitted apart from the policy)".into(),
+            ));
+        }
         if self.cg_max_steps == 0 || self.line_search_max_iter == 0 {
             return Err(invalid("cg_max_steps and line_search_max_iter must be at least 1".into()));
         }

@@ -1,5 +1,6 @@
 //! The actor-critic learner: the networks, their Adam optimiser, and one update from a collected
-//! [`Rollout`] — PPO's epochs of shuffled minibatches, or A2C's single full-batch step.
+//! [`Rollout`] — PPO's epochs of shuffled minibatches, A2C's single full-batch step, or TRPO's
+//! trust-region step and separate critic fit ([`super::trpo`]).
 
 use tch::nn::OptimizerConfig;
 use tch::{Kind, Tensor};
@@ -9,6 +10,7 @@ use super::gae::explained_variance;
 use super::loss::{a2c_loss, ppo_loss, LossInput, PpoCoefs};
 use super::net::{gaussian_entropy, gaussian_log_prob, tensor2, torch_err, ActorCritic, NetSpec};
 use super::rollout::Rollout;
+use super::trpo::{Trpo, TrpoBatch};
 use crate::{Error, Result};
 
 /// What one update reports (means over its gradient steps).
@@ -20,9 +22,10 @@ pub struct UpdateStats {
     pub value_loss: f64,
     /// Policy entropy.
     pub entropy: f64,
-    /// Approximate KL between the rollout policy and the updated one.
+    /// Approximate KL between the rollout policy and the updated one (TRPO: the accepted step's
+    /// mean KL, 0 when rejected).
     pub approx_kl: f64,
-    /// Fraction of clipped ratios (PPO; 0 for A2C).
+    /// Fraction of clipped ratios (PPO; 0 for A2C; TRPO: failed line-search trials / most trials).
     pub clip_fraction: f64,
     /// Explained variance of the value targets by the rollout's values.
     pub explained_variance: f64,
@@ -46,36 +49,46 @@ pub struct Learner {
     /// The Gaussian actor-critic (its `vs` holds the weights checkpoints save).
     pub net: ActorCritic,
     opt: tch::nn::Optimizer,
+    /// TRPO's state (its critic's Adam), for `Algo::Trpo` only.
+    trpo: Option<Trpo>,
     cfg: TrainConfig,
 }
 
 impl Learner {
     /// Fresh networks for observations of `obs_dim` and actions of `act_dim` (initialised from
-    /// libtorch's generator) and Adam (ε = 1e-5) at the config's learning rate.
+    /// libtorch's generator) and Adam (ε = 1e-5) at the config's learning rate (TRPO updates
+    /// with its own state instead, the critic's Adam: see [`Trpo::new`]).
     ///
     /// # Errors
-    /// libtorch errors building the optimiser.
+    /// libtorch errors building the optimiser; TRPO with a shared trunk.
     pub fn new(cfg: &TrainConfig, obs_dim: usize, act_dim: usize) -> Result<Learner> {
         let net = ActorCritic::new(NetSpec::new(cfg, obs_dim, act_dim));
         let opt = tch::nn::Adam::default().eps(1e-5).build(&net.vs, cfg.learning_rate).map_err(torch_err)?;
-        Ok(Learner { net, opt, cfg: cfg.clone() })
+        let trpo = if cfg.algo == Algo::Trpo { Some(Trpo::new(cfg, &net)?) } else { None };
+        Ok(Learner { net, opt, trpo, cfg: cfg.clone() })
     }
 
-    /// Sets the optimiser's learning rate.
+    /// Sets the optimiser's learning rate (TRPO: the critic's).
     pub fn set_learning_rate(&mut self, lr: f64) {
         self.opt.set_lr(lr);
+        if let Some(trpo) = &mut self.trpo {
+            trpo.set_learning_rate(lr);
+        }
     }
 
     /// One update from `rollout` (after [`Rollout::bootstrap`]): PPO runs `update_epochs`
     /// epochs over a fresh permutation, in minibatches of `minibatch_size` (a last minibatch
-    /// of one sample is skipped), stopping early past `target_kl`; A2C one full-batch step.
+    /// of one sample is skipped), stopping early past `target_kl`; A2C one full-batch step;
+    /// TRPO as [`Trpo::update`].
     ///
     /// # Errors
     /// A non-finite loss.
     pub fn update(&mut self, rollout: &Rollout) -> Result<UpdateStats> {
         let cfg = &self.cfg;
-        if !matches!(cfg.algo, Algo::Ppo | Algo::A2c) {
-            return Err(Error::InvalidArgument(format!("{} is not implemented yet", cfg.algo.name())));
+        match cfg.algo {
+            Algo::Ppo | Algo::A2c => {}
+            Algo::Trpo => return self.update_trpo(rollout),
+            other => return Err(Error::InvalidArgument(format!("{} is not implemented yet", other.name()))),
         }
         let len = rollout.len();
         let explained_variance = explained_variance(rollout.values(), rollout.returns());
@@ -168,6 +181,38 @@ impl Learner {
             clip_fraction: sums.clip_fraction / c,
             explained_variance,
             action_std,
+        })
+    }
+
+    /// TRPO's update from `rollout`, its statistics in PPO's columns: `policy_loss` is −L of the
+    /// parameters kept, `approx_kl` the accepted step's mean KL (0 when rejected),
+    /// `clip_fraction` the line search's failed trials / `line_search_max_iter` (1: rejected).
+    fn update_trpo(&mut self, rollout: &Rollout) -> Result<UpdateStats> {
+        let trpo = self.trpo.as_mut().ok_or_else(|| Error::Internal("TRPO learner without its state".into()))?;
+        let len = rollout.len();
+        let obs = rollout.obs_tensor();
+        let actions = tensor2(rollout.actions(), len, rollout.act_dim());
+        let (old_log_prob, advantages, returns) = (
+            Tensor::from_slice(rollout.log_probs()),
+            Tensor::from_slice(rollout.advantages()),
+            Tensor::from_slice(rollout.returns()),
+        );
+        let batch = TrpoBatch {
+            obs: &obs,
+            actions: &actions,
+            old_log_prob: &old_log_prob,
+            advantages: &advantages,
+            returns: &returns,
+        };
+        let s = trpo.update(&self.net, &batch)?;
+        Ok(UpdateStats {
+            policy_loss: -s.policy.surrogate_after,
+            value_loss: s.value_loss,
+            entropy: s.entropy,
+            approx_kl: s.policy.kl,
+            clip_fraction: s.policy.failed_trials as f64 / trpo.region().max_trials as f64,
+            explained_variance: explained_variance(rollout.values(), rollout.returns()),
+            action_std: s.action_std,
         })
     }
 }

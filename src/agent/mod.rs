@@ -1,4 +1,4 @@
-//! The in-process trainer: PPO, A2C and SAC on libtorch (the `tch` crate), fed by the batch engine.
+//! The in-process trainer: PPO, A2C, TRPO and SAC on libtorch (the `tch` crate), fed by the batch engine.
 //!
 //! Plain Rust:
 //! - [`config`]: hyperparameters (TOML), documented defaults per algorithm; `--hp` overrides.
@@ -15,6 +15,9 @@
 //! - `net`, `loss`: the Gaussian actor-critic and the two losses.
 //! - `rollout`: the rollout storage, collected from the batch and bootstrapped (GAE).
 //! - `learner`: the networks' optimiser and one update from a rollout.
+//! - `trpo`: trust region policy optimisation's update (SB3-contrib's): conjugate gradient on
+//!   Fisher-vector products, a backtracking line search under the KL bound, the value function
+//!   fitted apart by its own Adam.
 //! - `trainer`: the training loop over a run folder, with atomic checkpoints.
 //! - `policy`: a trained policy loaded from a run folder, for evaluation and replay.
 //! - `sac_net`: soft actor-critic's networks (tanh-squashed Gaussian actor, twin Q critics) and
@@ -24,7 +27,7 @@
 //! - `offpolicy`: the off-policy training loop (`--algo sac`) over a run folder: random actions
 //!   until `learning_starts`, replay from the batch, updates at the configured ratio.
 //!
-//! Imports go one way: trainer → learner → rollout → (net, normalize, gae, run_dir) → config;
+//! Imports go one way: trainer → learner → (trpo, rollout) → (net, normalize, gae, run_dir) → config;
 //! policy → (net, sac_net, run_dir); sac → (sac_net, replay, net); offpolicy → (sac, replay,
 //! run_dir, trainer's episode statistics).
 
@@ -54,6 +57,8 @@ pub mod sac_net;
 pub mod timings;
 #[cfg(feature = "torch")]
 pub mod trainer;
+#[cfg(feature = "torch")]
+pub mod trpo;
 
 pub use config::{Activation, Algo, TrainConfig};
 pub use run_dir::{RunDir, RunInfo};

@@ -67,23 +67,28 @@ pub struct IterationMetrics {
     /// Mean length of those episodes.
     #[serde(serialize_with = "fixed::<1, _>")]
     pub mean_length: f64,
-    /// Learning rate used (SAC: `policy_lr`).
+    /// Learning rate used (SAC: `policy_lr`; TRPO: the critic's Adam).
     #[serde(serialize_with = "scientific")]
     pub learning_rate: f64,
-    /// Mean policy loss over the gradient steps (SAC: the actor loss).
+    /// Mean policy loss over the gradient steps (SAC: the actor loss; TRPO: −L(θ), the negated
+    /// surrogate mean(r·Â) of the policy kept, −L(θ_old) when the step was rejected).
     #[serde(serialize_with = "fixed::<6, _>")]
     pub policy_loss: f64,
-    /// Mean value loss (SAC: the twin critics' loss).
+    /// Mean value loss (SAC: the twin critics' loss; TRPO: mean squared error to the returns
+    /// over the critic's minibatches, without PPO's ½).
     #[serde(serialize_with = "fixed::<6, _>")]
     pub value_loss: f64,
-    /// Mean policy entropy (SAC: −mean log π of the squashed actions).
+    /// Mean policy entropy (SAC: −mean log π of the squashed actions; TRPO: after the update).
     #[serde(serialize_with = "fixed::<5, _>")]
     pub entropy: f64,
     /// Mean approximate KL between the rollout policy and the updated one (SAC: the
-    /// temperature loss).
+    /// temperature loss; TRPO: the exact mean KL(π_old ‖ π_θ) of the accepted step, 0 when the
+    /// line search rejected it).
     #[serde(serialize_with = "fixed::<6, _>")]
     pub approx_kl: f64,
-    /// Mean fraction of clipped ratios (PPO; SAC: the temperature α).
+    /// Mean fraction of clipped ratios (PPO; SAC: the temperature α; TRPO: the line search's
+    /// failed trials / `line_search_max_iter`, 0 when the full step was accepted, 1 when every
+    /// trial failed and the policy stayed as it was).
     #[serde(serialize_with = "fixed::<4, _>")]
     pub clip_fraction: f64,
     /// Explained variance of the value targets by the rollout's values (SAC: mean Q1(s, a) of
