@@ -372,3 +372,80 @@ fn bad_sac_fields_are_rejected_with_the_field_named() {
         assert!(!r.join("run.json").exists(), "nothing written for a bad config");
     }
 }
+
+/// A tiny TRPO run: 4 envs × 32 steps per rollout, the critic's 2 epochs of 4 minibatches.
+const TRPO: &[&str] = &[
+    "--algo",
+    "trpo",
+    "--num-envs",
+    "4",
+    "--hp",
+    "n_steps=32",
+    "--hp",
+    "num_minibatches=4",
+    "--hp",
+    "update_epochs=2",
+    "--hp",
+    "checkpoint_every=2",
+    "--set",
+    "max_episode_steps=20",
+    "--quiet",
+];
+
+#[test]
+fn a_trpo_run_keeps_its_kl_bound_checkpoints_resumes_and_evaluates() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("trpo");
+    let r = run.to_str().unwrap();
+    let mut args = vec!["train", "panda-reach", "--out", r, "--total-steps", "384", "--seed", "2"];
+    args.extend_from_slice(TRPO);
+    ok(&args);
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
+    assert_eq!((info["train"]["algo"].as_str(), info["train"]["target_kl"].as_f64()), (Some("trpo"), Some(0.01)));
+    let header: Vec<String> = std::fs::read_to_string(run.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let check = |m: &[Vec<String>]| {
+        for row in m {
+            let value = |name: &str| row[col(name)].parse::<f64>().unwrap();
+            let (kl, trials) = (value("approx_kl"), value("clip_fraction"));
+            assert!((0.0..=0.01).contains(&kl), "the accepted step's KL within target_kl: {row:?}");
+            assert!((0.0..=1.0).contains(&trials) && (kl > 0.0 || trials == 1.0), "{row:?}");
+            assert!(value("value_loss").is_finite() && value("value_loss") >= 0.0 && value("policy_loss").is_finite());
+        }
+    };
+    let m = rows(&run.join("metrics.csv"));
+    assert_eq!(m.len(), 3, "384 steps / (4 envs × 32) = 3 rollouts");
+    check(&m);
+    assert!(m.iter().any(|row| row[col("approx_kl")].parse::<f64>().unwrap() > 0.0), "some step was accepted");
+
+    let mut resume = vec!["train", "panda-reach", "--out", r, "--total-steps", "640", "--resume"];
+    resume.extend_from_slice(TRPO);
+    ok(&resume);
+    let m = rows(&run.join("metrics.csv"));
+    assert_eq!(m.iter().map(|row| row[0].parse::<u64>().unwrap()).collect::<Vec<_>>(), vec![1, 2, 3, 4, 5]);
+    check(&m);
+
+    let eval_dir = tmp.path().join("eval");
+    let a =
+        ok(&["eval", r, "--episodes", "2", "--num-envs", "2", "--threads", "1", "--out", eval_dir.to_str().unwrap()]);
+    assert!(a.contains("return"), "{a}");
+    let npz = tmp.path().join("trpo.npz");
+    ok(&["rollout", "panda-reach", "--policy", r, "--num-envs", "2", "--steps", "5", "--out", npz.to_str().unwrap()]);
+    assert!(npz.is_file());
+
+    let bad = tmp.path().join("bad");
+    for (hp, needle) in [("shared_trunk=true", "shared_trunk"), ("target_kl=0", "target_kl")] {
+        let out = ferrogym(&["train", "panda-reach", "--algo", "trpo", "--out", bad.to_str().unwrap(), "--hp", hp]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(needle), "{hp}: {err}");
+        assert!(!bad.join("run.json").exists(), "nothing written for a bad config");
+    }
+}
