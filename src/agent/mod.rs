@@ -18,6 +18,9 @@
 //! - `kfac`: Kronecker-factored approximate curvature (factors, running averages, damped
 //!   eigen-inverse, trust-region scaling, momentum), as Stable-Baselines' KfacOptimizer.
 //! - `acktr`: ACKTR's update (A2C's loss, the joint Fisher loss, one K-FAC step).
+//! - `trpo`: trust region policy optimisation's update (SB3-contrib's): conjugate gradient on
+//!   Fisher-vector products, a backtracking line search under the KL bound, the value function
+//!   fitted apart by its own Adam.
 //! - `trainer`: the training loop over a run folder, with atomic checkpoints.
 //! - `policy`: a trained policy loaded from a run folder, for evaluation and replay.
 //! - `sac_net`: soft actor-critic's networks (tanh-squashed Gaussian actor, twin Q critics) and
@@ -27,7 +30,8 @@
 //! - `offpolicy`: the off-policy training loop (`--algo sac`) over a run folder: random actions
 //!   until `learning_starts`, replay from the batch, updates at the configured ratio.
 //!
-//! Imports go one way: trainer → learner → (acktr → kfac) → rollout → (net, normalize, gae, run_dir) → config;
+//! Imports go one way: trainer → learner → (acktr → kfac, trpo, rollout) → (net, normalize, gae,
+//! run_dir) → config;
 //! policy → (net, sac_net, run_dir); sac → (sac_net, replay, net); offpolicy → (sac, replay,
 //! run_dir, trainer's episode statistics).
 
@@ -61,6 +65,8 @@ pub mod sac_net;
 pub mod timings;
 #[cfg(feature = "torch")]
 pub mod trainer;
+#[cfg(feature = "torch")]
+pub mod trpo;
 
 pub use config::{Activation, Algo, TrainConfig};
 pub use run_dir::{RunDir, RunInfo};
