@@ -21,6 +21,9 @@
 //!   the soft update of target networks.
 //! - `sac`: soft actor-critic's update step (twin critics with soft-updated targets, learned
 //!   temperature) on minibatches from `replay`.
+//! - `td3_net`: DDPG's and TD3's networks (deterministic actor, one or twin Q critics).
+//! - `td3`: DDPG's and TD3's update step (TD3's clipped double Q and target policy smoothing,
+//!   delayed actor steps, soft-updated targets) on minibatches from `replay`.
 //! - `offpolicy`: the off-policy training loop (`--algo sac`) over a run folder: random actions
 //!   until `learning_starts`, replay from the batch, updates at the configured ratio.
 //!
@@ -51,6 +54,10 @@ pub mod run_dir;
 pub mod sac;
 #[cfg(feature = "torch")]
 pub mod sac_net;
+#[cfg(feature = "torch")]
+pub mod td3;
+#[cfg(feature = "torch")]
+pub mod td3_net;
 pub mod timings;
 #[cfg(feature = "torch")]
 pub mod trainer;

@@ -14,7 +14,7 @@ pub const LOG_STD_MAX: f64 = 2.0;
 
 /// Linear layers of an MLP from `input` through `hidden`, named `{name}{j}` under `p`
 /// (PyTorch's default initialisation, as CleanRL), and the last width.
-fn mlp(p: &nn::Path<'_>, name: &str, input: usize, hidden: &[usize]) -> (Vec<nn::Linear>, i64) {
+pub(super) fn mlp(p: &nn::Path<'_>, name: &str, input: usize, hidden: &[usize]) -> (Vec<nn::Linear>, i64) {
     let mut layers = Vec::new();
     let mut last = input as i64;
     for (j, &h) in hidden.iter().enumerate() {
@@ -25,7 +25,7 @@ fn mlp(p: &nn::Path<'_>, name: &str, input: usize, hidden: &[usize]) -> (Vec<nn:
 }
 
 /// The hidden layers with ReLU after each.
-fn relu_trunk(layers: &[nn::Linear], x: &Tensor) -> Tensor {
+pub(super) fn relu_trunk(layers: &[nn::Linear], x: &Tensor) -> Tensor {
     layers.iter().fold(x.shallow_clone(), |h, l| l.forward(&h).relu())
 }
 
