@@ -355,6 +355,92 @@ fn a_sac_run_learns_off_policy_evaluates_its_mean_action_and_resumes() {
     }
 }
 
+/// Tiny DDPG/TD3 runs: 4 envs × 16 batch steps per iteration, warm-up of 64 random steps.
+fn deterministic_args(algo: &'static str) -> Vec<&'static str> {
+    vec![
+        "--algo",
+        algo,
+        "--num-envs",
+        "4",
+        "--hp",
+        "learning_starts=64",
+        "--hp",
+        "batch_size=32",
+        "--hp",
+        "checkpoint_every=2",
+        "--set",
+        "max_episode_steps=20",
+        "--quiet",
+    ]
+}
+
+#[test]
+fn td3_and_ddpg_runs_learn_off_policy_evaluate_their_deterministic_actor_and_resume() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("td3");
+    let r = run.to_str().unwrap();
+    let mut args = vec!["train", "panda-reach", "--out", r, "--total-steps", "256", "--seed", "1"];
+    args.extend(deterministic_args("td3"));
+    ok(&args);
+    let policy: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("policy.json")).unwrap()).unwrap();
+    assert_eq!(policy["kind"], "deterministic");
+    let m = rows(&run.join("metrics.csv"));
+    assert_eq!(m.len(), 4, "256 steps / (4 envs × 16 steps) = 4 iterations");
+    // Columns 8, 9, 10: policy_loss (the delayed actor steps), value_loss, entropy (NaN).
+    let (actor_loss, q_loss) = (m[3][8].parse::<f64>().unwrap(), m[3][9].parse::<f64>().unwrap());
+    assert!(actor_loss.is_finite() && q_loss.is_finite() && q_loss >= 0.0, "{:?}", m[3]);
+    assert_eq!(m[3][10], "NaN");
+
+    // The deterministic actor evaluates reproducibly and replays.
+    let eval_dir = tmp.path().join("eval");
+    let e = eval_dir.to_str().unwrap();
+    let eval = ["eval", r, "--episodes", "2", "--num-envs", "2", "--threads", "1", "--out", e];
+    let returns: Vec<serde_json::Value> = (0..2)
+        .map(|_| {
+            ok(&eval);
+            let v: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(eval_dir.join("eval.json")).unwrap()).unwrap();
+            v["scenarios"][0]["summary"]["mean_return"].clone()
+        })
+        .collect();
+    assert!(returns[0].is_number() && returns[0] == returns[1]);
+    let npz = tmp.path().join("td3.npz");
+    ok(&["rollout", "panda-reach", "--policy", r, "--num-envs", "2", "--steps", "5", "--out", npz.to_str().unwrap()]);
+    assert!(npz.is_file());
+
+    // A resume loads the critics and both targets and trains on.
+    let mut resume = vec!["train", "panda-reach", "--out", r, "--total-steps", "384", "--resume"];
+    resume.extend(deterministic_args("td3"));
+    ok(&resume);
+    let m = rows(&run.join("metrics.csv"));
+    assert_eq!((m.len(), m[5][1].as_str()), (6, "384"));
+    assert!(m[5][9].parse::<f64>().unwrap().is_finite(), "the refilled buffer trains again");
+    for part in ["critic", "target_actor", "target_critic"] {
+        assert!(run.join(format!("td3-6-{part}.safetensors")).is_file(), "{part}");
+        assert!(!run.join(format!("td3-4-{part}.safetensors")).exists(), "older {part} removed");
+    }
+
+    // DDPG: two sessions, one critic (TD3's q2 absent from the checkpoint's critic file).
+    let out = tmp.path().join("ddpg");
+    let mut args =
+        vec!["train", "panda-reach", "--out", out.to_str().unwrap(), "--total-steps", "128", "--sessions", "2"];
+    args.extend(deterministic_args("ddpg"));
+    ok(&args);
+    for session in ["session-0", "session-1"] {
+        let dir = out.join(session);
+        let policy: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("policy.json")).unwrap()).unwrap();
+        assert_eq!(policy["kind"], "deterministic");
+        let critic = std::fs::read(dir.join("ddpg-2-critic.safetensors")).unwrap();
+        let (ddpg, td3) =
+            (String::from_utf8_lossy(&critic), std::fs::read(run.join("td3-6-critic.safetensors")).unwrap());
+        assert!(ddpg.contains("q1.out.weight") && !ddpg.contains("q2."), "one critic");
+        assert!(String::from_utf8_lossy(&td3).contains("q2.out.weight"), "twin critics");
+    }
+    assert!(out.join("sessions_reward.png").is_file());
+}
+
 #[test]
 fn bad_sac_fields_are_rejected_with_the_field_named() {
     let tmp = tempfile::tempdir().unwrap();

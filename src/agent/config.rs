@@ -132,8 +132,8 @@ pub struct TrainConfig {
     pub norm_reward: bool,
     /// Clip of scaled rewards. Default 10.
     pub reward_clip: f64,
-    /// Hidden layer sizes of the policy (actor) network. Default [64, 64]. SAC: of the actor and
-    /// of each critic (ReLU, whatever `activation` says), default [256, 256].
+    /// Hidden layer sizes of the policy (actor) network. Default [64, 64]. SAC, DDPG, TD3: of the
+    /// actor and of each critic (ReLU, whatever `activation` says), default [256, 256].
     pub actor_hidden: Vec<usize>,
     /// Hidden layer sizes of the value (critic) network. Default [64, 64].
     pub critic_hidden: Vec<usize>,
@@ -148,24 +148,27 @@ pub struct TrainConfig {
     pub checkpoint_every: usize,
     /// Episodes averaged for the progress bar's and metrics.csv's mean return. Default 20.
     pub return_window: usize,
-    /// SAC: replay buffer capacity (transitions, summed over envs). Default 1 000 000.
+    /// SAC, DDPG, TD3: replay buffer capacity (transitions, summed over envs). Default 1 000 000.
     pub buffer_size: usize,
-    /// SAC: transitions per gradient step (minibatch). Default 256.
+    /// SAC, DDPG, TD3: transitions per gradient step (minibatch). Default 256.
     pub batch_size: usize,
-    /// SAC: env steps (summed over envs) of uniform random actions before the policy acts; the
-    /// updates wait until the replay buffer holds this many transitions. Default 5 000.
+    /// SAC, DDPG, TD3: env steps (summed over envs) of uniform random actions before the policy
+    /// acts; the updates wait until the replay buffer holds this many transitions. Default 5 000
+    /// (DDPG, TD3: 25 000, CleanRL's).
     pub learning_starts: u64,
-    /// SAC: soft update rate τ of the target critics per gradient step. Default 0.005.
+    /// SAC: soft update rate τ of the target critics per gradient step; DDPG/TD3: of the target
+    /// actor and critics per actor step. Default 0.005.
     pub tau: f64,
-    /// SAC: Adam learning rate of the actor. Default 3e-4.
+    /// SAC, DDPG, TD3: Adam learning rate of the actor. Default 3e-4.
     pub policy_lr: f64,
-    /// SAC: Adam learning rate of the critics and of log α. Default 1e-3.
+    /// SAC: Adam learning rate of the critics and of log α. Default 1e-3 (DDPG, TD3: of the
+    /// critics, default 3e-4, CleanRL's).
     pub q_lr: f64,
     /// SAC: learn the temperature α towards the entropy −|A|. Default true.
     pub autotune: bool,
     /// SAC: α at the start (fixed without `autotune`). Default 1.0 (CleanRL's log α = 0).
     pub init_alpha: f64,
-    /// SAC: update-to-data ratio, gradient steps per env step (transition); fractional values
+    /// SAC, DDPG, TD3: update-to-data ratio, gradient steps per env step (transition); fractional values
     /// accumulate across batch steps. Default 1.0 (CleanRL: one update per step of one env).
     pub updates_per_step: f64,
     /// ACKTR: the trust region, the largest quadratic KL estimate ½ lr² gᵀF⁻¹g a step may have;

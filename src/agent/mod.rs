@@ -1,4 +1,5 @@
-//! The in-process trainer: PPO, A2C and SAC on libtorch (the `tch` crate), fed by the batch engine.
+//! The in-process trainer: PPO, A2C, DDPG, TD3 and SAC on libtorch (the `tch` crate), fed by
+//! the batch engine.
 //!
 //! Plain Rust:
 //! - [`config`]: hyperparameters (TOML), documented defaults per algorithm; `--hp` overrides.
@@ -24,12 +25,15 @@
 //! - `td3_net`: DDPG's and TD3's networks (deterministic actor, one or twin Q critics).
 //! - `td3`: DDPG's and TD3's update step (TD3's clipped double Q and target policy smoothing,
 //!   delayed actor steps, soft-updated targets) on minibatches from `replay`.
-//! - `offpolicy`: the off-policy training loop (`--algo sac`) over a run folder: random actions
-//!   until `learning_starts`, replay from the batch, updates at the configured ratio.
+//! - `offpolicy_learner`: SAC or DDPG/TD3 behind one face (act, update, checkpointed networks,
+//!   the loss columns of metrics.csv).
+//! - `offpolicy`: the off-policy training loop (`--algo ddpg|td3|sac`) over a run folder: random
+//!   actions until `learning_starts`, replay from the batch, updates at the configured ratio.
 //!
 //! Imports go one way: trainer → learner → rollout → (net, normalize, gae, run_dir) → config;
-//! policy → (net, sac_net, run_dir); sac → (sac_net, replay, net); offpolicy → (sac, replay,
-//! run_dir, trainer's episode statistics).
+//! policy → (net, sac_net, td3_net, run_dir); sac → (sac_net, replay, net); td3 → (td3_net →
+//! sac_net, sac's minibatch, net); offpolicy → (offpolicy_learner → (sac, td3), replay, run_dir,
+//! trainer's episode statistics).
 
 pub mod config;
 pub mod gae;
@@ -42,6 +46,8 @@ pub mod net;
 pub mod normalize;
 #[cfg(feature = "torch")]
 pub mod offpolicy;
+#[cfg(feature = "torch")]
+pub mod offpolicy_learner;
 #[cfg(feature = "torch")]
 pub mod policy;
 pub mod presets;

@@ -1,24 +1,29 @@
-//! The off-policy training loop (SAC, after CleanRL's sac_continuous_action) over the batch
-//! engine in same-step autoreset mode, so that an episode's final observation is at hand for
-//! its last transition. Each [`OffPolicyTrainer::iterate`] runs `n_steps` batch steps; at every
+//! The off-policy training loop (DDPG, TD3, SAC, after CleanRL's ddpg_, td3_ and
+//! sac_continuous_action) over the batch engine in same-step autoreset mode, so that an
+//! episode's final observation is at hand for its last transition. The learners are behind
+//! [`OffPolicyLearner`]. Each [`OffPolicyTrainer::iterate`] runs `n_steps` batch steps; at every
 //! one it
 //! 1. acts: uniform random actions within the bounds while the run has done fewer than
-//!    `learning_starts` env steps, then actions sampled from the squashed Gaussian;
+//!    `learning_starts` env steps, then the learner's exploring actions (SAC: sampled from the
+//!    squashed Gaussian; DDPG/TD3: μ(s) plus Gaussian noise, clipped to the bounds);
 //! 2. steps the batch and pushes the `num_envs` transitions into the replay buffer (s′ the final
 //!    observation where an episode ended; both end flags kept, so truncation bootstraps);
 //! 3. once the buffer holds `max(learning_starts, batch_size)` transitions, does
-//!    `updates_per_step × num_envs` SAC updates (fractions carried to the next step) on uniform
+//!    `updates_per_step × num_envs` updates (fractions carried to the next step) on uniform
 //!    minibatches.
 //!
-//! It then appends one metrics.csv row (columns as [`IterationMetrics`] documents for SAC) and
-//! the finished episodes to episodes.csv, like the on-policy [`super::trainer::Trainer`].
+//! It then appends one metrics.csv row (columns as [`IterationMetrics`] documents for SAC and
+//! DDPG/TD3) and the finished episodes to episodes.csv, like the on-policy
+//! [`super::trainer::Trainer`].
 //!
 //! Checkpoints hold the actor (the checkpoint's weights file, which is also what `eval` of an
-//! unfinished run loads), the critics, the target critics and log α (files
-//! `sac-ITERATION-{critic,target,alpha}.safetensors`). Not checkpointed: the replay buffer and
-//! Adam's moments. A resumed run therefore starts with an empty buffer and makes no update until
-//! it has refilled `max(learning_starts, batch_size)` transitions — acting with its policy (or
-//! randomly while the run is still before `learning_starts`).
+//! unfinished run loads) and the learner's other networks, files `ALGO-ITERATION-PART.safetensors`:
+//! SAC's `critic`, `target` (critics) and `alpha` (log α); DDPG's/TD3's `critic`, `target_actor`
+//! and `target_critic`. Not checkpointed: the replay buffer, Adam's moments and DDPG's/TD3's
+//! count of updates towards the next delayed actor step. A resumed run therefore starts with an
+//! empty buffer and makes no update until it has refilled `max(learning_starts, batch_size)`
+//! transitions — acting with its policy (or randomly while the run is still before
+//! `learning_starts`).
 //!
 //! The replay buffer's capacity is `min(buffer_size, total_steps)`: a short run does not allocate
 //! CleanRL's million slots.
@@ -27,67 +32,18 @@ use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
 
-use super::config::TrainConfig;
 use super::net::{copy_into, tensor2};
 use super::normalize::{RewardScaler, RunningMeanStd};
+use super::offpolicy_learner::{LossSums, OffPolicyLearner};
 use super::replay::{BatchStep, ReplayBuffer, ReplaySample};
-use super::run_dir::{CheckpointState, EpisodeRow, IterationMetrics, PolicyFile, PolicyKind, RunDir, RunInfo};
-use super::sac::{Sac, SacBatch, SacParams, SacStats};
+use super::run_dir::{CheckpointState, EpisodeRow, IterationMetrics, PolicyFile, RunDir, RunInfo};
 use super::timings::Timings;
 use super::trainer::EpisodeStats;
 use crate::batch::{AutoresetMode, Batch};
 use crate::rng::EnvRng;
 use crate::{Error, Result};
 
-/// The networks besides the actor that a checkpoint holds, by file suffix.
-const CHECKPOINT_PARTS: [&str; 3] = ["critic", "target", "alpha"];
-
-/// SAC's parameters from a trainer config.
-fn sac_params(cfg: &TrainConfig) -> SacParams {
-    SacParams {
-        hidden: cfg.actor_hidden.clone(),
-        gamma: cfg.gamma,
-        tau: cfg.tau,
-        policy_lr: cfg.policy_lr,
-        q_lr: cfg.q_lr,
-        autotune: cfg.autotune,
-        init_alpha: cfg.init_alpha,
-    }
-}
-
-/// Sums of the update stats over an iteration.
-#[derive(Default)]
-struct StatSums {
-    sums: SacStats,
-    updates: usize,
-}
-
-impl StatSums {
-    fn add(&mut self, s: &SacStats) {
-        self.sums.q_loss += s.q_loss;
-        self.sums.q_mean += s.q_mean;
-        self.sums.actor_loss += s.actor_loss;
-        self.sums.alpha += s.alpha;
-        self.sums.alpha_loss += s.alpha_loss;
-        self.sums.entropy += s.entropy;
-        self.updates += 1;
-    }
-
-    /// The means (NaN where there was no update).
-    fn mean(&self) -> SacStats {
-        let k = if self.updates == 0 { f64::NAN } else { self.updates as f64 };
-        SacStats {
-            q_loss: self.sums.q_loss / k,
-            q_mean: self.sums.q_mean / k,
-            actor_loss: self.sums.actor_loss / k,
-            alpha: self.sums.alpha / k,
-            alpha_loss: self.sums.alpha_loss / k,
-            entropy: self.sums.entropy / k,
-        }
-    }
-}
-
-/// An off-policy (SAC) run in progress.
+/// An off-policy (DDPG, TD3 or SAC) run in progress.
 pub struct OffPolicyTrainer {
     /// The run's description.
     pub info: RunInfo,
@@ -97,7 +53,7 @@ pub struct OffPolicyTrainer {
     pub global_step: u64,
     run: RunDir,
     batch: Batch,
-    sac: Sac,
+    learner: OffPolicyLearner,
     replay: ReplayBuffer,
     sample: ReplaySample,
     /// Draws the random actions and the minibatches.
@@ -115,26 +71,24 @@ pub struct OffPolicyTrainer {
 }
 
 impl OffPolicyTrainer {
-    /// A fresh SAC run in `run` (whose run.json holds `info`) on `batch`, which must be in
+    /// A fresh off-policy run in `run` (whose run.json holds `info`) on `batch`, which must be in
     /// same-step autoreset mode: seeds libtorch and the trainer's generator with the run's seed,
     /// builds the networks and the replay buffer, resets the batch with the seed.
     ///
     /// # Errors
-    /// A batch in another autoreset mode or with unbounded actions; batch errors on reset.
+    /// A batch in another autoreset mode or with unbounded actions, an on-policy `algo`; batch
+    /// errors on reset.
     pub fn new(run: RunDir, info: RunInfo, mut batch: Batch) -> Result<OffPolicyTrainer> {
         let cfg = &info.train;
         if batch.autoreset() != AutoresetMode::SameStep {
             return Err(Error::InvalidArgument("the trainer needs a same-step autoreset batch".into()));
-        }
-        if cfg.algo != crate::agent::Algo::Sac {
-            return Err(Error::InvalidArgument(format!("{} is not implemented yet", cfg.algo.name())));
         }
         tch::manual_seed(info.seed as i64);
         let threads = if cfg.torch_threads == 0 { crate::sysinfo::available_cores() } else { cfg.torch_threads };
         tch::set_num_threads(threads as i32);
         let (n, spec) = (batch.num_envs(), batch.spec());
         let (o, a) = (spec.observation.size(), spec.action.size());
-        let sac = Sac::new(&sac_params(cfg), o, &spec.action.low, &spec.action.high)?;
+        let learner = OffPolicyLearner::new(cfg, o, &spec.action.low, &spec.action.high)?;
         let capacity = cfg.buffer_size.min(usize::try_from(cfg.total_steps).unwrap_or(usize::MAX)).max(1);
         let replay = ReplayBuffer::new(capacity, o, a);
         let sample = ReplaySample::new(cfg.batch_size, o, a);
@@ -147,7 +101,7 @@ impl OffPolicyTrainer {
             global_step: 0,
             run,
             batch,
-            sac,
+            learner,
             replay,
             sample,
             obs,
@@ -159,7 +113,7 @@ impl OffPolicyTrainer {
     }
 
     /// Continues the run in `run` from its checkpoint (dropping the CSV rows written after it):
-    /// actor, critics, target critics, log α, counters. The envs start fresh episodes (seeded
+    /// the actor, the learner's other networks, the counters. The envs start fresh episodes (seeded
     /// with seed + 1 000 003 × iteration); the replay buffer starts empty (see the module docs).
     ///
     /// # Errors
@@ -167,15 +121,10 @@ impl OffPolicyTrainer {
     pub fn resume(run: RunDir, info: RunInfo, batch: Batch) -> Result<OffPolicyTrainer> {
         let state = run.resume_point()?;
         let mut t = OffPolicyTrainer::new(run, info, batch)?;
-        t.run.load_weights(&mut t.sac.actor_vs, &state.weights)?;
-        for part in CHECKPOINT_PARTS {
-            let name = part_file(state.iteration, part);
-            let vs = match part {
-                "critic" => &mut t.sac.critic_vs,
-                "target" => &mut t.sac.target_vs,
-                _ => &mut t.sac.alpha_vs,
-            };
-            t.run.load_weights(vs, &name)?;
+        t.run.load_weights(t.learner.actor_vs_mut(), &state.weights)?;
+        let algo = t.info.train.algo.name();
+        for (part, vs) in t.learner.parts_mut() {
+            t.run.load_weights(vs, &part_file(algo, state.iteration, part))?;
         }
         t.iteration = state.iteration;
         t.global_step = state.global_step;
@@ -207,7 +156,7 @@ impl OffPolicyTrainer {
         let n = self.batch.num_envs();
         let obs_dim = self.obs.len() / n;
         let act_dim = self.actions.len() / n;
-        let mut stats = StatSums::default();
+        let mut stats = LossSums::default();
         self.finished.clear();
         let mut steps = 0usize;
         for _ in 0..cfg.n_steps {
@@ -218,7 +167,7 @@ impl OffPolicyTrainer {
                     *dst = self.rng.gen_range(low[j % act_dim]..high[j % act_dim]);
                 }
             } else {
-                let actions = self.sac.act(&tensor2(&self.obs, n, obs_dim), false);
+                let actions = self.learner.act(&tensor2(&self.obs, n, obs_dim));
                 copy_into(&actions, &mut self.actions);
             }
             self.timings.act += t0.elapsed().as_secs_f64();
@@ -251,7 +200,7 @@ impl OffPolicyTrainer {
                 while self.update_credit >= 1.0 {
                     self.update_credit -= 1.0;
                     self.replay.sample(&mut self.sample, &mut self.rng)?;
-                    stats.add(&self.sac.update(&SacBatch::from_sample(&self.sample))?);
+                    stats.add(&self.learner.update(&self.sample)?);
                 }
                 self.timings.learn += t3.elapsed().as_secs_f64();
             }
@@ -272,12 +221,12 @@ impl OffPolicyTrainer {
             mean_return: self.episodes.mean_return(),
             mean_length: self.episodes.mean_length(),
             learning_rate: cfg.policy_lr,
-            policy_loss: s.actor_loss,
-            value_loss: s.q_loss,
+            policy_loss: s.policy_loss,
+            value_loss: s.value_loss,
             entropy: s.entropy,
-            approx_kl: s.alpha_loss,
-            clip_fraction: s.alpha,
-            explained_variance: s.q_mean,
+            approx_kl: s.approx_kl,
+            clip_fraction: s.clip_fraction,
+            explained_variance: s.explained_variance,
             action_std: f64::NAN,
             sim_s: self.timings.sim,
             act_s: self.timings.act,
@@ -288,19 +237,15 @@ impl OffPolicyTrainer {
         Ok(metrics)
     }
 
-    /// Writes the critics, target critics and log α, then the actor and checkpoint.json (see
+    /// Writes the learner's networks besides the actor, then the actor and checkpoint.json (see
     /// [`RunDir::save_checkpoint`]), then removes older checkpoints' network files.
     ///
     /// # Errors
     /// I/O and libtorch errors.
     pub fn save_checkpoint(&self) -> Result<()> {
-        for part in CHECKPOINT_PARTS {
-            let vs = match part {
-                "critic" => &self.sac.critic_vs,
-                "target" => &self.sac.target_vs,
-                _ => &self.sac.alpha_vs,
-            };
-            self.run.save_weights(vs, &part_file(self.iteration, part))?;
+        let algo = self.info.train.algo.name();
+        for (part, vs) in self.learner.parts() {
+            self.run.save_weights(vs, &part_file(algo, self.iteration, part))?;
         }
         let cfg = &self.info.train;
         let (n, o) = (self.batch.num_envs(), self.obs.len() / self.batch.num_envs());
@@ -314,15 +259,15 @@ impl OffPolicyTrainer {
             recent: self.episodes.recent.iter().copied().collect(),
             timings: self.timings,
         };
-        self.run.save_checkpoint(&self.sac.actor_vs, &state)?;
-        let keep = format!("sac-{}-", self.iteration);
+        self.run.save_checkpoint(self.learner.actor_vs(), &state)?;
+        let (prefix, keep) = (format!("{algo}-"), format!("{algo}-{}-", self.iteration));
         let dir = self.run.path();
         for entry in std::fs::read_dir(dir)
             .map_err(|source| Error::Io { context: format!("listing {}", dir.display()), source })?
             .flatten()
         {
             let name = entry.file_name().to_string_lossy().to_string();
-            if name.starts_with("sac-") && name.ends_with(".safetensors") && !name.starts_with(&keep) {
+            if name.starts_with(&prefix) && name.ends_with(".safetensors") && !name.starts_with(&keep) {
                 let _ = std::fs::remove_file(entry.path());
             }
         }
@@ -330,24 +275,24 @@ impl OffPolicyTrainer {
     }
 
     /// Writes the final policy: the actor as policy.safetensors and policy.json (kind
-    /// `squashed_gaussian`, no observation statistics).
+    /// `squashed_gaussian` for SAC, `deterministic` for DDPG/TD3; no observation statistics).
     ///
     /// # Errors
     /// I/O and libtorch errors.
     pub fn save_policy(&self) -> Result<()> {
         let meta = PolicyFile {
-            kind: PolicyKind::SquashedGaussian,
+            kind: self.learner.policy_kind(),
             net: self.info.net.clone(),
             obs_rms: None,
             obs_clip: self.info.train.obs_clip,
             weights: "policy.safetensors".into(),
             global_step: self.global_step,
         };
-        self.run.save_policy(&self.sac.actor_vs, &meta)
+        self.run.save_policy(self.learner.actor_vs(), &meta)
     }
 }
 
-/// The checkpoint file of network `part` at `iteration`.
-fn part_file(iteration: u64, part: &str) -> String {
-    format!("sac-{iteration}-{part}.safetensors")
+/// The checkpoint file of `algo`'s network `part` at `iteration`.
+fn part_file(algo: &str, iteration: u64, part: &str) -> String {
+    format!("{algo}-{iteration}-{part}.safetensors")
 }

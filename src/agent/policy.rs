@@ -1,6 +1,6 @@
 //! A trained policy loaded from a run folder, for `ferrogym eval RUN` and `ferrogym rollout
-//! --policy RUN`: deterministic — the Gaussian's mean (PPO, A2C) or SAC's squashed mean action,
-//! clipped to the action bounds, behind the observation normalisation the policy was trained
+//! --policy RUN`: deterministic — the Gaussian's mean (PPO, A2C), SAC's squashed mean action or
+//! DDPG's/TD3's μ(s), clipped to the action bounds, behind the observation normalisation the policy was trained
 //! with (policy.json's `kind` says which network).
 
 use std::path::Path;
@@ -11,6 +11,7 @@ use super::net::{copy_into, tensor2, ActorCritic, NetSpec};
 use super::normalize::RunningMeanStd;
 use super::run_dir::{PolicyKind, RunDir, RunInfo};
 use super::sac_net::SquashedGaussianActor;
+use super::td3_net::DeterministicActor;
 use crate::eval::Actor;
 use crate::Result;
 
@@ -20,6 +21,8 @@ enum PolicyNet {
     Gaussian(ActorCritic),
     /// SAC's actor (its variables kept with it).
     Squashed { _vs: nn::VarStore, actor: SquashedGaussianActor },
+    /// DDPG's and TD3's actor (its variables kept with it).
+    Deterministic { _vs: nn::VarStore, actor: DeterministicActor },
 }
 
 /// A loaded policy.
@@ -64,10 +67,11 @@ impl TrainedPolicy {
                 PolicyNet::Squashed { _vs: vs, actor }
             }
             PolicyKind::Deterministic => {
-                return Err(crate::Error::InvalidArgument(format!(
-                    "{}: deterministic (DDPG/TD3) policies cannot be loaded yet",
-                    run.display()
-                )))
+                let mut vs = nn::VarStore::new(tch::Device::Cpu);
+                let (low, high) = (&info.action_low, &info.action_high);
+                let actor = DeterministicActor::new(&vs.root(), file.net.obs_dim, &file.net.actor_hidden, low, high)?;
+                dir.load_weights(&mut vs, &file.weights)?;
+                PolicyNet::Deterministic { _vs: vs, actor }
             }
         };
         let policy = TrainedPolicy {
@@ -105,6 +109,7 @@ impl Actor for TrainedPolicy {
         let mean = tch::no_grad(|| match &self.net {
             PolicyNet::Gaussian(net) => net.forward(&x).0,
             PolicyNet::Squashed { actor, .. } => actor.mean_action(&x),
+            PolicyNet::Deterministic { actor, .. } => actor.forward(&x),
         });
         copy_into(&mean, &mut self.mean);
         for (j, (dst, m)) in actions.iter_mut().zip(&self.mean).enumerate() {

@@ -1,4 +1,4 @@
-//! The replay buffer of the off-policy learners (SAC; later DDPG and TD3): a ring of `capacity`
+//! The replay buffer of the off-policy learners (SAC, DDPG, TD3): a ring of `capacity`
 //! transitions, allocated once, one contiguous block per field, and uniform sampling into a
 //! [`ReplaySample`] that is also allocated once.
 //!

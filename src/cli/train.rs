@@ -292,8 +292,12 @@ fn train_one(
             }
         }
         bar.set_position(m.global_step);
-        // SAC's clip_fraction column holds α.
-        let (key, value) = if info.train.algo == Algo::Sac { ("α", m.clip_fraction) } else { ("kl", m.approx_kl) };
+        // SAC's clip_fraction column holds α; DDPG's/TD3's explained_variance the mean Q.
+        let (key, value) = match info.train.algo {
+            Algo::Sac => ("α", m.clip_fraction),
+            Algo::Ddpg | Algo::Td3 => ("Q", m.explained_variance),
+            _ => ("kl", m.approx_kl),
+        };
         bar.set_message(format!("{:>6.0} steps/s  return {:>9.1}  {key} {value:.4}", m.steps_per_s, m.mean_return));
         if m.iteration % info.train.checkpoint_every as u64 == 0 || m.iteration == total {
             trainer.save_checkpoint()?;

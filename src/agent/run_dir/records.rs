@@ -44,9 +44,10 @@ fn scientific<S: Serializer>(v: &f64, s: S) -> std::result::Result<S::Ok, S::Err
     s.collect_str(&format_args!("{v:e}"))
 }
 
-/// What one rollout + update reports: one row of metrics.csv. For SAC an iteration is `n_steps`
-/// batch steps with their updates, and the loss columns are means over its updates (NaN when it
-/// made none, e.g. before `learning_starts`), with the meanings given as "SAC:" below.
+/// What one rollout + update reports: one row of metrics.csv. For the off-policy learners (SAC,
+/// DDPG, TD3) an iteration is `n_steps` batch steps with their updates, and the loss columns are
+/// means over its updates (NaN when it made none, e.g. before `learning_starts`), with the
+/// meanings given as "SAC:" and "DDPG/TD3:" below.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct IterationMetrics {
     /// Rollouts done, counting this one.
@@ -67,30 +68,32 @@ pub struct IterationMetrics {
     /// Mean length of those episodes.
     #[serde(serialize_with = "fixed::<1, _>")]
     pub mean_length: f64,
-    /// Learning rate used (SAC: `policy_lr`).
+    /// Learning rate used (SAC, DDPG/TD3: `policy_lr`).
     #[serde(serialize_with = "scientific")]
     pub learning_rate: f64,
-    /// Mean policy loss over the gradient steps (SAC: the actor loss).
+    /// Mean policy loss over the gradient steps (SAC: the actor loss; DDPG/TD3: the actor loss
+    /// −mean Q1(s, μ(s)) over the delayed actor steps).
     #[serde(serialize_with = "fixed::<6, _>")]
     pub policy_loss: f64,
-    /// Mean value loss (SAC: the twin critics' loss).
+    /// Mean value loss (SAC: the twin critics' loss; DDPG/TD3: the critics' mean squared TD
+    /// error, averaged over TD3's two).
     #[serde(serialize_with = "fixed::<6, _>")]
     pub value_loss: f64,
-    /// Mean policy entropy (SAC: −mean log π of the squashed actions).
+    /// Mean policy entropy (SAC: −mean log π of the squashed actions; DDPG/TD3: NaN).
     #[serde(serialize_with = "fixed::<5, _>")]
     pub entropy: f64,
     /// Mean approximate KL between the rollout policy and the updated one (SAC: the
-    /// temperature loss).
+    /// temperature loss; DDPG/TD3: NaN).
     #[serde(serialize_with = "fixed::<6, _>")]
     pub approx_kl: f64,
-    /// Mean fraction of clipped ratios (PPO; SAC: the temperature α).
+    /// Mean fraction of clipped ratios (PPO; SAC: the temperature α; DDPG/TD3: NaN).
     #[serde(serialize_with = "fixed::<4, _>")]
     pub clip_fraction: f64,
-    /// Explained variance of the value targets by the rollout's values (SAC: mean Q1(s, a) of
-    /// the minibatches).
+    /// Explained variance of the value targets by the rollout's values (SAC, DDPG/TD3: mean
+    /// Q1(s, a) of the minibatches).
     #[serde(serialize_with = "fixed::<4, _>")]
     pub explained_variance: f64,
-    /// Mean σ of the policy (SAC: NaN, σ depends on the state).
+    /// Mean σ of the policy (SAC: NaN, σ depends on the state; DDPG/TD3: NaN).
     #[serde(serialize_with = "fixed::<4, _>")]
     pub action_std: f64,
     /// Cumulative seconds in batch.step (physics).
