@@ -1,4 +1,5 @@
-//! The in-process trainer: PPO, A2C, ACKTR, TRPO, DDPG, TD3 and SAC on libtorch (the `tch` crate), fed by the batch engine.
+//! The in-process trainer: PPO, A2C, ACKTR, TRPO, DDPG, TD3 and SAC on libtorch (the `tch`
+//! crate), fed by the batch engine.
 //!
 //! Plain Rust:
 //! - [`config`]: hyperparameters (TOML), documented defaults per algorithm; `--hp` overrides.
@@ -27,13 +28,18 @@
 //!   the soft update of target networks.
 //! - `sac`: soft actor-critic's update step (twin critics with soft-updated targets, learned
 //!   temperature) on minibatches from `replay`.
-//! - `offpolicy`: the off-policy training loop (`--algo sac`) over a run folder: random actions
-//!   until `learning_starts`, replay from the batch, updates at the configured ratio.
+//! - `td3_net`: DDPG's and TD3's networks (deterministic actor, one or twin Q critics).
+//! - `td3`: DDPG's and TD3's update step (TD3's clipped double Q and target policy smoothing,
+//!   delayed actor steps, soft-updated targets) on minibatches from `replay`.
+//! - `offpolicy_learner`: SAC or DDPG/TD3 behind one face (act, update, checkpointed networks,
+//!   the loss columns of metrics.csv).
+//! - `offpolicy`: the off-policy training loop (`--algo ddpg|td3|sac`) over a run folder: random
+//!   actions until `learning_starts`, replay from the batch, updates at the configured ratio.
 //!
 //! Imports go one way: trainer → learner → (acktr → kfac, trpo, rollout) → (net, normalize, gae,
-//! run_dir) → config;
-//! policy → (net, sac_net, run_dir); sac → (sac_net, replay, net); offpolicy → (sac, replay,
-//! run_dir, trainer's episode statistics).
+//! run_dir) → config; policy → (net, sac_net, td3_net, run_dir); sac → (sac_net, replay, net);
+//! td3 → (td3_net → sac_net, sac's minibatch, net); offpolicy → (offpolicy_learner → (sac, td3),
+//! replay, run_dir, trainer's episode statistics).
 
 #[cfg(feature = "torch")]
 pub mod acktr;
@@ -51,6 +57,8 @@ pub mod normalize;
 #[cfg(feature = "torch")]
 pub mod offpolicy;
 #[cfg(feature = "torch")]
+pub mod offpolicy_learner;
+#[cfg(feature = "torch")]
 pub mod policy;
 pub mod presets;
 pub mod replay;
@@ -62,6 +70,10 @@ pub mod run_dir;
 pub mod sac;
 #[cfg(feature = "torch")]
 pub mod sac_net;
+#[cfg(feature = "torch")]
+pub mod td3;
+#[cfg(feature = "torch")]
+pub mod td3_net;
 pub mod timings;
 #[cfg(feature = "torch")]
 pub mod trainer;
