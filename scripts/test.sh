@@ -9,6 +9,9 @@ bash scripts/setup.sh
 # The trainer (cargo feature `torch`, on by default) links the venv's PyTorch: torch-sys asks the
 # venv's python where libtorch is; build.rs bakes that folder into the binary's rpath.
 export VIRTUAL_ENV="$ROOT/.venv" PATH="$ROOT/.venv/bin:$PATH" LIBTORCH_USE_PYTORCH=1
+# libtorch's OpenMP threads busy-wait; unit tests that use libtorch directly (the trainers set their
+# own count) run many times faster with one on this 2-core machine.
+export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
 if ! cargo fmt --version >/dev/null 2>&1 || ! cargo clippy --version >/dev/null 2>&1; then
   echo "[test] error: cargo fmt and cargo clippy are needed (rustup component add rustfmt clippy)" >&2
   exit 1

@@ -625,3 +625,18 @@ fn a_trpo_run_keeps_its_kl_bound_checkpoints_resumes_and_evaluates() {
         assert!(!bad.join("run.json").exists(), "nothing written for a bad config");
     }
 }
+
+/// The ACKTR policy of results/013-learners (preset 002-acktr-gc, seed 0, 5×10⁵ steps) still
+/// reaches paper 002's level on panda-reach Task 1 with gravity compensation: a mean episodic
+/// reward of at least 3×10⁴ (the model, the env and the policy loader all take part).
+#[test]
+fn the_shipped_acktr_002_policy_reaches_the_papers_level() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/013-learners/acktr-002-gc-seed0");
+    let e = tmp.path().join("eval");
+    ok(&["eval", run.to_str().unwrap(), "--episodes", "4", "--num-envs", "4", "--out", e.to_str().unwrap()]);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(e.join("eval.json")).unwrap()).unwrap();
+    let mean = report["scenarios"][0]["summary"]["mean_return"].as_f64().unwrap();
+    assert!(mean >= 3e4, "mean episodic reward {mean}");
+}

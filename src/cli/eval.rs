@@ -27,7 +27,8 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 500)]
     pub episodes: usize,
     /// Policy: zero, random, or a training run folder (default: the run given as the env, else
-    /// zero). Trained policies act deterministically (the Gaussian's mean).
+    /// zero). Trained policies act deterministically: the Gaussian's mean (PPO, A2C, ACKTR, TRPO),
+    /// SAC's squashed mean, DDPG's and TD3's actor output, clipped to the action bounds.
     #[arg(long)]
     pub policy: Option<PolicyChoice>,
     /// Scenario (repeatable): `baseline`, a named config patch the env offers (`ferrogym envs`

@@ -334,7 +334,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.sessions >= 1, "--sessions must be at least 1");
     if args.sessions == 1 && !args.out.join("session-0").exists() {
         let (info, m, _) = train_one(&args, &args.out, args.seed, args.resume)?;
-        print_final(&format!("{} {:?} seed {}", info.env, info.train.algo, args.seed), &m);
+        print_final(&format!("{} {} seed {}", info.env, info.train.algo.name(), args.seed), &m);
         println!("wrote {} (metrics.csv, episodes.csv, learning_curve.png, policy.json)", args.out.display());
         return Ok(());
     }
@@ -349,7 +349,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         } else {
             let resume = args.resume && RunDir::new(&dir).has_checkpoint();
             let (info, m, r) = train_one(&args, &dir, seed, resume)?;
-            print_final(&format!("session {k} ({} {:?} seed {seed})", info.env, info.train.algo), &m);
+            print_final(&format!("session {k} ({} {} seed {seed})", info.env, info.train.algo.name()), &m);
             reached.push(r);
         }
         dirs.push(dir);
