@@ -161,6 +161,7 @@ fn sessions_and_curves_plot_mean_std_and_regret() {
         "curves",
         &format!("a={o}"),
         &format!("b={}", out.join("session-0").display()),
+        &format!("b={}", out.join("session-1").display()),
         "--out",
         fig.to_str().unwrap(),
         "--steps",
@@ -176,6 +177,7 @@ fn sessions_and_curves_plot_mean_std_and_regret() {
     assert!(reached <= 128.0, "{curves}");
     assert!(curves[1]["steps_per_s_mean"].as_f64().unwrap() > 0.0);
     assert_eq!(curves[0]["sessions"], 2);
+    assert_eq!(curves[1]["sessions"], 2, "a label given twice gathers both runs");
 }
 
 #[test]

@@ -138,8 +138,9 @@ fn mean(xs: &[f64]) -> Option<f64> {
 /// Arguments of `ferrogym curves`.
 #[derive(Args, Debug)]
 pub struct CurvesArgs {
-    /// Groups as LABEL=DIR: DIR is a `--sessions` folder (its session-* runs) or one run.
-    /// Example: "with GC=runs/gc" "without GC=runs/nogc"
+    /// Groups as LABEL=DIR: DIR is a `--sessions` folder (its session-* runs) or one run; a label
+    /// given again adds DIR's runs to its group.
+    /// Example: "with GC=runs/gc" "without GC=runs/nogc" "PPO=runs/ppo-s0" "PPO=runs/ppo-s1"
     #[arg(required = true)]
     pub groups: Vec<String>,
     /// Figure title.
@@ -174,7 +175,10 @@ pub fn run(args: CurvesArgs) -> anyhow::Result<()> {
         };
         runs.sort();
         anyhow::ensure!(!runs.is_empty(), "{} holds no training runs", dir.display());
-        groups.push((label.to_string(), runs));
+        match groups.iter_mut().find(|(l, _): &&mut (String, Vec<PathBuf>)| l == label) {
+            Some((_, existing)) => existing.extend(runs),
+            None => groups.push((label.to_string(), runs)),
+        }
     }
     let report = plot_sessions(&groups, &args.out, &args.title, CurveOptions { steps: args.steps, level: args.level })?;
     std::fs::write(args.out.join("curves.json"), serde_json::to_string_pretty(&report)?)?;
