@@ -1,6 +1,6 @@
 //! Locating third-party assets that are installed, never committed: robosuite 1.5.2's robot
-//! models (the Panda MJCF and meshes), which `scripts/setup.sh` installs into the project's
-//! virtualenv.
+//! models (the Panda arm's and the PandaGripper's MJCF and meshes), which `scripts/setup.sh`
+//! installs into the project's virtualenv.
 
 use std::path::{Path, PathBuf};
 
@@ -62,6 +62,20 @@ pub fn robosuite_dir() -> Result<PathBuf> {
 /// [`Error::AssetMissing`] when robosuite is not installed.
 pub fn robosuite_panda_xml() -> Result<PathBuf> {
     let path = robosuite_dir()?.join("models/assets/robots/panda/robot.xml");
+    if path.is_file() {
+        Ok(path)
+    } else {
+        Err(Error::AssetMissing(format!("{} is missing from the robosuite install", path.display())))
+    }
+}
+
+/// robosuite's PandaGripper MJCF: `models/assets/grippers/panda_gripper.xml` (its meshes are in
+/// `grippers/meshes/panda_gripper/`).
+///
+/// # Errors
+/// [`Error::AssetMissing`] when robosuite is not installed.
+pub fn robosuite_panda_gripper_xml() -> Result<PathBuf> {
+    let path = robosuite_dir()?.join("models/assets/grippers/panda_gripper.xml");
     if path.is_file() {
         Ok(path)
     } else {

@@ -313,6 +313,17 @@ impl Data {
         /// Body centre-of-mass positions, world frame (nbody × 3).
         xipos, xipos: f64, nbody * 3);
     data_array_ro!(
+        /// Body inertia-frame orientations (principal axes of `body_inertia`) as row-major 3×3
+        /// matrices, world frame (nbody × 9).
+        ximat, ximat: f64, nbody * 9);
+    data_array_ro!(
+        /// Actuator forces from the last step/forward: gain·ctrl for motors, ctrl clamped to the
+        /// ctrlrange of ctrl-limited actuators (nu).
+        actuator_force, actuator_force: f64, nu * 1);
+    data_array_ro!(
+        /// Generalised forces of the actuators, Σ gear·actuator_force per dof (nv).
+        qfrc_actuator, qfrc_actuator: f64, nv * 1);
+    data_array_ro!(
         /// Joint anchor positions, world frame (njnt × 3).
         xanchor, xanchor: f64, njnt * 3);
     data_array_ro!(

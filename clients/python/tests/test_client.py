@@ -21,7 +21,9 @@ def test_server_info_and_env_list(client):
     assert panda.spec.reward_max_per_step == 130.0  # eq. 13's maximum: 30 + 100
     assert envs["mjcf"].spec.reward_max_per_step is None
     fields = {f.name: f for f in panda.config}
-    assert fields["gravity_compensation"].default is True
+    assert fields["gravity_compensation"].default == "torque"  # true/false still read as torque/off
+    assert fields["gravity_compensation"].choices == ("off", "torque", "zero-gravity")
+    assert fields["dynamics"].default == "robosuite-1.5"
     assert fields["frame_skip"].default == 50 and fields["frame_skip"].doc
 
 

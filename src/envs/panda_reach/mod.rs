@@ -3,15 +3,38 @@
 //! Learning in Goal-Reaching Tasks for Robotic Manipulators", Robotics 10(1):46, 2021
 //! (`shared/papers/002…`, sections 3.2 and 4.1–4.3, Tables 1–2, eq. 5, 6, 12, 13).
 //!
-//! **Model.** robosuite 1.5.2's `robots/panda/robot.xml`, read from the installed package
-//! (never copied), as the paper took its simulation parameters from robosuite: the visual-only
-//! mesh geoms (group 1, no collisions) are dropped for physics, robosuite's Python-side joint
-//! defaults are applied (`frictionloss` 0.1 and `armature` 5/(i+1) for joint i = 0…6; damping
-//! stays as in robot.xml: 0.1 for joints 1–5, 0.01 for 6–7), and the arm stands on robosuite's
-//! default Panda mount (`RethinkMount`): its three collision geoms are transcribed from
-//! `bases/rethink_mount.xml`, placed as robosuite places them (mount top 1 cm below the arm
-//! base). **No gripper**: the paper's task ignores orientation and grasping, and the hand body
-//! `right_hand` (0.5 kg in robot.xml) ends the chain. 500 Hz physics (dt = 2 ms, Euler).
+//! **Model.** Built from robosuite 1.5.2's `robots/panda/robot.xml`, read from the installed
+//! package (never copied), as the paper took its simulation parameters from robosuite (section
+//! 4.1): the visual-only mesh geoms (group 1, no collisions) are dropped for physics, and the arm
+//! stands on robosuite's default Panda mount (`RethinkMount`): its three collision geoms are
+//! transcribed from `bases/rethink_mount.xml`, placed as robosuite places them (mount top 1 cm
+//! below the arm base). 500 Hz physics (dt = 2 ms, Euler). Two Panda models (`dynamics`, the
+//! assembly in [`model`]):
+//!
+//! | `dynamics` | Joints | Hand | Action → torque command |
+//! |---|---|---|---|
+//! | `robosuite-1.5` (default) | robot.xml's damping (0.1 N·m·s/rad for joints 1–5, 0.01 for 6–7) plus robosuite 1.5.2's Python-side joint defaults (`models/robots/robot_model.py`): `frictionloss` 0.1 N·m and `armature` 5/(i+1) kg·m² for joint i = 0…6 | no gripper: the paper's task ignores orientation and grasping, and the hand body `right_hand` (0.5 kg in robot.xml) ends the chain | a·(80, 80, 80, 80, 80, 12, 12) N·m, robot.xml's `torq_j*` ctrlranges |
+//! | `paper` | robot.xml's damping only: no armature, no frictionloss — the authors' 2019-era robosuite Panda as issue 20 found it in their published code | robosuite 1.5.2's PandaGripper (`grippers/panda_gripper.xml` and `grippers/meshes/panda_gripper/`, read from the installed package) inside `right_hand`, where robosuite attaches it, held closed: the two finger slide joints are dropped, so the fingers are welded at qpos 0 (both slides' closed end), and the gripper's position actuators and force/torque sensors are not taken — the simplest exact "closed" (no servo to tune, no extra dofs: observation and action stay 14 and 7). Collision geoms kept, 0.52 kg in all (hand 0.3, fingers 2 × 0.1, pads 2 × 0.01) | a·(87, 87, 87, 87, 12, 12, 12) N·m (Franka Emika's joint torque limits, as the authors' code scales actions), then clamped to the ctrlranges as MuJoCo clamps ctrl: joints 1–4 get at most ±80 N·m, joint 5 ±12 N·m |
+//!
+//! `robosuite-1.5` stays the default because every earlier run, preset pairing and the policies
+//! shipped in `results/013-learners` were trained and tested on it (its rollouts are unchanged bit
+//! for bit); `paper` is opt-in, for reproducing paper 002 on the authors' simulator (issue 20:
+//! removing the armature — several times the distal links' own inertia — and the frictionloss
+//! alone moved PPO's Task 1 result by a quarter). The end-effector point below is the same in
+//! both, and so is the gripper-less kinematics of the hand: the gripper (centre of mass 14.2 cm
+//! beyond the hand's origin along its axis) only adds mass and inertia.
+//!
+//! **Gravity compensation** (`gravity_compensation`; τ_max the dynamics' action scale above, the
+//! motor limits robot.xml's ctrlranges):
+//!
+//! | Value | Torque applied |
+//! |---|---|
+//! | `torque` (default; `true` reads as this) | τ = Ĝ(q) + a·τ_max clipped to the motor limits (eq. 5), Ĝ(q) from the model's masses and the current poses at every 2 ms substep ([`crate::control::gravity`]); at saturation the clip takes authority from the policy. ferrogym's reading of eq. 5. |
+//! | `off` (`false` reads as this) | τ = a·τ_max clipped to the motor limits (eq. 6). |
+//! | `zero-gravity` | gravity switched off in the model (`opt.gravity` = 0), τ = a·τ_max clipped to the motor limits: perfect compensation with the whole torque range left to the policy — what "gravity compensation" is in the authors' code (issue 20). |
+//!
+//! Every `dynamics` goes with every mode; the authors' two systems are `dynamics = "paper"` with
+//! `gravity_compensation = "zero-gravity"` (their GC) and `"off"` (their no-GC).
 //!
 //! **End-effector point and origin.** The paper measures positions in cm from "the center of the
 //! base of the robot arm". At Table 1's mean poses, the origin of robot.xml's `right_hand` frame
@@ -23,7 +46,7 @@
 //! (44.49, 0.00, 10.83) cm and Tasks 2–3's at (43.85, −43.85, 31.73) cm (tested to 1.5 cm).
 //! Goals and the appended positions use the same origin.
 //!
-//! | Action (7) | joint torque command a ∈ [-1, 1] per joint, × the motor limit: ±80 N·m (joints 1–5), ±12 N·m (joints 6–7), robosuite's `torq_j*` ctrlranges. With `gravity_compensation` the torque is τ = Ĝ(q) + a·τ_max (eq. 5), else τ = a·τ_max (eq. 6); τ is clipped to the motor limits. Ĝ(q) is recomputed from the model at every 2 ms substep. |
+//! | Action (7) | joint torque command a ∈ [-1, 1] per joint, × τ_max of the `dynamics` (table above), combined with gravity compensation as `gravity_compensation` says and clipped to the motor limits ±80 N·m (joints 1–5), ±12 N·m (joints 6–7), robosuite's `torq_j*` ctrlranges. |
 //! |---|---|
 //! | **Observation (14, +6)** | joint angles scaled to [0, 1] over each joint's range in robot.xml (j1 ±2.8973, j2 ±1.7628, j3 ±2.8973, j4 [−3.0718, −0.0698], j5 ±2.8973, j6 [−0.0175, 3.7525], j7 ±2.8973 rad); joint velocities scaled to [0, 1] over ±the Panda's rated joint speed limits (2.175 rad/s for joints 1–4, 2.61 rad/s for 5–7, Franka Emika's published specification), both clipped to [0, 1] as the paper's observations lie in [0, 1]. With `append_goal_and_ee`: goal then end-effector position (m, paper origin, bounds ±1.25 m). |
 //! | **Reward** | eq. 13: 30·(1 − tanh(5d)) + 100·u(0.05 − d), d = ‖x_ee − x_goal‖ in metres, u the unit step (u(0) = 1). Per-step maximum 130, so 65,000 per 500-step episode. |
@@ -33,12 +56,14 @@
 //! | **Episode end** | truncation after 500 steps (50 s); never terminated. A MuJoCo blow-up truncates with `unstable:<warning>`. |
 //! | **Control** | 10 Hz: each action is held for 50 physics steps. |
 //!
-//! Version history: v0 — first version.
-
-use std::sync::Arc;
+//! Version history: v0 — first version; v1 — `dynamics` and the three `gravity_compensation`
+//! modes (issue 20), defaults unchanged.
 
 use rand::Rng;
 use rand_distr::StandardNormal;
+
+pub mod config;
+pub mod model;
 
 use super::evaluation::BASELINE;
 use super::{
@@ -46,9 +71,15 @@ use super::{
     EpisodeClock, InfoSpec, SnapshotReader, SnapshotWriter, StepOutcome, TensorSpec,
 };
 use crate::control::GravityCompensation;
-use crate::mujoco::{BodyId, Data, JointId, Model};
+use crate::mujoco::{BodyId, Data, JointId};
 use crate::rng::EnvRng;
-use crate::{assets, env_config, Error, Result};
+use crate::Result;
+
+pub use config::{
+    Dynamics, GravityCompensationMode, PandaReachConfig, Task, ORIGIN_HEIGHT_M, PAPER_ACTION_SCALE, TASK1_Q_MEAN,
+    TASK23_Q_MEAN, TORQUE_LIMITS, VELOCITY_LIMITS,
+};
+pub use model::{gripper_parts, scene_xml, GripperParts};
 
 /// Registry entry.
 pub const ENTRY: EnvEntry = EnvEntry {
@@ -61,161 +92,6 @@ pub const ENTRY: EnvEntry = EnvEntry {
     metrics: None,
 };
 
-env_config! {
-    /// Config of the `panda-reach` env.
-    pub struct PandaReachConfig {
-        /// Which task: "task1", "task2", "task3" (the paper's Tables 1–2) or "random"
-        /// (a reachable goal drawn per episode).
-        pub task: Task = Task::Task1, unit = "none";
-        /// Add Ĝ(q) to the policy's torques (eq. 5); false for plain torque control (eq. 6).
-        pub gravity_compensation: bool = true, unit = "none";
-        /// Append the goal and end-effector positions (6 values, m) to the observation.
-        pub append_goal_and_ee: bool = false, unit = "none";
-        /// Override of the initial-pose variance σ² (null: the task's value from Table 1).
-        pub init_variance_rad2: Option<f64> = None, unit = "rad²";
-        /// Physics steps each action is held for (50 gives the paper's 10 Hz at 500 Hz).
-        pub frame_skip: u32 = 50, unit = "physics steps";
-        /// Env steps per episode before truncation (the paper: 500).
-        pub max_episode_steps: u32 = 500, unit = "env steps";
-    }
-}
-
-impl EnvConfig for PandaReachConfig {
-    fn schema() -> Vec<super::ConfigField> {
-        Self::schema_fields()
-    }
-    fn validate(&self) -> std::result::Result<(), String> {
-        if let Some(v) = self.init_variance_rad2 {
-            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
-                return Err(format!("init_variance_rad2 must be in [0, 1] rad², got {v}"));
-            }
-        }
-        if !(1..=1000).contains(&self.frame_skip) {
-            return Err(format!("frame_skip must be in 1..=1000, got {}", self.frame_skip));
-        }
-        if self.max_episode_steps == 0 {
-            return Err("max_episode_steps must be at least 1".into());
-        }
-        Ok(())
-    }
-}
-
-crate::config_enum! {
-    /// The paper's tasks (Tables 1–2), or a reachable goal drawn per episode.
-    pub enum Task {
-        /// Table 1–2, Task 1.
-        Task1 = "task1",
-        /// Table 1–2, Task 2.
-        Task2 = "task2",
-        /// Table 1–2, Task 3.
-        Task3 = "task3",
-        /// A reachable goal drawn per episode.
-        Random = "random",
-    }
-}
-
-const PI: f64 = std::f64::consts::PI;
-/// Table 1, Task 1 mean pose (rad).
-pub const TASK1_Q_MEAN: [f64; 7] = [0.0, PI / 16.0, 0.0, -5.0 * PI / 6.0, 0.0, PI - 0.2, PI / 4.0];
-/// Table 1, Tasks 2–3 mean pose (rad).
-pub const TASK23_Q_MEAN: [f64; 7] = [-PI / 4.0, PI / 16.0, 0.0, -4.0 * PI / 6.0, 0.0, PI - 0.2, PI / 4.0];
-/// Height of the paper's origin above the arm's base frame (m); see the module docs.
-pub const ORIGIN_HEIGHT_M: f64 = 0.087;
-/// Motor torque limits (N·m), robosuite's `torq_j1…7` ctrlranges.
-pub const TORQUE_LIMITS: [f64; 7] = [80.0, 80.0, 80.0, 80.0, 80.0, 12.0, 12.0];
-/// Rated joint speed limits (rad/s), Franka Emika's Panda specification.
-pub const VELOCITY_LIMITS: [f64; 7] = [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61];
-
-impl Task {
-    /// Mean initial pose (rad) and variance (rad²), Table 1.
-    pub fn initial_pose(self) -> ([f64; 7], f64) {
-        match self {
-            Task::Task1 => (TASK1_Q_MEAN, 0.0004),
-            Task::Task2 | Task::Task3 => (TASK23_Q_MEAN, 0.0025),
-            Task::Random => (TASK1_Q_MEAN, 0.0025),
-        }
-    }
-    /// Fixed goal (m, paper origin), Table 2; `None` for `random`.
-    pub fn goal(self) -> Option<[f64; 3]> {
-        match self {
-            Task::Task1 => Some([0.60, -0.20, 0.40]),
-            Task::Task2 => Some([0.40, 0.40, 0.0]),
-            Task::Task3 => Some([0.30, 0.30, 0.50]),
-            Task::Random => None,
-        }
-    }
-}
-
-/// Collision geoms of robosuite 1.5.2's `bases/rethink_mount.xml` (the Panda's default mount),
-/// in the arm's base frame: robosuite puts the mount's root at base − top_offset = (0, 0, 0.01).
-const MOUNT_GEOMS: &str = r#"
-      <geom name="mount_controller_box" type="box" pos="-0.325 0 -0.37" size="0.11 0.2 0.265"/>
-      <geom name="mount_pedestal_feet" type="box" pos="-0.1225 0 -0.748" size="0.385 0.35 0.155"/>
-      <geom name="mount_pedestal" type="cylinder" pos="-0.02 0 -0.28" size="0.18 0.31"/>"#;
-
-/// robosuite's robot.xml turned into the physics scene described in the module docs.
-///
-/// # Errors
-/// [`Error::AssetMissing`] when the file does not have the structure of robosuite 1.5.2's.
-pub fn scene_xml(robot_xml: &str, panda_dir: &std::path::Path) -> Result<String> {
-    let mut out = String::with_capacity(robot_xml.len());
-    let mut saw_compiler = false;
-    let mut saw_base = false;
-    for line in robot_xml.lines() {
-        let t = line.trim_start();
-        let visual_geom = t.starts_with("<geom") && t.contains("group=\"1\"") && t.contains("contype=\"0\"");
-        let visual_asset = (t.starts_with("<mesh") && t.contains("obj_meshes/")) || t.starts_with("<material");
-        if visual_geom || visual_asset {
-            continue;
-        }
-        if t.starts_with("<compiler") {
-            saw_compiler = true;
-            out.push_str(&format!(
-                "  <compiler angle=\"radian\" meshdir=\"{}/\"/>\n  <option timestep=\"0.002\" integrator=\"Euler\"/>\n",
-                panda_dir.display()
-            ));
-            continue;
-        }
-        out.push_str(line);
-        out.push('\n');
-        if t.starts_with("<body name=\"base\"") {
-            saw_base = true;
-            out.push_str(MOUNT_GEOMS);
-            out.push('\n');
-        }
-    }
-    if !(saw_compiler && saw_base) {
-        return Err(Error::AssetMissing(
-            "robot.xml does not look like robosuite 1.5.2's Panda (no <compiler> or base body)".into(),
-        ));
-    }
-    Ok(out)
-}
-
-/// Loads the Panda scene once per context and applies robosuite's joint defaults.
-fn load_model(ctx: &EnvContext) -> Result<Arc<Model>> {
-    let path = assets::robosuite_panda_xml()?;
-    ctx.cached("panda-reach:robosuite-1.5.2", || {
-        let text = std::fs::read_to_string(&path)
-            .map_err(|source| Error::Io { context: format!("reading {}", path.display()), source })?;
-        let dir = path.parent().expect("robot.xml has a parent folder");
-        let mut model = Model::from_xml_string(&scene_xml(&text, dir)?, ctx.load_options())?;
-        if (model.nq(), model.nv(), model.nu()) != (7, 7, 7) {
-            return Err(Error::AssetMissing(format!(
-                "expected a 7-joint, 7-motor Panda, got nq {} nu {}",
-                model.nq(),
-                model.nu()
-            )));
-        }
-        // robosuite's RobotModel defaults (robot_model.py): frictionloss 0.1, armature 5/(i+1).
-        model.dof_frictionloss_mut().fill(0.1);
-        for (i, a) in model.dof_armature_mut().iter_mut().enumerate() {
-            *a = 5.0 / (i as f64 + 1.0);
-        }
-        Ok(model)
-    })
-}
-
 /// The Panda reaching env.
 pub struct PandaReachEnv {
     config: PandaReachConfig,
@@ -223,6 +99,10 @@ pub struct PandaReachEnv {
     spec: EnvSpec,
     data: Data,
     gravity: GravityCompensation,
+    /// Add Ĝ(q) to the command (`gravity_compensation = "torque"`).
+    compensate: bool,
+    /// τ_max: torque per unit action (N·m), the dynamics' action scale.
+    action_scale: [f64; 7],
     hand: BodyId,
     joint_ranges: [(f64, f64); 7],
     goal: [f64; 3],
@@ -242,7 +122,9 @@ impl PandaReachEnv {
     /// robosuite not installed, or an invalid config.
     pub fn new(ctx: &EnvContext, config: PandaReachConfig) -> Result<Self> {
         let task = config.task;
-        let model = load_model(ctx)?;
+        let zero_gravity = config.gravity_compensation == GravityCompensationMode::ZeroGravity;
+        let model = model::load_model(ctx, config.dynamics, !zero_gravity)?;
+        let action_scale = config.dynamics.action_scale();
         let joints: Vec<JointId> =
             (1..=7).map(|i| model.joint(&format!("joint{i}"))).collect::<std::result::Result<_, _>>()?;
         let gravity = GravityCompensation::new(&model, &joints)?;
@@ -269,7 +151,7 @@ impl PandaReachEnv {
             "action",
             vec![(
                 "joint_torques".into(),
-                "torque commands in [-1, 1] × (80, 80, 80, 80, 80, 12, 12) N·m".into(),
+                format!("torque commands in [-1, 1] × ({}) N·m", action_scale.map(|t| t.to_string()).join(", ")),
                 vec![(-1.0, 1.0); 7],
             )],
         );
@@ -288,6 +170,7 @@ impl PandaReachEnv {
             reward_max_per_step: Some(130.0),
         };
         let obs_len = spec.observation.size();
+        let compensate = config.gravity_compensation == GravityCompensationMode::Torque;
         Ok(PandaReachEnv {
             goal: task.goal().unwrap_or([0.5, 0.0, 0.3]),
             clock: EpisodeClock::new(config.max_episode_steps),
@@ -296,6 +179,8 @@ impl PandaReachEnv {
             task,
             spec,
             gravity,
+            compensate,
+            action_scale,
             hand,
             joint_ranges,
             last_obs: vec![0.0; obs_len],
@@ -439,9 +324,9 @@ impl Env for PandaReachEnv {
         self.spec.action.check_input(action)?;
         let mut command = [0.0; 7];
         for i in 0..7 {
-            command[i] = f64::from(action[i].clamp(-1.0, 1.0)) * TORQUE_LIMITS[i];
+            command[i] = f64::from(action[i].clamp(-1.0, 1.0)) * self.action_scale[i];
         }
-        let compensate = self.config.gravity_compensation;
+        let compensate = self.compensate;
         let gravity = &self.gravity;
         let torque = &mut self.torque;
         let mut g = [0.0; 7];
