@@ -352,10 +352,10 @@ fn paper_actions_scale_to_87_and_12_then_clamp_to_the_ctrlrange() {
     let a = |i: usize| f64::from(action[i]);
     let expected = [a(0) * 87.0, a(1) * 87.0, 80.0, -80.0, 12.0, a(5) * 12.0, -12.0];
     let d = e.data();
-    for i in 0..7 {
-        assert_eq!(e.last_torque()[i], expected[i], "joint {}", i + 1);
-        assert_eq!(d.actuator_force()[i], expected[i], "joint {}: MuJoCo's actuator force", i + 1);
-        assert_eq!(d.qfrc_actuator()[i], expected[i], "joint {}: generalised force", i + 1);
+    for (i, &want) in expected.iter().enumerate() {
+        assert_eq!(e.last_torque()[i], want, "joint {}", i + 1);
+        assert_eq!(d.actuator_force()[i], want, "joint {}: MuJoCo's actuator force", i + 1);
+        assert_eq!(d.qfrc_actuator()[i], want, "joint {}: generalised force", i + 1);
     }
     eprintln!("paper, a = {action:?}: τ = {:?} N·m", e.last_torque());
     // MuJoCo itself clamps a ctrl of 87 to the 80 N·m ctrlrange, as the authors' simulator did.
