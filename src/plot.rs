@@ -75,13 +75,19 @@ fn new_chart<'a, 'b>(
     Ok(chart)
 }
 
-const COLORS: [RGBColor; 6] = [
+/// Series colours: matplotlib's ten-colour "tab10" cycle, so that up to ten series (e.g. the
+/// seven learners of one comparison) never share a colour.
+const COLORS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
     RGBColor(214, 39, 40),
     RGBColor(148, 103, 189),
     RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
 ];
 
 /// A histogram of each series over shared bins on `[0, max]`, series overlaid (translucent).
