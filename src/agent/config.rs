@@ -343,18 +343,10 @@ impl TrainConfig {
                 target_kl: Some(0.01),
                 ..base
             },
-            Algo::Ddpg | Algo::Td3 => TrainConfig {
-                n_steps: 16,
-                norm_obs: false,
-                norm_reward: false,
-                actor_hidden: vec![256, 256],
-                critic_hidden: vec![256, 256],
-                activation: Activation::Relu,
-                learning_starts: 25_000,
-                policy_lr: 3e-4,
-                q_lr: 3e-4,
-                ..base
-            },
+            Algo::Ddpg | Algo::Td3 => {
+                TrainConfig { learning_starts: 25_000, policy_lr: 3e-4, q_lr: 3e-4, ..TrainConfig::for_algo(Algo::Sac) }
+                    .with_algo(algo)
+            }
             Algo::Sac => TrainConfig {
                 n_steps: 16,
                 norm_obs: false,
@@ -365,6 +357,11 @@ impl TrainConfig {
                 ..base
             },
         }
+    }
+
+    /// The same config for another learner.
+    fn with_algo(self, algo: Algo) -> TrainConfig {
+        TrainConfig { algo, ..self }
     }
 
     /// Parses a TOML document over the defaults of `algo` (see [`TrainConfig::from_table`]).
@@ -577,6 +574,19 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("learning_rate"));
+    }
+
+    #[test]
+    fn ddpg_and_td3_have_cleanrl_defaults_on_sacs_replay_settings() {
+        for algo in [Algo::Ddpg, Algo::Td3] {
+            let cfg = TrainConfig::for_algo(algo);
+            assert_eq!(cfg.algo, algo);
+            assert_eq!((cfg.learning_starts, cfg.policy_lr, cfg.q_lr, cfg.tau), (25_000, 3e-4, 3e-4, 0.005));
+            assert_eq!((cfg.n_steps, cfg.buffer_size, cfg.batch_size), (16, 1_000_000, 256));
+            assert_eq!((cfg.actor_hidden.as_slice(), cfg.activation), (&[256, 256][..], Activation::Relu));
+            assert!(!cfg.norm_obs && !cfg.norm_reward);
+            cfg.validate().unwrap();
+        }
     }
 
     #[test]

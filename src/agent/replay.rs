@@ -247,6 +247,28 @@ impl ReplayBuffer {
     }
 }
 
+/// A replay buffer holding one-step bandit transitions (observation 0, one action dimension,
+/// each row terminated), for the off-policy learners' tests.
+#[cfg(test)]
+pub(super) fn one_step_bandit(actions: &[f32], rewards: &[f32]) -> ReplayBuffer {
+    let n = actions.len();
+    let (zeros, done) = (vec![0.0; n], vec![true; n]);
+    let step = BatchStep {
+        rows: n,
+        obs: &zeros,
+        actions,
+        rewards,
+        terminated: &done,
+        truncated: &vec![false; n],
+        next_obs: &zeros,
+        has_final: &done,
+        final_obs: &zeros,
+    };
+    let mut replay = ReplayBuffer::new(n, 1, 1);
+    replay.push(&step).expect("a full batch step fits");
+    replay
+}
+
 #[cfg(test)]
 mod tests {
     use rand::SeedableRng;

@@ -358,26 +358,11 @@ mod tests {
     fn sac_from_replay_finds_the_best_action_of_a_one_step_bandit() {
         use rand::{Rng, SeedableRng};
 
-        use super::super::replay::{BatchStep, ReplayBuffer};
-
         let mut rng = crate::rng::EnvRng::seed_from_u64(3);
-        let mut replay = ReplayBuffer::new(2048, 1, 1);
         let n = 2048;
         let actions: Vec<f32> = (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect();
         let rewards: Vec<f32> = actions.iter().map(|a| -(a - 0.5) * (a - 0.5)).collect();
-        let (zeros, done) = (vec![0.0; n], vec![true; n]);
-        let step = BatchStep {
-            rows: n,
-            obs: &zeros,
-            actions: &actions,
-            rewards: &rewards,
-            terminated: &done,
-            truncated: &vec![false; n],
-            next_obs: &zeros,
-            has_final: &done,
-            final_obs: &zeros,
-        };
-        replay.push(&step).unwrap();
+        let replay = super::super::replay::one_step_bandit(&actions, &rewards);
         let params = SacParams {
             hidden: vec![32, 32],
             policy_lr: 1e-3,

@@ -428,20 +428,7 @@ mod tests {
         let mut rng = EnvRng::seed_from_u64(3);
         let actions: Vec<f32> = (0..n).map(|_| rng.gen_range(-2.0..1.0)).collect();
         let rewards: Vec<f32> = actions.iter().map(|a| -(a - 0.4) * (a - 0.4)).collect();
-        let (zeros, done) = (vec![0.0; n], vec![true; n]);
-        let step = BatchStep {
-            rows: n,
-            obs: &zeros,
-            actions: &actions,
-            rewards: &rewards,
-            terminated: &done,
-            truncated: &vec![false; n],
-            next_obs: &zeros,
-            has_final: &done,
-            final_obs: &zeros,
-        };
-        let mut replay = ReplayBuffer::new(n, 1, 1);
-        replay.push(&step).unwrap();
+        let replay = super::super::replay::one_step_bandit(&actions, &rewards);
         for variant in [Variant::Ddpg, Variant::Td3] {
             let params =
                 Td3Params { variant, hidden: vec![32, 32], policy_lr: 3e-3, q_lr: 3e-3, ..Td3Params::default() };
