@@ -54,6 +54,105 @@ impl Default for CurveOptions {
     }
 }
 
+/// What one group of training sessions gave, as paper 002 compares them.
+#[derive(Clone, Debug)]
+pub struct GroupStats {
+    /// The group's label.
+    pub label: String,
+    /// Sessions in the group.
+    pub sessions: usize,
+    /// Mean ± std over sessions of the binned episodic reward, against env steps.
+    pub reward: Vec<(f64, f64, f64)>,
+    /// Mean ± std over sessions of the cumulative regret (empty when the env has no optimum).
+    pub regret: Vec<(f64, f64, f64)>,
+    /// Each session's last binned return.
+    pub finals: Vec<f64>,
+    /// Each session's cumulative regret at the end of the span.
+    pub regret_finals: Vec<f64>,
+    /// Each session's first step where its own binned curve reaches the level.
+    pub session_reach: Vec<Option<f64>>,
+    /// Each session's wall time (s).
+    pub wall_s: Vec<f64>,
+    /// Each session's env steps/s.
+    pub steps_per_s: Vec<f64>,
+    /// The env's optimal episodic reward, when it has one.
+    pub optimal: Option<f64>,
+    /// The level of `options`.
+    pub level: f64,
+}
+
+/// Reads the runs in `dirs` and reduces them to a [`GroupStats`].
+pub fn group_stats(label: &str, dirs: &[PathBuf], options: CurveOptions) -> anyhow::Result<GroupStats> {
+    let bins = 50usize;
+    let (mut curves, mut regrets, mut finals, mut regret_finals, mut session_reach) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut wall_s, mut steps_per_s, mut optimal) = (Vec::new(), Vec::new(), None);
+    for d in dirs {
+        let run = RunDir::new(d);
+        let info = run.read_info().with_context(|| format!("reading the run in {}", d.display()))?;
+        let span = options.steps.unwrap_or(info.train.total_steps);
+        let mut eps = episodes(&run)?;
+        eps.retain(|&(step, _)| step <= span);
+        // A finished run's summary has its time; an unfinished one's last metrics row (a copy of
+        // a finished run kept without its metrics.csv, as results/ keeps them, still reports).
+        if let Ok(s) = run.read_summary() {
+            wall_s.push(s.wall_s);
+            steps_per_s.push(s.steps_per_s);
+        } else if let Some(last) = run.read_metrics()?.last() {
+            wall_s.push(last.time_s);
+            steps_per_s.push(last.global_step as f64 / last.time_s);
+        }
+        let c = binned_returns(&eps, span, bins);
+        finals.push(c.last().map_or(f64::NAN, |p| p.1));
+        session_reach.push(first_reaching(&c, options.level));
+        curves.push(c);
+        if let Some(o) = info.optimal_episode_return {
+            optimal = Some(o);
+            let r = cumulative_regret(&eps, o, span, bins);
+            regret_finals.push(r.last().map_or(f64::NAN, |p| p.1));
+            regrets.push(r);
+        }
+    }
+    Ok(GroupStats {
+        label: label.to_string(),
+        sessions: dirs.len(),
+        reward: mean_std(&curves),
+        regret: mean_std(&regrets),
+        finals,
+        regret_finals,
+        session_reach,
+        wall_s,
+        steps_per_s,
+        optimal,
+        level: options.level,
+    })
+}
+
+impl GroupStats {
+    /// The first step where the mean reward curve reaches the level.
+    pub fn mean_reaches_level(&self) -> Option<f64> {
+        let mean_curve: Vec<(f64, f64)> = self.reward.iter().map(|p| (p.0, p.1)).collect();
+        first_reaching(&mean_curve, self.level)
+    }
+
+    /// The group's entry of sessions.json / curves.json.
+    pub fn report(&self) -> serde_json::Value {
+        json!({
+            "label": self.label, "sessions": self.sessions,
+            "final_binned_return_mean": self.reward.last().map(|p| p.1),
+            "final_binned_return_std": self.reward.last().map(|p| p.2),
+            "final_binned_return_per_session": self.finals,
+            "cumulative_regret_mean": self.regret.last().map(|p| p.1),
+            "cumulative_regret_std": self.regret.last().map(|p| p.2),
+            "cumulative_regret_per_session": self.regret_finals,
+            "level": self.level,
+            "first_step_mean_reaches_level": self.mean_reaches_level(),
+            "first_step_reaching_level_per_session": self.session_reach,
+            "wall_s_mean": mean(&self.wall_s), "steps_per_s_mean": mean(&self.steps_per_s),
+        })
+    }
+}
+
 /// Figures over sessions: mean ± std of the binned episodic reward, and cumulative regret; the
 /// report per group has the final binned return, the cumulative regret, the first step where
 /// the mean curve reaches `options.level`, and the runs' mean wall time and env steps/s.
@@ -63,49 +162,17 @@ pub fn plot_sessions(
     title: &str,
     options: CurveOptions,
 ) -> anyhow::Result<serde_json::Value> {
-    let bins = 50usize;
     let mut reward_series = Vec::new();
     let mut regret_series = Vec::new();
     let mut report = Vec::new();
     let mut optimal = None;
     for (label, dirs) in groups {
-        let mut curves = Vec::new();
-        let mut regrets = Vec::new();
-        let mut finals = Vec::new();
-        let (mut wall, mut speed) = (Vec::new(), Vec::new());
-        for d in dirs {
-            let run = RunDir::new(d);
-            let info = run.read_info()?;
-            let span = options.steps.unwrap_or(info.train.total_steps);
-            let mut eps = episodes(&run)?;
-            eps.retain(|&(step, _)| step <= span);
-            if let Some(last) = run.read_metrics()?.last() {
-                wall.push(last.time_s);
-                speed.push(last.global_step as f64 / last.time_s);
-            }
-            let c = binned_returns(&eps, span, bins);
-            finals.push(c.last().map_or(f64::NAN, |p| p.1));
-            curves.push(c);
-            if let Some(o) = info.optimal_episode_return {
-                optimal = Some(o);
-                regrets.push(cumulative_regret(&eps, o, span, bins));
-            }
-        }
-        let ms = mean_std(&curves);
-        let mean_curve: Vec<(f64, f64)> = ms.iter().map(|p| (p.0, p.1)).collect();
-        let regret = mean_std(&regrets);
-        report.push(json!({
-            "label": label, "sessions": dirs.len(),
-            "final_binned_return_mean": ms.last().map(|p| p.1), "final_binned_return_std": ms.last().map(|p| p.2),
-            "final_binned_return_per_session": finals,
-            "cumulative_regret_mean": regret.last().map(|p| p.1), "cumulative_regret_std": regret.last().map(|p| p.2),
-            "level": options.level,
-            "first_step_mean_reaches_level": first_reaching(&mean_curve, options.level),
-            "wall_s_mean": mean(&wall), "steps_per_s_mean": mean(&speed),
-        }));
-        reward_series.push((format!("{label} (mean ± std, {} sessions)", dirs.len()), ms));
-        if !regret.is_empty() {
-            regret_series.push((label.clone(), regret));
+        let g = group_stats(label, dirs, options)?;
+        optimal = optimal.or(g.optimal);
+        report.push(g.report());
+        reward_series.push((format!("{label} (mean ± std, {} sessions)", dirs.len()), g.reward));
+        if !g.regret.is_empty() {
+            regret_series.push((label.clone(), g.regret));
         }
     }
     std::fs::create_dir_all(out)?;
@@ -131,8 +198,26 @@ pub fn plot_sessions(
 }
 
 /// The mean of `xs` (null when empty).
-fn mean(xs: &[f64]) -> Option<f64> {
+pub fn mean(xs: &[f64]) -> Option<f64> {
     (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64)
+}
+
+/// The runs a folder stands for: itself when it holds a run, else the runs directly inside it
+/// (a `--sessions` folder's session-0 … session-K−1), sorted by path.
+///
+/// # Errors
+/// The folder cannot be read.
+pub fn runs_in(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    if RunDir::new(dir).holds_run() {
+        return Ok(vec![dir.to_path_buf()]);
+    }
+    let mut runs: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| RunDir::new(p).holds_run())
+        .collect();
+    runs.sort();
+    Ok(runs)
 }
 
 /// Arguments of `ferrogym curves`.
@@ -164,16 +249,7 @@ pub fn run(args: CurvesArgs) -> anyhow::Result<()> {
     for g in &args.groups {
         let (label, dir) = g.split_once('=').ok_or_else(|| anyhow::anyhow!("expected LABEL=DIR, got {g:?}"))?;
         let dir = PathBuf::from(dir);
-        let mut runs: Vec<PathBuf> = if RunDir::new(&dir).holds_run() {
-            vec![dir.clone()]
-        } else {
-            std::fs::read_dir(&dir)
-                .with_context(|| format!("reading {}", dir.display()))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| RunDir::new(p).holds_run())
-                .collect()
-        };
-        runs.sort();
+        let runs = runs_in(&dir)?;
         anyhow::ensure!(!runs.is_empty(), "{} holds no training runs", dir.display());
         match groups.iter_mut().find(|(l, _): &&mut (String, Vec<PathBuf>)| l == label) {
             Some((_, existing)) => existing.extend(runs),

@@ -14,6 +14,8 @@ pub mod eval;
 pub mod rollout;
 pub mod serve;
 #[cfg(feature = "torch")]
+pub mod study;
+#[cfg(feature = "torch")]
 pub mod train;
 
 use clap::{Parser, Subcommand};
@@ -48,6 +50,9 @@ pub enum Command {
     /// Plot training sessions side by side: mean ± std of episodic reward, cumulative regret.
     #[cfg(feature = "torch")]
     Curves(curves::CurvesArgs),
+    /// Train a grid of env settings × learner settings × seeds (resumable) and plot it (paper 002's Figs 3–4).
+    #[cfg(feature = "torch")]
+    Study(study::StudyArgs),
 }
 
 /// Runs the parsed command.
@@ -63,5 +68,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Train(args) => train::run(args),
         #[cfg(feature = "torch")]
         Command::Curves(args) => curves::run(args),
+        #[cfg(feature = "torch")]
+        Command::Study(args) => study::run(args),
     }
 }

@@ -162,6 +162,14 @@ impl RunDir {
         read_rows(&self.file("episodes.csv"))
     }
 
+    /// Reads summary.json (written when the run finished).
+    ///
+    /// # Errors
+    /// Missing or malformed file.
+    pub fn read_summary(&self) -> Result<Summary> {
+        read_json(&self.file("summary.json"))
+    }
+
     /// Writes summary.json (keys in alphabetical order, as earlier versions wrote them).
     ///
     /// # Errors
