@@ -293,6 +293,25 @@ impl Model {
     pub fn joint_body(&self, j: JointId) -> BodyId {
         BodyId(self.jnt_bodyid()[j.0] as usize)
     }
+    /// The joint an actuator drives, when its transmission is a joint (`mjTRN_JOINT` or
+    /// `mjTRN_JOINTINPARENT`); `None` for tendon, slider-crank, site and body transmissions.
+    pub fn actuator_joint(&self, a: ActuatorId) -> Option<JointId> {
+        let kind = self.actuator_trntype()[a.0] as u32;
+        let joint = kind == sys::mjtTrn__mjTRN_JOINT || kind == sys::mjtTrn__mjTRN_JOINTINPARENT;
+        joint.then(|| JointId(self.actuator_trnid()[2 * a.0] as usize))
+    }
+    /// A joint's name in the model, or `None` when it has none.
+    pub fn joint_name(&self, j: JointId) -> Option<String> {
+        assert!(j.0 < self.njnt(), "joint {} out of range", j.0);
+        // SAFETY: the model pointer is valid and only read; the id is in range (checked above).
+        // mj_id2name returns NULL or a pointer to a NUL-terminated string inside the model's
+        // `names` block, which lives as long as `self`; it is copied out before `self` is released.
+        unsafe {
+            let p = sys::mj_id2name(self.as_ptr(), ObjKind::Joint.raw() as i32, j.0 as i32);
+            let name = (!p.is_null()).then(|| std::ffi::CStr::from_ptr(p).to_string_lossy().into_owned());
+            name.filter(|n| !n.is_empty())
+        }
+    }
     /// Number of heightfields.
     pub fn nhfield(&self) -> usize {
         self.raw().nhfield as usize
@@ -358,6 +377,12 @@ impl Model {
     model_array!(
         /// Parent of each body (nbody).
         body_parentid, body_parentid: i32, nbody * 1);
+    model_array!(
+        /// Actuator transmission types (`mjtTrn`, nu).
+        actuator_trntype, actuator_trntype: i32, nu * 1);
+    model_array!(
+        /// Actuator transmission targets: (object id, second id or −1) per actuator (nu × 2).
+        actuator_trnid, actuator_trnid: i32, nu * 2);
     model_array!(
         /// Actuator ctrl-limited flags (nu).
         actuator_ctrllimited, actuator_ctrllimited: u8, nu * 1);
