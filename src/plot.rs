@@ -265,3 +265,92 @@ pub fn heatmap_png(
     root.present().map_err(plot_err)?;
     Ok(())
 }
+
+/// One panel of [`histogram_panels_png`]: its title, the samples, and the x positions of vertical
+/// marker lines (e.g. a joint's range or an actuator's limits).
+#[derive(Clone, Debug, Default)]
+pub struct HistogramPanel {
+    /// Panel title.
+    pub title: String,
+    /// Samples to bin.
+    pub values: Vec<f64>,
+    /// x positions of vertical lines drawn over the bars.
+    pub markers: Vec<f64>,
+}
+
+/// A grid of histograms, one panel per entry of `panels`, `columns` panels a row (row-major),
+/// each over `bins` equal bins spanning its own samples and markers (padded 5 %), the markers
+/// drawn as red vertical lines, under one figure title.
+///
+/// # Errors
+/// No font, or the PNG cannot be written.
+pub fn histogram_panels_png(
+    path: &Path,
+    title: &str,
+    (x_label, y_label): (&str, &str),
+    panels: &[HistogramPanel],
+    columns: usize,
+    bins: usize,
+) -> Result<()> {
+    register_font()?;
+    let columns = columns.clamp(1, panels.len().max(1));
+    let rows = panels.len().div_ceil(columns).max(1);
+    let bins = bins.max(1);
+    let (w, h) = (360 * columns as u32, 300 * rows as u32 + 50);
+    let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_err)?;
+    let grid = root.titled(title, ("sans-serif", 24)).map_err(plot_err)?;
+    for (panel, area) in panels.iter().zip(grid.split_evenly((rows, columns))) {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for &v in panel.values.iter().chain(&panel.markers).filter(|v| v.is_finite()) {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+        if !lo.is_finite() {
+            (lo, hi) = (0.0, 1.0);
+        }
+        if hi - lo < 1e-9 {
+            (lo, hi) = (lo - 0.5, hi + 0.5);
+        }
+        let pad = 0.05 * (hi - lo);
+        let (x0, x1) = (lo - pad, hi + pad);
+        let width = (x1 - x0) / bins as f64;
+        let mut counts = vec![0usize; bins];
+        for v in panel.values.iter().filter(|v| v.is_finite()) {
+            counts[(((v - x0) / width).floor() as isize).clamp(0, bins as isize - 1) as usize] += 1;
+        }
+        let top = counts.iter().copied().max().unwrap_or(1).max(1) as f64 * 1.1;
+        let mut chart = ChartBuilder::on(&area)
+            .caption(&panel.title, ("sans-serif", 17))
+            .margin(8)
+            .x_label_area_size(38)
+            .y_label_area_size(55)
+            .build_cartesian_2d(x0..x1, 0.0..top)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .x_labels(5)
+            .y_labels(5)
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v))
+            .label_style(("sans-serif", 12))
+            .axis_desc_style(("sans-serif", 13))
+            .draw()
+            .map_err(plot_err)?;
+        chart
+            .draw_series(counts.iter().enumerate().map(|(b, &n)| {
+                let left = x0 + b as f64 * width;
+                Rectangle::new([(left, 0.0), (left + width, n as f64)], COLORS[0].mix(0.7).filled())
+            }))
+            .map_err(plot_err)?;
+        for &m in panel.markers.iter().filter(|m| m.is_finite()) {
+            chart
+                .draw_series(LineSeries::new(vec![(m, 0.0), (m, top)], COLORS[3].stroke_width(2)))
+                .map_err(plot_err)?;
+        }
+    }
+    root.present().map_err(plot_err)?;
+    Ok(())
+}
