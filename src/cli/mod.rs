@@ -4,6 +4,8 @@
 //! `--set KEY=VALUE` give the env's config wherever an env is built (rollout, eval, bench, train);
 //! `--train-config FILE` (TOML) and `--hp KEY=VALUE` give the trainer's (train).
 
+#[cfg(feature = "torch")]
+pub mod behaviour;
 pub mod bench;
 pub mod check;
 pub mod common;
@@ -48,6 +50,9 @@ pub enum Command {
     /// Plot training sessions side by side: mean ± std of episodic reward, cumulative regret.
     #[cfg(feature = "torch")]
     Curves(curves::CurvesArgs),
+    /// Behaviour of a trained session (paper 002 §5.3): joint-angle and torque histograms per joint.
+    #[cfg(feature = "torch")]
+    Behaviour(behaviour::BehaviourArgs),
 }
 
 /// Runs the parsed command.
@@ -63,5 +68,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Train(args) => train::run(args),
         #[cfg(feature = "torch")]
         Command::Curves(args) => curves::run(args),
+        #[cfg(feature = "torch")]
+        Command::Behaviour(args) => behaviour::run(args),
     }
 }
