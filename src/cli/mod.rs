@@ -4,6 +4,8 @@
 //! `--set KEY=VALUE` give the env's config wherever an env is built (rollout, eval, bench, train);
 //! `--train-config FILE` (TOML) and `--hp KEY=VALUE` give the trainer's (train).
 
+#[cfg(feature = "torch")]
+pub mod behaviour;
 pub mod bench;
 pub mod check;
 pub mod common;
@@ -53,6 +55,9 @@ pub enum Command {
     /// Train a grid of env settings × learner settings × seeds (resumable) and plot it (paper 002's Figs 3–4).
     #[cfg(feature = "torch")]
     Study(study::StudyArgs),
+    /// Behaviour of a trained session (paper 002 §5.3): joint-angle and torque histograms per joint.
+    #[cfg(feature = "torch")]
+    Behaviour(behaviour::BehaviourArgs),
 }
 
 /// Runs the parsed command.
@@ -70,5 +75,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Curves(args) => curves::run(args),
         #[cfg(feature = "torch")]
         Command::Study(args) => study::run(args),
+        #[cfg(feature = "torch")]
+        Command::Behaviour(args) => behaviour::run(args),
     }
 }
