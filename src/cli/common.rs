@@ -11,6 +11,7 @@ use anyhow::Context;
 use clap::Args;
 use ferrogym::agent::RunDir;
 use ferrogym::batch::{AutoresetMode, Batch, BatchOptions};
+use ferrogym::envs::config::parse_json;
 use ferrogym::envs::EnvContext;
 
 /// An env's config on the command line: a file, then single fields.
@@ -26,11 +27,38 @@ pub struct EnvConfigArgs {
     pub set: Vec<String>,
 }
 
+/// The environment variable a token may come in (`serve`, `bench --grpc`), instead of a file.
+pub const TOKEN_ENV: &str = "FERROGYM_TOKEN";
+
+/// The bearer token: the contents of `file` (surrounding whitespace trimmed) when given, else
+/// `$FERROGYM_TOKEN` when set and not empty, else none. Tokens never come from the command line,
+/// where every user of the machine can read them in the process list.
+pub fn read_token(file: Option<&Path>) -> anyhow::Result<Option<String>> {
+    let Some(path) = file else {
+        return Ok(std::env::var(TOKEN_ENV).ok().map(|t| t.trim().to_string()).filter(|t| !t.is_empty()));
+    };
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading the token file {}", path.display()))?;
+    let token = text.trim();
+    anyhow::ensure!(!token.is_empty(), "the token file {} is empty", path.display());
+    anyhow::ensure!(
+        !token.contains(['\n', '\r']),
+        "the token file {} holds more than one line; put the token alone in it",
+        path.display()
+    );
+    {
+        use std::os::unix::fs::PermissionsExt;
+        if std::fs::metadata(path).is_ok_and(|m| m.permissions().mode() & 0o077 != 0) {
+            tracing::warn!("the token file {} is readable by other users (chmod 600 it)", path.display());
+        }
+    }
+    Ok(Some(token.to_string()))
+}
+
 /// Reads a config file (TOML or JSON) into a JSON value.
 pub fn read_config_file(path: &Path) -> anyhow::Result<serde_json::Value> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     if path.extension().is_some_and(|e| e == "json") {
-        return serde_json::from_str(&text).with_context(|| format!("parsing {} as JSON", path.display()));
+        return parse_json(&text).with_context(|| format!("parsing {} as JSON", path.display()));
     }
     let value: toml::Value = toml::from_str(&text).with_context(|| format!("parsing {} as TOML", path.display()))?;
     Ok(serde_json::to_value(value)?)
@@ -47,7 +75,14 @@ impl EnvConfigArgs {
         let map = value.as_object_mut().ok_or_else(|| anyhow::anyhow!("an env config must be a table of fields"))?;
         for kv in &self.set {
             let (k, v) = kv.split_once('=').ok_or_else(|| anyhow::anyhow!("--set expects KEY=VALUE, got {kv:?}"))?;
-            let v = serde_json::from_str(v).unwrap_or_else(|_| serde_json::Value::String(v.to_string()));
+            // JSON if it parses (a repeated key is an error, not a string), else a string.
+            let v = match parse_json(v) {
+                Ok(v) => v,
+                Err(e) if serde_json::from_str::<serde::de::IgnoredAny>(v).is_ok() => {
+                    anyhow::bail!("--set {k}: {e}")
+                }
+                Err(_) => serde_json::Value::String(v.to_string()),
+            };
             map.insert(k.to_string(), v);
         }
         Ok(value)

@@ -2,9 +2,10 @@
 //!
 //! [`env_config!`](crate::env_config) declares the struct, its defaults, and a schema that the CLI
 //! and the server show to users, from one declaration: each field's doc comment, type, default and
-//! unit are written once. Unknown keys are errors (`deny_unknown_fields`).
+//! unit are written once. Unknown keys are errors (`deny_unknown_fields`); so are repeated keys
+//! in JSON text ([`parse_json`]), which serde_json would otherwise accept, the last one winning.
 
-use serde::de::DeserializeOwned;
+use serde::de::{DeserializeOwned, DeserializeSeed, MapAccess, SeqAccess, Visitor};
 use serde::Serialize;
 
 use crate::{Error, Result};
@@ -95,6 +96,85 @@ pub fn parse_config<C: EnvConfig>(env: &str, value: &serde_json::Value) -> Resul
         serde_json::from_value(value).map_err(|e| Error::InvalidConfig { env: env.into(), message: e.to_string() })?;
     config.validate().map_err(|message| Error::InvalidConfig { env: env.into(), message })?;
     Ok(config)
+}
+
+/// Parses JSON text (a config from a client or a file) into a value, refusing a key that appears
+/// twice in one object (at any depth): serde_json alone keeps the last one silently, so a config
+/// could mean something other than what its first reader sees.
+///
+/// # Errors
+/// serde_json's syntax errors, or "duplicate key \"K\"" with its line and column.
+pub fn parse_json(text: &str) -> std::result::Result<serde_json::Value, serde_json::Error> {
+    let mut de = serde_json::Deserializer::from_str(text);
+    let value = StrictValue.deserialize(&mut de)?;
+    de.end()?;
+    Ok(value)
+}
+
+/// Deserializes any JSON value, like `serde_json::Value`'s own impl, but refuses repeated keys.
+struct StrictValue;
+
+impl<'de> DeserializeSeed<'de> for StrictValue {
+    type Value = serde_json::Value;
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> std::result::Result<Self::Value, D::Error> {
+        d.deserialize_any(self)
+    }
+}
+
+impl<'de> Visitor<'de> for StrictValue {
+    type Value = serde_json::Value;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("any JSON value")
+    }
+    fn visit_bool<E>(self, v: bool) -> std::result::Result<Self::Value, E> {
+        Ok(v.into())
+    }
+    fn visit_i64<E>(self, v: i64) -> std::result::Result<Self::Value, E> {
+        Ok(v.into())
+    }
+    fn visit_u64<E>(self, v: u64) -> std::result::Result<Self::Value, E> {
+        Ok(v.into())
+    }
+    fn visit_f64<E>(self, v: f64) -> std::result::Result<Self::Value, E> {
+        Ok(serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, serde_json::Value::Number))
+    }
+    fn visit_str<E>(self, v: &str) -> std::result::Result<Self::Value, E> {
+        Ok(v.into())
+    }
+    fn visit_string<E>(self, v: String) -> std::result::Result<Self::Value, E> {
+        Ok(v.into())
+    }
+    fn visit_unit<E>(self) -> std::result::Result<Self::Value, E> {
+        Ok(serde_json::Value::Null)
+    }
+    fn visit_none<E>(self) -> std::result::Result<Self::Value, E> {
+        Ok(serde_json::Value::Null)
+    }
+    fn visit_some<D: serde::Deserializer<'de>>(self, d: D) -> std::result::Result<Self::Value, D::Error> {
+        d.deserialize_any(self)
+    }
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> std::result::Result<Self::Value, A::Error> {
+        let mut items = Vec::new();
+        while let Some(v) = seq.next_element_seed(StrictValue)? {
+            items.push(v);
+        }
+        Ok(serde_json::Value::Array(items))
+    }
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> std::result::Result<Self::Value, A::Error> {
+        let mut out = serde_json::Map::new();
+        while let Some(key) = map.next_key::<String>()? {
+            if out.contains_key(&key) {
+                return Err(serde::de::Error::custom(format!(
+                    "duplicate key {} (each key may appear once)",
+                    crate::error::quoted(&key)
+                )));
+            }
+            let value = map.next_value_seed(StrictValue)?;
+            out.insert(key, value);
+        }
+        Ok(serde_json::Value::Object(out))
+    }
 }
 
 /// Declares an env config struct. Each field is written as
@@ -243,5 +323,20 @@ mod tests {
         assert_eq!(schema[0].choices, vec!["red", "light-blue"]);
         assert_eq!(schema[0].default, serde_json::json!("light-blue"));
         assert!(schema[1].choices.is_empty());
+    }
+
+    #[test]
+    fn json_with_a_repeated_key_is_refused_at_any_depth() {
+        let ok = parse_json(r#"{"a": 1, "b": {"c": [1, 2.5, "x", null, true]}, "big": 18446744073709551615}"#).unwrap();
+        let lenient: serde_json::Value =
+            serde_json::from_str(r#"{"a": 1, "b": {"c": [1, 2.5, "x", null, true]}, "big": 18446744073709551615}"#)
+                .unwrap();
+        assert_eq!(ok, lenient, "the same value as serde_json's own parser");
+        for text in [r#"{"a": 1, "a": 2}"#, r#"{"b": {"c": 1, "c": 1}}"#, r#"[{"x": 0, "x": 0}]"#] {
+            let err = parse_json(text).unwrap_err().to_string();
+            assert!(err.contains("duplicate key"), "{text}: {err}");
+            assert!(err.contains("line 1"), "{text}: {err}");
+        }
+        assert!(parse_json(r#"{"a": 1} x"#).is_err(), "trailing characters");
     }
 }

@@ -10,6 +10,7 @@ pub mod capsule_track;
 pub mod config;
 pub mod evaluation;
 pub mod mjcf;
+pub mod model_files;
 pub mod panda_reach;
 pub mod registry;
 pub mod servicer;

@@ -80,7 +80,13 @@ impl EnvContext {
         &self.load_options
     }
 
-    /// Resolves a user-given model path inside the models directory.
+    /// The models directory's real path.
+    fn root(&self) -> Result<PathBuf> {
+        self.models_dir.canonicalize().map_err(|source| Error::Io { context: "the models directory".into(), source })
+    }
+
+    /// Resolves a user-given model path inside the models directory. Errors name the path as
+    /// given (relative to the models directory), never the directory's own location.
     ///
     /// # Errors
     /// [`Error::PathEscape`] for absolute paths, `..`, or a symlink that leads outside;
@@ -93,29 +99,40 @@ impl EnvContext {
         }
         let joined = self.models_dir.join(rel);
         if !joined.is_file() {
-            return Err(MjError::FileNotFound { path: joined }.into());
+            return Err(MjError::FileNotFound { path: rel.to_path_buf() }.into());
         }
-        let root = self.models_dir.canonicalize().map_err(|source| Error::Io {
-            context: format!("models directory {}", self.models_dir.display()),
+        let root = self.root()?;
+        let real = joined.canonicalize().map_err(|source| Error::Io {
+            context: format!("model path {}", crate::error::quoted(relative)),
             source,
         })?;
-        let real = joined
-            .canonicalize()
-            .map_err(|source| Error::Io { context: format!("model path {}", joined.display()), source })?;
         if !real.starts_with(&root) {
             return Err(escape());
         }
         Ok(real)
     }
 
-    /// Loads (once per context) the model at `relative` inside the models directory.
+    /// Loads (once per context) the model at `relative` inside the models directory, after
+    /// checking that every file it names (includes, assets) is inside the models directory too
+    /// ([`super::model_files`]). MuJoCo's messages name files relative to the models directory.
     ///
     /// # Errors
-    /// As [`EnvContext::resolve_model_path`], or MuJoCo's compile error.
+    /// As [`EnvContext::resolve_model_path`], [`Error::ModelFileEscape`], or MuJoCo's compile
+    /// error.
     pub fn model(&self, relative: &str) -> Result<Arc<Model>> {
         let path = self.resolve_model_path(relative)?;
+        let root = self.root()?;
+        super::model_files::check_model_files(&root, &path)?;
         let key = format!("file:{}", path.display());
-        self.cached(&key, || Model::from_xml(&path, &self.load_options).map_err(Into::into))
+        self.cached(&key, || {
+            Model::from_xml(&path, &self.load_options).map_err(|e| match e {
+                MjError::Load { message, .. } => {
+                    let prefix = format!("{}/", root.display());
+                    MjError::Load { source_name: relative.to_string(), message: message.replace(&prefix, "") }.into()
+                }
+                other => other.into(),
+            })
+        })
     }
 
     /// Returns the model cached under `key`, building it with `build` the first time.
