@@ -9,6 +9,7 @@
 //! motion and contacts; what the limit leaves out is ferrogym's overhead (worker pool, env logic
 //! such as gravity compensation, observations, rewards, buffers).
 
+use std::path::PathBuf;
 use std::sync::{Arc, Barrier};
 use std::time::Instant;
 
@@ -42,9 +43,10 @@ pub struct BenchArgs {
     /// beside the in-process figure, plus the round-trip overhead per call.
     #[arg(long, value_name = "ADDR")]
     pub grpc: Option<String>,
-    /// Token for --grpc, when the server needs one.
-    #[arg(long, env = "FERROGYM_TOKEN", hide_env_values = true)]
-    pub token: Option<String>,
+    /// File holding the token for --grpc, when the server needs one (default: $FERROGYM_TOKEN;
+    /// there is no --token flag, a command line is visible in the process list).
+    #[arg(long, value_name = "FILE")]
+    pub token_file: Option<PathBuf>,
 }
 
 /// What `bench --grpc --json` adds.
@@ -264,7 +266,8 @@ fn measure_grpc(args: &BenchArgs, addr: &str) -> anyhow::Result<GrpcReport> {
         .map(|_| (0..n * a).map(|j| rng.gen_range(spec.action.low[j % a]..=spec.action.high[j % a])).collect())
         .collect();
     rt.block_on(async {
-        let mut client = connect(addr, args.token.as_deref()).await?;
+        let token = super::common::read_token(args.token_file.as_deref())?;
+        let mut client = connect(addr, token.as_deref()).await?;
         let (session, _) = grpc_session(&mut client, &env.id, &env.config, n, batch.threads(), args.seed).await?;
         let (mut grpc_rates, mut local_rates) = (Vec::new(), Vec::new());
         grpc_steps(&mut client, &session, n, a, &actions[..actions.len().min(3)]).await?;

@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use clap::Args;
-use ferrogym::server::{self, Limits, ServerConfig};
+use ferrogym::server::{self, Limits, ServerConfig, DEFAULT_SHUTDOWN_GRACE_S};
+
+use super::common::read_token;
 
 /// Arguments of `ferrogym serve`.
 #[derive(Args, Debug)]
@@ -16,9 +18,13 @@ pub struct ServeArgs {
     /// Directory clients may name MJCF files in (for the `mjcf` env); nothing outside it.
     #[arg(long, default_value = "models")]
     pub models_dir: PathBuf,
-    /// Token every call must present as `authorization: Bearer TOKEN` (required off loopback).
-    #[arg(long, env = "FERROGYM_TOKEN", hide_env_values = true)]
-    pub token: Option<String>,
+    /// File holding the token every FerroGym and reflection call must present as
+    /// `authorization: Bearer TOKEN` (required off loopback unless --insecure); surrounding
+    /// whitespace is ignored. Without it the token is $FERROGYM_TOKEN, if set. There is no
+    /// --token flag: a command line is visible to every user in the process list. Health
+    /// (grpc.health.v1) answers without the token.
+    #[arg(long, value_name = "FILE")]
+    pub token_file: Option<PathBuf>,
     /// Serve a non-loopback address without a token (anyone who reaches it can use it).
     #[arg(long)]
     pub insecure: bool,
@@ -49,16 +55,25 @@ pub struct ServeArgs {
     /// Most simulation threads per session (default: the machine's cores).
     #[arg(long, default_value_t = Limits::default().max_threads_per_session)]
     pub max_threads_per_session: usize,
+    /// Seconds that StepStreams still open at SIGINT/SIGTERM may go on; then they end with
+    /// UNAVAILABLE and the server exits 0 (calls in flight finish either way).
+    #[arg(long, default_value_t = DEFAULT_SHUTDOWN_GRACE_S, value_name = "SECONDS")]
+    pub shutdown_grace_s: f64,
 }
 
 /// Runs the server until SIGINT/SIGTERM.
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.idle_timeout_s.is_finite() && args.idle_timeout_s > 0.0, "--idle-timeout-s must be positive");
+    anyhow::ensure!(
+        args.shutdown_grace_s.is_finite() && args.shutdown_grace_s >= 0.0,
+        "--shutdown-grace-s must be a number of seconds >= 0, got {}",
+        args.shutdown_grace_s
+    );
     anyhow::ensure!(args.models_dir.is_dir(), "--models-dir {} is not a directory", args.models_dir.display());
     let config = ServerConfig {
         addr: args.addr,
         models_dir: args.models_dir,
-        token: args.token.filter(|t| !t.is_empty()),
+        token: read_token(args.token_file.as_deref())?,
         insecure: args.insecure,
         tls: args.tls_cert.zip(args.tls_key),
         limits: Limits {
@@ -69,11 +84,15 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             idle_timeout: Duration::from_secs_f64(args.idle_timeout_s),
             max_threads_per_session: args.max_threads_per_session.max(1),
         },
+        shutdown_grace: Duration::from_secs_f64(args.shutdown_grace_s),
     };
     // One async thread is plenty for request handling (simulation runs on blocking threads); more
     // only compete with the simulation threads for cores.
     let runtime =
         tokio::runtime::Builder::new_multi_thread().worker_threads(args.runtime_threads.max(1)).enable_all().build()?;
-    runtime.block_on(server::serve(config, server::shutdown_signal()))?;
-    Ok(())
+    let result = runtime.block_on(server::serve(config, server::shutdown_signal()));
+    // Simulation work still running on blocking threads (a step a vanished client started) must
+    // not hold the exit up.
+    runtime.shutdown_timeout(Duration::from_secs(2));
+    Ok(result?)
 }

@@ -39,12 +39,16 @@ pub fn tensor<T: TensorElement>(shape: Vec<u32>, data: &[T]) -> pb::Tensor {
 }
 
 /// Decodes a float32 tensor into `out` (reused, so steady-state calls do not allocate), checking
-/// dtype, that the byte count matches the shape, and that the shape is `[rows, inner...]` with
-/// `inner` elements per row.
+/// dtype, that the shape is exactly `[rows, action_shape...]` (no extra or merged dimensions: a
+/// `[2, 1, 1]` tensor is not a `[2, 1]` one), and that the byte count matches.
+///
+/// The client's dimensions are only compared, never multiplied: the element count comes from the
+/// server's own `rows` and `action_shape`, with checked arithmetic, so no crafted shape can
+/// overflow or wrap into a valid-looking size.
 ///
 /// # Errors
 /// [`Error::InvalidAction`] describing the mismatch.
-pub fn decode_actions(t: &pb::Tensor, rows: usize, inner: usize, out: &mut Vec<f32>) -> Result<()> {
+pub fn decode_actions(t: &pb::Tensor, rows: usize, action_shape: &[usize], out: &mut Vec<f32>) -> Result<()> {
     if t.dtype != pb::Dtype::Float32 as i32 {
         return Err(Error::InvalidAction(format!(
             "actions must be a float32 tensor (dtype {}), got dtype {}",
@@ -52,25 +56,42 @@ pub fn decode_actions(t: &pb::Tensor, rows: usize, inner: usize, out: &mut Vec<f
             t.dtype
         )));
     }
-    let count: usize = t.shape.iter().map(|&d| d as usize).product();
-    if t.data.len() != count * 4 {
+    // Compared dimension by dimension (no allocation on the steady-state path).
+    let same = t.shape.len() == 1 + action_shape.len()
+        && t.shape[0] as usize == rows
+        && t.shape[1..].iter().zip(action_shape).all(|(&got, &w)| got as usize == w);
+    let want = || std::iter::once(rows).chain(action_shape.iter().copied()).collect::<Vec<_>>();
+    if !same {
         return Err(Error::InvalidAction(format!(
-            "actions tensor of shape {:?} needs {} bytes, got {}",
-            t.shape,
-            count * 4,
-            t.data.len()
+            "actions must have shape {:?} (one row per env stepped, then the action's shape), got {}",
+            want(),
+            shape_text(&t.shape)
         )));
     }
-    let leading = t.shape.first().copied().unwrap_or(0) as usize;
-    if leading != rows || count != rows * inner {
+    let bytes = action_shape.iter().fold(rows.checked_mul(4), |acc, &d| acc.and_then(|a| a.checked_mul(d)));
+    let bytes = bytes.ok_or_else(|| {
+        Error::InvalidAction(format!("an actions tensor of shape {:?} is too large for this machine", want()))
+    })?;
+    if t.data.len() != bytes {
         return Err(Error::InvalidAction(format!(
-            "actions must have shape [{rows}, {inner}] (one row per env stepped), got {:?}",
-            t.shape
+            "actions tensor of shape {:?} needs {bytes} bytes, got {}",
+            want(),
+            t.data.len()
         )));
     }
     out.clear();
     out.extend(t.data.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])));
     Ok(())
+}
+
+/// A client-given shape for a message: at most 8 dimensions, then how many more.
+fn shape_text(shape: &[u32]) -> String {
+    const SHOWN: usize = 8;
+    if shape.len() <= SHOWN {
+        format!("{shape:?}")
+    } else {
+        format!("{:?} and {} more dimensions", &shape[..SHOWN], shape.len() - SHOWN)
+    }
 }
 
 fn tensor_spec(t: &TensorSpec) -> pb::TensorSpec {

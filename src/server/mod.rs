@@ -7,8 +7,14 @@
 //! * `error.rs` — `Error` → `Status`, the only place codes are chosen.
 //!
 //! The standard `grpc.health.v1` health service and server reflection are served beside it.
-//! Loopback by default; a non-loopback address needs a token (checked on every call, as
-//! `authorization: Bearer TOKEN`) unless `insecure` is set; TLS is optional.
+//! Loopback by default; a non-loopback address needs a token (checked on every FerroGym and
+//! reflection call, as `authorization: Bearer TOKEN`) unless `insecure` is set; health is served
+//! without it (probes such as Kubernetes' cannot send metadata, and it tells nothing but
+//! SERVING). TLS is optional.
+//!
+//! Shutdown: when the shutdown future resolves the server stops accepting connections and calls;
+//! calls in flight finish; open StepStreams get `shutdown_grace` to finish, then end with
+//! UNAVAILABLE; every session is freed.
 
 mod convert;
 pub mod error;
@@ -19,7 +25,9 @@ use std::future::Future;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::time::Duration;
 
+use tonic::service::interceptor::InterceptedService;
 use tonic::transport::{Identity, Server, ServerTlsConfig};
 
 pub use convert::{decode_actions, tensor, TensorElement};
@@ -44,7 +52,17 @@ pub struct ServerConfig {
     pub tls: Option<(PathBuf, PathBuf)>,
     /// Caps.
     pub limits: Limits,
+    /// After the shutdown signal, how long open streams may go on before they are ended with
+    /// UNAVAILABLE. Default 5 s.
+    pub shutdown_grace: Duration,
 }
+
+/// Default of [`ServerConfig::shutdown_grace`] (and of `serve --shutdown-grace-s`), in seconds.
+pub const DEFAULT_SHUTDOWN_GRACE_S: f64 = 5.0;
+
+/// After the grace period and the end of the open streams, how long the transport gets to send
+/// their last frames before the server stops waiting for connections.
+const FLUSH_AFTER_GRACE: Duration = Duration::from_secs(1);
 
 impl Default for ServerConfig {
     fn default() -> Self {
@@ -55,6 +73,7 @@ impl Default for ServerConfig {
             insecure: false,
             tls: None,
             limits: Limits::default(),
+            shutdown_grace: Duration::from_secs_f64(DEFAULT_SHUTDOWN_GRACE_S),
         }
     }
 }
@@ -81,7 +100,8 @@ fn check_token(
 }
 
 /// Binds, prints `ferrogym listening on ADDR` on stdout, serves until `shutdown` resolves, then
-/// lets in-flight calls finish and frees every session.
+/// lets in-flight calls finish, ends streams still open after `shutdown_grace` with UNAVAILABLE,
+/// and frees every session.
 ///
 /// # Errors
 /// A non-loopback address without token or `insecure`; bind or TLS failures.
@@ -89,8 +109,8 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
     crate::mujoco::init()?;
     if !config.addr.ip().is_loopback() && config.token.is_none() && !config.insecure {
         return Err(Error::InvalidArgument(format!(
-            "refusing to serve on non-loopback address {} without --token (or pass --insecure to \
-             accept anyone who can reach it)",
+            "refusing to serve on non-loopback address {} without a token (--token-file FILE or \
+             $FERROGYM_TOKEN), or pass --insecure to accept anyone who can reach it",
             config.addr
         )));
     }
@@ -108,10 +128,13 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
         extra.push("token-auth");
     }
     let max = config.limits.max_message_bytes;
+    // Turned true at the shutdown deadline: open StepStreams end with UNAVAILABLE.
+    let (end_streams, streams_end) = tokio::sync::watch::channel(false);
     let service = pb::ferro_gym_server::FerroGymServer::new(Service::new(
         Arc::clone(&sessions),
         config.models_dir.clone(),
         &extra,
+        streams_end,
     ))
     .max_decoding_message_size(max)
     .max_encoding_message_size(max);
@@ -138,8 +161,7 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
 
     // Idle reclamation.
     let reaper_sessions = Arc::clone(&sessions);
-    let period = (config.limits.idle_timeout / 4)
-        .clamp(std::time::Duration::from_millis(100), std::time::Duration::from_secs(5));
+    let period = (config.limits.idle_timeout / 4).clamp(Duration::from_millis(100), Duration::from_secs(5));
     let reaper = tokio::spawn(async move {
         let mut tick = tokio::time::interval(period);
         loop {
@@ -154,23 +176,50 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
         }
     });
 
-    println!("ferrogym listening on {local}");
-    use std::io::Write;
-    let _ = std::io::stdout().flush();
+    {
+        // Whoever started the server may have closed stdout after reading this line: not an error.
+        use std::io::Write;
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(out, "ferrogym listening on {local}").and_then(|()| out.flush());
+    }
     tracing::info!(%local, "serving");
 
-    let result = builder
-        .layer(tonic::service::InterceptorLayer::new(check_token(token)))
+    // The signal, seen by the transport (stop accepting, drain) and by the deadline below.
+    let (signalled_tx, signalled) = tokio::sync::watch::channel(false);
+    tokio::spawn(async move {
+        shutdown.await;
+        let _ = signalled_tx.send(true);
+    });
+    let wait_signal = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
+        let _ = rx.wait_for(|&s| s).await;
+    };
+    // Health answers without the token; the FerroGym service and reflection need it.
+    let serving = builder
         .add_service(health_service)
-        .add_service(reflection)
-        .add_service(service)
+        .add_service(InterceptedService::new(reflection, check_token(token.clone())))
+        .add_service(InterceptedService::new(service, check_token(token)))
         .serve_with_incoming_shutdown(
             // TCP_NODELAY: without it Nagle's algorithm and delayed ACKs add ~40 ms to every
             // multi-segment request (measured: a 16-env Step took 43 ms instead of 1).
             tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
-            shutdown,
-        )
-        .await;
+            wait_signal(signalled.clone()),
+        );
+    tokio::pin!(serving);
+    let grace = config.shutdown_grace;
+    let result = tokio::select! {
+        r = &mut serving => r,
+        () = async { wait_signal(signalled).await; tokio::time::sleep(grace).await } => {
+            tracing::info!("shutdown grace period over: ending open streams");
+            let _ = end_streams.send(true);
+            match tokio::time::timeout(FLUSH_AFTER_GRACE, &mut serving).await {
+                Ok(r) => r,
+                Err(_) => {
+                    tracing::warn!("connections still open after the grace period; closing them");
+                    Ok(())
+                }
+            }
+        }
+    };
     reaper.abort();
     let freed = sessions.drain();
     let n = freed.len();

@@ -1,8 +1,11 @@
 //! The gRPC handlers: validate, call the core off the async runtime, map errors once.
 
+use std::future::Future;
 use std::pin::Pin;
 use std::sync::{Arc, OnceLock};
+use std::task::{Context, Poll};
 
+use tokio::sync::watch;
 use tokio_stream::{Stream, StreamExt};
 use tonic::{Request, Response, Status, Streaming};
 
@@ -23,12 +26,19 @@ pub struct Service {
     models_dir: std::path::PathBuf,
     capabilities: Vec<String>,
     envs: OnceLock<pb::ListEnvsResponse>,
+    end_streams: watch::Receiver<bool>,
 }
 
 impl Service {
-    /// A service over `sessions`; `capabilities` adds transport facts (tls, token) to the
-    /// built-in list.
-    pub fn new(sessions: Arc<Sessions>, models_dir: std::path::PathBuf, extra: &[&str]) -> Self {
+    /// A service over `sessions`; `extra` adds transport facts (tls, token) to the built-in
+    /// capabilities. Open StepStreams end with UNAVAILABLE once `end_streams` turns true (the
+    /// shutdown deadline).
+    pub fn new(
+        sessions: Arc<Sessions>,
+        models_dir: std::path::PathBuf,
+        extra: &[&str],
+        end_streams: watch::Receiver<bool>,
+    ) -> Self {
         let mut capabilities: Vec<String> = [
             "sync-step",
             "async-step",
@@ -43,7 +53,44 @@ impl Service {
         .map(|s| s.to_string())
         .collect();
         capabilities.extend(extra.iter().map(|s| s.to_string()));
-        Service { sessions, models_dir, capabilities, envs: OnceLock::new() }
+        Service { sessions, models_dir, capabilities, envs: OnceLock::new(), end_streams }
+    }
+}
+
+/// Resolves once `end` turns true; never when its sender goes away without turning it.
+async fn ended(mut end: watch::Receiver<bool>) {
+    if end.wait_for(|&e| e).await.is_err() {
+        std::future::pending::<()>().await;
+    }
+}
+
+/// A StepStream's responses until the shutdown deadline, which ends the stream with UNAVAILABLE
+/// (responses not yet taken by the transport are dropped: the session is freed at shutdown).
+struct UntilShutdown<S> {
+    inner: S,
+    end: Pin<Box<dyn Future<Output = ()> + Send>>,
+    done: bool,
+}
+
+impl<S: Stream<Item = Result<pb::StepResponse, Status>> + Unpin> Stream for UntilShutdown<S> {
+    type Item = S::Item;
+
+    fn poll_next(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<Option<Self::Item>> {
+        let this = &mut *self;
+        if this.done {
+            return Poll::Ready(None);
+        }
+        if this.end.as_mut().poll(cx).is_ready() {
+            this.done = true;
+            return Poll::Ready(Some(Err(Status::unavailable(
+                "the server is shutting down: open streams end after its shutdown grace period",
+            ))));
+        }
+        let next = Pin::new(&mut this.inner).poll_next(cx);
+        if let Poll::Ready(None) = next {
+            this.done = true;
+        }
+        next
     }
 }
 
@@ -51,7 +98,7 @@ impl Service {
 async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T> + Send + 'static) -> Result<T, Status> {
     match tokio::task::spawn_blocking(f).await {
         Ok(r) => r.map_err(Status::from),
-        Err(e) => Err(Status::internal(format!("simulation task failed: {e}"))),
+        Err(e) => Err(Status::internal(super::error::clip_message(&format!("simulation task failed: {e}")))),
     }
 }
 
@@ -59,35 +106,70 @@ fn ids(v: &[u32]) -> Vec<usize> {
     v.iter().map(|&i| i as usize).collect()
 }
 
-/// One Step request against a session (blocking).
+/// One Step request against a session (blocking). Its forms (see `StepRequest` in the proto):
+/// * no `env_ids`, no `batch_size`: a sync step of every env;
+/// * `env_ids`: send them (EnvPool's `send`), then receive the first `batch_size` to finish
+///   (absent: `len(env_ids)`; 0: receive nothing, return at once);
+/// * no `env_ids`, `batch_size` ≥ 1: receive only (EnvPool's `recv`), no actions.
+///
+/// So whatever was sent can always be received, and a refused request changes nothing.
 fn step_session(session: &Arc<Session>, req: &pb::StepRequest) -> Result<pb::StepResponse> {
     let _busy = session.enter();
     let mut batch = session.batch.lock().unwrap_or_else(|e| e.into_inner());
     let mut actions = session.actions.lock().unwrap_or_else(|e| e.into_inner());
-    let a = session.spec.action.size();
+    let shape = &session.spec.action.shape;
     let tensor =
-        req.actions.as_ref().ok_or_else(|| Error::InvalidAction("the request has no actions tensor".into()))?;
-    let out = if req.env_ids.is_empty() {
-        decode_actions(tensor, session.num_envs, a, &mut actions)?;
-        batch.step(&actions)?
-    } else {
-        let env_ids = ids(&req.env_ids);
-        decode_actions(tensor, env_ids.len(), a, &mut actions)?;
-        let batch_size = req.batch_size.unwrap_or(env_ids.len() as u32) as usize;
-        // Check the receive before sending, so a bad request starts nothing.
-        if batch_size > batch.in_flight() + env_ids.len() {
-            return Err(Error::InvalidArgument(format!(
-                "batch_size {batch_size} exceeds the {} steps that would be in flight",
-                batch.in_flight() + env_ids.len()
-            )));
+        || req.actions.as_ref().ok_or_else(|| Error::InvalidAction("the request has no actions tensor".into()));
+    let out = match (req.env_ids.is_empty(), req.batch_size) {
+        (true, None) => {
+            decode_actions(tensor()?, session.num_envs, shape, &mut actions)?;
+            batch.step(&actions)?
         }
-        batch.send(&env_ids, &actions)?;
-        match batch_size {
-            0 => return Ok(pb::StepResponse { result: Some(pb::StepResult::default()) }),
-            k => batch.recv(k)?,
+        (true, Some(0)) => {
+            return Err(Error::InvalidArgument(
+                "a Step with batch_size 0 and no env_ids would neither send nor receive: give env_ids to \
+                 send, batch_size >= 1 alone to receive, or neither for a sync step"
+                    .into(),
+            ))
+        }
+        (true, Some(k)) => {
+            if let Some(t) = &req.actions {
+                decode_actions(t, 0, shape, &mut actions).map_err(|e| {
+                    Error::InvalidArgument(format!(
+                        "a receive-only Step (batch_size without env_ids) sends no actions: leave the tensor \
+                         out or give it no rows ({e})"
+                    ))
+                })?;
+            }
+            check_receivable(k as usize, batch.in_flight())?;
+            batch.recv(k as usize)?
+        }
+        (false, batch_size) => {
+            let env_ids = ids(&req.env_ids);
+            decode_actions(tensor()?, env_ids.len(), shape, &mut actions)?;
+            let batch_size = batch_size.map_or(env_ids.len(), |k| k as usize);
+            // Check the receive before sending, so a bad request starts nothing.
+            check_receivable(batch_size, batch.in_flight() + env_ids.len())?;
+            batch.send(&env_ids, &actions)?;
+            if batch_size == 0 {
+                return Ok(pb::StepResponse { result: Some(pb::StepResult::default()) });
+            }
+            batch.recv(batch_size)?
         }
     };
     Ok(pb::StepResponse { result: Some(step_result(out, &session.spec)) })
+}
+
+/// A receive of `batch_size` must not wait for more envs than are (or will be) in flight: it
+/// would wait forever.
+fn check_receivable(batch_size: usize, in_flight: usize) -> Result<()> {
+    if batch_size > in_flight {
+        return Err(Error::InvalidArgument(format!(
+            "batch_size {batch_size} exceeds the {in_flight} steps that would be in flight (a receive waits \
+             for that many envs to finish)"
+        )));
+    }
+    Ok(())
 }
 
 #[tonic::async_trait]
@@ -130,7 +212,7 @@ impl FerroGym for Service {
         let config: serde_json::Value = if req.config_json.trim().is_empty() {
             serde_json::json!({})
         } else {
-            serde_json::from_str(&req.config_json).map_err(|e| {
+            crate::envs::config::parse_json(&req.config_json).map_err(|e| {
                 Status::from(Error::InvalidConfig {
                     env: req.env_id.clone(),
                     message: format!("config_json is not valid JSON: {e}"),
@@ -196,8 +278,17 @@ impl FerroGym for Service {
         let mut inbound = request.into_inner();
         let sessions = Arc::clone(&self.sessions);
         let (tx, rx) = tokio::sync::mpsc::channel(16);
+        let end = self.end_streams.clone();
         tokio::spawn(async move {
-            while let Some(msg) = inbound.next().await {
+            let end = ended(end);
+            tokio::pin!(end);
+            loop {
+                let msg = tokio::select! {
+                    biased;
+                    () = &mut end => break, // the response side reports UNAVAILABLE
+                    msg = inbound.next() => msg,
+                };
+                let Some(msg) = msg else { break };
                 let result = match msg {
                     Ok(req) => match sessions.get(&req.session_id) {
                         Ok(session) => blocking(move || step_session(&session, &req)).await,
@@ -211,7 +302,12 @@ impl FerroGym for Service {
                 }
             }
         });
-        Ok(Response::new(Box::pin(tokio_stream::wrappers::ReceiverStream::new(rx))))
+        let responses = UntilShutdown {
+            inner: tokio_stream::wrappers::ReceiverStream::new(rx),
+            end: Box::pin(ended(self.end_streams.clone())),
+            done: false,
+        };
+        Ok(Response::new(Box::pin(responses)))
     }
 
     async fn get_state(&self, request: Request<pb::GetStateRequest>) -> Result<Response<pb::GetStateResponse>, Status> {

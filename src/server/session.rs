@@ -135,7 +135,7 @@ impl Sessions {
         // Reserve the envs before building, so concurrent creates cannot overshoot the cap.
         let before = self.total_envs.fetch_add(num_envs, Ordering::SeqCst);
         let release = || self.total_envs.fetch_sub(num_envs, Ordering::SeqCst);
-        if before + num_envs > l.max_total_envs {
+        if before.saturating_add(num_envs) > l.max_total_envs {
             release();
             return Err(Error::LimitExceeded(format!(
                 "{num_envs} more envs would exceed this server's max_total_envs {} ({before} in use)",
