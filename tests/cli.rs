@@ -248,3 +248,33 @@ fn rollout_saves_snapshots_that_restore() {
         .set_states(None, &rows[..1])
         .is_ok());
 }
+
+#[test]
+fn a_closed_stdout_ends_a_printing_command_quietly() {
+    // `ferrogym envs | head -0`: the reader is gone before the command prints.
+    for args in [vec!["envs"], vec!["envs", "--json"]] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_ferrogym"))
+            .args(&args)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(0), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked") && !stderr.contains("Broken pipe"), "{args:?}: {stderr}");
+    }
+}
+
+#[test]
+fn a_busy_port_is_reported_once() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap().to_string();
+    let out = ferrogym(&["serve", "--addr", &addr]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains(&format!("binding {addr}")), "{stderr}");
+    assert_eq!(stderr.matches("os error").count(), 1, "the OS error once: {stderr}");
+}

@@ -333,7 +333,7 @@ async fn graceful_shutdown_while_a_client_is_stepping() {
 
 #[tokio::test]
 async fn tokens_are_checked_on_every_call_and_health_is_served() {
-    let server = ServerProcess::start(&["--token", "s3cret"]);
+    let server = ServerProcess::start_with_env(&[], &[("FERROGYM_TOKEN", "s3cret")]);
     let mut c = server.client().await;
     let err = c.get_server_info(pb::GetServerInfoRequest {}).await.unwrap_err();
     assert_eq!(err.code(), Code::Unauthenticated);

@@ -15,9 +15,16 @@ pub struct ServerProcess {
 
 impl ServerProcess {
     pub fn start(extra: &[&str]) -> ServerProcess {
+        Self::start_with_env(extra, &[])
+    }
+
+    /// Starts the server with extra environment variables.
+    pub fn start_with_env(extra: &[&str], env: &[(&str, &str)]) -> ServerProcess {
         let mut child = Command::new(env!("CARGO_BIN_EXE_ferrogym"))
             .args(["serve", "--addr", "127.0.0.1:0"])
             .args(extra)
+            .env_remove("FERROGYM_TOKEN")
+            .envs(env.iter().copied())
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())

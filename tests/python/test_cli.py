@@ -111,5 +111,6 @@ def test_bad_config_is_a_clear_cli_error():
 def test_serve_help_lists_security_flags():
     out = run("serve", "--help")
     assert out.returncode == 0
-    for flag in ("--addr", "--models-dir", "--token", "--insecure", "--tls-cert", "--idle-timeout-s"):
+    for flag in ("--addr", "--models-dir", "--token-file", "--shutdown-grace-s", "--insecure", "--tls-cert",
+                 "--idle-timeout-s"):
         assert flag in out.stdout, flag

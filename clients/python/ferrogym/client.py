@@ -59,11 +59,20 @@ class Session:
         return StepResult.from_proto(self._client._rpc("Reset", req).result)
 
     def step(self, actions, env_ids: Optional[Sequence[int]] = None, batch_size: Optional[int] = None) -> StepResult:
-        """Steps all envs with actions [num_envs, ...]; or, async, sends `env_ids` and returns the
-        first `batch_size` envs to finish (default len(env_ids); 0 returns at once)."""
+        """Steps all envs with actions [num_envs, *action_shape]; or, async (EnvPool-style), sends
+        `env_ids` with actions [len(env_ids), *action_shape] and returns the first `batch_size`
+        envs to finish, sent now or before (default len(env_ids); 0 sends only and returns at
+        once: collect them later with `recv`)."""
         req = pb.StepRequest(session_id=self.id, actions=tensors.encode_f32(actions), env_ids=list(env_ids or []))
         if batch_size is not None:
             req.batch_size = batch_size
+        return StepResult.from_proto(self._client._rpc("Step", req).result)
+
+    def recv(self, batch_size: int) -> StepResult:
+        """Receives the first `batch_size` (>= 1) envs to finish among those sent and not yet
+        received, sending nothing (EnvPool's `recv`). More than are in flight is refused with
+        INVALID_ARGUMENT, so whatever was sent can always be received."""
+        req = pb.StepRequest(session_id=self.id, batch_size=batch_size)
         return StepResult.from_proto(self._client._rpc("Step", req).result)
 
     def get_state(self, env_ids: Optional[Sequence[int]] = None) -> list[bytes]:

@@ -24,10 +24,17 @@ def find_binary() -> str:
 
 
 class LocalServer:
-    """`with LocalServer() as s: Client(s.address)`: a server on a free loopback port."""
+    """`with LocalServer() as s: Client(s.address)`: a server on a free loopback port.
 
-    def __init__(self, *args: str, binary: Optional[str] = None, cwd: Optional[str] = None):
+    `token` is handed to the server in its environment ($FERROGYM_TOKEN), never on its command
+    line, where every user of the machine could read it."""
+
+    def __init__(self, *args: str, binary: Optional[str] = None, cwd: Optional[str] = None,
+                 token: Optional[str] = None):
         self.binary = binary or find_binary()
+        self.env = {k: v for k, v in os.environ.items() if k != "FERROGYM_TOKEN"}
+        if token:
+            self.env["FERROGYM_TOKEN"] = token
         repo = pathlib.Path(__file__).resolve().parents[3]
         self.cwd = cwd or (str(repo) if (repo / "models").is_dir() else None)
         self.args = list(args)
@@ -36,7 +43,7 @@ class LocalServer:
 
     def start(self) -> "LocalServer":
         self.proc = subprocess.Popen([self.binary, "serve", "--addr", "127.0.0.1:0", *self.args],
-                                     stdout=subprocess.PIPE, text=True, cwd=self.cwd)
+                                     stdout=subprocess.PIPE, text=True, cwd=self.cwd, env=self.env)
         line = self.proc.stdout.readline().strip()
         prefix = "ferrogym listening on "
         if not line.startswith(prefix):

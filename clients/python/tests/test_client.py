@@ -40,6 +40,18 @@ def test_session_tensors_are_numpy_arrays(client):
         s.step(np.zeros((2, 7)), env_ids=[0, 2], batch_size=0)
         got = s.step(np.zeros((1, 7)), env_ids=[1], batch_size=3)
         assert sorted(got.env_ids) == [0, 1, 2]
+        # send every env with batch_size 0, then receive them without sending (the session is
+        # never stuck with envs it cannot receive)
+        s.step(np.zeros((3, 7)), env_ids=[0, 1, 2], batch_size=0)
+        with pytest.raises(ServerError) as e:
+            s.recv(4)
+        assert e.value.code == grpc.StatusCode.INVALID_ARGUMENT
+        got = list(s.recv(2).env_ids) + list(s.recv(1).env_ids)
+        assert sorted(got) == [0, 1, 2]
+        with pytest.raises(ServerError) as e:
+            s.recv(1)
+        assert e.value.code == grpc.StatusCode.INVALID_ARGUMENT
+        assert s.step(np.zeros((3, 7))).obs.shape == (3, 20)
 
 
 @pytest.mark.parametrize(
@@ -76,12 +88,27 @@ def test_step_errors_keep_code_and_message(client):
     assert e.value.code == grpc.StatusCode.NOT_FOUND  # closed by the context manager
 
 
-def test_token_is_required_when_set():
-    with ferrogym.LocalServer("--token", "t0ken") as srv:
-        with pytest.raises(ServerError) as e:
-            ferrogym.Client(srv.address).server_info()
-        assert e.value.code == grpc.StatusCode.UNAUTHENTICATED
-        assert ferrogym.Client(srv.address, token="t0ken").server_info().protocol_version == 1
+def test_token_is_required_when_set(tmp_path):
+    token_file = tmp_path / "token"
+    token_file.write_text("f1le-t0ken\n")
+    token_file.chmod(0o600)
+    for srv in (ferrogym.LocalServer(token="t0ken"), ferrogym.LocalServer("--token-file", str(token_file))):
+        token = "t0ken" if srv.env.get("FERROGYM_TOKEN") else "f1le-t0ken"
+        with srv:
+            with pytest.raises(ServerError) as e:
+                ferrogym.Client(srv.address).server_info()
+            assert e.value.code == grpc.StatusCode.UNAUTHENTICATED
+            assert ferrogym.Client(srv.address, token=token).server_info().protocol_version == 1
+            assert token not in " ".join(srv.proc.args)  # not in the process list
+
+
+def test_a_huge_env_id_gets_its_real_status(client):
+    # grpc-core drops a status whose message exceeds its 8 KiB metadata limit (RESOURCE_EXHAUSTED):
+    # the server cuts echoed input to a few hundred characters.
+    with pytest.raises(ServerError) as e:
+        client.create_session("x" * 15000)
+    assert e.value.code == grpc.StatusCode.NOT_FOUND
+    assert "(15000 characters)" in e.value.details and len(e.value.details) < 1000
 
 
 def test_tls_with_a_self_signed_certificate(tmp_path):
