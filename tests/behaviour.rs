@@ -30,8 +30,12 @@ fn train(out: &Path, extra: &[&str]) {
 }
 
 fn behaviour(run: &Path, out: &Path, threshold: &str) -> (String, serde_json::Value) {
+    behaviour_by(run, out, threshold, "training")
+}
+
+fn behaviour_by(run: &Path, out: &Path, threshold: &str, select: &str) -> (String, serde_json::Value) {
     let (r, o) = (run.to_str().unwrap(), out.to_str().unwrap());
-    let text = ok(&["behaviour", r, "--episodes", "2", "--threshold", threshold, "--out", o]);
+    let text = ok(&["behaviour", r, "--episodes", "2", "--threshold", threshold, "--select", select, "--out", o]);
     let json = serde_json::from_str(&std::fs::read_to_string(out.join("behaviour.json")).unwrap()).unwrap();
     (text, json)
 }
@@ -98,6 +102,19 @@ fn falls_back_to_the_best_session_below_the_threshold_and_takes_the_first_above_
     let (text, b) = behaviour(&runs, &out0, "0");
     assert_eq!(b["threshold_reached"], true, "{text}");
     assert!(b["selected"]["path"].as_str().unwrap().ends_with("session-0"), "{}", b["selected"]);
+
+    // --select trained judges each session by its final policy: out of reach, every session is
+    // run and the best trained mean is taken; within reach, the first is, and the next is not run.
+    let (text, b) = behaviour_by(&runs, &tmp.path().join("trained-none"), "1e9", "trained");
+    assert_eq!(b["threshold_reached"], false, "{text}");
+    let means: Vec<f64> = b["sessions"].as_array().unwrap().iter().map(|s| f(&s["trained_return_mean"])).collect();
+    let expect = if means[1] > means[0] { "session-1" } else { "session-0" };
+    assert!(b["selected"]["path"].as_str().unwrap().ends_with(expect), "{}: trained means {means:?}", b["selected"]);
+    assert!((f(&b["episodes"]["mean"]) - means[0].max(means[1])).abs() < 1e-9);
+    let (text, b) = behaviour_by(&runs, &tmp.path().join("trained-zero"), "0", "trained");
+    assert_eq!(b["threshold_reached"], true, "{text}");
+    assert!(b["selected"]["path"].as_str().unwrap().ends_with("session-0"));
+    assert!(b["sessions"][1]["trained_return_mean"].is_null(), "the search stops at the first that qualifies");
 }
 
 /// The authors' dynamics scale joints 5–7's actions by 12 N·m (1–4 by 87 N·m) and MuJoCo then

@@ -3,9 +3,13 @@
 //! The paper picks "the first trained agent that was able to obtain more than 5.5×10^5 episodic
 //! reward" over its training sessions, runs it for 10 episodes and shows the distributions of
 //! the joint angles visited and of the actions (torques) taken, per joint. Here: RUN is one
-//! training run or a `--sessions` folder; the first session (in session order) with a training
-//! episode (episodes.csv) of return ≥ `--threshold` is selected — or, when none has one, the
-//! session with the highest training episode return, which the output says. Its policy acts
+//! training run or a `--sessions` folder, searched in session order. `--select trained` (the
+//! default) runs each session's final policy for the episodes and takes the first whose mean
+//! return is ≥ `--threshold` — the trained agent itself must obtain the reward; a session whose
+//! policy collapsed after a good training episode is passed over. `--select training` takes the
+//! first session with a training episode (episodes.csv) of return ≥ `--threshold`. When none
+//! qualifies, the best session (highest trained mean, or highest training episode) is used, and
+//! the output says so. The policy acts
 //! deterministically (as in `ferrogym eval`) on one env built with the run's env config, and after
 //! every env step the command records, for each actuator whose transmission is a hinge or slide
 //! joint, the joint's position and the actuator's force (`mjData.actuator_force`, after MuJoCo's
@@ -48,6 +52,17 @@ const AT_LIMIT: f64 = 0.98;
 /// of five of Task 1's torques.
 const MOSTLY: f64 = 0.5;
 
+/// How `ferrogym behaviour` picks its session.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Selection {
+    /// The first session whose final policy's mean return over the episodes reaches the
+    /// threshold ("the first trained agent that was able to obtain" it).
+    Trained,
+    /// The first session with a training episode reaching the threshold (its final policy may
+    /// have got worse since).
+    Training,
+}
+
 /// Arguments of `ferrogym behaviour`.
 #[derive(Args, Debug)]
 pub struct BehaviourArgs {
@@ -59,6 +74,9 @@ pub struct BehaviourArgs {
     /// (500 steps × 130 = 65,000): 5.5×10^4 is the likely intended value and the default here.
     #[arg(long, default_value_t = 55_000.0)]
     pub threshold: f64,
+    /// How the session is chosen (default trained: evaluate each session's final policy in turn).
+    #[arg(long, value_enum, default_value_t = Selection::Trained)]
+    pub select: Selection,
     /// Episodes to run the selected policy for (default 10, as the paper).
     #[arg(long, default_value_t = 10)]
     pub episodes: usize,
@@ -342,28 +360,24 @@ fn plot(
     Ok(())
 }
 
-/// Runs `ferrogym behaviour`.
-pub fn run(args: BehaviourArgs) -> anyhow::Result<()> {
-    anyhow::ensure!(args.episodes >= 1, "--episodes must be at least 1");
-    let all = sessions(&args.run)?;
-    let (k, reached) = select(&all, args.threshold);
-    let chosen = &all[k];
-    let name =
-        chosen.path.file_name().map_or_else(|| chosen.path.display().to_string(), |n| n.to_string_lossy().into());
-    let best =
-        chosen.max_return.map_or("no finished training episode".to_string(), |r| format!("max training return {r:.1}"));
-    let why = if reached {
-        format!("the first of {} session(s) with a training episode ≥ {}", all.len(), args.threshold)
-    } else {
-        format!(
-            "THRESHOLD NOT REACHED: none of {} session(s) has a training episode ≥ {}; using the one with the highest training episode return instead",
-            all.len(),
-            args.threshold
-        )
-    };
-    println!("selected {} (seed {}, {best}): {why}", chosen.path.display(), chosen.seed);
+/// One session's final policy, run for the episodes.
+struct Evaluated {
+    info: ferrogym::agent::RunInfo,
+    spec: ferrogym::envs::EnvSpec,
+    nu: usize,
+    chans: Vec<Channel>,
+    rec: Recording,
+}
 
-    let info = RunDir::new(&chosen.path).read_info()?;
+impl Evaluated {
+    fn mean_return(&self) -> f64 {
+        mean_std(&self.rec.returns).0
+    }
+}
+
+/// Runs `session`'s final policy for `args.episodes` episodes on one env of its env config.
+fn evaluate(session: &Session, args: &BehaviourArgs) -> anyhow::Result<Evaluated> {
+    let info = RunDir::new(&session.path).read_info()?;
     let ctx = EnvContext::new(&args.models_dir);
     let options = BatchOptions { threads: 1, autoreset: AutoresetMode::NextStep };
     let mut batch = Batch::new(&ctx, &info.env, &info.env_config, 1, options)?;
@@ -371,11 +385,70 @@ pub fn run(args: BehaviourArgs) -> anyhow::Result<()> {
     let model = batch.physics_model(0);
     let chans = channels(&model);
     anyhow::ensure!(!chans.is_empty(), "{}'s model has no actuator driving a hinge or slide joint", info.env);
-    let mut policy = make_actor(&PolicyChoice::Run(chosen.path.clone()), &spec, args.seed)?;
+    let mut policy = make_actor(&PolicyChoice::Run(session.path.clone()), &spec, args.seed)?;
     let rec = record(&mut batch, &chans, policy.as_mut(), args.episodes, args.seed)?;
+    Ok(Evaluated { info, spec, nu: model.nu(), chans, rec })
+}
+
+/// Runs `ferrogym behaviour`.
+pub fn run(args: BehaviourArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.episodes >= 1, "--episodes must be at least 1");
+    let all = sessions(&args.run)?;
+    // Trained means of the sessions evaluated on the way (in session order).
+    let mut trained: Vec<Option<f64>> = vec![None; all.len()];
+    let (k, reached, ev) = match args.select {
+        Selection::Training => {
+            let (k, reached) = select(&all, args.threshold);
+            let ev = evaluate(&all[k], &args)?;
+            trained[k] = Some(ev.mean_return());
+            (k, reached, ev)
+        }
+        Selection::Trained => {
+            let mut best: Option<(usize, Evaluated)> = None;
+            let mut found = None;
+            for (k, s) in all.iter().enumerate() {
+                let ev = evaluate(s, &args)?;
+                let m = ev.mean_return();
+                trained[k] = Some(m);
+                eprintln!("{}: trained policy {m:.1} over {} episodes", s.path.display(), args.episodes);
+                if m >= args.threshold {
+                    found = Some((k, ev));
+                    break;
+                }
+                if best.as_ref().is_none_or(|(_, b)| m > b.mean_return()) {
+                    best = Some((k, ev));
+                }
+            }
+            match (found, best) {
+                (Some((k, ev)), _) => (k, true, ev),
+                (None, Some((k, ev))) => (k, false, ev),
+                (None, None) => unreachable!("sessions() returns at least one session"),
+            }
+        }
+    };
+    let chosen = &all[k];
+    let name =
+        chosen.path.file_name().map_or_else(|| chosen.path.display().to_string(), |n| n.to_string_lossy().into());
+    let best =
+        chosen.max_return.map_or("no finished training episode".to_string(), |r| format!("max training return {r:.1}"));
+    let what = match args.select {
+        Selection::Trained => "whose trained policy's mean return is",
+        Selection::Training => "with a training episode",
+    };
+    let why = if reached {
+        format!("the first of {} session(s) {what} ≥ {}", all.len(), args.threshold)
+    } else {
+        format!(
+            "THRESHOLD NOT REACHED: none of {} session(s) {what} ≥ {}; using the best one instead",
+            all.len(),
+            args.threshold
+        )
+    };
+    println!("selected {} (seed {}, {best}): {why}", chosen.path.display(), chosen.seed);
+    let Evaluated { info, spec, nu, chans, rec } = ev;
 
     // The action vector maps to the actuators one to one when it has one entry per actuator.
-    let bounds = (spec.action.size() == model.nu()).then_some((&spec.action.low[..], &spec.action.high[..]));
+    let bounds = (spec.action.size() == nu).then_some((&spec.action.low[..], &spec.action.high[..]));
     let joints = joint_reports(&chans, &rec, bounds);
     let count = |key: &str| joints.iter().filter(|j| j[key].as_f64().is_some_and(|f| f >= MOSTLY)).count();
     let at_torque = count("fraction_at_torque_limit");
@@ -385,7 +458,8 @@ pub fn run(args: BehaviourArgs) -> anyhow::Result<()> {
     let report = json!({
         "env": info.env, "env_config": info.env_config, "run": args.run,
         "selected": { "path": chosen.path, "seed": chosen.seed, "max_training_return": chosen.max_return, "reason": why },
-        "sessions": all.iter().map(|s| json!({ "path": s.path, "seed": s.seed, "max_training_return": s.max_return })).collect::<Vec<_>>(),
+        "sessions": all.iter().zip(&trained).map(|(s, t)| json!({ "path": s.path, "seed": s.seed, "max_training_return": s.max_return, "trained_return_mean": t })).collect::<Vec<_>>(),
+        "select": format!("{:?}", args.select).to_lowercase(),
         "threshold": args.threshold, "threshold_reached": reached,
         "episodes": { "count": rec.returns.len(), "seed": args.seed, "returns": rec.returns, "mean": ret_mean, "std": ret_std, "steps": rec.episode_of_step.len() },
         "at_limit_rule": format!("a force (action) is at its limit when ≥ {AT_LIMIT} × the limit on its side; a joint is at its torque limit when that holds in ≥ {} % of the steps", 100.0 * MOSTLY),
