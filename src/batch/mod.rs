@@ -184,6 +184,13 @@ impl Batch {
         d
     }
 
+    /// Reads env `i`'s MuJoCo state in place with `f` (no copy), e.g. joint positions and
+    /// actuator forces after a step.
+    pub fn with_physics<R>(&self, i: usize, f: impl FnOnce(&crate::mujoco::Data) -> R) -> R {
+        let slot = lock(&self.pool.shared.slots[i]);
+        f(slot.env.physics_data())
+    }
+
     /// The MuJoCo model of env `i` (for benchmarks).
     pub fn physics_model(&self, i: usize) -> std::sync::Arc<crate::mujoco::Model> {
         lock(&self.pool.shared.slots[i]).env.physics_model().clone()

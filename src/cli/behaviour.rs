@@ -207,11 +207,12 @@ fn record(
         if first {
             continue;
         }
-        let data = batch.physics_snapshot(0);
-        for (k, c) in chans.iter().enumerate() {
-            rec.positions[k].push(data.qpos()[c.qposadr]);
-            rec.forces[k].push(data.actuator_force()[c.actuator]);
-        }
+        batch.with_physics(0, |data| {
+            for (k, c) in chans.iter().enumerate() {
+                rec.positions[k].push(data.qpos()[c.qposadr]);
+                rec.forces[k].push(data.actuator_force()[c.actuator]);
+            }
+        });
         rec.actions.push(action.clone());
         rec.episode_of_step.push(rec.returns.len());
         if ended {
