@@ -148,3 +148,32 @@ fn a_study_trains_its_grid_reports_it_and_resumes_without_retraining() {
     let rows = std::fs::read_to_string(s1.join("metrics.csv")).unwrap().lines().count() - 1;
     assert_eq!(rows, 10, "retrained from the start, not appended to");
 }
+
+/// results/020-paper002 keeps per finished session only what the report needs: redrawing it from
+/// them gives the committed table, cell by cell.
+#[test]
+fn the_committed_002_study_is_redrawn_from_its_committed_sessions() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let kept = root.join("results/020-paper002/fig4-paper");
+    let tmp = tempfile::tempdir().unwrap();
+    let copy = tmp.path().join("fig4-paper");
+    let status = Command::new("cp").arg("-r").arg(&kept).arg(&copy).status().unwrap();
+    assert!(status.success());
+    ok(&["study", "studies/002-fig4-paper.toml", "--out", copy.to_str().unwrap(), "--report-only"]);
+    let (was, now) = (json(&kept.join("study.json")), json(&copy.join("study.json")));
+    let (was, now) = (was["cells"].as_array().unwrap(), now["cells"].as_array().unwrap());
+    assert_eq!(was.len(), 12);
+    assert!(was.iter().any(|c| c["state"] == "done"), "at least one finished cell is kept");
+    for (w, n) in was.iter().zip(now) {
+        assert_eq!(w["name"], n["name"]);
+        assert_eq!(w["state"], n["state"], "{}", w["name"]);
+        for key in ["final_binned_return_mean", "cumulative_regret_mean", "first_step_mean_reaches_level"] {
+            let (a, b) = (w["stats"][key].as_f64(), n["stats"][key].as_f64());
+            assert!(
+                a.zip(b).is_none_or(|(a, b)| (a - b).abs() <= 1e-6 * a.abs().max(1.0)) && a.is_some() == b.is_some(),
+                "{} {key}: {a:?} vs {b:?}",
+                w["name"]
+            );
+        }
+    }
+}

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Copies what results/020-paper002 keeps from a runs folder of reproduce.sh (default
+# runs/020-paper002): each study's report and figures; per finished session run.json,
+# summary.json, episodes.csv and policy.json (enough for `ferrogym study FILE --out
+# results/020-paper002/STUDY --report-only` to redraw the tables and figures, and for a later
+# `ferrogym study` into a copy of it to keep those sessions instead of retraining them); the
+# weights of the sessions the behaviour analysis selected; the behaviour reports and figures.
+#
+#   bash results/020-paper002/keep.sh [RUNS_DIR]
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+OUT="${1:-$ROOT/runs/020-paper002}"
+KEEP="$ROOT/results/020-paper002"
+for study in fig4-paper fig4-robosuite; do
+  [ -d "$OUT/$study" ] || continue
+  mkdir -p "$KEEP/$study"
+  cp "$OUT/$study"/study.md "$OUT/$study"/study.json "$KEEP/$study/"
+  cp "$OUT/$study"/*.png "$KEEP/$study/" 2>/dev/null || true
+  for s in "$OUT/$study"/*/session-*/; do
+    [ -f "$s/policy.json" ] || continue          # finished sessions only
+    rel="${s#"$OUT/$study/"}"
+    mkdir -p "$KEEP/$study/$rel"
+    cp "$s"/run.json "$s"/summary.json "$s"/episodes.csv "$s"/policy.json "$KEEP/$study/$rel"
+  done
+  for c in "$OUT/$study"/*/; do
+    if [ -f "$c/study-cell.json" ]; then cp "$c/study-cell.json" "$KEEP/$study/$(basename "$c")/"; fi
+  done
+done
+if [ -d "$OUT/behaviour" ]; then
+  for b in "$OUT/behaviour"/*/; do
+    name="$(basename "$b")"
+    mkdir -p "$KEEP/behaviour/$name"
+    cp "$b"/behaviour.json "$b"/*.png "$KEEP/behaviour/$name/"
+    # The selected session's weights, so that the analysis can be rerun from results/.
+    sel="$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["selected"]["path"])' "$b/behaviour.json")"
+    rel="${sel#"$OUT/"}"
+    if [ -f "$sel/policy.safetensors" ] && [ -d "$KEEP/$rel" ]; then cp "$sel/policy.safetensors" "$KEEP/$rel/"; fi
+  done
+fi
+echo "kept in $KEEP"
