@@ -190,11 +190,11 @@ fn train_cells(
             let Some(cell) = pending.pop() else { break };
             match spawn(&exe, cell, &args.out, &command(cell)) {
                 Ok(child) => {
-                    bar.println(format!("started {} (log {}.log)", cell.name, args.out.join(&cell.name).display()));
+                    say(&bar, format!("started {} (log {}.log)", cell.name, args.out.join(&cell.name).display()));
                     running.push((cell, child));
                 }
                 Err(e) => {
-                    bar.println(format!("{}: {e:#}", cell.name));
+                    say(&bar, format!("{}: {e:#}", cell.name));
                     failed.push(format!("{}: {e:#}", cell.name));
                 }
             }
@@ -212,10 +212,11 @@ fn train_cells(
                     finished_steps += done;
                     finished_planned += planned.unwrap_or(done);
                     if status.success() {
-                        bar.println(format!("finished {}", cell.name));
+                        let (steps, _) = progress(cell, &args.out);
+                        say(&bar, format!("finished {} ({steps} env steps over its sessions)", cell.name));
                     } else {
                         let log = args.out.join(format!("{}.log", cell.name));
-                        bar.println(format!("{} failed ({status}); see {}", cell.name, log.display()));
+                        say(&bar, format!("{} failed ({status}); see {}", cell.name, log.display()));
                         failed.push(format!("{} ({status}, log {})", cell.name, log.display()));
                     }
                     // The report follows the study as cells finish.
@@ -241,6 +242,22 @@ fn train_cells(
     }
     bar.finish_and_clear();
     Ok(failed)
+}
+
+/// A line above the progress bar, or on stderr when there is no terminal to draw it on (a study
+/// run in the background with its output in a log).
+fn say(bar: &ProgressBar, line: String) {
+    if bar.is_hidden() {
+        eprintln!("[{}] {line}", clock());
+    } else {
+        bar.println(line);
+    }
+}
+
+/// The UTC time of day, HH:MM:SS.
+fn clock() -> String {
+    let s = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    format!("{:02}:{:02}:{:02}", s / 3600 % 24, s / 60 % 60, s % 60)
 }
 
 /// Starts one cell's `ferrogym train`, its output appended to OUT/CELL.log.
