@@ -1,7 +1,7 @@
 //! `capsule-track` — a magnetically actuated soft capsule endoscope steered by 9
 //! electromagnetic coils over a stomach floor, tracking desired poses along random trajectories,
-//! after Yasin Almalioglu, Mehmet Turan et al., "Deep Learning Based Control of Magnetically
-//! Actuated Soft Capsule Endoscopes" (`shared/papers/000…`, sections II.A–B, III.A–D, eq. 2).
+//! after "Learning to Navigate Endoscopic Capsule Robots" (`shared/papers/000…`, sections
+//! II.A–B, III.A–D, eq. 2).
 //!
 //! **Actuation.** The authors' calibrated coil model (models/capsule/, from their public
 //! repository): 9 point dipoles whose moments are linear in the 9 currents (27 × 9 matrix). The
