@@ -23,7 +23,10 @@ for study in fig4-paper fig4-robosuite; do
     cp "$s"/run.json "$s"/summary.json "$s"/episodes.csv "$s"/policy.json "$KEEP/$study/$rel"
   done
   for c in "$OUT/$study"/*/; do
-    if [ -f "$c/study-cell.json" ]; then cp "$c/study-cell.json" "$KEEP/$study/$(basename "$c")/"; fi
+    if [ -f "$c/study-cell.json" ]; then
+      mkdir -p "$KEEP/$study/$(basename "$c")"
+      cp "$c/study-cell.json" "$KEEP/$study/$(basename "$c")/"
+    fi
   done
 done
 if [ -d "$OUT/behaviour" ]; then
