@@ -1,23 +1,11 @@
 //! `ferrogym behaviour`, run as a real process on tiny panda-reach training runs.
 #![cfg(feature = "torch")]
 
-use std::path::Path;
-use std::process::Command;
+mod common;
 
-fn ok(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_ferrogym"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run ferrogym");
-    assert!(
-        out.status.success(),
-        "{args:?}: {}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).to_string()
-}
+use common::ferrogym_ok as ok;
+
+use std::path::Path;
 
 /// A tiny PPO training on panda-reach: 2 envs × 640 steps, so each env finishes one 500-step
 /// episode and episodes.csv has returns to select on.

@@ -2,27 +2,12 @@
 //! resumed, extended, refused and repaired.
 #![cfg(feature = "torch")]
 
+mod common;
+
+use common::{ferrogym, ferrogym_ok as ok};
+
 use std::path::Path;
 use std::process::Command;
-
-fn ferrogym(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_ferrogym"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run ferrogym")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = ferrogym(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).to_string()
-}
 
 /// 2 × 2 cells, 2 sessions each, of 10 rollouts of 2 envs × 16 steps, episodes of 40 steps.
 fn study_text(sessions: usize, lr_a: &str) -> String {

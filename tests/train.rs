@@ -4,28 +4,9 @@
 
 mod common;
 
+use common::{ferrogym, ferrogym_ok as ok};
+
 use std::path::Path;
-use std::process::Command;
-
-fn ferrogym(args: &[&str]) -> std::process::Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_ferrogym"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run ferrogym");
-    out
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = ferrogym(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).to_string()
-}
 
 fn rows(path: &Path) -> Vec<Vec<String>> {
     std::fs::read_to_string(path).unwrap().lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect()

@@ -5,6 +5,27 @@ pub mod server;
 
 use std::path::PathBuf;
 
+/// Runs the `ferrogym` binary from the repository root and returns what it did.
+pub fn ferrogym(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_ferrogym"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run ferrogym")
+}
+
+/// Runs `ferrogym`, asserts it succeeded (printing its output otherwise) and returns its stdout.
+pub fn ferrogym_ok(args: &[&str]) -> String {
+    let out = ferrogym(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).to_string()
+}
+
 /// The repository's models directory.
 pub fn models_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models")
