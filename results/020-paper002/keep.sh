@@ -14,7 +14,8 @@ KEEP="$ROOT/results/020-paper002"
 for study in fig4-paper fig4-robosuite; do
   [ -d "$OUT/$study" ] || continue
   mkdir -p "$KEEP/$study"
-  cp "$OUT/$study"/study.md "$OUT/$study"/study.json "$KEEP/$study/"
+  # A study still running its first cell has no report yet.
+  for f in study.md study.json; do [ -f "$OUT/$study/$f" ] && cp "$OUT/$study/$f" "$KEEP/$study/"; done
   cp "$OUT/$study"/*.png "$KEEP/$study/" 2>/dev/null || true
   for s in "$OUT/$study"/*/session-*/; do
     [ -f "$s/policy.json" ] || continue          # finished sessions only
