@@ -33,7 +33,7 @@ fn main() {
         .header(header.to_string_lossy())
         .clang_arg(format!("-I{include_dir}"))
         // Without an allowlist math.h macros collide; these cover the whole public API.
-        .allowlist_function("mj_.*|mju_.*|mjv_.*|mjd_.*")
+        .allowlist_function("mj_.*|mju_.*|mjv_.*|mjr_.*|mjd_.*")
         .allowlist_type("mj.*")
         .allowlist_var("mj.*|mjcb_.*|mju_user_.*")
         .derive_default(true)

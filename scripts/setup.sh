@@ -10,7 +10,10 @@ log() { echo "[setup] $*" >&2; }
 
 # --- Debian packages ------------------------------------------------------------------------
 # g++: torch-sys compiles its C++ wrapper around libtorch (the trainer, cargo feature `torch`).
-APT_PACKAGES=(libmujoco-dev libmujoco-samples libclang-dev protobuf-compiler pkg-config ca-certificates fonts-dejavu-core g++)
+# libegl1, libgl1, libegl-mesa0, libgl1-mesa-dri: headless rendering (EGL + Mesa; llvmpipe without a GPU).
+# chromium: the tests load the live viewer's page in a real headless browser.
+APT_PACKAGES=(libmujoco-dev libmujoco-samples libclang-dev protobuf-compiler pkg-config ca-certificates fonts-dejavu-core g++
+  libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri chromium)
 if ! python3 -c 'import venv, ensurepip' >/dev/null 2>&1; then
   APT_PACKAGES+=(python3 python3-venv python3-pip)
 fi

@@ -5,7 +5,7 @@
 use rand::Rng;
 use serde::Serialize;
 
-use crate::batch::{Batch, BatchOutput};
+use crate::batch::Batch;
 use crate::envs::evaluation::{Metrics, StepView};
 use crate::envs::EnvSpec;
 use crate::rng::{seeded_rng, EnvRng};
@@ -65,9 +65,19 @@ pub struct EpisodeRecord {
     pub final_info: Vec<f32>,
 }
 
+/// When [`run_episodes`] calls its observer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Moment {
+    /// After the first reset of every env.
+    Reset,
+    /// After a step of the batch (its output holds the step's rows).
+    Step,
+}
+
 /// Runs `episodes` episodes with `policy` on a batch in next-step autoreset mode and returns them
-/// in the order they finished. Every row of every step goes to `metrics` (when given) and to
-/// `observe`; `progress` hears the number of episodes done.
+/// in the order they finished. Every row of every step goes to `metrics` (when given); `observe`
+/// sees the batch after the first reset and after every step (e.g. to record its rows or
+/// render it); `progress` hears the number of episodes done.
 ///
 /// # Errors
 /// Batch errors.
@@ -77,17 +87,19 @@ pub fn run_episodes(
     seed: u64,
     policy: &mut dyn Actor,
     mut metrics: Option<&mut dyn Metrics>,
-    observe: &mut dyn FnMut(&BatchOutput),
+    observe: &mut dyn FnMut(Moment, &Batch),
     mut progress: impl FnMut(usize),
 ) -> Result<Vec<EpisodeRecord>> {
     let (n, a, k) = (batch.num_envs(), batch.spec().action.size(), batch.spec().info.len());
     let mut done = Vec::with_capacity(episodes);
     let mut actions = vec![0.0f32; n * a];
     let mut obs = batch.reset(None, Some(seed))?.obs.clone();
+    observe(Moment::Reset, batch);
     while done.len() < episodes {
         policy.act(&obs, &mut actions);
-        let out = batch.step(&actions)?;
-        observe(out);
+        batch.step(&actions)?;
+        observe(Moment::Step, batch);
+        let out = batch.output();
         let o = obs.len();
         obs.copy_from_slice(&out.obs[..o]);
         for i in 0..out.rows {

@@ -9,7 +9,8 @@
 //!   one file or folder per environment (mjcf, panda-reach, servicer-sync, capsule-track).
 //! - [`batch`]: N envs of one id on a worker pool with contiguous buffers, seeding and autoreset.
 //! - [`eval`] (Monte Carlo evaluation), [`agent`] (the libtorch trainer), [`server`] (gRPC):
-//!   clients of the batch engine. [`npz`] and [`plot`] write rollouts and figures.
+//!   clients of the batch engine. [`npz`] and [`plot`] write rollouts and figures; [`frames`]
+//!   renders a batch's envs (through [`mujoco::render`]) and [`video`] writes MP4 files.
 //!
 //! The binary `ferrogym` (src/main.rs, src/cli/) puts a command line on top.
 #![warn(missing_docs)]
@@ -23,6 +24,7 @@ pub mod control;
 pub mod envs;
 mod error;
 pub mod eval;
+pub mod frames;
 pub mod mujoco;
 pub mod npz;
 pub mod physics;
@@ -31,5 +33,6 @@ pub mod proto;
 pub mod rng;
 pub mod server;
 pub mod sysinfo;
+pub mod video;
 
 pub use error::{Error, Result};

@@ -180,3 +180,110 @@ fn bad_configs_are_rejected() {
     assert!((small[2] - 260.0).abs() < 1e-9, "{small:?}");
     assert!(large[2] > small[2] && large[0] > small[0]);
 }
+
+/// `ferrogym eval` of a policy folder on `episodes` baseline episodes: the success rates at the
+/// four tolerances ({5 cm, 5°}, {4 cm, 4°}, {3.5 cm, 3.5°}, {5 cm, 10°}, held ≥ 30 s).
+#[cfg(feature = "torch")]
+fn baseline_success(policy: &str, episodes: usize) -> Vec<f64> {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let n = episodes.to_string();
+    common::ferrogym_ok(&[
+        "eval",
+        "servicer-sync",
+        "--policy",
+        policy,
+        "--episodes",
+        &n,
+        "--num-envs",
+        &n,
+        "--scenario",
+        "baseline",
+        "--out",
+        out,
+    ]);
+    let eval: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("eval.json")).unwrap()).unwrap();
+    eval["scenarios"][0]["metrics"]["success_rate"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()
+}
+
+#[cfg(feature = "torch")]
+#[test]
+fn the_shipped_baseline_policy_holds_the_thesis_tolerances_and_a_zero_policy_does_not() {
+    // models/policies/servicer-baseline: 100 % at all four tolerances over 500 episodes
+    // (its eval-baseline.json); a broken loader, controller or env would fail these 16.
+    let shipped = baseline_success("models/policies/servicer-baseline", 16);
+    assert!(shipped[0] >= 0.9 && shipped[2] >= 0.8, "shipped policy: {shipped:?}");
+    let zero = baseline_success("zero", 16);
+    assert!(zero[0] < 0.2, "the zero policy should not synchronise: {zero:?}");
+}
+
+/// Observations of `steps` zero-action steps after a reset with `seed` (one RNG stream for both,
+/// as the batch engine gives an env).
+fn observations(config: ServicerConfig, seed: u64, steps: usize) -> Vec<Vec<f32>> {
+    let mut e = env(config);
+    let mut rng = seeded_rng(seed);
+    let mut obs = vec![0.0; 26];
+    let mut info = vec![0.0; e.spec().info.len()];
+    e.reset(&mut rng, &mut obs, &mut info).unwrap();
+    let mut out = vec![obs.clone()];
+    for _ in 0..steps {
+        e.step(&[0.0; 7], &mut rng, &mut obs, &mut info).unwrap();
+        out.push(obs.clone());
+    }
+    out
+}
+
+#[test]
+fn joint_noise_and_ee_noise_perturb_only_their_own_observation_components() {
+    // Zero actions: the true state does not depend on what the policy sees, and the noise draws
+    // come after the episode's own, so the noise-free run is the truth for the noisy ones.
+    let truth = observations(ServicerConfig::default(), 7, 20);
+    for (config, noisy, clean) in [
+        (ServicerConfig { joint_noise: 0.05, ..ServicerConfig::default() }, 0..14, 14..26),
+        (ServicerConfig { ee_noise: 0.05, ..ServicerConfig::default() }, 14..26, 0..14),
+    ] {
+        let seen = observations(config, 7, 20);
+        let (mut diff, mut n) = (0.0f64, 0usize);
+        for (s, t) in seen.iter().zip(&truth) {
+            assert_eq!(&s[clean.clone()], &t[clean.clone()], "the other components are exact");
+            for i in noisy.clone() {
+                diff += f64::from(s[i] - t[i]).powi(2);
+                n += 1;
+            }
+        }
+        // Offset + per-step noise, each σ = 0.05: the rms difference is about 0.05·√2.
+        let rms = (diff / n as f64).sqrt();
+        assert!((rms - 0.05 * 2f64.sqrt()).abs() < 0.03, "rms noise {rms}");
+    }
+}
+
+#[test]
+fn random_lock_probability_locks_one_random_joint_in_that_share_of_episodes() {
+    // Command every joint at 0.1 rad/s for 3 s: a locked joint stays at its start (its brake
+    // holds it), the others move by about 0.3 rad.
+    let locked_joints = |p: f64, seed: u64| -> Vec<usize> {
+        let obs = {
+            let mut e = env(ServicerConfig { random_lock_probability: p, ..ServicerConfig::default() });
+            let mut rng = seeded_rng(seed);
+            let (mut obs, mut info) = (vec![0.0; 26], vec![0.0; e.spec().info.len()]);
+            e.reset(&mut rng, &mut obs, &mut info).unwrap();
+            let start = obs.clone();
+            for _ in 0..10 {
+                e.step(&[1.0; 7], &mut rng, &mut obs, &mut info).unwrap();
+            }
+            (start, obs)
+        };
+        (0..7).filter(|&j| (obs.1[j] - obs.0[j]).abs() < 0.02).collect()
+    };
+    let mut joints = std::collections::BTreeSet::new();
+    for seed in 0..12 {
+        let locked = locked_joints(1.0, seed);
+        assert_eq!(locked.len(), 1, "seed {seed}: exactly one joint holds still, got {locked:?}");
+        joints.insert(locked[0]);
+        assert!(locked_joints(0.0, seed).is_empty(), "seed {seed}: none without the option");
+    }
+    assert!(joints.len() >= 4, "the locked joint varies between episodes: {joints:?}");
+    let some = (0..40).filter(|&seed| !locked_joints(0.5, seed).is_empty()).count();
+    assert!((10..=30).contains(&some), "{some} of 40 episodes had a locked joint at p = 0.5");
+}

@@ -191,6 +191,12 @@ impl Batch {
         f(slot.env.physics_data())
     }
 
+    /// Reads env `i` in place with `f` (its physics, cameras and markers, e.g. to render it).
+    pub fn with_env<R>(&self, i: usize, f: impl FnOnce(&dyn crate::envs::Env) -> R) -> R {
+        let slot = lock(&self.pool.shared.slots[i]);
+        f(slot.env.as_ref())
+    }
+
     /// The MuJoCo model of env `i` (for benchmarks).
     pub fn physics_model(&self, i: usize) -> std::sync::Arc<crate::mujoco::Model> {
         lock(&self.pool.shared.slots[i]).env.physics_model().clone()

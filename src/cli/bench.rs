@@ -73,6 +73,17 @@ pub struct BenchReport {
     pub ratio: f64,
     pub rss_mb: f64,
     pub rounds: usize,
+    /// The limit on the batch's own trajectory: physics steps/s if the worker threads did
+    /// nothing but the MuJoCo stepping calls they made during the batch run (their time inside
+    /// mj_step, per thread).
+    pub own_limit_physics_steps_per_s: f64,
+    /// physics_steps_per_s / own_limit: the share of the workers' wall time spent inside
+    /// MuJoCo's stepping calls (at most 1; the rest is ferrogym: env logic, resets, the batch
+    /// engine, idle threads).
+    pub own_ratio: f64,
+    /// Resident memory the batch added, per env, MB (after the batch is built and reset, less
+    /// the process's before).
+    pub rss_per_env_mb: f64,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -126,6 +137,7 @@ fn raw_limit(starts: &[Data], actions: &[Vec<f32>], a: usize, substeps: u32, thr
 pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     anyhow::ensure!(args.steps >= 1 && args.rounds >= 1, "--steps and --rounds must be at least 1");
     let env = args.env.resolve()?;
+    let rss_before = rss_bytes().unwrap_or(0) as f64 / 1e6;
     let mut batch = args.env.batch(&env.id, &env.config, AutoresetMode::NextStep)?;
     let spec = batch.spec().clone();
     let (n, a) = (batch.num_envs(), spec.action.size());
@@ -143,23 +155,36 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     // Warm-up of both.
     raw_limit(&starts, &actions[..actions.len().min(3)], a, substeps, threads);
     batch.reset(None, Some(args.seed))?;
-    let (mut env_rates, mut limit_rates) = (Vec::new(), Vec::new());
+    let (mut env_rates, mut limit_rates, mut own_limits) = (Vec::new(), Vec::new(), Vec::new());
+    let inside_ns =
+        |batch: &ferrogym::batch::Batch| (0..n).map(|i| batch.with_physics(i, |d| d.step_ns())).sum::<u64>();
+    ferrogym::mujoco::set_step_timing(true);
     for _ in 0..args.rounds {
         batch.reset(None, Some(args.seed))?;
+        let before = inside_ns(&batch);
         let t0 = Instant::now();
         for act in &actions {
             batch.step(act)?;
         }
-        env_rates.push((args.steps * n) as f64 / t0.elapsed().as_secs_f64());
+        let wall = t0.elapsed().as_secs_f64();
+        // Time inside MuJoCo over all workers, as wall time on `threads` threads.
+        let inside = (inside_ns(&batch) - before) as f64 * 1e-9 / threads as f64;
+        env_rates.push((args.steps * n) as f64 / wall);
+        own_limits.push((args.steps * n) as f64 * f64::from(substeps) / inside.max(1e-12));
         limit_rates.push(raw_limit(&starts, &actions, a, substeps, threads));
     }
+    ferrogym::mujoco::set_step_timing(false);
     // Each round pairs a batch run with a limit run under the same machine load: the ratio is the
     // median of the per-round ratios.
     let ratios: Vec<f64> = env_rates.iter().zip(&limit_rates).map(|(e, l)| e * f64::from(substeps) / l).collect();
     let env_steps_per_s = median(env_rates);
     let physics_steps_per_s = env_steps_per_s * f64::from(substeps);
     let limit = median(limit_rates);
+    let own_limit = median(own_limits);
     Ok(BenchReport {
+        own_limit_physics_steps_per_s: own_limit,
+        own_ratio: physics_steps_per_s / own_limit,
+        rss_per_env_mb: (rss_mb - rss_before).max(0.0) / n as f64,
         env: spec.id.clone(),
         num_envs: n,
         threads,
@@ -361,6 +386,16 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         "", r.limit_physics_steps_per_s, r.threads
     );
     println!("  ratio            {:>12.3}", r.ratio);
-    println!("  rss              {:>12.1} MB", r.rss_mb);
+    println!(
+        "  inside mj_step   {:>12}               {:>12.0} physics steps/s  (the batch's own trajectory: its \
+         workers' time inside MuJoCo)",
+        "", r.own_limit_physics_steps_per_s
+    );
+    println!(
+        "  own ratio        {:>12.3}   ({:.1} % of the workers' time outside MuJoCo)",
+        r.own_ratio,
+        100.0 * (1.0 - r.own_ratio)
+    );
+    println!("  rss              {:>12.1} MB   ({:.2} MB per env)", r.rss_mb, r.rss_per_env_mb);
     Ok(())
 }

@@ -115,6 +115,41 @@ pub struct EnvArgs {
     pub threads: usize,
 }
 
+/// How videos look (`rollout --video`, `eval --video`).
+#[derive(Args, Debug, Clone)]
+pub struct VideoArgs {
+    /// Camera for videos (default: the env's first; the server's CreateSession lists an env's
+    /// cameras, e.g. panda-reach: front, side; capsule-track: top, track; servicer-sync: chase,
+    /// servicer; mjcf: the model's cameras, free, track).
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// Video frame width, pixels (even).
+    #[arg(long, default_value_t = 640)]
+    pub width: usize,
+    /// Video frame height, pixels (even).
+    #[arg(long, default_value_t = 480)]
+    pub height: usize,
+    /// Write the episode's step, last reward and return over each frame.
+    #[arg(long)]
+    pub overlay: bool,
+    /// Shadow mapping (several times slower in software rendering).
+    #[arg(long)]
+    pub shadows: bool,
+}
+
+impl VideoArgs {
+    /// The frame request these options describe.
+    pub fn request(&self) -> ferrogym::frames::FrameRequest {
+        ferrogym::frames::FrameRequest {
+            camera: self.camera.clone(),
+            width: self.width,
+            height: self.height,
+            shadows: self.shadows,
+            ..ferrogym::frames::FrameRequest::default()
+        }
+    }
+}
+
 /// The env a command builds: its id and config, and the run folder it came from.
 #[derive(Clone, Debug)]
 pub struct EnvChoice {

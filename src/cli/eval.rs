@@ -7,14 +7,14 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Args;
-use ferrogym::batch::{AutoresetMode, BatchOutput};
+use ferrogym::batch::{AutoresetMode, Batch};
 use ferrogym::envs::evaluation::{EpisodeHistogram, Metrics, MetricsReport};
 use ferrogym::envs::{lookup, EnvEntry, EnvSpec};
-use ferrogym::eval::{run_episodes, summarize, EpisodeRecord};
+use ferrogym::eval::{run_episodes, summarize, EpisodeRecord, Moment};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 
-use super::common::{make_actor, EnvArgs, PolicyChoice};
+use super::common::{make_actor, EnvArgs, PolicyChoice, VideoArgs};
 
 /// Arguments of `ferrogym eval`.
 #[derive(Args, Debug)]
@@ -47,6 +47,16 @@ pub struct EvalArgs {
     /// shows how it transfers; train with `ferrogym train --init-from RUN` to see it adapt.
     #[arg(long, value_name = "KEY=V1,V2,…")]
     pub sweep: Option<String>,
+    /// Write MP4 videos of the first episode of envs 0..K (--videos) of each scenario into
+    /// DIR/SCENARIO/episode-I.mp4.
+    #[arg(long, value_name = "DIR")]
+    pub video: Option<PathBuf>,
+    /// With --video: how many episodes to record (one per env, so at most --num-envs).
+    #[arg(long, default_value_t = 1)]
+    pub videos: usize,
+    /// How the videos look.
+    #[command(flatten)]
+    pub look: VideoArgs,
 }
 
 /// What evaluating one config gave.
@@ -81,7 +91,29 @@ impl Evaluator<'_> {
         let mut actor = make_actor(&self.choice, &spec, self.args.seed ^ 0xE7A1)?;
         let mut steps = 0u64;
         let mut ends = Vec::new();
-        let mut observe = |out: &BatchOutput| {
+        let mut videos = match &self.args.video {
+            Some(dir) => Some(ferrogym::video::EpisodeVideos::new(
+                &batch,
+                self.args.videos,
+                &dir.join(label),
+                self.args.look.request(),
+                self.args.look.overlay,
+            )?),
+            None => None,
+        };
+        let mut video_error = None;
+        let mut observe = |moment: Moment, batch: &Batch| {
+            if let Some(v) = videos.as_mut().filter(|_| video_error.is_none()) {
+                let r = match moment {
+                    Moment::Reset => v.start(batch),
+                    Moment::Step => v.after_step(batch),
+                };
+                video_error = r.err();
+            }
+            if moment == Moment::Reset {
+                return;
+            }
+            let out = batch.output();
             steps += 1;
             for i in 0..out.rows {
                 if (out.terminated[i] || out.truncated[i]) && out.episode_length[i] > 0 {
@@ -98,6 +130,14 @@ impl Evaluator<'_> {
             &mut observe,
             |d| bar.set_position(d as u64),
         )?;
+        if let Some(e) = video_error {
+            return Err(e.into());
+        }
+        if let Some(v) = videos {
+            for path in v.finish()? {
+                eprintln!("wrote {}", path.display());
+            }
+        }
         bar.finish_and_clear();
         Ok(Evaluation { records, metrics, spec, ends })
     }

@@ -13,6 +13,7 @@ pub mod common;
 pub mod curves;
 pub mod envs;
 pub mod eval;
+pub mod frame;
 pub mod rollout;
 pub mod serve;
 #[cfg(feature = "torch")]
@@ -46,6 +47,8 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Env steps/s of a batch beside raw mj_step on the same model and threads (the limit).
     Bench(bench::BenchArgs),
+    /// Render an env headlessly to a PNG (any camera, any size); --bench times frames/s.
+    Frame(frame::FrameArgs),
     /// Train a policy (PPO, A2C, ACKTR, TRPO, DDPG, TD3 or SAC on libtorch) against the in-process batch engine.
     #[cfg(feature = "torch")]
     Train(train::TrainArgs),
@@ -58,6 +61,10 @@ pub enum Command {
     /// Behaviour of a trained session (paper 002 §5.3): joint-angle and torque histograms per joint.
     #[cfg(feature = "torch")]
     Behaviour(behaviour::BehaviourArgs),
+    /// Internal: compiles one model for the server, in a process of its own under memory and time
+    /// limits (reads its request on stdin; see ferrogym::mujoco::sandbox).
+    #[command(hide = true)]
+    CompileModel,
 }
 
 /// Runs the parsed command.
@@ -68,6 +75,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Check(args) => check::run(args),
         Command::Rollout(args) => rollout::run(args),
         Command::Bench(args) => bench::run(args),
+        Command::Frame(args) => frame::run(args),
         Command::Eval(args) => eval::run(args),
         #[cfg(feature = "torch")]
         Command::Train(args) => train::run(args),
@@ -77,5 +85,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Study(args) => study::run(args),
         #[cfg(feature = "torch")]
         Command::Behaviour(args) => behaviour::run(args),
+        Command::CompileModel => ferrogym::mujoco::sandbox::child_main(),
     }
 }

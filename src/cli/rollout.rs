@@ -8,7 +8,7 @@ use ferrogym::batch::AutoresetMode;
 use ferrogym::npz::NpzWriter;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::common::{make_actor, EnvArgs, PolicyChoice};
+use super::common::{make_actor, EnvArgs, PolicyChoice, VideoArgs};
 
 /// Arguments of `ferrogym rollout`.
 #[derive(Args, Debug)]
@@ -30,9 +30,19 @@ pub struct RolloutArgs {
     /// by the rollout loop itself).
     #[arg(long, default_value = "next-step")]
     pub autoreset: AutoresetMode,
-    /// Output archive (.npz).
-    #[arg(long)]
-    pub out: PathBuf,
+    /// Output archive (.npz); optional with --video.
+    #[arg(long, required_unless_present = "video")]
+    pub out: Option<PathBuf>,
+    /// Also write an MP4 video of one env (--video-env), one frame per control period (real
+    /// time up to 60 fps; faster envs draw every k-th step).
+    #[arg(long, value_name = "FILE.mp4")]
+    pub video: Option<PathBuf>,
+    /// The env the video shows.
+    #[arg(long, default_value_t = 0)]
+    pub video_env: usize,
+    /// How the video looks.
+    #[command(flatten)]
+    pub look: VideoArgs,
     /// Also store env snapshots (see the server's GetState): after the reset and after every
     /// `--save-every` steps. When all snapshots have one length L (the usual case) they are
     /// `states` (uint8, [S, N, L]); otherwise `states_flat` (uint8) with `states_offsets` (uint64,
@@ -79,6 +89,65 @@ impl SavedStates {
     }
 }
 
+/// The rollout's video: one env, every `every`-th step.
+struct Video {
+    renderer: ferrogym::frames::BatchRenderer,
+    request: ferrogym::frames::FrameRequest,
+    frames: ferrogym::frames::Frames,
+    writer: ferrogym::video::VideoWriter,
+    env: usize,
+    every: usize,
+    overlay: bool,
+}
+
+impl Video {
+    fn open(
+        batch: &ferrogym::batch::Batch,
+        path: &std::path::Path,
+        env: usize,
+        look: &VideoArgs,
+    ) -> anyhow::Result<Video> {
+        anyhow::ensure!(
+            env < batch.num_envs(),
+            "--video-env {env} out of range: the batch has envs 0..{}",
+            batch.num_envs()
+        );
+        let (fps, every) = ferrogym::video::playback_rate(batch.spec().control_period_s);
+        let mut v = Video {
+            renderer: ferrogym::frames::BatchRenderer::new()?,
+            request: look.request(),
+            frames: ferrogym::frames::Frames::default(),
+            writer: ferrogym::video::VideoWriter::create(path, look.width, look.height, fps)?,
+            env,
+            every,
+            overlay: look.overlay,
+        };
+        v.draw(batch)?;
+        Ok(v)
+    }
+
+    fn after_step(&mut self, batch: &ferrogym::batch::Batch, step: usize) -> anyhow::Result<()> {
+        if step.is_multiple_of(self.every) {
+            self.draw(batch)?;
+        }
+        Ok(())
+    }
+
+    fn draw(&mut self, batch: &ferrogym::batch::Batch) -> anyhow::Result<()> {
+        if self.overlay {
+            self.request.overlay = ferrogym::video::overlay_rows(batch, self.env);
+        }
+        self.renderer.render_into(batch, &[self.env], &self.request, &mut self.frames)?;
+        self.writer.push(&self.frames.rgb)?;
+        Ok(())
+    }
+
+    fn finish(self) -> anyhow::Result<(PathBuf, u64)> {
+        let frames = self.writer.frames();
+        Ok((self.writer.finish()?, frames))
+    }
+}
+
 /// Runs the command.
 pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.steps >= 1, "--steps must be at least 1");
@@ -106,6 +175,10 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
         states.take(&mut batch, 0)?;
     }
     let mut actor = make_actor(&choice, &spec, args.seed ^ 0x5EED_AC71_0000_0001)?;
+    let mut video = match &args.video {
+        Some(path) => Some(Video::open(&batch, path, args.video_env, &args.look)?),
+        None => None,
+    };
     let bar = ProgressBar::new(t as u64).with_style(
         ProgressStyle::with_template("{spinner} rollout {bar:40} {pos}/{len} steps  {per_sec}  eta {eta}")
             .expect("valid template"),
@@ -135,10 +208,18 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
         if args.save_states && (step + 1) % args.save_every == 0 {
             states.take(&mut batch, step + 1)?;
         }
+        if let Some(v) = video.as_mut() {
+            v.after_step(&batch, step + 1)?;
+        }
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let file = std::fs::File::create(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    if let Some(v) = video {
+        let (path, frames) = v.finish()?;
+        eprintln!("wrote {} ({frames} frames of env {})", path.display(), args.video_env);
+    }
+    let Some(out_path) = &args.out else { return Ok(()) };
+    let file = std::fs::File::create(out_path).with_context(|| format!("creating {}", out_path.display()))?;
     let mut npz = NpzWriter::new(std::io::BufWriter::new(file));
     npz.add("obs", &[t + 1, n, o], &obs)?;
     npz.add("actions", &[t, n, a], &actions)?;
@@ -162,7 +243,7 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     let mean_r = rewards.iter().map(|&r| f64::from(r)).sum::<f64>() / rewards.len() as f64;
     eprintln!(
         "wrote {} ({t} steps × {n} envs of {}; {episodes} episodes ended; mean reward per step {mean_r:.4})",
-        args.out.display(),
+        out_path.display(),
         spec.id
     );
     Ok(())

@@ -5,7 +5,10 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use clap::Args;
-use ferrogym::server::{self, Limits, ServerConfig, DEFAULT_SHUTDOWN_GRACE_S};
+use ferrogym::mujoco::sandbox::Compiler;
+use ferrogym::server::{
+    self, default_max_memory_bytes, Limits, ServerConfig, DEFAULT_COMPILE_TIMEOUT_S, DEFAULT_SHUTDOWN_GRACE_S,
+};
 
 use super::common::read_token;
 
@@ -25,6 +28,14 @@ pub struct ServeArgs {
     /// (grpc.health.v1) answers without the token.
     #[arg(long, value_name = "FILE")]
     pub token_file: Option<PathBuf>,
+    /// Also serve the live viewer, a web page listing the sessions and streaming frames of a
+    /// chosen env, on this address (e.g. 127.0.0.1:8080; loopback unless the server has a token:
+    /// then open http://ADDR/?token=TOKEN).
+    #[arg(long, value_name = "ADDR")]
+    pub viewer: Option<SocketAddr>,
+    /// Most frames per second of one viewer stream.
+    #[arg(long, default_value_t = 10.0, value_name = "FPS")]
+    pub viewer_fps: f64,
     /// Serve a non-loopback address without a token (anyone who reaches it can use it).
     #[arg(long)]
     pub insecure: bool,
@@ -55,6 +66,22 @@ pub struct ServeArgs {
     /// Most simulation threads per session (default: the machine's cores).
     #[arg(long, default_value_t = Limits::default().max_threads_per_session)]
     pub max_threads_per_session: usize,
+    /// Memory budget over all sessions, in bytes: the MuJoCo models and mjData arenas (what
+    /// MuJoCo reserves for them, as `ferrogym check` reports per mjData) of every live session
+    /// together. A CreateSession that would exceed it is refused with RESOURCE_EXHAUSTED naming
+    /// the bytes asked and held; a session's bytes come back when it closes or is reclaimed.
+    /// Default: three quarters of this machine's memory (or of its container's limit).
+    #[arg(long, default_value_t = default_max_memory_bytes(), value_name = "BYTES")]
+    pub max_memory_bytes: u64,
+    /// Memory budget of one session, in bytes (models and mjData arenas, checked before they are
+    /// allocated); also the most memory the compile of a client's model may use. Default: half
+    /// of --max-memory-bytes, so that no one client can hold the whole server.
+    #[arg(long, value_name = "BYTES")]
+    pub max_session_memory_bytes: Option<u64>,
+    /// Seconds (CPU and wall clock) the compile of a client's model may take; it runs in a child
+    /// process, which is killed after this. Past it the CreateSession is RESOURCE_EXHAUSTED.
+    #[arg(long, default_value_t = DEFAULT_COMPILE_TIMEOUT_S, value_name = "SECONDS")]
+    pub compile_timeout_s: f64,
     /// Seconds that StepStreams still open at SIGINT/SIGTERM may go on; then they end with
     /// UNAVAILABLE and the server exits 0 (calls in flight finish either way).
     #[arg(long, default_value_t = DEFAULT_SHUTDOWN_GRACE_S, value_name = "SECONDS")]
@@ -69,6 +96,21 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         "--shutdown-grace-s must be a number of seconds >= 0, got {}",
         args.shutdown_grace_s
     );
+    anyhow::ensure!(
+        args.compile_timeout_s.is_finite() && args.compile_timeout_s > 0.0,
+        "--compile-timeout-s must be a positive number of seconds, got {}",
+        args.compile_timeout_s
+    );
+    let max_session_memory_bytes = args.max_session_memory_bytes.unwrap_or(args.max_memory_bytes / 2);
+    anyhow::ensure!(
+        max_session_memory_bytes <= args.max_memory_bytes,
+        "--max-session-memory-bytes {max_session_memory_bytes} exceeds --max-memory-bytes {}",
+        args.max_memory_bytes
+    );
+    // Freed mjData arenas go back to the system when sessions close (see the function's docs).
+    if !ferrogym::mujoco::allocator::return_freed_memory() {
+        tracing::warn!("could not tune the allocator: memory of closed sessions may not be returned");
+    }
     anyhow::ensure!(args.models_dir.is_dir(), "--models-dir {} is not a directory", args.models_dir.display());
     let config = ServerConfig {
         addr: args.addr,
@@ -83,8 +125,14 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             max_message_bytes: args.max_message_bytes,
             idle_timeout: Duration::from_secs_f64(args.idle_timeout_s),
             max_threads_per_session: args.max_threads_per_session.max(1),
+            max_memory_bytes: args.max_memory_bytes,
+            max_session_memory_bytes,
+            compile_timeout: Duration::from_secs_f64(args.compile_timeout_s),
         },
+        // Client-named models are compiled by this binary's hidden `compile-model` command.
+        compiler: Some(std::sync::Arc::new(Compiler::this_program()?)),
         shutdown_grace: Duration::from_secs_f64(args.shutdown_grace_s),
+        viewer: args.viewer.map(|addr| server::viewer::ViewerConfig { addr, max_fps: args.viewer_fps }),
     };
     // One async thread is plenty for request handling (simulation runs on blocking threads); more
     // only compete with the simulation threads for cores.

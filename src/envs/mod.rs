@@ -9,6 +9,7 @@
 pub mod capsule_track;
 pub mod config;
 pub mod evaluation;
+pub mod memory;
 pub mod mjcf;
 pub mod model_files;
 pub mod panda_reach;
@@ -24,6 +25,7 @@ pub use spec::{EnvSpec, FieldSpec, InfoSpec, TensorSpec};
 
 use std::sync::Arc;
 
+use crate::mujoco::render::{CameraView, Marker, NamedCamera};
 use crate::mujoco::{Data, Model, Warning};
 use crate::rng::EnvRng;
 use crate::Result;
@@ -102,6 +104,43 @@ pub trait Env: Send + EnvState {
     /// [`crate::Error::InvalidAction`] for a wrong length or a non-finite value; the env's state
     /// is then unchanged. Values outside the action bounds are clipped to them.
     fn step(&mut self, action: &[f32], rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<StepOutcome>;
+
+    /// The cameras this env can be rendered from, the default first. Unless an env names its
+    /// own: the model's cameras, then [`default_cameras`]'s free and tracking views.
+    fn cameras(&self) -> Vec<NamedCamera> {
+        let model = self.physics_model();
+        let mut cams: Vec<NamedCamera> = model
+            .camera_names()
+            .into_iter()
+            .enumerate()
+            .map(|(i, name)| NamedCamera::new(&name, CameraView::Model(i)))
+            .collect();
+        cams.extend(default_cameras(model));
+        cams
+    }
+
+    /// Render-only spheres showing what the task aims at now (a goal, a reference pose); none
+    /// unless the env names some.
+    fn markers(&self) -> Vec<Marker> {
+        Vec::new()
+    }
+}
+
+/// Views of any model: "free", MuJoCo's default overview (the model's centre from 1.5 extents,
+/// 45° down), and "track", following the first body below the world at 2 extents.
+pub fn default_cameras(model: &Model) -> Vec<NamedCamera> {
+    let extent = model.extent().max(1e-3);
+    let mut cams = vec![NamedCamera::new(
+        "free",
+        CameraView::Free { lookat: model.center(), distance: 1.5 * extent, azimuth: 90.0, elevation: -45.0 },
+    )];
+    if let Some(body) = model.bodies().nth(1) {
+        cams.push(NamedCamera::new(
+            "track",
+            CameraView::Tracking { body, distance: 2.0 * extent, azimuth: 90.0, elevation: -20.0 },
+        ));
+    }
+    cams
 }
 
 /// Counts env steps in an episode and says when the time limit is reached.

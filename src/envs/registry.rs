@@ -3,9 +3,12 @@
 use std::collections::HashMap;
 use std::path::{Component, Path, PathBuf};
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 use super::evaluation::{MakeMetrics, Scenario};
+use super::memory::{describe_bytes, SessionMemory};
 use super::{ConfigField, Env};
+use crate::mujoco::sandbox::{CompileLimits, Compiler};
 use crate::mujoco::{LoadOptions, MjError, Model};
 use crate::{Error, Result};
 
@@ -53,21 +56,45 @@ pub fn make(ctx: &EnvContext, id: &str, config: &serde_json::Value) -> Result<Bo
 }
 
 /// Where envs are made: the models directory users may name files in, the buffer caps for
-/// loading, and a cache so that the envs of one batch share one compiled model.
+/// loading, a cache so that the envs of one batch share one compiled model, and — in the server —
+/// how untrusted models are compiled and whose memory budget the models are charged to.
 pub struct EnvContext {
     models_dir: PathBuf,
     load_options: LoadOptions,
     cache: Mutex<HashMap<String, Arc<Model>>>,
+    /// Compiles the models users name in child processes (None: in this process).
+    compiler: Option<(Arc<Compiler>, Duration)>,
+    /// The session memory models are charged to, and how many envs (mjData) each model gets.
+    memory: Option<(Arc<SessionMemory>, usize)>,
 }
 
 impl EnvContext {
-    /// A context over `models_dir` with default [`LoadOptions`].
+    /// A context over `models_dir` with default [`LoadOptions`], compiling in this process and
+    /// charging no budget (the command-line tools, where the user runs their own models).
     pub fn new(models_dir: impl Into<PathBuf>) -> Self {
         EnvContext {
             models_dir: models_dir.into(),
             load_options: LoadOptions::default(),
             cache: Mutex::new(HashMap::new()),
+            compiler: None,
+            memory: None,
         }
+    }
+
+    /// Compiles the model files users name ([`EnvContext::model`]) with `compiler`, in a child
+    /// process each, allowed `timeout` and the memory the session may still take (see
+    /// [`crate::mujoco::sandbox`]). The built-in envs' own models are still compiled in this
+    /// process: they come with ferrogym, not from clients.
+    pub fn with_compiler(mut self, compiler: Arc<Compiler>, timeout: Duration) -> Self {
+        self.compiler = Some((compiler, timeout));
+        self
+    }
+
+    /// Charges every model this context compiles — its bytes plus `envs` mjData of it — to
+    /// `memory`, before any of those mjData is made.
+    pub fn with_memory(mut self, memory: Arc<SessionMemory>, envs: usize) -> Self {
+        self.memory = Some((memory, envs));
+        self
     }
 
     /// The models directory.
@@ -114,38 +141,87 @@ impl EnvContext {
 
     /// Loads (once per context) the model at `relative` inside the models directory, after
     /// checking that every file it names (includes, assets) is inside the models directory too
-    /// ([`super::model_files`]). MuJoCo's messages name files relative to the models directory.
+    /// ([`super::model_files`]). With a compiler ([`EnvContext::with_compiler`]) the model is
+    /// compiled in a child process, and its sizes are charged before it is loaded here.
+    /// MuJoCo's messages name files relative to the models directory.
     ///
     /// # Errors
-    /// As [`EnvContext::resolve_model_path`], [`Error::ModelFileEscape`], or MuJoCo's compile
-    /// error.
+    /// As [`EnvContext::resolve_model_path`], [`Error::ModelFileEscape`], MuJoCo's compile
+    /// error, [`MjError::ResourceLimit`] for a compile past its memory or time limit, or
+    /// [`Error::LimitExceeded`] over the memory budget.
     pub fn model(&self, relative: &str) -> Result<Arc<Model>> {
         let path = self.resolve_model_path(relative)?;
         let root = self.root()?;
         super::model_files::check_model_files(&root, &path)?;
         let key = format!("file:{}", path.display());
-        self.cached(&key, || {
-            Model::from_xml(&path, &self.load_options).map_err(|e| match e {
+        let prefix = format!("{}/", root.display());
+        let relative_paths = |e: MjError| -> Error {
+            match e {
                 MjError::Load { message, .. } => {
-                    let prefix = format!("{}/", root.display());
                     MjError::Load { source_name: relative.to_string(), message: message.replace(&prefix, "") }.into()
                 }
+                MjError::ResourceLimit(message) => MjError::ResourceLimit(message.replace(&prefix, "")).into(),
                 other => other.into(),
-            })
-        })
+            }
+        };
+        let Some((compiler, timeout)) = &self.compiler else {
+            return self
+                .cached_as(&key, relative, || Model::from_xml(&path, &self.load_options).map_err(relative_paths));
+        };
+        if let Some(m) = self.lookup(&key) {
+            return Ok(m);
+        }
+        let memory_bytes = self.memory.as_ref().map_or(u64::MAX, |(m, _)| m.session_room());
+        let limits = CompileLimits { memory_bytes, time: *timeout };
+        let compiled = compiler.compile_file(&path, &self.load_options, &limits).map_err(relative_paths)?;
+        self.charge(relative, compiled.model_bytes, compiled.data_bytes)?;
+        let model = compiled.load(relative.to_string()).map_err(relative_paths)?;
+        Ok(self.insert(&key, model))
     }
 
-    /// Returns the model cached under `key`, building it with `build` the first time.
+    /// Returns the model cached under `key`, building it with `build` the first time (in this
+    /// process: for the built-in envs' own models) and charging it to the session's memory.
     ///
     /// # Errors
-    /// Whatever `build` returns.
+    /// Whatever `build` returns; [`Error::LimitExceeded`] over the memory budget.
     pub fn cached(&self, key: &str, build: impl FnOnce() -> Result<Model>) -> Result<Arc<Model>> {
-        if let Some(m) = self.cache.lock().unwrap_or_else(|e| e.into_inner()).get(key) {
-            return Ok(Arc::clone(m));
+        self.cached_as(key, key, build)
+    }
+
+    /// [`EnvContext::cached`], naming the model `name` in budget errors.
+    fn cached_as(&self, key: &str, name: &str, build: impl FnOnce() -> Result<Model>) -> Result<Arc<Model>> {
+        if let Some(m) = self.lookup(key) {
+            return Ok(m);
         }
-        let model = Arc::new(build()?);
+        let model = build()?;
+        if self.memory.is_some() {
+            // Measuring the mjData makes one (a trusted model here): only when there is a budget.
+            self.charge(name, model.bytes() as u64, model.data_bytes() as u64)?;
+        }
+        Ok(self.insert(key, model))
+    }
+
+    fn lookup(&self, key: &str) -> Option<Arc<Model>> {
+        self.cache.lock().unwrap_or_else(|e| e.into_inner()).get(key).cloned()
+    }
+
+    fn insert(&self, key: &str, model: Model) -> Arc<Model> {
         let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
-        Ok(Arc::clone(cache.entry(key.to_string()).or_insert(model)))
+        Arc::clone(cache.entry(key.to_string()).or_insert_with(|| Arc::new(model)))
+    }
+
+    /// Charges a model of `model_bytes` and one mjData of `data_bytes` per env.
+    fn charge(&self, name: &str, model_bytes: u64, data_bytes: u64) -> Result<()> {
+        let Some((memory, envs)) = &self.memory else { return Ok(()) };
+        let envs = *envs as u64;
+        let bytes = data_bytes.saturating_mul(envs).saturating_add(model_bytes);
+        let what = format!(
+            "model {}: {} + {envs} env(s) × {} of mjData",
+            crate::error::quoted(name),
+            describe_bytes(model_bytes),
+            describe_bytes(data_bytes)
+        );
+        memory.charge(bytes, &what)
     }
 }
 

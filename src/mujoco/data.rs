@@ -1,7 +1,9 @@
 //! [`Data`]: the simulation state of one environment (`mjData`).
 
 use std::ptr::NonNull;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::time::Instant;
 
 use super::ids::{BodyId, GeomId, SiteId};
 use super::{raw_slice, raw_slice_mut, sys, thread_warning_messages, MjError, Model, Warning, Warnings};
@@ -30,6 +32,24 @@ pub struct Data {
     model: Arc<Model>,
     warning_totals: [u64; Warning::ALL.len()],
     warning_messages: u64,
+    step_ns: u64,
+}
+
+/// Whether [`Data`]'s steps time themselves (see [`set_step_timing`]).
+static STEP_TIMING: AtomicBool = AtomicBool::new(false);
+
+/// Turns on (or off) timing of the MuJoCo calls that advance the simulation (`mj_step`,
+/// `mj_step1`/`mj_step2` and the calls of [`Data::step_with_control`]) in every [`Data`] of the
+/// process; [`Data::step_ns`] then accumulates their wall time. Off by default: benchmarks turn
+/// it on to measure how much of a batch run is spent inside MuJoCo (two clock reads per call,
+/// tens of ns beside a step's microseconds).
+pub fn set_step_timing(on: bool) {
+    STEP_TIMING.store(on, Ordering::Relaxed);
+}
+
+#[inline]
+fn clock() -> Option<Instant> {
+    STEP_TIMING.load(Ordering::Relaxed).then(Instant::now)
 }
 
 // SAFETY: an mjData is heap memory with no thread affinity; moving it to another thread is sound.
@@ -84,7 +104,7 @@ impl Data {
         // aborts the process, so a null return is not expected; it is still checked.
         let raw = unsafe { sys::mj_makeData(model.as_ptr()) };
         let raw = NonNull::new(raw).expect("mj_makeData returned null");
-        let mut data = Data { raw, model, warning_totals: [0; Warning::ALL.len()], warning_messages: 0 };
+        let mut data = Data { raw, model, warning_totals: [0; Warning::ALL.len()], warning_messages: 0, step_ns: 0 };
         let _ = data.forward();
         data
     }
@@ -137,10 +157,23 @@ impl Data {
     /// ended (ferrogym's envs truncate it with the reason).
     pub fn step(&mut self) -> Warnings {
         self.watch_warnings(|d| {
+            let t = clock();
             // SAFETY: model and data are valid and belong together (the data was made from this
             // model); `&mut self` gives exclusive access to the data; the model is only read.
             unsafe { sys::mj_step(d.model.as_ptr(), d.raw.as_ptr()) };
+            d.add_step_time(t);
         })
+    }
+
+    /// Nanoseconds spent inside MuJoCo's stepping calls while [`set_step_timing`] was on.
+    pub fn step_ns(&self) -> u64 {
+        self.step_ns
+    }
+
+    fn add_step_time(&mut self, t: Option<Instant>) {
+        if let Some(t) = t {
+            self.step_ns += t.elapsed().as_nanos() as u64;
+        }
     }
 
     /// First half of a step (`mj_step1`): positions, velocities and everything that depends on
@@ -149,16 +182,20 @@ impl Data {
     /// one `mj_step`; MuJoCo falls back to Euler for RK4 models.
     pub fn step1(&mut self) -> Warnings {
         self.watch_warnings(|d| {
+            let t = clock();
             // SAFETY: as in `step`.
             unsafe { sys::mj_step1(d.model.as_ptr(), d.raw.as_ptr()) };
+            d.add_step_time(t);
         })
     }
 
     /// Second half of a step (`mj_step2`): actuation, acceleration, constraints, integration.
     pub fn step2(&mut self) -> Warnings {
         self.watch_warnings(|d| {
+            let t = clock();
             // SAFETY: as in `step`.
             unsafe { sys::mj_step2(d.model.as_ptr(), d.raw.as_ptr()) };
+            d.add_step_time(t);
         })
     }
 
@@ -172,6 +209,7 @@ impl Data {
         let rk4 = self.model.raw().opt.integrator as u32 == sys::mjtIntegrator__mjINT_RK4;
         self.watch_warnings(|data| {
             let (m, d) = (data.model.as_ptr(), data.raw.as_ptr());
+            let t = clock();
             // SAFETY: as in `step`: model and data belong together, the data is exclusively borrowed
             // and the model only read. For RK4 these are the calls mj_step makes, in its order.
             unsafe {
@@ -183,8 +221,10 @@ impl Data {
                     sys::mj_step1(m, d);
                 }
             }
+            data.add_step_time(t);
             control(data);
             let (m, d) = (data.model.as_ptr(), data.raw.as_ptr());
+            let t = clock();
             // SAFETY: as above. mj_forwardSkip(.., mjSTAGE_VEL, ..) redoes only the acceleration
             // stage, which reads the controls and applied forces `control` may have changed.
             unsafe {
@@ -196,6 +236,7 @@ impl Data {
                     sys::mj_step2(m, d);
                 }
             }
+            data.add_step_time(t);
         })
     }
 

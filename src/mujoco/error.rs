@@ -51,4 +51,13 @@ pub enum MjError {
     /// An argument outside the accepted range.
     #[error("invalid argument: {0}")]
     Invalid(String),
+    /// Headless rendering is unavailable (no EGL/OpenGL driver) or the GL driver failed.
+    #[error("rendering: {0}")]
+    Render(String),
+    /// Compiling a model ran past a memory or time limit (in the compile child process).
+    #[error("{0}")]
+    ResourceLimit(String),
+    /// The compile child process could not be run, or answered nonsense.
+    #[error("model compiler process: {0}")]
+    Compiler(String),
 }

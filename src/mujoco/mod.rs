@@ -8,17 +8,25 @@
 //! * [`PhysicsState`] — a copy of one [`Data`]'s integration state (time, qpos, qvel, act, the
 //!   warmstart, controls, applied forces, mocap poses, userdata): restoring it continues the run
 //!   bit for bit (MuJoCo 2.2.2 has no `mj_getState`).
+//! * [`sandbox`] — compiling untrusted MJCF in a child process under memory and time limits,
+//!   handing the model back in MuJoCo's binary format (the server's way to load client models).
+//! * [`render`] — offscreen frames (RGB, depth) through MuJoCo's renderer on a headless EGL
+//!   context.
+//! * [`allocator`] — makes the C allocator return freed `mjData` arenas to the system.
 //! * [`init`] — called once before anything else (every constructor calls it too): checks the
 //!   library version against the headers and installs error and warning handlers.
 
 // The one place `unsafe` is allowed (the crate root denies it everywhere else).
 #![allow(unsafe_code)]
 
+pub mod allocator;
 mod data;
 mod error;
 mod ids;
 mod load;
 mod model;
+pub mod render;
+pub mod sandbox;
 mod state;
 mod sys;
 
@@ -26,7 +34,7 @@ use std::ffi::{c_char, CStr};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::OnceLock;
 
-pub use data::{Contact, Data};
+pub use data::{set_step_timing, Contact, Data};
 pub use error::MjError;
 pub use ids::{ActuatorId, BodyId, GeomId, JointId, ObjKind, SensorId, SiteId};
 pub use load::LoadOptions;

@@ -2,6 +2,7 @@
 
 use std::ffi::CString;
 use std::ptr::NonNull;
+use std::sync::OnceLock;
 
 use super::ids::{ActuatorId, BodyId, GeomId, JointId, ObjKind, SensorId, SiteId};
 use super::{raw_slice, raw_slice_mut, sys, MjError};
@@ -59,6 +60,8 @@ pub struct Model {
     raw: NonNull<sys::mjModel>,
     source: String,
     requested: (i32, i32, i32),
+    /// Bytes one `mjData` of this model reserves, measured once (see [`Model::data_bytes`]).
+    data_bytes: OnceLock<usize>,
 }
 
 // SAFETY: an mjModel is a self-contained block of heap memory with no thread affinity. Shared
@@ -72,7 +75,8 @@ unsafe impl Sync for Model {}
 
 impl Drop for Model {
     fn drop(&mut self) {
-        // SAFETY: `raw` came from mj_loadXML, is non-null and is freed exactly once, here.
+        // SAFETY: `raw` came from mj_loadXML or mj_loadModel, is non-null and is freed exactly
+        // once, here.
         unsafe { sys::mj_deleteModel(self.raw.as_ptr()) }
     }
 }
@@ -111,9 +115,10 @@ impl Model {
     /// (nconmax, njmax, nstack) before any caps.
     ///
     /// # Safety
-    /// `raw` must come from `mj_loadXML` and be owned by no one else: the Model frees it.
+    /// `raw` must come from `mj_loadXML` or `mj_loadModel` and be owned by no one else: the Model
+    /// frees it.
     pub(super) unsafe fn from_raw(raw: NonNull<sys::mjModel>, source: String, requested: (i32, i32, i32)) -> Model {
-        Model { raw, source, requested }
+        Model { raw, source, requested, data_bytes: OnceLock::new() }
     }
 
     pub(super) fn raw(&self) -> &sys::mjModel {
@@ -122,6 +127,8 @@ impl Model {
     }
 
     pub(super) fn raw_mut(&mut self) -> &mut sys::mjModel {
+        // A writer may change the buffer sizes: measure the mjData again when next asked.
+        self.data_bytes = OnceLock::new();
         // SAFETY: `&mut self` is the only reference to the model.
         unsafe { self.raw.as_mut() }
     }
@@ -138,6 +145,34 @@ impl Model {
     /// `(nconmax, njmax, nstack)` the model asked for before [`LoadOptions`] capped them.
     pub fn requested_sizes(&self) -> (i32, i32, i32) {
         self.requested
+    }
+
+    /// Bytes the model itself occupies (the `mjModel` struct and its buffer).
+    pub fn bytes(&self) -> usize {
+        std::mem::size_of::<sys::mjModel>() + self.raw().nbuffer.max(0) as usize
+    }
+
+    /// Bytes each [`super::Data`] of this model reserves: its main buffer plus its stack, as
+    /// [`super::Data::reserved_bytes`] reports. Measured the first time it is asked by making
+    /// one `mjData` and deleting it again (MuJoCo 2.2.2 has no function that only computes the
+    /// size), unless the model came from a compile in a child process, which measured it there.
+    pub fn data_bytes(&self) -> usize {
+        *self.data_bytes.get_or_init(|| {
+            // SAFETY: the model is valid and only read; mj_makeData returns a valid pointer or
+            // calls mju_error (whose handler does not return), and the data is deleted at once.
+            unsafe {
+                let d = sys::mj_makeData(self.as_ptr());
+                assert!(!d.is_null(), "mj_makeData returned null");
+                let bytes = (*d).nbuffer.max(0) as usize + (*d).nstack.max(0) as usize * super::MJTNUM_BYTES;
+                sys::mj_deleteData(d);
+                bytes
+            }
+        })
+    }
+
+    /// Records what [`Model::data_bytes`] returns, measured elsewhere (in a compile child).
+    pub(super) fn set_data_bytes(&self, bytes: usize) {
+        let _ = self.data_bytes.set(bytes);
     }
 
     /// Object counts and buffer sizes.
@@ -311,6 +346,30 @@ impl Model {
             let name = (!p.is_null()).then(|| std::ffi::CStr::from_ptr(p).to_string_lossy().into_owned());
             name.filter(|n| !n.is_empty())
         }
+    }
+    /// Names of the model's cameras in index order ("camera{i}" for an unnamed one).
+    pub fn camera_names(&self) -> Vec<String> {
+        let ncam = self.raw().ncam.max(0) as usize;
+        (0..ncam)
+            .map(|i| {
+                // SAFETY: the model pointer is valid and only read; i < ncam. mj_id2name returns NULL
+                // or a NUL-terminated string inside the model's names block, copied out at once.
+                let name = unsafe {
+                    let p = sys::mj_id2name(self.as_ptr(), sys::mjtObj__mjOBJ_CAMERA as i32, i as i32);
+                    (!p.is_null()).then(|| std::ffi::CStr::from_ptr(p).to_string_lossy().into_owned())
+                };
+                name.filter(|n| !n.is_empty()).unwrap_or_else(|| format!("camera{i}"))
+            })
+            .collect()
+    }
+    /// The model's extent (`stat.extent`, m): the size MuJoCo scales its default views and clip
+    /// planes by.
+    pub fn extent(&self) -> f64 {
+        self.raw().stat.extent
+    }
+    /// The model's centre (`stat.center`, m, world frame) at its reference pose.
+    pub fn center(&self) -> [f64; 3] {
+        self.raw().stat.center
     }
     /// Number of heightfields.
     pub fn nhfield(&self) -> usize {

@@ -16,6 +16,10 @@ pub fn code_of(e: &Error) -> Code {
     match e {
         Error::UnknownEnv { .. } | Error::UnknownSession(_) => Code::NotFound,
         Error::Mujoco(MjError::FileNotFound { .. }) => Code::NotFound,
+        Error::Mujoco(MjError::ResourceLimit(_)) => Code::ResourceExhausted,
+        Error::Mujoco(MjError::Compiler(_)) => Code::Internal,
+        // No EGL/GL driver on the server: the client cannot fix it by asking differently.
+        Error::Mujoco(MjError::Render(_)) => Code::FailedPrecondition,
         Error::InvalidConfig { .. }
         | Error::InvalidAction(_)
         | Error::InvalidArgument(_)

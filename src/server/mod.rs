@@ -20,6 +20,7 @@ mod convert;
 pub mod error;
 mod service;
 pub mod session;
+pub mod viewer;
 
 use std::future::Future;
 use std::net::SocketAddr;
@@ -32,8 +33,9 @@ use tonic::transport::{Identity, Server, ServerTlsConfig};
 
 pub use convert::{decode_actions, tensor, TensorElement};
 pub use service::{Service, PROTOCOL_VERSION};
-pub use session::{Limits, Sessions};
+pub use session::{default_max_memory_bytes, Limits, Sessions, DEFAULT_COMPILE_TIMEOUT_S};
 
+use crate::mujoco::sandbox::Compiler;
 use crate::proto::v1 as pb;
 use crate::{Error, Result};
 
@@ -52,9 +54,16 @@ pub struct ServerConfig {
     pub tls: Option<(PathBuf, PathBuf)>,
     /// Caps.
     pub limits: Limits,
+    /// Compiles the models clients name in child processes, under the memory and time limits
+    /// (`ferrogym serve` uses its own binary: [`Compiler::this_program`]). Default none: they
+    /// are compiled in this process, where a model asking for too much memory ends the process.
+    pub compiler: Option<Arc<Compiler>>,
     /// After the shutdown signal, how long open streams may go on before they are ended with
     /// UNAVAILABLE. Default 5 s.
     pub shutdown_grace: Duration,
+    /// The live viewer's web page (see [`viewer`]); default none. The address follows the same
+    /// rule as `addr`: loopback, unless the server has a token or runs insecure.
+    pub viewer: Option<viewer::ViewerConfig>,
 }
 
 /// Default of [`ServerConfig::shutdown_grace`] (and of `serve --shutdown-grace-s`), in seconds.
@@ -73,9 +82,19 @@ impl Default for ServerConfig {
             insecure: false,
             tls: None,
             limits: Limits::default(),
+            compiler: None,
             shutdown_grace: Duration::from_secs_f64(DEFAULT_SHUTDOWN_GRACE_S),
+            viewer: None,
         }
     }
+}
+
+/// Whether `given` is the server's `token`, compared without an early exit on the first differing
+/// byte (the gRPC interceptor and the viewer both check with it).
+pub(crate) fn token_matches(token: &str, given: Option<&str>) -> bool {
+    given.is_some_and(|g| {
+        g.len() == token.len() && g.bytes().zip(token.bytes()).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0
+    })
 }
 
 fn check_token(
@@ -85,11 +104,7 @@ fn check_token(
         let Some(token) = &expected else { return Ok(req) };
         let given =
             req.metadata().get("authorization").and_then(|v| v.to_str().ok()).and_then(|v| v.strip_prefix("Bearer "));
-        // Compare without an early exit on the first differing byte.
-        let ok = given.is_some_and(|g| {
-            g.len() == token.len() && g.bytes().zip(token.bytes()).fold(0u8, |acc, (a, b)| acc | (a ^ b)) == 0
-        });
-        if ok {
+        if token_matches(token, given) {
             Ok(req)
         } else {
             Err(tonic::Status::unauthenticated(
@@ -107,19 +122,24 @@ fn check_token(
 /// A non-loopback address without token or `insecure`; bind or TLS failures.
 pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Send + 'static) -> Result<()> {
     crate::mujoco::init()?;
-    if !config.addr.ip().is_loopback() && config.token.is_none() && !config.insecure {
-        return Err(Error::InvalidArgument(format!(
-            "refusing to serve on non-loopback address {} without a token (--token-file FILE or \
-             $FERROGYM_TOKEN), or pass --insecure to accept anyone who can reach it",
-            config.addr
-        )));
+    let viewer_addr = config.viewer.as_ref().map(|v| v.addr);
+    for addr in std::iter::once(config.addr).chain(viewer_addr) {
+        if !addr.ip().is_loopback() && config.token.is_none() && !config.insecure {
+            return Err(Error::InvalidArgument(format!(
+                "refusing to serve on non-loopback address {addr} without a token (--token-file FILE or \
+                 $FERROGYM_TOKEN), or pass --insecure to accept anyone who can reach it"
+            )));
+        }
     }
     let listener = tokio::net::TcpListener::bind(config.addr)
         .await
         .map_err(|source| Error::Io { context: format!("binding {}", config.addr), source })?;
     let local = listener.local_addr().map_err(|source| Error::Io { context: "local address".into(), source })?;
 
-    let sessions = Arc::new(Sessions::new(config.models_dir.clone(), config.limits.clone()));
+    if let Some(compiler) = &config.compiler {
+        compiler.prewarm();
+    }
+    let sessions = Arc::new(Sessions::new(config.models_dir.clone(), config.limits.clone(), config.compiler.clone()));
     let mut extra = Vec::new();
     if config.tls.is_some() {
         extra.push("tls");
@@ -130,14 +150,9 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
     let max = config.limits.max_message_bytes;
     // Turned true at the shutdown deadline: open StepStreams end with UNAVAILABLE.
     let (end_streams, streams_end) = tokio::sync::watch::channel(false);
-    let service = pb::ferro_gym_server::FerroGymServer::new(Service::new(
-        Arc::clone(&sessions),
-        config.models_dir.clone(),
-        &extra,
-        streams_end,
-    ))
-    .max_decoding_message_size(max)
-    .max_encoding_message_size(max);
+    let service = pb::ferro_gym_server::FerroGymServer::new(Service::new(Arc::clone(&sessions), &extra, streams_end))
+        .max_decoding_message_size(max)
+        .max_encoding_message_size(max);
 
     let (health_reporter, health_service) = tonic_health::server::health_reporter();
     health_reporter.set_serving::<pb::ferro_gym_server::FerroGymServer<Service>>().await;
@@ -159,6 +174,18 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
     }
     let token: Option<Arc<str>> = config.token.as_deref().map(Arc::from);
 
+    let viewer = match &config.viewer {
+        Some(v) => {
+            let l = tokio::net::TcpListener::bind(v.addr)
+                .await
+                .map_err(|source| Error::Io { context: format!("binding the viewer's {}", v.addr), source })?;
+            let at = l.local_addr().map_err(|source| Error::Io { context: "viewer address".into(), source })?;
+            tracing::info!(%at, "viewer serving");
+            Some((at, tokio::spawn(viewer::run(l, Arc::clone(&sessions), token.clone(), v.max_fps))))
+        }
+        None => None,
+    };
+
     // Idle reclamation.
     let reaper_sessions = Arc::clone(&sessions);
     let period = (config.limits.idle_timeout / 4).clamp(Duration::from_millis(100), Duration::from_secs(5));
@@ -171,7 +198,11 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
                 for s in &expired {
                     tracing::info!(session = %s.id, "session reclaimed after the idle timeout");
                 }
-                let _ = tokio::task::spawn_blocking(move || drop(expired)).await;
+                let _ = tokio::task::spawn_blocking(move || {
+                    drop(expired);
+                    crate::mujoco::allocator::trim();
+                })
+                .await;
             }
         }
     });
@@ -181,6 +212,9 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
         use std::io::Write;
         let mut out = std::io::stdout().lock();
         let _ = writeln!(out, "ferrogym listening on {local}").and_then(|()| out.flush());
+        if let Some((at, _)) = &viewer {
+            let _ = writeln!(out, "ferrogym viewer on http://{at}/").and_then(|()| out.flush());
+        }
     }
     tracing::info!(%local, "serving");
 
@@ -221,6 +255,9 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
         }
     };
     reaper.abort();
+    if let Some((_, v)) = viewer {
+        v.abort();
+    }
     let freed = sessions.drain();
     let n = freed.len();
     let _ = tokio::task::spawn_blocking(move || drop(freed)).await;

@@ -12,7 +12,6 @@ use tonic::{Request, Response, Status, Streaming};
 use super::convert::{autoreset_from, autoreset_to, decode_actions, env_list, env_spec, step_result};
 use super::session::{Session, Sessions};
 use crate::envs::registry::listing;
-use crate::envs::EnvContext;
 use crate::proto::v1 as pb;
 use crate::proto::v1::ferro_gym_server::FerroGym;
 use crate::{Error, Result};
@@ -23,7 +22,6 @@ pub const PROTOCOL_VERSION: u32 = 1;
 /// The FerroGym service.
 pub struct Service {
     sessions: Arc<Sessions>,
-    models_dir: std::path::PathBuf,
     capabilities: Vec<String>,
     envs: OnceLock<pb::ListEnvsResponse>,
     end_streams: watch::Receiver<bool>,
@@ -33,12 +31,7 @@ impl Service {
     /// A service over `sessions`; `extra` adds transport facts (tls, token) to the built-in
     /// capabilities. Open StepStreams end with UNAVAILABLE once `end_streams` turns true (the
     /// shutdown deadline).
-    pub fn new(
-        sessions: Arc<Sessions>,
-        models_dir: std::path::PathBuf,
-        extra: &[&str],
-        end_streams: watch::Receiver<bool>,
-    ) -> Self {
+    pub fn new(sessions: Arc<Sessions>, extra: &[&str], end_streams: watch::Receiver<bool>) -> Self {
         let mut capabilities: Vec<String> = [
             "sync-step",
             "async-step",
@@ -48,12 +41,13 @@ impl Service {
             "autoreset:same-step",
             "autoreset:disabled",
             "snapshots",
+            "render",
         ]
         .iter()
         .map(|s| s.to_string())
         .collect();
         capabilities.extend(extra.iter().map(|s| s.to_string()));
-        Service { sessions, models_dir, capabilities, envs: OnceLock::new(), end_streams }
+        Service { sessions, capabilities, envs: OnceLock::new(), end_streams }
     }
 }
 
@@ -157,7 +151,61 @@ fn step_session(session: &Arc<Session>, req: &pb::StepRequest) -> Result<pb::Ste
             batch.recv(batch_size)?
         }
     };
+    session.stats.lock().unwrap_or_else(|e| e.into_inner()).record(out);
     Ok(pb::StepResponse { result: Some(step_result(out, &session.spec)) })
+}
+
+/// One Render request against a session (blocking): checks the size against the message cap
+/// before drawing anything, makes the session's renderer at its first frame.
+fn render_session(session: &Arc<Session>, req: &pb::RenderRequest, max_bytes: usize) -> Result<pb::RenderResponse> {
+    let _busy = session.enter();
+    let env_ids: Vec<usize> = if req.env_ids.is_empty() { (0..session.num_envs).collect() } else { ids(&req.env_ids) };
+    let (w, h) = (
+        if req.width == 0 { crate::frames::DEFAULT_WIDTH } else { req.width as usize },
+        if req.height == 0 { crate::frames::DEFAULT_HEIGHT } else { req.height as usize },
+    );
+    let per_frame = w.saturating_mul(h).saturating_mul(if req.depth { 3 + 4 } else { 3 });
+    let bytes = per_frame.saturating_mul(env_ids.len());
+    if bytes > max_bytes {
+        return Err(Error::LimitExceeded(format!(
+            "{} frames of {w}×{h}{} are {bytes} bytes, over this server's max_message_bytes {max_bytes}: ask for \
+             fewer envs per call or smaller frames",
+            env_ids.len(),
+            if req.depth { " with depth" } else { "" }
+        )));
+    }
+    let frame_req = crate::frames::FrameRequest {
+        camera: (!req.camera.is_empty()).then(|| req.camera.clone()),
+        width: w,
+        height: h,
+        depth: req.depth,
+        markers: !req.no_markers,
+        shadows: req.shadows,
+        overlay: Vec::new(),
+    };
+    let in_flight = session.batch.lock().unwrap_or_else(|e| e.into_inner()).in_flight();
+    if in_flight > 0 {
+        return Err(Error::FailedPrecondition(format!(
+            "{in_flight} envs have async steps in flight; recv() them before rendering"
+        )));
+    }
+    let mut frames = crate::frames::Frames::default();
+    session.render_into(&env_ids, &frame_req, &mut frames)?;
+    let rows = frames.rows as u32;
+    Ok(pb::RenderResponse {
+        env_ids: env_ids.iter().map(|&i| i as u32).collect(),
+        rgb: Some(pb::Tensor {
+            shape: vec![rows, h as u32, w as u32, 3],
+            dtype: pb::Dtype::Uint8 as i32,
+            data: frames.rgb,
+        }),
+        depth: frames.depth.map(|d| pb::Tensor {
+            shape: vec![rows, h as u32, w as u32],
+            dtype: pb::Dtype::Float32 as i32,
+            data: d.iter().flat_map(|v| v.to_le_bytes()).collect(),
+        }),
+        camera: frames.camera,
+    })
 }
 
 /// A receive of `batch_size` must not wait for more envs than are (or will be) in flight: it
@@ -189,9 +237,13 @@ impl FerroGym for Service {
                 max_message_bytes: l.max_message_bytes as u64,
                 idle_timeout_s: l.idle_timeout.as_secs_f64(),
                 max_threads_per_session: l.max_threads_per_session as u32,
+                max_memory_bytes: l.max_memory_bytes,
+                max_session_memory_bytes: l.max_session_memory_bytes,
+                compile_timeout_s: l.compile_timeout.as_secs_f64(),
             }),
             sessions: sessions as u32,
             total_envs: total_envs as u32,
+            memory_bytes: self.sessions.memory().used(),
         }))
     }
 
@@ -199,8 +251,8 @@ impl FerroGym for Service {
         if let Some(r) = self.envs.get() {
             return Ok(Response::new(r.clone()));
         }
-        let dir = self.models_dir.clone();
-        let r = blocking(move || Ok(env_list(&listing(&EnvContext::new(&dir))))).await?;
+        let sessions = Arc::clone(&self.sessions);
+        let r = blocking(move || Ok(env_list(&listing(&sessions.env_context())))).await?;
         Ok(Response::new(self.envs.get_or_init(|| r).clone()))
     }
 
@@ -233,6 +285,7 @@ impl FerroGym for Service {
             autoreset: autoreset_to(autoreset) as i32,
             num_envs: session.num_envs as u32,
             threads: threads as u32,
+            cameras: session.cameras.clone(),
         }))
     }
 
@@ -342,6 +395,14 @@ impl FerroGym for Service {
         Ok(Response::new(pb::SetStateResponse { result: Some(result) }))
     }
 
+    async fn render(&self, request: Request<pb::RenderRequest>) -> Result<Response<pb::RenderResponse>, Status> {
+        let req = request.into_inner();
+        let session = self.sessions.get(&req.session_id)?;
+        let max_bytes = self.sessions.limits().max_message_bytes;
+        let resp = blocking(move || render_session(&session, &req, max_bytes)).await?;
+        Ok(Response::new(resp))
+    }
+
     async fn close_session(
         &self,
         request: Request<pb::CloseSessionRequest>,
@@ -351,6 +412,8 @@ impl FerroGym for Service {
         // Dropping the batch joins its worker threads: do it off the runtime.
         blocking(move || {
             drop(session);
+            // Its small buffers, spread over the heaps of the threads that made them, go back too.
+            crate::mujoco::allocator::trim();
             Ok(())
         })
         .await?;

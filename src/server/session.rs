@@ -9,7 +9,10 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use crate::batch::{AutoresetMode, Batch, BatchOptions};
+use crate::envs::memory::{MemoryBudget, SessionMemory};
 use crate::envs::{EnvContext, EnvSpec};
+use crate::frames::BatchRenderer;
+use crate::mujoco::sandbox::Compiler;
 use crate::{Error, Result};
 
 /// Server-wide caps. Every field has a command-line flag of the same name.
@@ -27,7 +30,27 @@ pub struct Limits {
     pub idle_timeout: Duration,
     /// Most simulation threads one session may ask for. Default: the machine's cores.
     pub max_threads_per_session: usize,
+    /// Most bytes of MuJoCo models and mjData arenas over all sessions (what MuJoCo reserves, an
+    /// upper bound of what it touches). Default: [`default_max_memory_bytes`].
+    pub max_memory_bytes: u64,
+    /// Most bytes of MuJoCo models and mjData arenas in one session, and the memory a compile of
+    /// a client's model may use. Default: half of `max_memory_bytes`.
+    pub max_session_memory_bytes: u64,
+    /// Longest a compile of a client's model may take (CPU and wall-clock time). Default 30 s.
+    pub compile_timeout: Duration,
 }
+
+/// Default of [`Limits::max_memory_bytes`]: three quarters of the memory this process may use
+/// ([`crate::sysinfo::memory_bytes`]: physical memory, or the container's limit), 8 GiB when that
+/// is unknown. The budget counts what MuJoCo reserves, typically several times what it touches;
+/// the last quarter stays for the system, the clients and the allocator's slack.
+pub fn default_max_memory_bytes() -> u64 {
+    crate::sysinfo::memory_bytes().map_or(8 << 30, |m| m / 4 * 3)
+}
+
+/// Default of [`Limits::compile_timeout`] in seconds: real robot models compile in well under a
+/// second, a model that takes longer than this is a mistake or an attack.
+pub const DEFAULT_COMPILE_TIMEOUT_S: f64 = 30.0;
 
 impl Default for Limits {
     fn default() -> Self {
@@ -38,7 +61,62 @@ impl Default for Limits {
             max_message_bytes: 64 << 20,
             idle_timeout: Duration::from_secs(600),
             max_threads_per_session: crate::sysinfo::available_cores(),
+            max_memory_bytes: default_max_memory_bytes(),
+            max_session_memory_bytes: default_max_memory_bytes() / 2,
+            compile_timeout: Duration::from_secs_f64(DEFAULT_COMPILE_TIMEOUT_S),
         }
+    }
+}
+
+/// What the viewer shows of a session: steps, episodes, recent returns, a recent step rate.
+#[derive(Debug)]
+pub struct SessionStats {
+    /// Env steps taken (rows stepped) since the session opened.
+    pub steps: u64,
+    /// Episodes ended.
+    pub episodes: u64,
+    /// Returns of the last episodes to end (at most 20, oldest first).
+    pub recent_returns: std::collections::VecDeque<f64>,
+    mark: (Instant, u64),
+    rate: f64,
+}
+
+impl Default for SessionStats {
+    fn default() -> Self {
+        SessionStats {
+            steps: 0,
+            episodes: 0,
+            recent_returns: std::collections::VecDeque::new(),
+            mark: (Instant::now(), 0),
+            rate: 0.0,
+        }
+    }
+}
+
+impl SessionStats {
+    /// Counts the rows of a step's output and the episodes that ended in it.
+    pub fn record(&mut self, out: &crate::batch::BatchOutput) {
+        self.steps += out.rows as u64;
+        for r in 0..out.rows {
+            if out.terminated[r] || out.truncated[r] {
+                self.episodes += 1;
+                if self.recent_returns.len() == 20 {
+                    self.recent_returns.pop_front();
+                }
+                self.recent_returns.push_back(out.episode_return[r]);
+            }
+        }
+    }
+
+    /// Env steps per second over the last second or more (0 when idle for longer).
+    pub fn steps_per_s(&mut self) -> f64 {
+        let now = Instant::now();
+        let dt = now.duration_since(self.mark.0).as_secs_f64();
+        if dt >= 1.0 {
+            self.rate = (self.steps - self.mark.1) as f64 / dt;
+            self.mark = (now, self.steps);
+        }
+        self.rate
     }
 }
 
@@ -56,11 +134,38 @@ pub struct Session {
     pub batch: Mutex<Batch>,
     /// Scratch for decoded actions.
     pub actions: Mutex<Vec<f32>>,
+    /// What the session holds of the server's memory budget (returned when it is dropped).
+    pub memory: Arc<SessionMemory>,
+    /// The cameras a Render call can name, the default first.
+    pub cameras: Vec<String>,
+    /// Made at the first Render call (GL state for the session's model), freed with the session.
+    pub renderer: Mutex<Option<BatchRenderer>>,
+    /// Steps and episodes, for the viewer.
+    pub stats: Mutex<SessionStats>,
     last_used: Mutex<Instant>,
     busy: AtomicUsize,
 }
 
 impl Session {
+    /// Renders envs `ids` as `req` says into `out`, with the session's renderer (made at the
+    /// first frame; the Render call and the viewer share it).
+    ///
+    /// # Errors
+    /// As [`BatchRenderer::render_into`], and no EGL/OpenGL driver on this machine.
+    pub fn render_into(
+        &self,
+        ids: &[usize],
+        req: &crate::frames::FrameRequest,
+        out: &mut crate::frames::Frames,
+    ) -> Result<()> {
+        let batch = self.batch.lock().unwrap_or_else(|e| e.into_inner());
+        let mut renderer = self.renderer.lock().unwrap_or_else(|e| e.into_inner());
+        if renderer.is_none() {
+            *renderer = Some(BatchRenderer::new()?);
+        }
+        renderer.as_mut().expect("made above").render_into(&batch, ids, req, out)
+    }
+
     /// Marks the session used now; the guard keeps it from being reclaimed while a call runs.
     pub fn enter(self: &Arc<Self>) -> BusyGuard {
         self.busy.fetch_add(1, Ordering::SeqCst);
@@ -85,12 +190,38 @@ pub struct Sessions {
     limits: Limits,
     map: Mutex<HashMap<String, Arc<Session>>>,
     total_envs: AtomicUsize,
+    memory: Arc<MemoryBudget>,
+    compiler: Option<Arc<Compiler>>,
 }
 
 impl Sessions {
-    /// An empty registry.
-    pub fn new(models_dir: std::path::PathBuf, limits: Limits) -> Self {
-        Sessions { models_dir, limits, map: Mutex::new(HashMap::new()), total_envs: AtomicUsize::new(0) }
+    /// An empty registry. Client-named models are compiled by `compiler` in child processes
+    /// (None: in this process, with no limit on the compile itself).
+    pub fn new(models_dir: std::path::PathBuf, limits: Limits, compiler: Option<Arc<Compiler>>) -> Self {
+        let memory = MemoryBudget::new(limits.max_memory_bytes, limits.max_session_memory_bytes);
+        Sessions {
+            models_dir,
+            limits,
+            map: Mutex::new(HashMap::new()),
+            total_envs: AtomicUsize::new(0),
+            memory,
+            compiler,
+        }
+    }
+
+    /// The server's memory budget (limits and what live sessions hold).
+    pub fn memory(&self) -> &MemoryBudget {
+        &self.memory
+    }
+
+    /// A context for making envs the way this server does: client-named models compiled by its
+    /// compiler, nothing charged (e.g. for the env listing).
+    pub fn env_context(&self) -> EnvContext {
+        let ctx = EnvContext::new(&self.models_dir);
+        match &self.compiler {
+            Some(c) => ctx.with_compiler(Arc::clone(c), self.limits.compile_timeout),
+            None => ctx,
+        }
     }
 
     /// The caps.
@@ -149,7 +280,9 @@ impl Sessions {
                 l.max_sessions
             )));
         }
-        let ctx = EnvContext::new(&self.models_dir);
+        // The models and mjData are charged to the session's memory before they are allocated.
+        let memory = Arc::new(SessionMemory::new(Arc::clone(&self.memory)));
+        let ctx = self.env_context().with_memory(Arc::clone(&memory), num_envs);
         let threads = if threads == 0 { l.max_threads_per_session } else { threads };
         let batch = match Batch::new(&ctx, env_id, config, num_envs, BatchOptions { threads, autoreset }) {
             Ok(b) => b,
@@ -162,10 +295,14 @@ impl Sessions {
         let session = Arc::new(Session {
             id: id.clone(),
             spec: batch.spec().clone(),
+            cameras: crate::frames::camera_names(&batch),
+            renderer: Mutex::new(None),
+            stats: Mutex::new(SessionStats::default()),
             num_envs,
             initial_seed: Mutex::new(seed),
             actions: Mutex::new(Vec::with_capacity(num_envs * batch.spec().action.size())),
             batch: Mutex::new(batch),
+            memory,
             last_used: Mutex::new(Instant::now()),
             busy: AtomicUsize::new(0),
         });
@@ -206,6 +343,13 @@ impl Sessions {
             .ok_or_else(|| Error::UnknownSession(id.to_string()))?;
         self.total_envs.fetch_sub(s.num_envs, Ordering::SeqCst);
         Ok(s)
+    }
+
+    /// The open sessions, sorted by id.
+    pub fn list(&self) -> Vec<Arc<Session>> {
+        let mut v: Vec<Arc<Session>> = self.map.lock().unwrap_or_else(|e| e.into_inner()).values().cloned().collect();
+        v.sort_by(|a, b| a.id.cmp(&b.id));
+        v
     }
 
     /// Removes sessions idle for longer than the idle timeout (not those inside a call).

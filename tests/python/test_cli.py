@@ -84,6 +84,11 @@ def test_bench_json_reports_the_limit_beside_the_measurement():
     for key in ("env_steps_per_s", "physics_steps_per_s", "limit_physics_steps_per_s", "ratio", "rss_mb"):
         assert r[key] > 0, key
     assert abs(r["ratio"] - r["physics_steps_per_s"] / r["limit_physics_steps_per_s"]) < 0.5
+    # The limit on the batch's own trajectory: each worker's time inside MuJoCo is at most its
+    # wall time, so the batch cannot beat it.
+    assert 0 < r["own_ratio"] <= 1.0 and r["own_limit_physics_steps_per_s"] >= r["physics_steps_per_s"]
+    assert abs(r["own_ratio"] - r["physics_steps_per_s"] / r["own_limit_physics_steps_per_s"]) < 1e-9
+    assert r["rss_per_env_mb"] >= 0
 
 
 def test_rollout_env_config_file_equals_set_flags(tmp_path):

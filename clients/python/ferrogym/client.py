@@ -42,6 +42,7 @@ class Session:
         self.num_envs = resp.num_envs
         self.threads = resp.threads
         self.autoreset = {v: k for k, v in AUTORESET_MODES.items()}[resp.autoreset]
+        self.cameras = list(resp.cameras)
         self.closed = False
 
     def reset(self, env_ids: Optional[Sequence[int]] = None,
@@ -105,6 +106,22 @@ class Session:
         req = pb.SetStateRequest(session_id=self.id, env_ids=ids,
                                  snapshots=[bytes(s) for s in snapshots])
         return StepResult.from_proto(self._client._rpc("SetState", req).result)
+
+    def render(self, env_ids: Optional[Sequence[int]] = None, camera: str = "", width: int = 320,
+               height: int = 240, depth: bool = False, markers: bool = True, shadows: bool = False):
+        """Frames of all envs, or of `env_ids`, rendered on the server: uint8 [rows, height,
+        width, 3] (top row first), or `(rgb, depth)` with `depth=True` (float32 [rows, height,
+        width], metres from the camera plane). `camera` is one of `self.cameras` (default: the
+        first). The server refuses a call whose frames would exceed its message cap
+        (RESOURCE_EXHAUSTED) and answers FAILED_PRECONDITION when it has no EGL/OpenGL driver."""
+        ids = [] if env_ids is None else [int(i) for i in env_ids]
+        req = pb.RenderRequest(session_id=self.id, env_ids=ids, camera=camera, width=int(width),
+                               height=int(height), depth=depth, no_markers=not markers, shadows=shadows)
+        resp = self._client._rpc("Render", req)
+        rgb = tensors.decode(resp.rgb)
+        if depth:
+            return rgb, tensors.decode(resp.depth)
+        return rgb
 
     def close(self) -> None:
         """Frees the session on the server (idempotent)."""

@@ -27,6 +27,9 @@ class RemoteEnv(gym.Env):
 
     Keyword arguments other than `env_id`, `address`, `token`, `client` and `render_mode` are the
     env's config fields (see `ferrogym envs`), e.g. `RemoteEnv("panda-reach", task="task2")`.
+    `render_mode="rgb_array"` makes `render()` return the env's frame (uint8 [H, W, 3], rendered
+    on the server; `render_camera`, `render_width`, `render_height` choose the camera and size:
+    default the env's first camera at 320×240), so Gymnasium's RecordVideo wrapper works.
     Episodes end exactly as on the server (terminated and truncated kept apart); the info dict
     holds the env's named per-step scalars (reward terms, errors) and `end_reason` when it ended.
     `get_state()`/`set_state(snapshot)` save and restore the env (see `Session.get_state`); under
@@ -34,12 +37,13 @@ class RemoteEnv(gym.Env):
     wrapper refuses a step before one).
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(self, env_id: str = "panda-reach", address: Optional[str] = None, token: Optional[str] = None,
-                 client: Optional[Client] = None, render_mode: Optional[str] = None, **config):
-        if render_mode is not None:
-            raise ValueError("ferrogym envs are headless: render_mode must be None")
+                 client: Optional[Client] = None, render_mode: Optional[str] = None, render_camera: str = "",
+                 render_width: int = 320, render_height: int = 240, **config):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
         self._own_client = client is None
         self.client = client or Client(address or default_address(), token=token)
         self.session = self.client.create_session(env_id, 1, config=config, autoreset="disabled")
@@ -48,7 +52,10 @@ class RemoteEnv(gym.Env):
         self.observation_space = spec.observation_space
         self.action_space = spec.action_space
         self.info_names = spec.info_names
-        self.render_mode = None
+        self.render_mode = render_mode
+        self.render_camera, self.render_width, self.render_height = render_camera, render_width, render_height
+        # Real time: one frame per control period (RecordVideo reads this for the file's rate).
+        self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / spec.control_period_s))}
         self._first_reset = True
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
@@ -71,6 +78,13 @@ class RemoteEnv(gym.Env):
             bool(r.truncated[0]),
             info_dict(self.info_names, r.info[0], r.end_reasons[0]),
         )
+
+    def render(self):
+        """The env's current frame, uint8 [H, W, 3] (render_mode "rgb_array"); None otherwise."""
+        if self.render_mode != "rgb_array":
+            return None
+        return self.session.render(camera=self.render_camera, width=self.render_width,
+                                   height=self.render_height)[0]
 
     def get_state(self) -> bytes:
         """A snapshot of this env: opaque bytes that `set_state` restores into this or any other

@@ -40,6 +40,7 @@ class LocalServer:
         self.args = list(args)
         self.proc: Optional[subprocess.Popen] = None
         self.address = ""
+        self.viewer_url = ""  # with --viewer ADDR: the page's URL
 
     def start(self) -> "LocalServer":
         self.proc = subprocess.Popen([self.binary, "serve", "--addr", "127.0.0.1:0", *self.args],
@@ -50,6 +51,13 @@ class LocalServer:
             self.stop()
             raise RuntimeError(f"ferrogym serve did not start: {line!r}")
         self.address = line[len(prefix):]
+        if "--viewer" in self.args:
+            line = self.proc.stdout.readline().strip()
+            prefix = "ferrogym viewer on "
+            if not line.startswith(prefix):
+                self.stop()
+                raise RuntimeError(f"ferrogym serve did not start its viewer: {line!r}")
+            self.viewer_url = line[len(prefix):]
         return self
 
     def stop(self) -> Optional[int]:

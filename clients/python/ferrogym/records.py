@@ -122,11 +122,18 @@ class Limits:
     max_message_bytes: int
     idle_timeout_s: float
     max_threads_per_session: int
+    #: Memory budget (bytes of MuJoCo models and mjData arenas) over all sessions.
+    max_memory_bytes: int = 0
+    #: Memory budget of one session (bytes); also what compiling a client's model may use.
+    max_session_memory_bytes: int = 0
+    #: Longest a compile of a client's model may take (s).
+    compile_timeout_s: float = 0.0
 
     @classmethod
     def from_proto(cls, m: "pb.Limits") -> "Limits":
         return cls(m.max_sessions, m.max_envs_per_session, m.max_total_envs, m.max_message_bytes,
-                   m.idle_timeout_s, m.max_threads_per_session)
+                   m.idle_timeout_s, m.max_threads_per_session, m.max_memory_bytes,
+                   m.max_session_memory_bytes, m.compile_timeout_s)
 
 
 @dataclass(frozen=True)
@@ -142,11 +149,13 @@ class ServerInfo:
     sessions: int
     #: Envs over all sessions.
     total_envs: int
+    #: Bytes of the memory budget the live sessions hold.
+    memory_bytes: int = 0
 
     @classmethod
     def from_proto(cls, r: "pb.ServerInfo") -> "ServerInfo":
         return cls(r.ferrogym_version, r.mujoco_version, r.protocol_version, tuple(r.capabilities),
-                   Limits.from_proto(r.limits), r.sessions, r.total_envs)
+                   Limits.from_proto(r.limits), r.sessions, r.total_envs, r.memory_bytes)
 
 
 @dataclass(frozen=True, eq=False)

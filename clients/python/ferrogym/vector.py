@@ -37,11 +37,17 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
     seed gives env i the seed `seed + i`; a list gives env i exactly `seed[i]` (one server call).
     Other keyword arguments are the env's config fields. `get_state(env_ids)` and
     `set_state(snapshots, env_ids)` save and restore envs (see `Session.get_state`).
+    With `render_mode="rgb_array"`, `render()` returns every env's frame in one server call,
+    uint8 [num_envs, H, W, 3] (`render_camera`, `render_width`, `render_height` as in RemoteEnv).
     """
 
     def __init__(self, env_id: str = "panda-reach", num_envs: int = 1, address: Optional[str] = None,
                  token: Optional[str] = None, client: Optional[Client] = None,
-                 autoreset_mode: Union[str, AutoresetMode] = "next-step", threads: int = 0, **config):
+                 autoreset_mode: Union[str, AutoresetMode] = "next-step", threads: int = 0,
+                 render_mode: Optional[str] = None, render_camera: str = "", render_width: int = 320,
+                 render_height: int = 240, **config):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
         mode = _mode_name(autoreset_mode)
         self._own_client = client is None
         self.client = client or Client(address or default_address(), token=token)
@@ -53,8 +59,10 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self.single_action_space = spec.action_space
         self.observation_space = batch_space(spec.observation_space, num_envs)
         self.action_space = batch_space(spec.action_space, num_envs)
-        self.metadata = {"autoreset_mode": _MODES[mode], "render_modes": []}
-        self.render_mode = None
+        self.metadata = {"autoreset_mode": _MODES[mode], "render_modes": ["rgb_array"],
+                         "render_fps": max(1, round(1.0 / spec.control_period_s))}
+        self.render_mode = render_mode
+        self.render_camera, self.render_width, self.render_height = render_camera, render_width, render_height
         self.info_names = spec.info_names
         self._obs = np.zeros(self.observation_space.shape, dtype=np.float32)
         self._all = np.ones(num_envs, dtype=bool)
@@ -110,6 +118,14 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         obs = r.obs.copy()
         self._obs[:] = obs
         return obs, r.reward.copy(), r.terminated.copy(), r.truncated.copy(), infos
+
+    def render(self):
+        """Every env's current frame, uint8 [num_envs, H, W, 3] (render_mode "rgb_array"); None
+        otherwise."""
+        if self.render_mode != "rgb_array":
+            return None
+        return self.session.render(camera=self.render_camera, width=self.render_width,
+                                   height=self.render_height)
 
     def get_state(self, env_ids: Optional[Sequence[int]] = None) -> list[bytes]:
         """Snapshots of all envs, or of `env_ids`: one opaque byte string per env, in that order."""

@@ -12,6 +12,8 @@ def test_server_info_and_env_list(client):
     assert info.protocol_version == 1 and info.mujoco_version == "2.2.2"
     assert "async-step" in info.capabilities
     assert info.limits.max_sessions > 0
+    assert 0 < info.limits.max_session_memory_bytes <= info.limits.max_memory_bytes
+    assert info.limits.compile_timeout_s > 0 and info.memory_bytes >= 0
     envs = {e.id: e for e in client.list_envs()}
     assert {"mjcf", "panda-reach"} <= set(envs)
     panda = envs["panda-reach"]

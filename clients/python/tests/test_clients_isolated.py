@@ -20,13 +20,15 @@ os.kill(os.getpid(), 9)  # die without closing anything
 
 def test_dying_client_does_not_hurt_another():
     with ferrogym.LocalServer("--idle-timeout-s", "1") as srv:
+        # The other client starts first: its Python start-up can take longer than the 1 s idle
+        # timeout on a loaded machine, and sessions of ours opened before it would be reaped.
+        proc = subprocess.Popen([sys.executable, "-c", DYING, srv.address], stdout=subprocess.PIPE, text=True)
+        assert proc.stdout.readline().strip() == "stepping"
         c = ferrogym.Client(srv.address)
         mine = c.create_session("mjcf", 2)
         mine.reset(seed=1)
         ref = ferrogym.Client(srv.address).create_session("mjcf", 2)
         ref.reset(seed=1)
-        proc = subprocess.Popen([sys.executable, "-c", DYING, srv.address], stdout=subprocess.PIPE, text=True)
-        assert proc.stdout.readline().strip() == "stepping"
         deadline = time.time() + 2.5
         steps = 0
         while time.time() < deadline or proc.poll() is None:

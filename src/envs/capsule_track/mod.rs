@@ -78,6 +78,7 @@ use super::{
     parse_config, run_controlled_substeps, run_substeps, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec,
     EpisodeClock, StepOutcome,
 };
+use crate::mujoco::render::{CameraView, Marker, NamedCamera};
 use crate::mujoco::Data;
 use crate::rng::EnvRng;
 use crate::{env_config, Error, Result};
@@ -412,6 +413,25 @@ impl Env for CapsuleTrackEnv {
 
     fn physics_data(&self) -> &Data {
         &self.data
+    }
+
+    /// "top" looks straight down on the 30 cm × 20 cm workspace; "track" follows the capsule from
+    /// 10 cm, steeply from above (the container's walls hide it from lower angles).
+    fn cameras(&self) -> Vec<NamedCamera> {
+        let body = self.physics_model().body("capsule").expect("the scene has a capsule body");
+        vec![
+            NamedCamera::new(
+                "top",
+                CameraView::Free { lookat: [0.0, 0.0, WORKSPACE_Z_M], distance: 0.45, azimuth: 90.0, elevation: -90.0 },
+            ),
+            NamedCamera::new("track", CameraView::Tracking { body, distance: 0.10, azimuth: 90.0, elevation: -70.0 }),
+        ]
+    }
+
+    /// The desired capsule position now, a translucent green sphere of the capsule's radius.
+    fn markers(&self) -> Vec<Marker> {
+        let (p, _) = self.desired();
+        vec![Marker { pos: [p.x, p.y, p.z], radius: CAPSULE_RADIUS_M, rgba: [0.1, 0.9, 0.2, 0.6] }]
     }
 
     fn reset(&mut self, rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<()> {

@@ -71,6 +71,7 @@ use super::{
     EpisodeClock, InfoSpec, SnapshotReader, SnapshotWriter, StepOutcome, TensorSpec,
 };
 use crate::control::GravityCompensation;
+use crate::mujoco::render::{CameraView, Marker, NamedCamera};
 use crate::mujoco::{BodyId, Data, JointId};
 use crate::rng::EnvRng;
 use crate::Result;
@@ -294,6 +295,22 @@ impl Env for PandaReachEnv {
 
     fn physics_data(&self) -> &Data {
         &self.data
+    }
+
+    /// "front" faces the robot from the goal side (+x), "side" looks along +y; both aim at the
+    /// middle of the reach workspace, 0.3 m in front of the base and 0.45 m up.
+    fn cameras(&self) -> Vec<NamedCamera> {
+        let lookat = [0.3, 0.0, 0.45];
+        vec![
+            NamedCamera::new("front", CameraView::Free { lookat, distance: 1.5, azimuth: 180.0, elevation: -15.0 }),
+            NamedCamera::new("side", CameraView::Free { lookat, distance: 1.5, azimuth: 90.0, elevation: -10.0 }),
+        ]
+    }
+
+    /// The goal, a green 3 cm sphere (the 5 cm success radius of eq. 13 would hide the hand).
+    fn markers(&self) -> Vec<Marker> {
+        let g = self.goal;
+        vec![Marker { pos: [g[0], g[1], g[2] + ORIGIN_HEIGHT_M], radius: 0.03, rgba: [0.1, 0.9, 0.2, 0.8] }]
     }
 
     fn reset(&mut self, rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<()> {

@@ -57,7 +57,8 @@ pub(super) struct Episode {
     pub target_spin: Vector3<f64>,
     pub sync: BaseSync,
     pub goal: Goal,
-    /// Per-episode offset of each observation component (`nav_noise`; the component's unit).
+    /// Per-episode offset of each observation component (`nav_noise`, `joint_noise`,
+    /// `ee_noise`; the component's unit).
     pub noise_offset: [f64; OBS_SIZE],
 }
 
@@ -114,14 +115,23 @@ impl Episode {
         let sync_rate = uniform(rng, c.sync_error_deg_s) * DEG;
         // R_T(0) = I: the bus attitude is its offset from the target's.
         let sync = BaseSync { l_hat, distance, sync_rate, offset: rotation_from_axes(bx, by, bx.cross(&by)) };
-        let mut noise_offset = [0.0; OBS_SIZE];
-        if c.nav_noise > 0.0 {
-            for o in &mut noise_offset {
+        // The navigation-noise offsets are drawn last, after the arm's start (see
+        // `draw_noise_offsets`), so that noise changes what the policy sees, never the episode.
+        Episode { target_spin, sync, goal, noise_offset: [0.0; OBS_SIZE] }
+    }
+
+    /// Draws the per-episode navigation-noise offset of each observation component
+    /// (`ServicerConfig::noise_std`); none where the std is 0.
+    pub fn draw_noise_offsets(&mut self, c: &ServicerConfig, rng: &mut impl Rng) {
+        for (i, o) in self.noise_offset.iter_mut().enumerate() {
+            let s = c.noise_std(i);
+            *o = if s > 0.0 {
                 let z: f64 = rng.sample(StandardNormal);
-                *o = c.nav_noise * z;
-            }
+                s * z
+            } else {
+                0.0
+            };
         }
-        Episode { target_spin, sync, goal, noise_offset }
     }
 
     /// Writes the start state into `d` (after a reset; the arm's angles are left to

@@ -21,6 +21,14 @@ pub const SCENARIOS: &[Scenario] = &[
     Scenario { name: "sync-error", patch: r#"{"sync_error_deg_s": 0.5}"# },
     Scenario { name: "large-target", patch: r#"{"target_radius_m": 0.645}"# },
     Scenario { name: "nav-noise", patch: r#"{"nav_noise": 0.01}"# },
+    // The thesis' split of navigation uncertainty, three levels each (σ of the offset and of the
+    // per-step noise).
+    Scenario { name: "joint-noise-low", patch: r#"{"joint_noise": 0.005}"# },
+    Scenario { name: "joint-noise-mid", patch: r#"{"joint_noise": 0.01}"# },
+    Scenario { name: "joint-noise-high", patch: r#"{"joint_noise": 0.03}"# },
+    Scenario { name: "ee-noise-low", patch: r#"{"ee_noise": 0.005}"# },
+    Scenario { name: "ee-noise-mid", patch: r#"{"ee_noise": 0.01}"# },
+    Scenario { name: "ee-noise-high", patch: r#"{"ee_noise": 0.03}"# },
     Scenario { name: "locked-joint-1", patch: r#"{"locked_joint": 1}"# },
     Scenario { name: "locked-joint-2", patch: r#"{"locked_joint": 2}"# },
     Scenario { name: "locked-joint-3", patch: r#"{"locked_joint": 3}"# },

@@ -22,12 +22,12 @@
 //!
 //! | Action (7) | desired joint rates in [-1, 1] × `max_joint_rate_rad_s` (default 0.1 rad/s), integrated outside the policy into angle set-points each physics step (eq. 5), clipped to the joint ranges. |
 //! |---|---|
-//! | **Observation (26)** | eq. 4: joint angles (7, rad), joint rates (7, rad/s), then the end-effector errors desired − current, all in the **servicer-bus frame**: position r̃ (3, m), attitude θ̃ (3, rotation vector of R_goal R_eeᵀ, rad), velocity ṽ (3, m/s), angular velocity ω̃ (3, rad/s). With `nav_noise` σ > 0, every component gets a per-episode offset ~ N(0, σ²) plus per-step noise ~ N(0, σ²) (units of the component); rewards use the true state. |
+//! | **Observation (26)** | eq. 4: joint angles (7, rad), joint rates (7, rad/s), then the end-effector errors desired − current, all in the **servicer-bus frame**: position r̃ (3, m), attitude θ̃ (3, rotation vector of R_goal R_eeᵀ, rad), velocity ṽ (3, m/s), angular velocity ω̃ (3, rad/s). With `nav_noise` σ > 0, every component gets a per-episode offset ~ N(0, σ²) plus per-step noise ~ N(0, σ²) (units of the component); `joint_noise` adds the same to the 14 joint components only and `ee_noise` to the 12 end-effector errors only (the thesis' split: its agent is insensitive to joint-state uncertainty, sensitive to end-effector-error uncertainty); rewards use the true state. |
 //! | **Reward** | eq. 6 with r̃ in m and θ̃ in rad: U = −r̃ + 10/(1 + r̃_ax) + 10/(1 + r̃_tx) + 10/(1 + θ̃), r̃_ax/r̃_tx the parts of r̃ along/across the bus x axis; r = ΔU if ΔU ≥ 0 else 1.5·ΔU (`reward_potential`). Time term (`reward_time`): −`time_penalty` (0.05) per step while outside {5 cm, 5 deg}. Collision term (`reward_collision`): −`collision_penalty` (10) when an arm link origin or the end-effector comes within 5 cm of the target's cylinder or panels (a geometric check; physical contacts are off); the episode then terminates unless `terminate_on_collision` is false. |
 //! | **Info** | the three reward terms; `position_error_m`, `attitude_error_deg`, `in_tolerance` (1 within {5 cm, 5 deg}), `base_position_error_m`, `base_attitude_error_deg`, `potential`. |
 //! | **Start state** (section 6) | target spin ω_z ~ U[−3, 3] deg/s about its major axis (`multi_axis`: eq. 9, ω = [0, ±δω_y, ω_z], ω_z ∈ ±[1, 3] deg/s, δω_y ∈ [10, 15] % of \|ω_z\|); each joint at its nominal angle (0, −0.8, 0, 1.6, 0, −0.8, 0) rad (the end-effector 3.93 m ahead of the bus centre, about 0.4 m short of the goal) + U[−15, 15] deg, redrawn (up to 50 times) while the arm would start in collision; grasp point uniform on the target's circular face toward the servicer; distance offset U[−0.25, 0.25] m; the bus at its synchronised set-point. The goal: the end-effector 35 cm off the grasp point along the face normal, its x axis pointing into the face, its y axis along the target's y axis, moving with the target. |
 //! | **Episode end** | 420 s (1400 steps of 0.3 s: the agent step, about what the paper's figures show); truncated. Terminated on collision. |
-//! | **Scenarios** | `sync_error_deg_s` (a relative rotation about L̂ of U[−s, s] deg/s), `target_radius_m`, `nav_noise`, `locked_joint` = k (joint k held at its initial angle by a stiff PD brake, ω_n = 5 rad/s, ζ = 1, whatever the action), `multi_axis`. |
+//! | **Scenarios** | `sync_error_deg_s` (a relative rotation about L̂ of U[−s, s] deg/s), `target_radius_m`, `nav_noise`, `joint_noise`, `ee_noise`, `locked_joint` = k (joint k held at its initial angle by a stiff PD brake, ω_n = 5 rad/s, ζ = 1, whatever the action), `random_lock_probability` (a uniformly drawn joint locked in that share of episodes; for training), `multi_axis`. |
 //!
 //! Success (evaluated by `ferrogym eval`): the end-effector within {5 cm, 5 deg} for ≥ 30 s
 //! consecutively; see [`evaluation`] (the tolerance stretches and the robustness scenarios).
@@ -59,6 +59,7 @@ use super::{
     parse_config, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec, EpisodeClock, InfoSpec, StepOutcome,
     TensorSpec,
 };
+use crate::mujoco::render::{CameraView, NamedCamera};
 use crate::mujoco::Data;
 use crate::physics::rotation::{rotation_from_mujoco, rotation_vector, vec3};
 use crate::rng::EnvRng;
@@ -98,8 +99,18 @@ env_config! {
         pub target_radius_m: f64 = 0.5, unit = "m";
         /// Std of the per-episode offset and of the per-step Gaussian noise on every observation.
         pub nav_noise: f64 = 0.0, unit = "observation units";
+        /// Navigation noise on the joint state only (angles, rad; rates, rad/s): offset and
+        /// per-step std, independent of nav_noise (the variances add).
+        pub joint_noise: f64 = 0.0, unit = "rad, rad/s";
+        /// Navigation noise on the end-effector errors only (position m, attitude rad, velocity
+        /// m/s, angular velocity rad/s): offset and per-step std, independent of nav_noise.
+        pub ee_noise: f64 = 0.0, unit = "m, rad, m/s, rad/s";
         /// Joint locked at its initial angle (1–7), 0 for none.
         pub locked_joint: u32 = 0, unit = "joint number";
+        /// Each episode locks one joint drawn uniformly from 1–7 with this probability (training
+        /// for random joint failures); a locked_joint above 0 takes precedence (evaluating a
+        /// policy trained with random failures on one failed joint).
+        pub random_lock_probability: f64 = 0.0, unit = "probability per episode";
         /// Multi-axis tumbling (eq. 9) instead of major-axis spin.
         pub multi_axis: bool = false, unit = "none";
         /// Reward per step while outside {5 cm, 5 deg} is −time_penalty.
@@ -112,6 +123,19 @@ env_config! {
 }
 
 const PHYSICS_DT: f64 = 0.05;
+
+impl ServicerConfig {
+    /// The navigation-noise std of observation component `i`: nav_noise combined with
+    /// joint_noise (components 0–13) or ee_noise (14–25) as independent sources.
+    pub fn noise_std(&self, i: usize) -> f64 {
+        let part = if i < 14 { self.joint_noise } else { self.ee_noise };
+        if part == 0.0 {
+            self.nav_noise
+        } else {
+            self.nav_noise.hypot(part)
+        }
+    }
+}
 
 impl EnvConfig for ServicerConfig {
     fn schema() -> Vec<super::ConfigField> {
@@ -136,10 +160,15 @@ impl EnvConfig for ServicerConfig {
             ("sync_error_deg_s", self.sync_error_deg_s, 0.0, 5.0),
             ("target_radius_m", self.target_radius_m, 0.1, 1.0),
             ("nav_noise", self.nav_noise, 0.0, 1.0),
+            ("joint_noise", self.joint_noise, 0.0, 1.0),
+            ("ee_noise", self.ee_noise, 0.0, 1.0),
             ("time_penalty", self.time_penalty, 0.0, 100.0),
             ("collision_penalty", self.collision_penalty, 0.0, 1e4),
         ];
         super::config::check_ranges(&ranges)?;
+        if !(0.0..=1.0).contains(&self.random_lock_probability) {
+            return Err(format!("random_lock_probability must be in [0, 1], got {}", self.random_lock_probability));
+        }
         if self.locked_joint > 7 {
             return Err(format!("locked_joint must be 0 (none) or 1–7, got {}", self.locked_joint));
         }
@@ -263,7 +292,7 @@ impl ServicerEnv {
                 ),
             ],
         );
-        if config.nav_noise > 0.0 {
+        if config.noise_std(0) > 0.0 {
             // Noise can push the joint angles past their ranges.
             observation.low[..7].fill(f32::NEG_INFINITY);
             observation.high[..7].fill(f32::INFINITY);
@@ -374,8 +403,8 @@ impl ServicerEnv {
         for (k, err) in [e.r, e.theta, e.v, e.w].iter().enumerate() {
             vals[14 + 3 * k..17 + 3 * k].copy_from_slice(err.as_slice());
         }
-        let s = self.config.nav_noise;
         for (i, (o, v)) in obs.iter_mut().zip(vals).enumerate() {
+            let s = self.config.noise_std(i);
             let noisy = if s > 0.0 {
                 let z: f64 = rng.sample(StandardNormal);
                 v + self.episode.noise_offset[i] + s * z
@@ -410,13 +439,36 @@ impl Env for ServicerEnv {
         &self.data
     }
 
+    /// "chase" follows the two spacecraft's common centre of mass (the world body's subtree) from
+    /// 11 m, 25° above; "servicer" follows the servicer from 8 m.
+    fn cameras(&self) -> Vec<NamedCamera> {
+        let model = self.physics_model();
+        let world = model.bodies().next().expect("every model has a world body");
+        let mut cams = vec![NamedCamera::new(
+            "chase",
+            CameraView::Tracking { body: world, distance: 11.0, azimuth: 135.0, elevation: -25.0 },
+        )];
+        if let Ok(body) = model.body("servicer") {
+            cams.push(NamedCamera::new(
+                "servicer",
+                CameraView::Tracking { body, distance: 8.0, azimuth: 45.0, elevation: -20.0 },
+            ));
+        }
+        cams
+    }
+
     fn reset(&mut self, rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<()> {
         self.data.reset();
         self.episode = Episode::draw(&self.config, rng);
         self.episode.place(&mut self.data, &self.layout);
         let radius = self.config.target_radius_m;
         let q0 = draw_arm(&self.config, rng, &mut self.data, &self.layout, |d| arm_collides(d, &self.layout, radius));
-        self.controller.restart(q0, self.config.locked_joint);
+        self.episode.draw_noise_offsets(&self.config, rng);
+        // Drawn last (and only when asked for), so that it changes no other draw of the episode.
+        let p = self.config.random_lock_probability;
+        let random = self.config.locked_joint == 0 && p > 0.0 && rng.gen::<f64>() < p;
+        let locked = if random { rng.gen_range(1..=7u32) } else { self.config.locked_joint };
+        self.controller.restart(q0, locked);
         let _ = self.data.forward();
         self.clock.restart();
         let e = self.tracking_errors();

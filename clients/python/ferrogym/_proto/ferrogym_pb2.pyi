@@ -130,27 +130,33 @@ class EnvDescription(_message.Message):
     def __init__(self, id: _Optional[str] = ..., summary: _Optional[str] = ..., config: _Optional[_Iterable[_Union[ConfigField, _Mapping]]] = ..., default_spec: _Optional[_Union[EnvSpec, _Mapping]] = ..., default_spec_error: _Optional[str] = ...) -> None: ...
 
 class Limits(_message.Message):
-    __slots__ = ("max_sessions", "max_envs_per_session", "max_total_envs", "max_message_bytes", "idle_timeout_s", "max_threads_per_session")
+    __slots__ = ("max_sessions", "max_envs_per_session", "max_total_envs", "max_message_bytes", "idle_timeout_s", "max_threads_per_session", "max_memory_bytes", "max_session_memory_bytes", "compile_timeout_s")
     MAX_SESSIONS_FIELD_NUMBER: _ClassVar[int]
     MAX_ENVS_PER_SESSION_FIELD_NUMBER: _ClassVar[int]
     MAX_TOTAL_ENVS_FIELD_NUMBER: _ClassVar[int]
     MAX_MESSAGE_BYTES_FIELD_NUMBER: _ClassVar[int]
     IDLE_TIMEOUT_S_FIELD_NUMBER: _ClassVar[int]
     MAX_THREADS_PER_SESSION_FIELD_NUMBER: _ClassVar[int]
+    MAX_MEMORY_BYTES_FIELD_NUMBER: _ClassVar[int]
+    MAX_SESSION_MEMORY_BYTES_FIELD_NUMBER: _ClassVar[int]
+    COMPILE_TIMEOUT_S_FIELD_NUMBER: _ClassVar[int]
     max_sessions: int
     max_envs_per_session: int
     max_total_envs: int
     max_message_bytes: int
     idle_timeout_s: float
     max_threads_per_session: int
-    def __init__(self, max_sessions: _Optional[int] = ..., max_envs_per_session: _Optional[int] = ..., max_total_envs: _Optional[int] = ..., max_message_bytes: _Optional[int] = ..., idle_timeout_s: _Optional[float] = ..., max_threads_per_session: _Optional[int] = ...) -> None: ...
+    max_memory_bytes: int
+    max_session_memory_bytes: int
+    compile_timeout_s: float
+    def __init__(self, max_sessions: _Optional[int] = ..., max_envs_per_session: _Optional[int] = ..., max_total_envs: _Optional[int] = ..., max_message_bytes: _Optional[int] = ..., idle_timeout_s: _Optional[float] = ..., max_threads_per_session: _Optional[int] = ..., max_memory_bytes: _Optional[int] = ..., max_session_memory_bytes: _Optional[int] = ..., compile_timeout_s: _Optional[float] = ...) -> None: ...
 
 class GetServerInfoRequest(_message.Message):
     __slots__ = ()
     def __init__(self) -> None: ...
 
 class ServerInfo(_message.Message):
-    __slots__ = ("ferrogym_version", "mujoco_version", "protocol_version", "capabilities", "limits", "sessions", "total_envs")
+    __slots__ = ("ferrogym_version", "mujoco_version", "protocol_version", "capabilities", "limits", "sessions", "total_envs", "memory_bytes")
     FERROGYM_VERSION_FIELD_NUMBER: _ClassVar[int]
     MUJOCO_VERSION_FIELD_NUMBER: _ClassVar[int]
     PROTOCOL_VERSION_FIELD_NUMBER: _ClassVar[int]
@@ -158,6 +164,7 @@ class ServerInfo(_message.Message):
     LIMITS_FIELD_NUMBER: _ClassVar[int]
     SESSIONS_FIELD_NUMBER: _ClassVar[int]
     TOTAL_ENVS_FIELD_NUMBER: _ClassVar[int]
+    MEMORY_BYTES_FIELD_NUMBER: _ClassVar[int]
     ferrogym_version: str
     mujoco_version: str
     protocol_version: int
@@ -165,7 +172,8 @@ class ServerInfo(_message.Message):
     limits: Limits
     sessions: int
     total_envs: int
-    def __init__(self, ferrogym_version: _Optional[str] = ..., mujoco_version: _Optional[str] = ..., protocol_version: _Optional[int] = ..., capabilities: _Optional[_Iterable[str]] = ..., limits: _Optional[_Union[Limits, _Mapping]] = ..., sessions: _Optional[int] = ..., total_envs: _Optional[int] = ...) -> None: ...
+    memory_bytes: int
+    def __init__(self, ferrogym_version: _Optional[str] = ..., mujoco_version: _Optional[str] = ..., protocol_version: _Optional[int] = ..., capabilities: _Optional[_Iterable[str]] = ..., limits: _Optional[_Union[Limits, _Mapping]] = ..., sessions: _Optional[int] = ..., total_envs: _Optional[int] = ..., memory_bytes: _Optional[int] = ...) -> None: ...
 
 class ListEnvsRequest(_message.Message):
     __slots__ = ()
@@ -194,18 +202,20 @@ class CreateSessionRequest(_message.Message):
     def __init__(self, env_id: _Optional[str] = ..., num_envs: _Optional[int] = ..., seed: _Optional[int] = ..., config_json: _Optional[str] = ..., autoreset: _Optional[_Union[AutoresetMode, str]] = ..., threads: _Optional[int] = ...) -> None: ...
 
 class CreateSessionResponse(_message.Message):
-    __slots__ = ("session_id", "spec", "autoreset", "num_envs", "threads")
+    __slots__ = ("session_id", "spec", "autoreset", "num_envs", "threads", "cameras")
     SESSION_ID_FIELD_NUMBER: _ClassVar[int]
     SPEC_FIELD_NUMBER: _ClassVar[int]
     AUTORESET_FIELD_NUMBER: _ClassVar[int]
     NUM_ENVS_FIELD_NUMBER: _ClassVar[int]
     THREADS_FIELD_NUMBER: _ClassVar[int]
+    CAMERAS_FIELD_NUMBER: _ClassVar[int]
     session_id: str
     spec: EnvSpec
     autoreset: AutoresetMode
     num_envs: int
     threads: int
-    def __init__(self, session_id: _Optional[str] = ..., spec: _Optional[_Union[EnvSpec, _Mapping]] = ..., autoreset: _Optional[_Union[AutoresetMode, str]] = ..., num_envs: _Optional[int] = ..., threads: _Optional[int] = ...) -> None: ...
+    cameras: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, session_id: _Optional[str] = ..., spec: _Optional[_Union[EnvSpec, _Mapping]] = ..., autoreset: _Optional[_Union[AutoresetMode, str]] = ..., num_envs: _Optional[int] = ..., threads: _Optional[int] = ..., cameras: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class ResetRequest(_message.Message):
     __slots__ = ("session_id", "env_ids", "seed", "seeds")
@@ -314,3 +324,35 @@ class SetStateResponse(_message.Message):
     RESULT_FIELD_NUMBER: _ClassVar[int]
     result: StepResult
     def __init__(self, result: _Optional[_Union[StepResult, _Mapping]] = ...) -> None: ...
+
+class RenderRequest(_message.Message):
+    __slots__ = ("session_id", "env_ids", "camera", "width", "height", "depth", "no_markers", "shadows")
+    SESSION_ID_FIELD_NUMBER: _ClassVar[int]
+    ENV_IDS_FIELD_NUMBER: _ClassVar[int]
+    CAMERA_FIELD_NUMBER: _ClassVar[int]
+    WIDTH_FIELD_NUMBER: _ClassVar[int]
+    HEIGHT_FIELD_NUMBER: _ClassVar[int]
+    DEPTH_FIELD_NUMBER: _ClassVar[int]
+    NO_MARKERS_FIELD_NUMBER: _ClassVar[int]
+    SHADOWS_FIELD_NUMBER: _ClassVar[int]
+    session_id: str
+    env_ids: _containers.RepeatedScalarFieldContainer[int]
+    camera: str
+    width: int
+    height: int
+    depth: bool
+    no_markers: bool
+    shadows: bool
+    def __init__(self, session_id: _Optional[str] = ..., env_ids: _Optional[_Iterable[int]] = ..., camera: _Optional[str] = ..., width: _Optional[int] = ..., height: _Optional[int] = ..., depth: _Optional[bool] = ..., no_markers: _Optional[bool] = ..., shadows: _Optional[bool] = ...) -> None: ...
+
+class RenderResponse(_message.Message):
+    __slots__ = ("env_ids", "rgb", "depth", "camera")
+    ENV_IDS_FIELD_NUMBER: _ClassVar[int]
+    RGB_FIELD_NUMBER: _ClassVar[int]
+    DEPTH_FIELD_NUMBER: _ClassVar[int]
+    CAMERA_FIELD_NUMBER: _ClassVar[int]
+    env_ids: _containers.RepeatedScalarFieldContainer[int]
+    rgb: Tensor
+    depth: Tensor
+    camera: str
+    def __init__(self, env_ids: _Optional[_Iterable[int]] = ..., rgb: _Optional[_Union[Tensor, _Mapping]] = ..., depth: _Optional[_Union[Tensor, _Mapping]] = ..., camera: _Optional[str] = ...) -> None: ...

@@ -79,6 +79,11 @@ class FerroGymStub:
                 request_serializer=ferrogym_dot_v1_dot_ferrogym__pb2.SetStateRequest.SerializeToString,
                 response_deserializer=ferrogym_dot_v1_dot_ferrogym__pb2.SetStateResponse.FromString,
                 _registered_method=True)
+        self.Render = channel.unary_unary(
+                '/ferrogym.v1.FerroGym/Render',
+                request_serializer=ferrogym_dot_v1_dot_ferrogym__pb2.RenderRequest.SerializeToString,
+                response_deserializer=ferrogym_dot_v1_dot_ferrogym__pb2.RenderResponse.FromString,
+                _registered_method=True)
 
 
 class FerroGymServicer:
@@ -139,6 +144,12 @@ class FerroGymServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def Render(self, request, context):
+        """Missing associated documentation comment in .proto file."""
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
 
 def add_FerroGymServicer_to_server(servicer, server):
     rpc_method_handlers = {
@@ -186,6 +197,11 @@ def add_FerroGymServicer_to_server(servicer, server):
                     servicer.SetState,
                     request_deserializer=ferrogym_dot_v1_dot_ferrogym__pb2.SetStateRequest.FromString,
                     response_serializer=ferrogym_dot_v1_dot_ferrogym__pb2.SetStateResponse.SerializeToString,
+            ),
+            'Render': grpc.unary_unary_rpc_method_handler(
+                    servicer.Render,
+                    request_deserializer=ferrogym_dot_v1_dot_ferrogym__pb2.RenderRequest.FromString,
+                    response_serializer=ferrogym_dot_v1_dot_ferrogym__pb2.RenderResponse.SerializeToString,
             ),
     }
     generic_handler = grpc.method_handlers_generic_handler(
@@ -431,6 +447,33 @@ class FerroGym:
             '/ferrogym.v1.FerroGym/SetState',
             ferrogym_dot_v1_dot_ferrogym__pb2.SetStateRequest.SerializeToString,
             ferrogym_dot_v1_dot_ferrogym__pb2.SetStateResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def Render(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/ferrogym.v1.FerroGym/Render',
+            ferrogym_dot_v1_dot_ferrogym__pb2.RenderRequest.SerializeToString,
+            ferrogym_dot_v1_dot_ferrogym__pb2.RenderResponse.FromString,
             options,
             channel_credentials,
             insecure,
