@@ -337,8 +337,9 @@ pub fn panels_png(path: &Path, title: &str, cols: usize, panels: &[Panel]) -> Re
     Ok(())
 }
 
-/// A heatmap of `values` (row-major, `ny` rows over `y_range`, `nx` columns over `x_range`;
-/// NaN cells drawn grey) coloured blue (0) → red (1), with a colour bar.
+/// A heatmap of `values` in [0, 1] (row-major, `ny` rows over `y_range`, `nx` columns over
+/// `x_range`; NaN cells drawn grey) coloured blue (0) → red (1), with a colour bar labelled from
+/// `bar_lo` (0) to `bar_hi` (1).
 ///
 /// # Errors
 /// No font, or the PNG cannot be written.
@@ -349,6 +350,7 @@ pub fn heatmap_png(
     (nx, ny): (usize, usize),
     (x_range, y_range): ((f64, f64), (f64, f64)),
     values: &[f64],
+    (bar_lo, bar_hi): (f64, f64),
 ) -> Result<()> {
     register_font()?;
     let root = BitMapBackend::new(path, (900, 620)).into_drawing_area();
@@ -385,8 +387,58 @@ pub fn heatmap_png(
         bar.draw(&Rectangle::new([(20, y), (50, y + h)], colour(v).filled())).map_err(plot_err)?;
     }
     for (v, y) in [(1.0, 50), (0.5, 50 + 260), (0.0, 50 + 520)] {
-        bar.draw(&Text::new(format!("{v:.1}"), (55, y - 6), ("sans-serif", 14))).map_err(plot_err)?;
+        let label = tick(bar_lo + v * (bar_hi - bar_lo));
+        bar.draw(&Text::new(label, (55, y - 6), ("sans-serif", 14))).map_err(plot_err)?;
     }
+    root.present().map_err(plot_err)?;
+    Ok(())
+}
+
+/// A square scatter plot: one colour per group of (x, y) points, equal axes over ±`half_range`,
+/// and optionally a circle of radius `outline` about the origin (e.g. the servicer target's
+/// face in paper 001's Fig. 5, with grasp points coloured by success).
+///
+/// # Errors
+/// No font, or the PNG cannot be written.
+pub fn scatter_png(
+    path: &Path,
+    title: &str,
+    labels: (&str, &str),
+    groups: &[(String, Vec<(f64, f64)>)],
+    half_range: f64,
+    outline: Option<f64>,
+) -> Result<()> {
+    register_font()?;
+    let h = if half_range > 0.0 && half_range.is_finite() { half_range } else { 1.0 };
+    let root = BitMapBackend::new(path, (700, 700)).into_drawing_area();
+    let mut chart = new_chart(&root, title, labels, -h..h, -h..h)?;
+    if let Some(r) = outline {
+        let circle: Vec<(f64, f64)> = (0..=180)
+            .map(|k| {
+                let a = k as f64 / 180.0 * std::f64::consts::TAU;
+                (r * a.cos(), r * a.sin())
+            })
+            .collect();
+        chart.draw_series(LineSeries::new(circle, BLACK.mix(0.6).stroke_width(2))).map_err(plot_err)?;
+    }
+    // Success green, failure red when there are two groups; tab10 otherwise.
+    let palette: Vec<RGBColor> = if groups.len() == 2 { vec![COLORS[2], COLORS[3]] } else { COLORS.to_vec() };
+    for (k, (name, points)) in groups.iter().enumerate() {
+        let color = palette[k % palette.len()];
+        chart
+            .draw_series(points.iter().map(|&p| Circle::new(p, 4, color.mix(0.8).filled())))
+            .map_err(plot_err)?
+            .label(format!("{name} ({})", points.len()))
+            .legend(move |(x, y)| Circle::new((x + 8, y), 4, color.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(plot_err)?;
     root.present().map_err(plot_err)?;
     Ok(())
 }

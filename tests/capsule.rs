@@ -4,7 +4,9 @@
 mod common;
 
 use ferrogym::envs::capsule_track::stomach::{Stomach, StomachId, StomachName, GLASS_BOX_POSITIONS_M, WORKSPACE_Z_M};
-use ferrogym::envs::capsule_track::{CapsuleTrackConfig, CapsuleTrackEnv, Localization, MotionKind, CAPSULE_RADIUS_M};
+use ferrogym::envs::capsule_track::{
+    CapsuleTrackConfig, CapsuleTrackEnv, Localization, MotionKind, RotationAxes, CAPSULE_RADIUS_M,
+};
 use ferrogym::envs::{parse_config, Env, EnvContext};
 use ferrogym::rng::seeded_rng;
 use nalgebra::Vector3;
@@ -202,6 +204,46 @@ fn desired_motions_respect_the_paper_limits_and_the_curriculum() {
         let e_p = info(&e, &r, "translational_error_mm");
         assert!((info(&e, &r, "reward_position") + e_p / 10.0).abs() < 1e-4);
     }
+}
+
+#[test]
+fn heading_rotations_keep_the_desired_axis_tilt_and_report_its_rate_about_z() {
+    // rotation_axes = "heading": the desired axis turns about world z only, so its z component
+    // never changes, and the observed desired axis rate is ω_z ẑ × w (no z component).
+    let config = CapsuleTrackConfig {
+        motion: MotionKind::Rotation,
+        rotation_axes: RotationAxes::Heading,
+        stomach: StomachName::Train(1),
+        ..Default::default()
+    };
+    let mut e = env(config);
+    let field = |e: &CapsuleTrackEnv, n: &str| e.spec().observation.fields.iter().find(|f| f.name == n).unwrap().offset;
+    let (dw, dr) = (field(&e, "desired_axis"), field(&e, "desired_axis_rate"));
+    let mut r = start(&mut e, 3);
+    let z0 = r.obs[dw + 2];
+    let mut heading_change = 0.0f32;
+    let mut last = r.obs[dw + 1].atan2(r.obs[dw]);
+    for _ in 0..150 {
+        step(&mut e, &mut r, &[0.0; 9]);
+        let w = &r.obs[dw..dw + 3];
+        assert!((w[2] - z0).abs() < 1e-5, "tilt changed: {} → {}", z0, w[2]);
+        let rate = &r.obs[dr..dr + 3];
+        assert!(rate[2].abs() < 1e-6 && (rate[0] * w[0] + rate[1] * w[1]).abs() < 1e-5, "{rate:?} ⊥ {w:?}");
+        let h = w[1].atan2(w[0]);
+        heading_change += (h - last).abs().min(std::f32::consts::TAU - (h - last).abs());
+        last = h;
+    }
+    assert!(heading_change > 1.0, "the heading turned only {heading_change} rad in 30 s");
+    // The default ("tilt") keeps the v0 motions: the axis does leave its start tilt.
+    let mut e =
+        env(CapsuleTrackConfig { motion: MotionKind::Rotation, stomach: StomachName::Train(1), ..Default::default() });
+    let mut r = start(&mut e, 3);
+    let z0 = r.obs[dw + 2];
+    let moved = (0..150).map(|_| {
+        step(&mut e, &mut r, &[0.0; 9]);
+        (r.obs[dw + 2] - z0).abs()
+    });
+    assert!(moved.fold(0.0f32, f32::max) > 0.05, "tilt motions tilt the axis");
 }
 
 #[test]

@@ -1,6 +1,9 @@
 //! How `ferrogym eval` judges capsule tracking (paper 000): the mean translational and
 //! orientational errors over the last 100 motions (the training criterion: 3.0 mm and
-//! 0.05 rad), and the mean reward over the workspace in 600 cells of 1 cm² (Fig. 5).
+//! 0.05 rad), the mean reward over the workspace in 600 cells of 1 cm² (Fig. 5), and the speed
+//! statistics of the executed motions (max and mean ± std of the capsule's linear and angular
+//! speed over every step, as section III.C reports them: 2.75 cm/s max, 0.72 ± 0.28 cm/s and
+//! 0.86 rad/s max, 0.42 ± 0.29 rad/s in guided training).
 
 use std::path::Path;
 
@@ -12,6 +15,11 @@ use crate::Result;
 pub const HEAT_NX: usize = 30;
 /// Heatmap rows (y, 1 cm each over −10…10 cm).
 pub const HEAT_NY: usize = 20;
+/// The colour scale of every reward heatmap: mean reward per step from −20 (blue) to 0 (red,
+/// perfect tracking), one scale for all so that heatmaps of one policy over training, or of two
+/// policies, compare (the paper's Fig. 5 shows the reward rising over training time). −20 is
+/// about a capsule 10 cm off with its axis 1.5 rad off under eq. 2's default weights.
+pub const HEAT_SCALE: (f64, f64) = (-20.0, 0.0);
 /// Motions the criterion averages over.
 pub const CRITERION_MOTIONS: usize = 100;
 /// The paper's criterion: mean translational error (mm) over the last 100 motions.
@@ -28,6 +36,51 @@ pub struct TrackingMetrics {
     pub motions: Vec<(f64, f64)>,
     /// Reward sum and step count per cell, row-major [`HEAT_NY`] rows (y) × [`HEAT_NX`] columns (x).
     pub cells: Vec<(f64, u64)>,
+    /// The capsule's linear speed (cm/s) over every step.
+    pub linear_speed: SpeedStats,
+    /// The capsule's angular speed (rad/s) over every step.
+    pub angular_speed: SpeedStats,
+    speed_idx: Option<(usize, usize)>,
+}
+
+/// Max, mean and standard deviation of a speed over steps (Welford's running moments).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SpeedStats {
+    /// Samples.
+    pub n: u64,
+    /// Largest sample.
+    pub max: f64,
+    mean: f64,
+    m2: f64,
+}
+
+impl SpeedStats {
+    /// Folds in one sample.
+    pub fn add(&mut self, x: f64) {
+        self.n += 1;
+        self.max = if self.n == 1 { x } else { self.max.max(x) };
+        let d = x - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d * (x - self.mean);
+    }
+
+    /// The mean (0 with no samples).
+    pub fn mean(&self) -> f64 {
+        self.mean
+    }
+
+    /// The population standard deviation (0 with fewer than two samples).
+    pub fn std(&self) -> f64 {
+        if self.n > 1 {
+            (self.m2 / self.n as f64).sqrt()
+        } else {
+            0.0
+        }
+    }
+
+    fn json(&self) -> serde_json::Value {
+        serde_json::json!({"steps": self.n, "max": self.max, "mean": self.mean(), "std": self.std()})
+    }
 }
 
 impl TrackingMetrics {
@@ -43,6 +96,9 @@ impl TrackingMetrics {
             current: vec![None; num_envs],
             motions: Vec::new(),
             cells: vec![(0.0, 0); HEAT_NX * HEAT_NY],
+            linear_speed: SpeedStats::default(),
+            angular_speed: SpeedStats::default(),
+            speed_idx: spec.info_index("speed_cm_s").zip(spec.info_index("angular_speed_rad_s")),
         }
     }
 
@@ -54,25 +110,13 @@ impl TrackingMetrics {
         (tail.iter().map(|m| m.0).sum::<f64>() / c, tail.iter().map(|m| m.1).sum::<f64>() / c, tail.len())
     }
 
-    /// Mean reward per visited cell, normalised to [0, 1] over the visited cells (NaN where the
-    /// capsule never was), as the paper's Fig. 5 colours it.
-    pub fn normalized_heatmap(&self) -> Vec<f64> {
-        let means: Vec<f64> = self.cells.iter().map(|&(s, n)| if n > 0 { s / n as f64 } else { f64::NAN }).collect();
-        let lo = means.iter().copied().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
-        let hi = means.iter().copied().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
-        means
+    /// Mean reward per visited cell on the shared [`HEAT_SCALE`], mapped to [0, 1] (clamped;
+    /// NaN where the capsule never was).
+    pub fn scaled_heatmap(&self) -> Vec<f64> {
+        let (lo, hi) = HEAT_SCALE;
+        self.cells
             .iter()
-            .map(|v| {
-                if v.is_finite() {
-                    if hi > lo {
-                        (v - lo) / (hi - lo)
-                    } else {
-                        1.0
-                    }
-                } else {
-                    f64::NAN
-                }
-            })
+            .map(|&(s, n)| if n > 0 { ((s / n as f64 - lo) / (hi - lo)).clamp(0.0, 1.0) } else { f64::NAN })
             .collect()
     }
 
@@ -103,6 +147,10 @@ impl Metrics for TrackingMetrics {
         let cell = &mut self.cells[cy * HEAT_NX + cx];
         cell.0 += f64::from(step.reward);
         cell.1 += 1;
+        if let Some((lin, ang)) = self.speed_idx {
+            self.linear_speed.add(f64::from(info[lin]));
+            self.angular_speed.add(f64::from(info[ang]));
+        }
         match &mut self.current[env] {
             Some(cur) if cur.0 == motion => {
                 cur.1 += et;
@@ -125,11 +173,12 @@ impl Metrics for TrackingMetrics {
         let png = out.join(format!("reward_heatmap_{scenario}.png"));
         crate::plot::heatmap_png(
             &png,
-            &format!("{scenario}: normalised reward over the workspace, 600 cells ({policy} policy)"),
+            &format!("{scenario}: mean reward per step over the workspace, 600 cells ({policy} policy)"),
             ("x (cm)", "y (cm)"),
             (HEAT_NX, HEAT_NY),
             ((-15.0, 15.0), (-10.0, 10.0)),
-            &self.normalized_heatmap(),
+            &self.scaled_heatmap(),
+            HEAT_SCALE,
         )?;
         Ok(MetricsReport {
             lines: vec![
@@ -137,14 +186,43 @@ impl Metrics for TrackingMetrics {
                     "last {n} motions: translational error {et:.2} mm, orientational error {eo:.3} rad (paper's criterion: {CRITERION_TRANSLATION_MM:.1} mm and {CRITERION_ORIENTATION_RAD} rad: {})",
                     if met { "met" } else { "not met" }
                 ),
+                format!(
+                    "executed motions: linear speed max {:.2} cm/s, {:.2} ± {:.2} cm/s; angular speed max {:.2} rad/s, {:.2} ± {:.2} rad/s",
+                    self.linear_speed.max,
+                    self.linear_speed.mean(),
+                    self.linear_speed.std(),
+                    self.angular_speed.max,
+                    self.angular_speed.mean(),
+                    self.angular_speed.std()
+                ),
                 format!("wrote {}", png.display()),
             ],
             json: serde_json::json!({
                 "motions": self.motions.len(), "last_motions": n, "translational_error_mm": et,
                 "orientational_error_rad": eo, "criterion_met": met,
                 "heatmap": png.file_name().map(|f| f.to_string_lossy().to_string()),
+                "heatmap_scale_reward_per_step": HEAT_SCALE,
+                "linear_speed_cm_s": self.linear_speed.json(),
+                "angular_speed_rad_s": self.angular_speed.json(),
             }),
             histogram: None,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SpeedStats;
+
+    #[test]
+    fn speed_stats_match_the_closed_form_moments() {
+        let xs = [0.5, 1.5, 2.0, 0.0, 3.0];
+        let mut s = SpeedStats::default();
+        xs.iter().for_each(|&x| s.add(x));
+        let mean = xs.iter().sum::<f64>() / 5.0;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 5.0;
+        assert_eq!((s.n, s.max), (5, 3.0));
+        assert!((s.mean() - mean).abs() < 1e-12 && (s.std() - var.sqrt()).abs() < 1e-12);
+        assert_eq!(SpeedStats::default().std(), 0.0);
     }
 }

@@ -31,6 +31,8 @@ pub const I_LOC: usize = 11;
 pub const I_X: usize = 12;
 /// Info index of `y_cm`.
 pub const I_Y: usize = 13;
+/// Info index of `angular_speed_rad_s`.
+pub const I_ANG: usize = 14;
 
 /// The spec: observation fields, action, info in the order of the indices above, episode
 /// timing.
@@ -84,6 +86,7 @@ pub fn spec(max_current_a: f64, control_hz: f64, substeps: u32, max_steps: u32) 
             InfoSpec::metric("localization_error_mm", "mm", "‖estimated − true position‖ (0 with optitrack)"),
             InfoSpec::metric("x_cm", "cm", "true x from the workspace centre"),
             InfoSpec::metric("y_cm", "cm", "true y from the workspace centre"),
+            InfoSpec::metric("angular_speed_rad_s", "rad/s", "capsule angular speed ‖ω‖ (true)"),
         ],
         control_period_s: 1.0 / control_hz,
         physics_steps_per_step: substeps,

@@ -27,9 +27,13 @@
 //!
 //! **Task.** Desired poses follow random motions inside the stomach's region: each motion lasts
 //! 2–5 s at a constant rate drawn uniformly within the paper's limits (|v_x|, |v_y| ≤
-//! 2.30 cm/s; |ω_x|, |ω_y| ≤ 0.52 rad/s), shortened or reversed to stay inside the region and
-//! within ±`max_tilt_rad` of horizontal. `motion`: "rotation" (position held, the desired axis
-//! turns), "translation" (axis held, position moves) or "combined" — the paper's curriculum.
+//! 2.30 cm/s; each axis-rate component ≤ 0.52 rad/s), shortened or reversed to stay inside the
+//! region and within ±`max_tilt_rad` of horizontal. `motion`: "rotation" (position held, the
+//! desired axis turns), "translation" (axis held, position moves) or "combined" — the paper's
+//! curriculum. `rotation_axes`: about which world axes rotations turn — "tilt" (x and y, the
+//! default: the axis tilts and swings), "heading" (z only: heading changes in the horizontal
+//! plane, as the paper's curriculum describes its rotations "in the xy-plane") or "all"; with
+//! `motion = "combined"` the drawn rotation and translation run at once, whichever the axes.
 //! The desired position rides on the floor (z = floor + capsule radius).
 //!
 //! **Orientation.** A field cannot act on the roll about the magnet axis, and a dipole's field
@@ -51,13 +55,26 @@
 //! | Action (9) | commanded coil currents in [-1, 1] × max_current_a |
 //! |---|---|
 //! | **Observation (36)** | position (cm, from the workspace centre; z from its plane), axis, velocity (cm/s), angular velocity (rad/s, world), desired position, desired velocity, desired axis, desired axis rate, desired − actual position (cm), actual currents / max_current_a |
-//! | **Info** | the four reward terms; translational_error_mm, orientational_error_rad, speed_cm_s, field_T, force_N, torque_Nm (magnitudes at the last substep), motion_id, localization_error_mm, x_cm, y_cm |
+//! | **Info** | the four reward terms; translational_error_mm, orientational_error_rad, speed_cm_s, field_T, force_N, torque_Nm (magnitudes at the last substep), motion_id, localization_error_mm, x_cm, y_cm, angular_speed_rad_s |
 //! | **Episode end** | truncation after episode_s (60 s = 300 steps at 5 Hz); terminated (`left_workspace`) if the capsule leaves the workspace by 2 cm or the floor; MuJoCo blow-ups truncate with `unstable:<warning>` |
+//!
+//! **Where each figure comes from.** [000] the paper: 9 electromagnetic coils (their calibrated
+//! dipole model from the authors' public repository), 5 A saturation, 0.5 A/s slew limit, 5 Hz
+//! control (up to 20 Hz), the 30 × 20 cm workspace and its 600 heatmap cells, 5 training and 12
+//! test stomachs, guided training in a glass box, the motion limits 2.30 cm/s and 0.52 rad/s,
+//! eq. 2's form with v_safe = 2.3 cm/s and θ = 5, 64 three-axis Hall sensors above the workspace
+//! beside Optitrack, and the 3.0 mm / 0.05 rad criterion over the last 100 motions. **Ours**
+//! (the paper gives none of them): the capsule's size (27 × 11 mm) and mass (4.0 g), the magnet
+//! (Ø6 × 6 mm N45, 0.2 A·m²), the stomach floors (seeded heightfields with rugae) and their
+//! friction, contact softness and viscous drag, eq. 2's weights α = 6 cm and β = 0.5, the Hall
+//! sensors' height (6 cm) and noise (σ = 2 µT), motion durations of 2–5 s, the ±0.5 rad tilt band,
+//! 60 s episodes and the workspace-exit termination.
 //!
 //! The desired motions are drawn in `trajectory.rs`, the scene (capsule body, floor geoms, model
 //! cache) is built in `scene.rs`; `snapshot.rs` holds the env's state in snapshots.
 //!
-//! Version history: v0 — first version.
+//! Version history: v0 — first version; `rotation_axes` added (default "tilt", the v0 motions;
+//! snapshots from before it restore with no rotation about z).
 
 pub mod coils;
 pub mod evaluation;
@@ -85,13 +102,14 @@ use crate::{env_config, Error, Result};
 use coils::{CoilArray, Currents};
 use hall::{HallArray, PoseEstimate};
 use layout::{
-    I_EORI, I_ETRANS, I_FIELD, I_FORCE, I_LOC, I_MOTION, I_ORI, I_POS, I_SPEED, I_STEP, I_TORQUE, I_VEL, I_X, I_Y,
+    I_ANG, I_EORI, I_ETRANS, I_FIELD, I_FORCE, I_LOC, I_MOTION, I_ORI, I_POS, I_SPEED, I_STEP, I_TORQUE, I_VEL, I_X,
+    I_Y,
 };
 use scene::{CapsuleBody, MagneticLoad};
 pub use scene::{CAPSULE_HALF_CYL_M, CAPSULE_MASS_KG, CAPSULE_RADIUS_M, PHYSICS_DT};
 use stomach::{Stomach, StomachName, WORKSPACE_HALF_M, WORKSPACE_Z_M};
-pub use trajectory::MotionKind;
 use trajectory::{Motion, MotionLimits};
+pub use trajectory::{MotionKind, RotationAxes};
 
 /// Registry entry.
 pub const ENTRY: EnvEntry = EnvEntry {
@@ -137,8 +155,12 @@ env_config! {
         pub episode_s: f64 = 60.0, unit = "s";
         /// Trajectory limit on |v_x| and |v_y| (the paper: 2.30 cm/s).
         pub max_speed_cm_s: f64 = 2.3, unit = "cm/s";
-        /// Trajectory limit on |ω_x| and |ω_y| (the paper: 0.52 rad/s).
+        /// Trajectory limit on each drawn component of the axis rate (the paper: 0.52 rad/s).
         pub max_rate_rad_s: f64 = 0.52, unit = "rad/s";
+        /// About which world axes desired rotations turn: "tilt" (x and y: the axis tilts and
+        /// swings), "heading" (z: heading changes in the horizontal plane, the paper's
+        /// "rotations in the xy-plane") or "all".
+        pub rotation_axes: RotationAxes = RotationAxes::Tilt, unit = "none";
         /// Shortest motion.
         pub motion_min_s: f64 = 2.0, unit = "s";
         /// Longest motion.
@@ -236,6 +258,7 @@ impl CapsuleTrackEnv {
             kind: config.motion,
             max_speed_m_s: config.max_speed_cm_s * 0.01,
             max_rate_rad_s: config.max_rate_rad_s,
+            axes: config.rotation_axes,
             min_s: config.motion_min_s,
             max_s: config.motion_max_s,
             max_tilt_rad: config.max_tilt_rad,
@@ -338,7 +361,7 @@ impl CapsuleTrackEnv {
             (self.floor_z(&b) - self.floor_z(&a)) / 0.01
         };
         let dv = Vector3::new(m.v[0] * 100.0, m.v[1] * 100.0, dz_rate * 100.0);
-        let dw_rate = Vector3::new(m.omega[0], m.omega[1], 0.0).cross(&dw);
+        let dw_rate = m.omega.cross(&dw);
         let e = &self.estimate;
         let p = cm(&e.position);
         let d = cm(&dp);
@@ -366,7 +389,7 @@ impl CapsuleTrackEnv {
     fn write_info(&self, info: &mut [f32], with_reward: bool) -> f32 {
         let c = &self.config;
         let (p, w) = self.pose();
-        let (v, _) = self.velocity();
+        let (v, omega) = self.velocity();
         let (dp, dw) = self.desired();
         let e_p = (p - dp).norm() * 100.0;
         let e_w = (w - dw).norm();
@@ -389,6 +412,7 @@ impl CapsuleTrackEnv {
         info[I_LOC] = ((self.estimate.position - p).norm() * 1000.0) as f32;
         info[I_X] = (p[0] * 100.0) as f32;
         info[I_Y] = (p[1] * 100.0) as f32;
+        info[I_ANG] = omega.norm() as f32;
         if with_reward {
             info[I_POS] + info[I_ORI] + info[I_STEP] + info[I_SPEED]
         } else {

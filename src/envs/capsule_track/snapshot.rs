@@ -19,6 +19,19 @@ fn v2(r: &mut SnapshotReader<'_>, what: &str) -> Result<Vector2<f64>> {
     Ok(Vector2::from(r.f64_array::<2>(what)?))
 }
 
+/// The motion's axis rate: 3 components (x, y, z); snapshots written before rotations about z
+/// existed hold 2 (x, y), read with ω_z = 0.
+fn axis_rate(r: &mut SnapshotReader<'_>) -> Result<Vector3<f64>> {
+    let v = r.f64s("motion axis rate")?;
+    match v.len() {
+        2 => Ok(Vector3::new(v[0], v[1], 0.0)),
+        3 => Ok(Vector3::new(v[0], v[1], v[2])),
+        n => Err(crate::Error::InvalidArgument(format!(
+            "bad snapshot: motion axis rate has {n} components, expected 2 or 3"
+        ))),
+    }
+}
+
 impl EnvState for CapsuleTrackEnv {
     fn config_json(&self) -> serde_json::Value {
         serde_json::to_value(&self.config).expect("configs serialise")
@@ -62,7 +75,7 @@ impl EnvState for CapsuleTrackEnv {
             start_p: v2(r, "motion start position")?,
             start_w: v3(r, "motion start axis")?,
             v: v2(r, "motion velocity")?,
-            omega: v2(r, "motion axis rate")?,
+            omega: axis_rate(r)?,
             duration: r.f64("motion duration")?,
             elapsed: r.f64("motion elapsed")?,
         };

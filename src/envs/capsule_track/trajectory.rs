@@ -2,10 +2,12 @@
 //! stomach's region, each drawn when the previous one ends (paper 000, section III.C).
 //!
 //! A motion lasts `min_s`…`max_s` at a linear velocity (|v_x|, |v_y| ≤ `max_speed_m_s`) and an
-//! axis rate about the horizontal world axes (|ω_x|, |ω_y| ≤ `max_rate_rad_s`), both drawn
-//! uniformly; a velocity component that would leave the region soon is reversed and the motion
-//! shortened to reach the border at most, and a rotation that would tilt the axis more than
-//! `max_tilt_rad` out of the horizontal is reversed or cut short.
+//! axis rate (each drawn component ≤ `max_rate_rad_s`) about the world axes [`RotationAxes`]
+//! names: x and y (the axis tilts and swings), z (heading changes in the horizontal plane, the
+//! paper's "rotations in the xy-plane") or all three, all drawn uniformly; a velocity component
+//! that would leave the region soon is reversed and the motion shortened to reach the border at
+//! most, and a rotation that would tilt the axis more than `max_tilt_rad` out of the horizontal
+//! is reversed or cut short.
 
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 use rand::Rng;
@@ -19,6 +21,20 @@ crate::config_enum! {
         Translation = "translation",
         /// Both at once.
         Combined = "combined",
+    }
+}
+
+crate::config_enum! {
+    /// About which world axes the desired axis turns.
+    pub enum RotationAxes {
+        /// About x and y: the axis tilts out of the horizontal and swings (ferrogym's first
+        /// reading of the paper).
+        Tilt = "tilt",
+        /// About z only: heading changes, the axis stays at its tilt (the paper's curriculum
+        /// speaks of rotations in the xy-plane).
+        Heading = "heading",
+        /// About x, y and z.
+        All = "all",
     }
 }
 
@@ -39,8 +55,10 @@ pub struct MotionLimits {
     pub kind: MotionKind,
     /// Largest |v_x| and |v_y| (m/s).
     pub max_speed_m_s: f64,
-    /// Largest |ω_x| and |ω_y| (rad/s).
+    /// Largest |ω| of each drawn component (rad/s).
     pub max_rate_rad_s: f64,
+    /// Which components of ω are drawn (the others are 0).
+    pub axes: RotationAxes,
     /// Drawn durations are uniform in [min_s, max_s] (s).
     pub min_s: f64,
     /// Longest motion (s).
@@ -62,8 +80,8 @@ pub struct Motion {
     pub start_w: Vector3<f64>,
     /// Velocity (m/s).
     pub v: Vector2<f64>,
-    /// Axis rate about the world x and y axes (rad/s).
-    pub omega: Vector2<f64>,
+    /// Axis rate about the world x, y and z axes (rad/s).
+    pub omega: Vector3<f64>,
     /// Length (s).
     pub duration: f64,
     /// Time since its start (s).
@@ -83,11 +101,22 @@ impl Motion {
             Vector2::zeros()
         };
         let w = l.max_rate_rad_s;
-        let mut omega = if l.kind.rotates() {
-            Vector2::new(rng.gen_range(-w..=w), rng.gen_range(-w..=w))
-        } else {
-            Vector2::zeros()
-        };
+        let mut omega = Vector3::zeros();
+        if l.kind.rotates() {
+            // Drawn in a fixed order (x, y, then z), only those the axes name.
+            let (tilt, heading) = match l.axes {
+                RotationAxes::Tilt => (true, false),
+                RotationAxes::Heading => (false, true),
+                RotationAxes::All => (true, true),
+            };
+            if tilt {
+                omega[0] = rng.gen_range(-w..=w);
+                omega[1] = rng.gen_range(-w..=w);
+            }
+            if heading {
+                omega[2] = rng.gen_range(-w..=w);
+            }
+        }
         // Stay inside the region: reverse a velocity component that would leave it soon, then
         // shorten the motion to the time it takes to reach the border.
         for k in 0..2 {
@@ -127,7 +156,7 @@ impl Motion {
 
     /// The desired axis `t` after the start: the start axis turned by ω·t.
     pub fn axis(&self, t: f64) -> Vector3<f64> {
-        UnitQuaternion::from_scaled_axis(Vector3::new(self.omega[0] * t, self.omega[1] * t, 0.0)) * self.start_w
+        UnitQuaternion::from_scaled_axis(self.omega * t) * self.start_w
     }
 
     /// Advances by `dt`; when the motion is over, draws the next from where it ended and returns
@@ -153,6 +182,7 @@ mod tests {
             kind,
             max_speed_m_s: 0.023,
             max_rate_rad_s: 0.52,
+            axes: RotationAxes::Tilt,
             min_s: 2.0,
             max_s: 5.0,
             max_tilt_rad: 0.5,
@@ -163,11 +193,12 @@ mod tests {
 
     #[test]
     fn the_axis_turns_at_the_drawn_rate_and_stays_a_unit_vector() {
-        let m = Motion { start_w: Vector3::x(), omega: Vector2::new(0.0, 0.4), duration: 5.0, ..Default::default() };
+        let m =
+            Motion { start_w: Vector3::x(), omega: Vector3::new(0.0, 0.4, 0.0), duration: 5.0, ..Default::default() };
         // A turn of 0.4 rad/s about y for 2 s takes x to (cos 0.8, 0, −sin 0.8).
         let w = m.axis(2.0);
         assert!((w - Vector3::new(0.8f64.cos(), 0.0, -(0.8f64.sin()))).norm() < 1e-14, "{w:?}");
-        let m = Motion { omega: Vector2::new(0.3, -0.2), ..m };
+        let m = Motion { omega: Vector3::new(0.3, -0.2, 0.1), ..m };
         assert!((m.axis(3.7).norm() - 1.0).abs() < 1e-14);
     }
 
@@ -182,7 +213,8 @@ mod tests {
                 assert!(m.duration >= l.shortest_s && m.duration <= l.max_s, "{m:?}");
                 assert!(m.v.amax() <= l.max_speed_m_s && m.omega.amax() <= l.max_rate_rad_s, "{m:?}");
                 assert_eq!(m.v == Vector2::zeros(), kind == MotionKind::Rotation, "{kind}: {m:?}");
-                assert_eq!(m.omega == Vector2::zeros(), kind == MotionKind::Translation, "{kind}: {m:?}");
+                assert_eq!(m.omega == Vector3::zeros(), kind == MotionKind::Translation, "{kind}: {m:?}");
+                assert_eq!(m.omega[2], 0.0, "tilt motions do not turn about z: {m:?}");
                 let end = m.position(m.duration);
                 for k in 0..2 {
                     assert!((end[k] - c[k]).abs() <= h[k] + 1e-12, "{kind}: left the region at {end:?}");
@@ -203,6 +235,36 @@ mod tests {
             for t in (0..=checks).map(|i| i as f64 * 0.05) {
                 assert!(m.axis(t)[2].abs() <= l.max_tilt_rad.sin(), "tilted out of the band at {t} s: {m:?}");
             }
+        }
+    }
+
+    #[test]
+    fn heading_motions_turn_the_axis_about_z_at_the_drawn_rate_and_keep_its_tilt() {
+        let mut rng = seeded_rng(9);
+        for axes in [RotationAxes::Heading, RotationAxes::All] {
+            let l = MotionLimits { axes, ..limits(MotionKind::Rotation) };
+            let mut turned = 0;
+            for k in 0..200 {
+                let yaw = k as f64 * 0.29;
+                let start = Vector3::new(yaw.cos() * 0.95, yaw.sin() * 0.95, 0.1f64.sin()).normalize();
+                let m = Motion::draw(&mut rng, &l, Vector2::zeros(), start);
+                assert!(m.omega.amax() <= l.max_rate_rad_s, "{m:?}");
+                assert!(m.omega[2] != 0.0, "{axes}: the heading rate is drawn: {m:?}");
+                if axes == RotationAxes::Heading {
+                    assert_eq!((m.omega[0], m.omega[1]), (0.0, 0.0), "{m:?}");
+                    // A turn about z: the tilt (z component) is kept and the heading advances by ω_z·t.
+                    let t = m.duration;
+                    let w = m.axis(t);
+                    assert!((w[2] - start[2]).abs() < 1e-12, "{w:?} {start:?}");
+                    let heading = |v: &Vector3<f64>| v[1].atan2(v[0]);
+                    let turn = (heading(&w) - heading(&start) - m.omega[2] * t + std::f64::consts::PI)
+                        .rem_euclid(std::f64::consts::TAU)
+                        - std::f64::consts::PI;
+                    assert!(turn.abs() < 1e-9, "heading turned {turn} rad off ω_z·t");
+                    turned += 1;
+                }
+            }
+            assert!(axes != RotationAxes::Heading || turned == 200);
         }
     }
 }
