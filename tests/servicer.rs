@@ -87,7 +87,7 @@ fn the_arm_controller_step_response_matches_its_gains() {
     let (wn, zeta) = (KP_ARM.sqrt(), KD_ARM / (2.0 * KP_ARM.sqrt()));
     let wd = wn * (1.0 - zeta * zeta).sqrt();
     let mut rng = seeded_rng(0);
-    let (mut obs, mut info) = (vec![0.0; 26], vec![0.0; 9]);
+    let (mut obs, mut info) = (vec![0.0; 26], vec![0.0; e.spec().info.len()]);
     let mut worst: f64 = 0.0;
     let mut overshoot: f64 = 0.0;
     let settle = 4.0 / (zeta * wn); // 2 % settling time of the continuous loop
@@ -181,10 +181,11 @@ fn bad_configs_are_rejected() {
     assert!(large[2] > small[2] && large[0] > small[0]);
 }
 
-/// `ferrogym eval` of a policy folder on `episodes` baseline episodes: the success rates at the
-/// four tolerances ({5 cm, 5°}, {4 cm, 4°}, {3.5 cm, 3.5°}, {5 cm, 10°}, held ≥ 30 s).
+/// `ferrogym eval` of a policy folder on `episodes` baseline episodes: the scenario's metrics
+/// (success rates at the four tolerances {5 cm, 5°}, {4 cm, 4°}, {3.5 cm, 3.5°}, {5 cm, 10°},
+/// held ≥ 30 s, the tolerance sweep, the grasp points) and the figures written.
 #[cfg(feature = "torch")]
-fn baseline_success(policy: &str, episodes: usize) -> Vec<f64> {
+fn baseline_metrics(policy: &str, episodes: usize) -> (serde_json::Value, Vec<String>) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().to_str().unwrap();
     let n = episodes.to_string();
@@ -204,17 +205,45 @@ fn baseline_success(policy: &str, episodes: usize) -> Vec<f64> {
     ]);
     let eval: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("eval.json")).unwrap()).unwrap();
-    eval["scenarios"][0]["metrics"]["success_rate"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()
+    let mut files: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|f| f.ends_with(".png"))
+        .collect();
+    files.sort();
+    (eval["scenarios"][0]["metrics"].clone(), files)
+}
+
+#[cfg(feature = "torch")]
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()
 }
 
 #[cfg(feature = "torch")]
 #[test]
 fn the_shipped_baseline_policy_holds_the_thesis_tolerances_and_a_zero_policy_does_not() {
     // models/policies/servicer-baseline: 100 % at all four tolerances over 500 episodes
-    // (its eval-baseline.json); a broken loader, controller or env would fail these 16.
-    let shipped = baseline_success("models/policies/servicer-baseline", 16);
-    assert!(shipped[0] >= 0.9 && shipped[2] >= 0.8, "shipped policy: {shipped:?}");
-    let zero = baseline_success("zero", 16);
+    // (its eval-main.json); a broken loader, controller or env would fail these 16.
+    let (shipped, files) = baseline_metrics("models/policies/servicer-baseline", 16);
+    let rates = floats(&shipped["success_rate"]);
+    assert!(rates[0] >= 0.9 && rates[2] >= 0.8, "shipped policy: {rates:?}");
+    // The tolerance sweep can only gain success as the tolerance loosens, and the shipped policy
+    // holds some tolerance at or under {5 cm, 5 deg} in ≥ 95 % of these episodes.
+    let sweep = floats(&shipped["tolerance_sweep_success_rate"]);
+    assert!(sweep.windows(2).all(|w| w[0] <= w[1]), "{sweep:?}");
+    let tightest = shipped["tightest_tolerance_cm_deg"].as_f64().expect("a tolerance is held");
+    assert!(tightest <= 5.0 && (sweep[sweep.len() - 1] - rates[0]).abs() < 1e-12, "{tightest} {sweep:?}");
+    // One grasp point per episode, on the 50 cm face, not all the same.
+    let grasps = shipped["grasp_points_m"].as_array().unwrap();
+    assert_eq!(grasps.len(), 16);
+    let radii: Vec<f64> = grasps.iter().map(|g| floats(g)[0].hypot(floats(g)[1])).collect();
+    assert!(radii.iter().all(|r| *r <= 0.5 + 1e-6), "{radii:?}");
+    assert!(radii.iter().any(|r| (r - radii[0]).abs() > 1e-3), "{radii:?}");
+    for f in ["errors_baseline.png", "grasp_baseline.png"] {
+        assert!(files.iter().any(|x| x == f), "{f} missing from {files:?}");
+    }
+    let (zero, _) = baseline_metrics("zero", 16);
+    let zero = floats(&zero["success_rate"]);
     assert!(zero[0] < 0.2, "the zero policy should not synchronise: {zero:?}");
 }
 

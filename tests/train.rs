@@ -159,6 +159,23 @@ fn sessions_and_curves_plot_mean_std_and_regret() {
     assert!(curves[1]["steps_per_s_mean"].as_f64().unwrap() > 0.0);
     assert_eq!(curves[0]["sessions"], 2);
     assert_eq!(curves[1]["sessions"], 2, "a label given twice gathers both runs");
+    // Against episodes: each session finished about 12 episodes of 20 steps (256 steps over 4
+    // envs); the first 5 are compared, so the crossing is an episode number ≤ 5, not a step.
+    ok(&[
+        "curves",
+        &format!("a={o}"),
+        "--out",
+        fig.to_str().unwrap(),
+        "--x",
+        "episodes",
+        "--steps",
+        "5",
+        "--level=-1e9",
+    ]);
+    let curves: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(fig.join("curves.json")).unwrap()).unwrap();
+    let reached = curves[0]["first_step_mean_reaches_level"].as_f64().unwrap();
+    assert!(reached > 0.0 && reached <= 5.0, "{curves}");
 }
 
 #[test]

@@ -38,19 +38,42 @@ pub fn plot_run(run: &RunDir, info: &RunInfo) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// What the curves' x axis counts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum XAxis {
+    /// Env steps (agent steps over all envs).
+    #[default]
+    Steps,
+    /// Finished episodes, in the order they ended (paper 001's Figs 4 and 7 count episodes).
+    Episodes,
+}
+
+impl XAxis {
+    /// The axis label.
+    fn label(self) -> &'static str {
+        match self {
+            XAxis::Steps => "env steps",
+            XAxis::Episodes => "episodes",
+        }
+    }
+}
+
 /// What [`plot_sessions`] compares, besides the runs.
 #[derive(Clone, Copy, Debug)]
 pub struct CurveOptions {
-    /// Compare the first this many env steps only (episodes ending later are left out, the bins
-    /// span [0, steps]); None: each run's own `total_steps`.
+    /// Compare the first this many env steps (or episodes, with `x` = episodes) only (episodes
+    /// ending later are left out, the bins span [0, steps]); None: each run's own `total_steps`
+    /// (or its episode count).
     pub steps: Option<u64>,
     /// The return level whose first crossing by the mean curve the report gives.
     pub level: f64,
+    /// What the x axis counts.
+    pub x: XAxis,
 }
 
 impl Default for CurveOptions {
     fn default() -> Self {
-        CurveOptions { steps: None, level: 30_000.0 }
+        CurveOptions { steps: None, level: 30_000.0, x: XAxis::Steps }
     }
 }
 
@@ -90,8 +113,17 @@ pub fn group_stats(label: &str, dirs: &[PathBuf], options: CurveOptions) -> anyh
     for d in dirs {
         let run = RunDir::new(d);
         let info = run.read_info().with_context(|| format!("reading the run in {}", d.display()))?;
-        let span = options.steps.unwrap_or(info.train.total_steps);
         let mut eps = episodes(&run)?;
+        if options.x == XAxis::Episodes {
+            // Renumber the episodes 1, 2, … in the order they ended.
+            eps.sort_by_key(|e| e.0);
+            eps = eps.iter().enumerate().map(|(k, &(_, r))| (k as u64 + 1, r)).collect();
+        }
+        let own_span = match options.x {
+            XAxis::Steps => info.train.total_steps,
+            XAxis::Episodes => eps.len() as u64,
+        };
+        let span = options.steps.unwrap_or(own_span).max(1);
         eps.retain(|&(step, _)| step <= span);
         // A finished run's summary has its time; an unfinished one's last metrics row (a copy of
         // a finished run kept without its metrics.csv, as results/ keeps them, still reports).
@@ -179,7 +211,7 @@ pub fn plot_sessions(
     ferrogym::plot::lines_png(
         &out.join("sessions_reward.png"),
         &format!("{title}: episodic reward"),
-        "env steps",
+        options.x.label(),
         "episodic reward",
         &reward_series,
         optimal.map(|o| (o, "maximum")),
@@ -188,7 +220,7 @@ pub fn plot_sessions(
         ferrogym::plot::lines_png(
             &out.join("sessions_regret.png"),
             &format!("{title}: cumulative regret (optimal − episodic reward, summed)"),
-            "env steps",
+            options.x.label(),
             "cumulative regret",
             &regret_series,
             None,
@@ -241,6 +273,10 @@ pub struct CurvesArgs {
     /// The return level whose first crossing by each group's mean curve curves.json reports.
     #[arg(long, default_value_t = 30_000.0)]
     pub level: f64,
+    /// What the x axis counts: env steps, or finished episodes (then --steps counts episodes and
+    /// the crossings in curves.json are episode numbers).
+    #[arg(long, value_enum, default_value_t = XAxis::Steps)]
+    pub x: XAxis,
 }
 
 /// Runs `ferrogym curves`.
@@ -256,7 +292,12 @@ pub fn run(args: CurvesArgs) -> anyhow::Result<()> {
             None => groups.push((label.to_string(), runs)),
         }
     }
-    let report = plot_sessions(&groups, &args.out, &args.title, CurveOptions { steps: args.steps, level: args.level })?;
+    let report = plot_sessions(
+        &groups,
+        &args.out,
+        &args.title,
+        CurveOptions { steps: args.steps, level: args.level, x: args.x },
+    )?;
     std::fs::write(args.out.join("curves.json"), serde_json::to_string_pretty(&report)?)?;
     println!("{}", serde_json::to_string_pretty(&report)?);
     println!("wrote {}", args.out.display());

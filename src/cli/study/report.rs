@@ -39,7 +39,7 @@ impl CellResult<'_> {
 /// # Errors
 /// A finished run's files cannot be read.
 pub fn collect<'a>(study: &Study, cells: &'a [Cell], out: &Path) -> anyhow::Result<Vec<CellResult<'a>>> {
-    let options = CurveOptions { steps: None, level: study.level };
+    let options = CurveOptions { steps: None, level: study.level, ..CurveOptions::default() };
     cells
         .iter()
         .map(|cell| {

@@ -1,11 +1,16 @@
 //! How `ferrogym eval` judges the servicer (paper 001 sections 6–7): the longest stretch each
 //! episode keeps the end-effector inside each tolerance pair, and the share of episodes that
-//! hold one for at least [`SUCCESS_HOLD_S`]; plus the robustness scenarios of section 7.
+//! hold one for at least [`SUCCESS_HOLD_S`]; the tightest equal tolerance still held in 95 % of
+//! episodes ([`TOLERANCE_SWEEP`]); per scenario, the first episodes' error evolution (Figs 6, 8:
+//! `errors_<scenario>.png`) and success over the grasp points on the face (Fig. 5:
+//! `grasp_<scenario>.png`); plus the robustness scenarios of section 7 (with a target-radius
+//! sweep and the noise levels by kind).
 
 use std::path::Path;
 
 use crate::envs::evaluation::{EpisodeHistogram, Metrics, MetricsReport, Scenario, StepView, BASELINE};
 use crate::envs::EnvSpec;
+use crate::plot::{Panel, SeriesStyle};
 use crate::Result;
 
 /// Tolerance pairs (m, deg) reported, as in paper 001 sections 6–7 (the first is the env's
@@ -20,6 +25,13 @@ pub const SCENARIOS: &[Scenario] = &[
     BASELINE,
     Scenario { name: "sync-error", patch: r#"{"sync_error_deg_s": 0.5}"# },
     Scenario { name: "large-target", patch: r#"{"target_radius_m": 0.645}"# },
+    // The radius sweep: the thesis found no change up to r = 64.5 cm (trained at 50 cm).
+    Scenario { name: "radius-0.55", patch: r#"{"target_radius_m": 0.55}"# },
+    Scenario { name: "radius-0.6", patch: r#"{"target_radius_m": 0.6}"# },
+    Scenario { name: "radius-0.7", patch: r#"{"target_radius_m": 0.7}"# },
+    Scenario { name: "radius-0.8", patch: r#"{"target_radius_m": 0.8}"# },
+    Scenario { name: "radius-0.9", patch: r#"{"target_radius_m": 0.9}"# },
+    Scenario { name: "radius-1.0", patch: r#"{"target_radius_m": 1.0}"# },
     Scenario { name: "nav-noise", patch: r#"{"nav_noise": 0.01}"# },
     // The thesis' split of navigation uncertainty, three levels each (σ of the offset and of the
     // per-step noise).
@@ -56,15 +68,32 @@ pub fn longest_stretch_s(position_m: &[f32], attitude_deg: &[f32], dt: f64, tol_
     best as f64 * dt
 }
 
+/// Equal tolerances (t cm, t deg) over which `ferrogym eval` sweeps to find the tightest one the
+/// policy still holds for [`SUCCESS_HOLD_S`] (the thesis' "{5 cm, 5 deg} limit", section 8).
+pub const TOLERANCE_SWEEP: [f64; 10] = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0];
+
+/// The success rate the tightest tolerance of [`TOLERANCE_SWEEP`] must reach.
+pub const SWEEP_SUCCESS: f64 = 0.95;
+
+/// Episodes whose error evolution is plotted per scenario (paper 001's Figs 6 and 8).
+pub const PLOTTED_EPISODES: usize = 5;
+
 /// Tolerance stretches per episode (see the module docs).
 pub struct ToleranceMetrics {
     position: usize,
     attitude: usize,
+    grasp: Option<(usize, usize)>,
     dt: f64,
     traces: Vec<(Vec<f32>, Vec<f32>)>,
     /// Per counted episode, in the order they ended: the longest stretch (s) inside each of
     /// [`TOLERANCES`].
     pub stretches: Vec<[f64; TOLERANCES.len()]>,
+    /// Per counted episode: the longest stretch (s) inside each of [`TOLERANCE_SWEEP`].
+    pub sweep: Vec<[f64; TOLERANCE_SWEEP.len()]>,
+    /// Per counted episode: the grasp point on the face (m, target frame).
+    pub grasps: Vec<(f64, f64)>,
+    /// The first [`PLOTTED_EPISODES`] counted episodes' error traces (position m, attitude deg).
+    pub examples: Vec<(Vec<f32>, Vec<f32>)>,
 }
 
 impl ToleranceMetrics {
@@ -75,20 +104,134 @@ impl ToleranceMetrics {
     pub fn new(spec: &EnvSpec, num_envs: usize) -> ToleranceMetrics {
         let index = |n: &str| spec.info_index(n).unwrap_or_else(|| panic!("servicer-sync reports {n}"));
         let steps = spec.max_episode_steps as usize;
+        let grasp = spec.info_index("grasp_x_m").zip(spec.info_index("grasp_y_m"));
         ToleranceMetrics {
             position: index("position_error_m"),
             attitude: index("attitude_error_deg"),
+            grasp,
             dt: spec.control_period_s,
             traces: (0..num_envs).map(|_| (Vec::with_capacity(steps), Vec::with_capacity(steps))).collect(),
             stretches: Vec::new(),
+            sweep: Vec::new(),
+            grasps: Vec::new(),
+            examples: Vec::new(),
         }
     }
 
     /// Share of episodes that held each tolerance for at least [`SUCCESS_HOLD_S`].
     pub fn success_rates(&self) -> [f64; TOLERANCES.len()] {
         let n = self.stretches.len().max(1) as f64;
-        std::array::from_fn(|t| self.stretches.iter().filter(|s| s[t] + 1e-9 >= SUCCESS_HOLD_S).count() as f64 / n)
+        std::array::from_fn(|t| self.stretches.iter().filter(|s| held(s[t])).count() as f64 / n)
     }
+
+    /// Share of episodes that held each tolerance of [`TOLERANCE_SWEEP`].
+    pub fn sweep_rates(&self) -> [f64; TOLERANCE_SWEEP.len()] {
+        let n = self.sweep.len().max(1) as f64;
+        std::array::from_fn(|t| self.sweep.iter().filter(|s| held(s[t])).count() as f64 / n)
+    }
+
+    /// The tightest tolerance of [`TOLERANCE_SWEEP`] (cm = deg) held in at least
+    /// [`SWEEP_SUCCESS`] of the episodes, if any.
+    pub fn tightest(&self) -> Option<f64> {
+        let rates = self.sweep_rates();
+        (!self.sweep.is_empty())
+            .then(|| TOLERANCE_SWEEP.iter().zip(rates).find(|(_, r)| *r >= SWEEP_SUCCESS).map(|(t, _)| *t))
+            .flatten()
+    }
+
+    /// Writes the error evolution of the first episodes (Figs 6/8) and, when the spec reports
+    /// grasp points, success over the face (Fig. 5); returns the files' names.
+    fn figures(&self, scenario: &str, out: &Path, policy: &str) -> Result<Vec<String>> {
+        let mut files = Vec::new();
+        // A policy folder's last component is name enough for a title.
+        let policy = policy.trim_end_matches('/').rsplit('/').next().unwrap_or(policy);
+        if !self.examples.is_empty() {
+            let series = |which: usize, scale: f64| -> Vec<crate::plot::NamedLine> {
+                self.examples
+                    .iter()
+                    .enumerate()
+                    .map(|(k, (p, a))| {
+                        let v = if which == 0 { p } else { a };
+                        let points =
+                            v.iter().enumerate().map(|(i, e)| ((i + 1) as f64 * self.dt, f64::from(*e) * scale, 0.0));
+                        (format!("episode {}", k + 1), points.collect())
+                    })
+                    .collect()
+            };
+            // The full range, then the same traces shown up to 3× the tolerance (the thesis' figures
+            // zoom onto the tolerance band).
+            let clip = |series: Vec<crate::plot::NamedLine>, top: f64| -> Vec<crate::plot::NamedLine> {
+                series
+                    .into_iter()
+                    .map(|(n, v)| (n, v.into_iter().map(|(x, y, b)| (x, y.min(top), b)).collect()))
+                    .collect()
+            };
+            let panel = |title: String, y: &str, series, tol: f64, unit: &str| Panel {
+                title,
+                x_label: "time (s)".into(),
+                y_label: y.into(),
+                series,
+                hline: Some((tol, format!("{tol} {unit} tolerance"))),
+                style: SeriesStyle::Lines,
+            };
+            let (tol_cm, tol_deg) = (TOLERANCES[0].0 * 100.0, TOLERANCES[0].1);
+            let name = format!("errors_{scenario}.png");
+            crate::plot::panels_png(
+                &out.join(&name),
+                &format!(
+                    "{scenario}: end-effector errors of the first {} episodes ({policy}; cf. paper 001 Figs 6, 8)",
+                    self.examples.len()
+                ),
+                2,
+                &[
+                    panel("position error".into(), "‖r̃‖ (cm)", series(0, 100.0), tol_cm, "cm"),
+                    panel("attitude error".into(), "θ̃ (deg)", series(1, 1.0), tol_deg, "deg"),
+                    panel(
+                        format!("position error, shown up to {} cm", 3.0 * tol_cm),
+                        "‖r̃‖ (cm)",
+                        clip(series(0, 100.0), 3.0 * tol_cm),
+                        tol_cm,
+                        "cm",
+                    ),
+                    panel(
+                        format!("attitude error, shown up to {} deg", 3.0 * tol_deg),
+                        "θ̃ (deg)",
+                        clip(series(1, 1.0), 3.0 * tol_deg),
+                        tol_deg,
+                        "deg",
+                    ),
+                ],
+            )?;
+            files.push(name);
+        }
+        if self.grasp.is_some() && !self.grasps.is_empty() {
+            let (mut ok, mut failed) = (Vec::new(), Vec::new());
+            for (g, s) in self.grasps.iter().zip(&self.stretches) {
+                if held(s[0]) {
+                    ok.push(*g)
+                } else {
+                    failed.push(*g)
+                }
+            }
+            let reach = self.grasps.iter().map(|(x, y)| x.hypot(*y)).fold(0.0f64, f64::max);
+            let name = format!("grasp_{scenario}.png");
+            crate::plot::scatter_png(
+                &out.join(&name),
+                &format!("{scenario}: grasp points on the face, {{5 cm, 5 deg}} held ≥ 30 s? (cf. Fig. 5)"),
+                ("x on the face (m)", "y on the face (m)"),
+                &[("held".to_string(), ok), ("not held".to_string(), failed)],
+                (reach * 1.1).max(0.1),
+                None,
+            )?;
+            files.push(name);
+        }
+        Ok(files)
+    }
+}
+
+/// Held the tolerance long enough for success (the stretches are multiples of the agent step).
+fn held(stretch_s: f64) -> bool {
+    stretch_s + 1e-9 >= SUCCESS_HOLD_S
 }
 
 /// For the registry entry.
@@ -109,11 +252,21 @@ impl Metrics for ToleranceMetrics {
         if step.ended && step.counted {
             let dt = self.dt;
             self.stretches.push(TOLERANCES.map(|(m, d)| longest_stretch_s(position, attitude, dt, m, d)));
+            self.sweep.push(TOLERANCE_SWEEP.map(|t| longest_stretch_s(position, attitude, dt, t / 100.0, t)));
+            if let Some((x, y)) = self.grasp {
+                self.grasps.push((f64::from(step.info[x]), f64::from(step.info[y])));
+            }
+            if self.examples.len() < PLOTTED_EPISODES {
+                self.examples.push((position.clone(), attitude.clone()));
+            }
         }
     }
 
-    fn report(&self, _scenario: &str, _out: &Path, _policy: &str) -> Result<MetricsReport> {
+    fn report(&self, scenario: &str, out: &Path, policy: &str) -> Result<MetricsReport> {
         let rates = self.success_rates();
+        let sweep = self.sweep_rates();
+        let tightest = self.tightest();
+        let files = self.figures(scenario, out, policy)?;
         let line = TOLERANCES
             .iter()
             .zip(&rates)
@@ -121,12 +274,30 @@ impl Metrics for ToleranceMetrics {
             .collect::<Vec<_>>()
             .join("  ");
         Ok(MetricsReport {
-            lines: vec![format!("held ≥ {SUCCESS_HOLD_S} s within: {line}")],
+            lines: vec![
+                format!("held ≥ {SUCCESS_HOLD_S} s within: {line}"),
+                match tightest {
+                    Some(t) => {
+                        format!("tightest {{t cm, t deg}} held in ≥ {:.0}% of episodes: t = {t}", SWEEP_SUCCESS * 100.0)
+                    }
+                    None => format!(
+                        "no {{t cm, t deg}} with t ≤ {} held in ≥ {:.0}% of episodes",
+                        TOLERANCE_SWEEP[TOLERANCE_SWEEP.len() - 1],
+                        SWEEP_SUCCESS * 100.0
+                    ),
+                },
+                format!("wrote {}", files.join(", ")),
+            ],
             json: serde_json::json!({
                 "success_hold_s": SUCCESS_HOLD_S,
                 "tolerances_m_deg": TOLERANCES,
                 "success_rate": rates,
                 "longest_stretch_s": self.stretches,
+                "tolerance_sweep_cm_deg": TOLERANCE_SWEEP,
+                "tolerance_sweep_success_rate": sweep,
+                "tightest_tolerance_cm_deg": tightest,
+                "grasp_points_m": self.grasps,
+                "figures": files,
             }),
             histogram: Some(EpisodeHistogram {
                 file: "longest_stretch.png",

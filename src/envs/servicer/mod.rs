@@ -24,10 +24,21 @@
 //! |---|---|
 //! | **Observation (26)** | eq. 4: joint angles (7, rad), joint rates (7, rad/s), then the end-effector errors desired − current, all in the **servicer-bus frame**: position r̃ (3, m), attitude θ̃ (3, rotation vector of R_goal R_eeᵀ, rad), velocity ṽ (3, m/s), angular velocity ω̃ (3, rad/s). With `nav_noise` σ > 0, every component gets a per-episode offset ~ N(0, σ²) plus per-step noise ~ N(0, σ²) (units of the component); `joint_noise` adds the same to the 14 joint components only and `ee_noise` to the 12 end-effector errors only (the thesis' split: its agent is insensitive to joint-state uncertainty, sensitive to end-effector-error uncertainty); rewards use the true state. |
 //! | **Reward** | eq. 6 with r̃ in m and θ̃ in rad: U = −r̃ + 10/(1 + r̃_ax) + 10/(1 + r̃_tx) + 10/(1 + θ̃), r̃_ax/r̃_tx the parts of r̃ along/across the bus x axis; r = ΔU if ΔU ≥ 0 else 1.5·ΔU (`reward_potential`). Time term (`reward_time`): −`time_penalty` (0.05) per step while outside {5 cm, 5 deg}. Collision term (`reward_collision`): −`collision_penalty` (10) when an arm link origin or the end-effector comes within 5 cm of the target's cylinder or panels (a geometric check; physical contacts are off); the episode then terminates unless `terminate_on_collision` is false. |
-//! | **Info** | the three reward terms; `position_error_m`, `attitude_error_deg`, `in_tolerance` (1 within {5 cm, 5 deg}), `base_position_error_m`, `base_attitude_error_deg`, `potential`. |
+//! | **Info** | the three reward terms; `position_error_m`, `attitude_error_deg`, `in_tolerance` (1 within {5 cm, 5 deg}), `base_position_error_m`, `base_attitude_error_deg`, `potential`; `grasp_x_m`, `grasp_y_m` (the episode's grasp point on the face, target frame, for paper 001's Fig. 5). |
 //! | **Start state** (section 6) | target spin ω_z ~ U[−3, 3] deg/s about its major axis (`multi_axis`: eq. 9, ω = [0, ±δω_y, ω_z], ω_z ∈ ±[1, 3] deg/s, δω_y ∈ [10, 15] % of \|ω_z\|); each joint at its nominal angle (0, −0.8, 0, 1.6, 0, −0.8, 0) rad (the end-effector 3.93 m ahead of the bus centre, about 0.4 m short of the goal) + U[−15, 15] deg, redrawn (up to 50 times) while the arm would start in collision; grasp point uniform on the target's circular face toward the servicer; distance offset U[−0.25, 0.25] m; the bus at its synchronised set-point. The goal: the end-effector 35 cm off the grasp point along the face normal, its x axis pointing into the face, its y axis along the target's y axis, moving with the target. |
 //! | **Episode end** | 420 s (1400 steps of 0.3 s: the agent step, about what the paper's figures show); truncated. Terminated on collision. |
 //! | **Scenarios** | `sync_error_deg_s` (a relative rotation about L̂ of U[−s, s] deg/s), `target_radius_m`, `nav_noise`, `joint_noise`, `ee_noise`, `locked_joint` = k (joint k held at its initial angle by a stiff PD brake, ω_n = 5 rad/s, ζ = 1, whatever the action), `random_lock_probability` (a uniformly drawn joint locked in that share of episodes; for training), `multi_axis`. |
+//!
+//! **Where each choice comes from** ([001] the thesis summary, [ours] ferrogym's where it is
+//! silent; models/servicer/README.md measures what each of ours does to the task):
+//! observation (eq. 4), action as desired joint rates integrated outside the policy (eq. 5),
+//! reward potential (eq. 6), controller and gains (eq. 7–8), episode randomisation and length
+//! (section 6), scenarios (section 7): [001]. The arm's kinematics and masses (an S-R-S arm with
+//! a spherical shoulder and wrist, which makes joints 1 and 7 redundant for the 6-DoF task), the
+//! action scale (0.1 rad/s), the agent step (0.3 s), the errors' frame (servicer bus), the time
+//! and collision terms of the reward (the thesis names them without giving them), the
+//! collision check, RK4 at 50 ms, and the noise model (offset + per-step Gaussian, one σ per
+//! kind): [ours].
 //!
 //! Success (evaluated by `ferrogym eval`): the end-effector within {5 cm, 5 deg} for ≥ 30 s
 //! consecutively; see [`evaluation`] (the tolerance stretches and the robustness scenarios).
@@ -215,6 +226,8 @@ const I_IN: usize = 5;
 const I_BPOS: usize = 6;
 const I_BATT: usize = 7;
 const I_U: usize = 8;
+const I_GX: usize = 9;
+const I_GY: usize = 10;
 
 /// The end-effector's tracking errors in one state, desired − current in the bus frame (the
 /// observation's eq. 4 part), and the bus's errors from its set-point.
@@ -323,6 +336,16 @@ impl ServicerEnv {
                     "bus attitude error from its synchronised set-point",
                 ),
                 InfoSpec::metric("potential", "", "U of eq. 6"),
+                InfoSpec::metric(
+                    "grasp_x_m",
+                    "m",
+                    "the episode's grasp point on the target's face: x in the target's frame",
+                ),
+                InfoSpec::metric(
+                    "grasp_y_m",
+                    "m",
+                    "the episode's grasp point on the target's face: y in the target's frame",
+                ),
             ],
             control_period_s: config.agent_step_s,
             physics_steps_per_step: substeps,
@@ -426,6 +449,8 @@ impl ServicerEnv {
         info[I_BPOS] = e.base_pos_err as f32;
         info[I_BATT] = e.base_att_err_deg as f32;
         info[I_U] = e.potential() as f32;
+        info[I_GX] = self.episode.goal.grasp_t.x as f32;
+        info[I_GY] = self.episode.goal.grasp_t.y as f32;
         inside
     }
 }
