@@ -25,8 +25,9 @@ def info_dict(names: Sequence[str], row: np.ndarray, end_reason: str = "") -> di
 class RemoteEnv(gym.Env):
     """A single env of a ferrogym server.
 
-    Keyword arguments other than `env_id`, `address`, `token`, `client` and `render_mode` are the
-    env's config fields (see `ferrogym envs`), e.g. `RemoteEnv("panda-reach", task="task2")`.
+    Keyword arguments other than `env_id`, `address`, `token`, `client`, `root_certificates` (PEM
+    bytes: TLS, as in `Client`) and the `render_*` ones are the env's config fields (see
+    `ferrogym envs`), e.g. `RemoteEnv("panda-reach", task="task2")`.
     `render_mode="rgb_array"` makes `render()` return the env's frame (uint8 [H, W, 3], rendered
     on the server; `render_camera`, `render_width`, `render_height` choose the camera and size:
     default the env's first camera at 320×240), so Gymnasium's RecordVideo wrapper works.
@@ -41,11 +42,13 @@ class RemoteEnv(gym.Env):
 
     def __init__(self, env_id: str = "panda-reach", address: Optional[str] = None, token: Optional[str] = None,
                  client: Optional[Client] = None, render_mode: Optional[str] = None, render_camera: str = "",
-                 render_width: int = 320, render_height: int = 240, **config):
+                 render_width: int = 320, render_height: int = 240, root_certificates: Optional[bytes] = None,
+                 **config):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
         self._own_client = client is None
-        self.client = client or Client(address or default_address(), token=token)
+        self.client = client or Client(address or default_address(), token=token,
+                                       root_certificates=root_certificates)
         self.session = self.client.create_session(env_id, 1, config=config, autoreset="disabled")
         spec = self.session.spec
         self.env_id = env_id

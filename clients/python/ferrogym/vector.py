@@ -35,7 +35,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
     (default), same-step (`infos["final_obs"]`/`infos["final_info"]` with their masks) or
     disabled (reset finished envs with `reset(options={"reset_mask": mask})`). Seeding: an int
     seed gives env i the seed `seed + i`; a list gives env i exactly `seed[i]` (one server call).
-    Other keyword arguments are the env's config fields. `get_state(env_ids)` and
+    `token` and `root_certificates` (PEM bytes: TLS) are as in `Client`, when no `client` is
+    given. Other keyword arguments are the env's config fields. `get_state(env_ids)` and
     `set_state(snapshots, env_ids)` save and restore envs (see `Session.get_state`).
     With `render_mode="rgb_array"`, `render()` returns every env's frame in one server call,
     uint8 [num_envs, H, W, 3] (`render_camera`, `render_width`, `render_height` as in RemoteEnv).
@@ -45,12 +46,13 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
                  token: Optional[str] = None, client: Optional[Client] = None,
                  autoreset_mode: Union[str, AutoresetMode] = "next-step", threads: int = 0,
                  render_mode: Optional[str] = None, render_camera: str = "", render_width: int = 320,
-                 render_height: int = 240, **config):
+                 render_height: int = 240, root_certificates: Optional[bytes] = None, **config):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
         mode = _mode_name(autoreset_mode)
         self._own_client = client is None
-        self.client = client or Client(address or default_address(), token=token)
+        self.client = client or Client(address or default_address(), token=token,
+                                       root_certificates=root_certificates)
         self.session = self.client.create_session(env_id, num_envs, config=config, autoreset=mode, threads=threads)
         spec = self.session.spec
         self.env_id = env_id
