@@ -176,6 +176,6 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         if getattr(self, "session", None) is not None:
             self.session.close()
             self.session = None
-        if self._own_client and getattr(self, "client", None) is not None:
+        if getattr(self, "_own_client", False) and getattr(self, "client", None) is not None:
             self.client.close()
             self.client = None

@@ -1,0 +1,590 @@
+"""Ray RLlib over one or several ferrogym servers (extra `rllib`: `pip install ferrogym[rllib]`).
+
+RLlib's new API stack samples with `SingleAgentEnvRunner`s; with this module each runner steps
+one `RemoteVectorEnv`, that is one batched server session of `num_envs_per_env_runner` envs, on
+one of a list of server addresses:
+
+    from ray.rllib.algorithms.ppo import PPOConfig
+    import ferrogym.rllib
+
+    config = ferrogym.rllib.configure(
+        PPOConfig(), "ferrogym/PandaReach-v0",
+        addresses=["10.0.0.5:50051", "10.0.0.6:50051"], num_env_runners=4,
+        num_envs_per_env_runner=16, token="...", root_certificates=open("ca.pem", "rb").read(),
+        env_config={"task": "task1"})
+    algo = config.build_algo()
+    result = algo.train()          # result["env_runners"]["episode_return_mean"], ...
+
+What `configure` sets, and why:
+
+- `gym_env_vectorize_mode="vector_entry_point"`: `gym.make_vec` calls the ferrogym vector entry
+  point, so a runner opens one session of N envs (the default "sync" mode would open N
+  single-env sessions and step them one call each).
+- Next-step autoreset, which `SingleAgentEnvRunner` assumes without checking: the env is created
+  with it, the server's answer is checked, and an `autoreset_mode` other than next-step in
+  `env_config` is refused.
+- The env: `configure` registers a `FerrogymEnvCreator` with Tune's registry under
+  "ferrogym/NAME-v0@rllib-HASH" and sets that as `config.env`; its runners are
+  `FerrogymEnvRunner`s (a `SingleAgentEnvRunner` that tells the creator its worker index).
+- Spreading: env runner k (worker index k >= 1) starts on `addresses[(k - 1) % len(addresses)]`,
+  so K runners over S servers land round robin. Token and TLS root certificates go to every env.
+- Faults: a server that goes away (a call answers UNAVAILABLE, or DEADLINE_EXCEEDED past
+  `rpc_timeout_s`) makes the env raise RLlib's `StepFailedRecreateEnvError`; with
+  `restart_failed_sub_environments=True` (set here) RLlib rebuilds the env, and the rebuilt env
+  goes to the next address in the list that accepts a session (wrapping round). RLlib drops the
+  runner's episodes in flight and samples on; episodes that had ended are kept.
+- Episode ledger: every ended episode carries `info["ferrogym_episode"]`, a key
+  "ADDRESS|SESSION|ENV|N" (N counts the episodes of that env of that session from 0); an
+  `on_episode_end` callback logs the keys under `result["env_runners"]["ferrogym"]["episodes"]`
+  (one list per iteration) and counts per server under `...["ferrogym"]["episodes_per_server"]`.
+
+`LocalRayCluster` starts a Ray cluster of several node processes on this machine, every one bound
+to 127.0.0.1 (tests, examples, one-machine runs).
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Any, Mapping, Optional, Sequence, Union
+
+import grpc
+import gymnasium as gym
+import numpy as np
+
+try:
+    from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
+    from ray.rllib.env.env_errors import StepFailedRecreateEnvError
+    from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
+    from ray.tune.registry import register_env
+except ImportError as e:  # pragma: no cover - depends on the installation
+    raise ImportError("ferrogym.rllib needs Ray RLlib: pip install 'ferrogym[rllib]' "
+                      f"(ray[rllib]>=2.61 and torch) ({e})") from e
+
+from .client import Client, ServerError
+from .registration import ENV_NAMES, gym_name
+from .vector import RemoteVectorEnv
+
+__all__ = [
+    "RLlibVectorEnv", "FerrogymEnvCreator", "FerrogymEnvRunner", "configure", "ppo_config",
+    "server_env_id", "start_address_index", "log_episode_keys", "EPISODE_INFO_KEY",
+    "RECREATE_CODES", "LocalRayCluster",
+]
+
+#: The info key that carries an ended episode's ledger key.
+EPISODE_INFO_KEY = "ferrogym_episode"
+#: gRPC codes that mean "this server is gone": the env raises `StepFailedRecreateEnvError`.
+RECREATE_CODES = frozenset({grpc.StatusCode.UNAVAILABLE, grpc.StatusCode.DEADLINE_EXCEEDED})
+# The env-config key through which FerrogymEnvRunner tells the creator which runner asks and
+# which address its last env used (RLlib hands the vector entry point a plain dict that has lost
+# the EnvContext's worker index).
+_RUNNER_KEY = "__ferrogym_runner__"
+# Keys of env_config that are connection settings, not env config fields.
+_CONNECTION_KEYS = ("address", "addresses", "token", "client", "root_certificates", "num_envs")
+_ADDRESS = re.compile(r"^(\[[0-9a-fA-F:.]+\]|[A-Za-z0-9_.-]+):[0-9]{1,5}$")
+
+
+def server_env_id(env: str) -> str:
+    """The server env id of `env`: a Gymnasium name whose vector entry point is ferrogym's (e.g.
+    "ferrogym/PandaReach-v0", or any name `ferrogym.register` made) or a server id ("panda-reach").
+
+    Raises ValueError for a Gymnasium name that is not a ferrogym env."""
+    if not isinstance(env, str) or not env:
+        raise ValueError(f"env must be a ferrogym Gymnasium name or server env id, got {env!r}")
+    if env in ENV_NAMES:
+        return env
+    if "/" not in env and "-v" not in env:
+        return env  # a server env id the server will check (ServerError NOT_FOUND if unknown)
+    if env not in gym.registry:
+        known = sorted(n for n in gym.registry if n.startswith("ferrogym/"))
+        raise ValueError(f"{env!r} is not a registered Gymnasium env; ferrogym's are {known} "
+                         "(ferrogym.register_server_envs(client) adds a server's others)")
+    spec = gym.registry[env]
+    vep = spec.vector_entry_point
+    if vep != "ferrogym.vector:RemoteVectorEnv" and vep is not RemoteVectorEnv:
+        raise ValueError(f"{env!r} is not a ferrogym env (its vector entry point is {vep!r})")
+    return spec.kwargs["env_id"]
+
+
+def _check_addresses(addresses: Union[str, Sequence[str]]) -> list[str]:
+    if isinstance(addresses, str):
+        addresses = [a.strip() for a in addresses.split(",") if a.strip()]
+    addresses = list(addresses)
+    if not addresses:
+        raise ValueError("addresses needs at least one ferrogym server address (host:port)")
+    for a in addresses:
+        if not isinstance(a, str) or not _ADDRESS.match(a):
+            raise ValueError(f"a server address is host:port, got {a!r}")
+    if len(set(addresses)) != len(addresses):
+        raise ValueError(f"addresses has duplicates: {addresses}")
+    return addresses
+
+
+def start_address_index(worker_index: int, num_addresses: int) -> int:
+    """Where env runner `worker_index` starts in the address list: remote runners 1, 2, ... go
+    round robin from the first address; the local runner (index 0) takes the first."""
+    if num_addresses < 1:
+        raise ValueError("no addresses")
+    return 0 if worker_index <= 0 else (worker_index - 1) % num_addresses
+
+
+class RLlibVectorEnv(RemoteVectorEnv):
+    """A `RemoteVectorEnv` for RLlib: next-step autoreset only, server loss raised as
+    `StepFailedRecreateEnvError`, ended episodes keyed in `infos["ferrogym_episode"]`.
+
+    `address`, `token`, `root_certificates` and the env's config fields are as in
+    `RemoteVectorEnv`; `rpc_timeout_s` bounds every call (None: no bound), so that a server that
+    hangs counts as gone too. `failed` is True once a call found the server gone."""
+
+    def __init__(self, env_id: str, num_envs: int, address: str, token: Optional[str] = None,
+                 root_certificates: Optional[bytes] = None, rpc_timeout_s: Optional[float] = 60.0,
+                 threads: int = 0, autoreset_mode: str = "next-step", **config: Any):
+        if str(autoreset_mode).lower().replace("_", "-") != "next-step":
+            raise ValueError("RLlib's SingleAgentEnvRunner assumes next-step autoreset; "
+                             f"autoreset_mode={autoreset_mode!r} cannot be used with ferrogym.rllib")
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
+        self.address = address
+        self.failed = False
+        client = Client(address, token=token, root_certificates=root_certificates, timeout=rpc_timeout_s)
+        try:
+            super().__init__(env_id, num_envs=num_envs, client=client, autoreset_mode="next-step",
+                             threads=threads, **config)
+        except BaseException:
+            client.close()
+            raise
+        self._own_client = True  # built here: close() closes it
+        if self.session.autoreset != "next-step":
+            got = self.session.autoreset
+            self.close()
+            raise RuntimeError(f"server {address} answered autoreset {got!r} for a next-step session")
+        self._episode_count = np.zeros(num_envs, dtype=np.int64)
+
+    def _gone(self, e: ServerError, what: str) -> StepFailedRecreateEnvError:
+        self.failed = True
+        return StepFailedRecreateEnvError(f"ferrogym server {self.address} is gone ({what}: {e})")
+
+    def reset(self, *, seed=None, options=None):
+        """As `RemoteVectorEnv.reset`; a gone server raises `StepFailedRecreateEnvError`."""
+        try:
+            obs, infos = super().reset(seed=seed, options=options)
+        except ServerError as e:
+            if e.code in RECREATE_CODES:
+                raise self._gone(e, "reset") from e
+            raise
+        return obs, infos
+
+    def step(self, actions):
+        """As `RemoteVectorEnv.step`, plus `infos["ferrogym_episode"]` (masked) for the envs whose
+        episode ended; a gone server raises `StepFailedRecreateEnvError`."""
+        try:
+            obs, rew, term, trunc, infos = super().step(actions)
+        except ServerError as e:
+            if e.code in RECREATE_CODES:
+                raise self._gone(e, "step") from e
+            raise
+        done = term | trunc
+        if done.any():
+            keys = np.full(self.num_envs, "", dtype=object)
+            for i in np.flatnonzero(done):
+                keys[i] = f"{self.address}|{self.session.id}|{i}|{self._episode_count[i]}"
+                self._episode_count[i] += 1
+            infos[EPISODE_INFO_KEY] = keys
+            infos["_" + EPISODE_INFO_KEY] = done.copy()
+        return obs, rew, term, trunc, infos
+
+    def close_extras(self, **kwargs):
+        """Closes the session and channel; a server that is gone has nothing left to close."""
+        try:
+            super().close_extras(**kwargs)
+        except ServerError as e:
+            if e.code not in RECREATE_CODES:
+                raise
+            self.session = None
+            if self.client is not None:
+                self.client.close()
+                self.client = None
+
+
+class FerrogymEnvCreator:
+    """The RLlib env creator (`config.environment(env=...)`) that `configure` installs.
+
+    Called by `FerrogymEnvRunner.make_env` through RLlib with the env config plus `num_envs`; it
+    builds an `RLlibVectorEnv` on this runner's address: at first the runner's round-robin start
+    (`start_address_index`), after a failure the next address in the list. An address whose
+    CreateSession answers UNAVAILABLE or DEADLINE_EXCEEDED is skipped; when none accepts, it
+    raises ConnectionError naming each address's answer."""
+
+    def __init__(self, env_id: str, addresses: Sequence[str], token: Optional[str] = None,
+                 root_certificates: Optional[bytes] = None, rpc_timeout_s: Optional[float] = 60.0,
+                 threads: int = 0):
+        self.env_id = server_env_id(env_id)
+        self.addresses = _check_addresses(addresses)
+        if root_certificates is not None and not isinstance(root_certificates, (bytes, bytearray)):
+            raise TypeError("root_certificates is the PEM file's bytes (open(path, 'rb').read())")
+        if rpc_timeout_s is not None and not rpc_timeout_s > 0:
+            raise ValueError(f"rpc_timeout_s must be > 0 or None, got {rpc_timeout_s!r}")
+        self.token = token
+        self.root_certificates = None if root_certificates is None else bytes(root_certificates)
+        self.rpc_timeout_s = rpc_timeout_s
+        self.threads = threads
+
+    def __repr__(self) -> str:  # no token in logs
+        return f"FerrogymEnvCreator({self.env_id!r}, addresses={self.addresses})"
+
+    def first_index(self, runner: Mapping[str, Any]) -> int:
+        """The address index to try first for the runner described by `runner` (the hint
+        FerrogymEnvRunner passes: worker_index, and the previous env's address and failure)."""
+        prev = runner.get("previous_address")
+        if prev in self.addresses:
+            i = self.addresses.index(prev)
+            return (i + 1) % len(self.addresses) if runner.get("previous_failed") else i
+        return start_address_index(int(runner.get("worker_index") or 0), len(self.addresses))
+
+    def __call__(self, env_config: Mapping[str, Any]) -> RLlibVectorEnv:
+        config = dict(env_config)
+        runner = config.pop(_RUNNER_KEY, None)
+        if runner is None:
+            raise ValueError("ferrogym's RLlib env creator needs its env runner: build the config with "
+                             "ferrogym.rllib.configure(...) (env_runner_cls=FerrogymEnvRunner)")
+        if "num_envs" not in config:
+            raise ValueError("RLlib called the single-env entry point: set "
+                             "gym_env_vectorize_mode='vector_entry_point' (configure does)")
+        num_envs = config.pop("num_envs")
+        for k in _CONNECTION_KEYS:
+            if k in config:
+                raise ValueError(f"env_config[{k!r}] is a connection setting: pass it to configure()")
+        start = self.first_index(runner)
+        errors = []
+        for k in range(len(self.addresses)):
+            address = self.addresses[(start + k) % len(self.addresses)]
+            try:
+                return RLlibVectorEnv(self.env_id, num_envs, address, token=self.token,
+                                      root_certificates=self.root_certificates,
+                                      rpc_timeout_s=self.rpc_timeout_s, threads=self.threads, **config)
+            except ServerError as e:
+                if e.code not in RECREATE_CODES:
+                    raise
+                errors.append(f"{address}: {e}")
+        raise ConnectionError("no ferrogym server accepts a session: " + "; ".join(errors))
+
+
+class FerrogymEnvRunner(SingleAgentEnvRunner):
+    """`SingleAgentEnvRunner` that tells the env creator which runner it is and where its last
+    env was (RLlib passes the vector entry point a plain dict without the worker index)."""
+
+    def make_env(self) -> None:
+        """Builds (or rebuilds, after a failure) this runner's env through RLlib's make_env."""
+        if not hasattr(self, "_ferrogym_env_config"):
+            self._ferrogym_env_config = dict(self.config.env_config or {})
+        prev = self.env.unwrapped if self.env is not None else None
+        hint = {
+            "worker_index": self.worker_index,
+            "previous_address": getattr(prev, "address", None),
+            "previous_failed": bool(getattr(prev, "failed", False)),
+        }
+        self.config.env_config = {**self._ferrogym_env_config, _RUNNER_KEY: hint}
+        super().make_env()
+
+    @property
+    def server_address(self) -> Optional[str]:
+        """The address this runner's env steps on (None without an env)."""
+        return getattr(self.env.unwrapped, "address", None) if self.env is not None else None
+
+
+def log_episode_keys(*, episode, metrics_logger, **kwargs) -> None:
+    """`on_episode_end` callback: logs the ended episode's ledger key (item series
+    `("ferrogym", "episodes")`) and one more episode for its server
+    (`("ferrogym", "episodes_per_server", ADDRESS)`, lifetime sum)."""
+    info = episode.get_infos(-1)
+    key = info.get(EPISODE_INFO_KEY) if isinstance(info, dict) else None
+    if not key:
+        return
+    metrics_logger.log_value(("ferrogym", "episodes"), key, reduce="item_series")
+    metrics_logger.log_value(("ferrogym", "episodes_per_server", key.split("|", 1)[0]), 1,
+                             reduce="lifetime_sum")
+
+
+def configure(config: AlgorithmConfig, env: str, addresses: Union[str, Sequence[str]], *,
+              num_env_runners: int = 1, num_envs_per_env_runner: int = 8,
+              token: Optional[str] = None, root_certificates: Optional[bytes] = None,
+              env_config: Optional[Mapping[str, Any]] = None, rpc_timeout_s: Optional[float] = 60.0,
+              threads: int = 0, episode_ledger: bool = True) -> AlgorithmConfig:
+    """Points an RLlib `AlgorithmConfig` (new API stack: PPO, APPO, SAC, ...) at ferrogym servers
+    and returns it.
+
+    `env`: a ferrogym Gymnasium name ("ferrogym/PandaReach-v0") or server env id; `addresses`: the
+    servers (host:port, a list or a comma-separated string); `num_env_runners` runners of
+    `num_envs_per_env_runner` envs each (one session per runner), spread round robin by worker
+    index; `token` and `root_certificates` (PEM bytes: TLS) for every server; `env_config`: the
+    env's config fields (e.g. {"task": "task1"}); `rpc_timeout_s` bounds each server call;
+    `threads`: simulation threads per session (0: the server's choice). See the module
+    docstring for what is set and why. Bad input raises ValueError/TypeError here, not in a
+    remote runner."""
+    if not isinstance(config, AlgorithmConfig):
+        raise TypeError(f"config must be an RLlib AlgorithmConfig (e.g. PPOConfig()), got {type(config).__name__}")
+    if not isinstance(num_env_runners, int) or num_env_runners < 0:
+        raise ValueError(f"num_env_runners must be an int >= 0, got {num_env_runners!r}")
+    if not isinstance(num_envs_per_env_runner, int) or num_envs_per_env_runner < 1:
+        raise ValueError(f"num_envs_per_env_runner must be an int >= 1, got {num_envs_per_env_runner!r}")
+    env_config = dict(env_config or {})
+    for k in _CONNECTION_KEYS:
+        if k in env_config:
+            raise ValueError(f"env_config[{k!r}] is a connection setting: pass it to configure() itself")
+    mode = env_config.get("autoreset_mode", "next-step")
+    if str(mode).lower().replace("_", "-") != "next-step":
+        raise ValueError("RLlib's SingleAgentEnvRunner assumes next-step autoreset; "
+                         f"env_config autoreset_mode={mode!r} cannot be used")
+    env_config.pop("autoreset_mode", None)
+    creator = FerrogymEnvCreator(env, addresses, token=token, root_certificates=root_certificates,
+                                 rpc_timeout_s=rpc_timeout_s, threads=threads)
+    # RLlib's Algorithm takes an env name or class, not a creator object: register the creator
+    # under a name of its own (Tune's registry reaches every runner of the cluster). The name
+    # changes with the settings, so two configs of one job do not overwrite each other.
+    digest = hashlib.sha256(repr((creator.env_id, creator.addresses, token, creator.root_certificates,
+                                  rpc_timeout_s, threads)).encode()).hexdigest()[:12]
+    name = f"{gym_name(creator.env_id)}@rllib-{digest}"
+    register_env(name, creator)
+    config = config.environment(env=name, env_config=env_config)
+    config = config.env_runners(
+        env_runner_cls=FerrogymEnvRunner,
+        num_env_runners=num_env_runners,
+        num_envs_per_env_runner=num_envs_per_env_runner,
+        gym_env_vectorize_mode="vector_entry_point",
+    )
+    config = config.fault_tolerance(restart_failed_sub_environments=True, restart_failed_env_runners=True)
+    if episode_ledger:
+        existing = config.callbacks_on_episode_end
+        existing = [] if existing is None else (list(existing) if isinstance(existing, (list, tuple)) else [existing])
+        if log_episode_keys not in existing:
+            config = config.callbacks(on_episode_end=existing + [log_episode_keys])
+    return config
+
+
+def ppo_config(env: str, addresses: Union[str, Sequence[str]], **kwargs: Any) -> AlgorithmConfig:
+    """`configure(PPOConfig(), env, addresses, **kwargs)`: PPO on the new API stack (RLlib's
+    defaults otherwise; set `.training(...)` on the result)."""
+    from ray.rllib.algorithms.ppo import PPOConfig
+
+    return configure(PPOConfig(), env, addresses, **kwargs)
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+# Ray turns a node or bootstrap address of 127.0.0.1 into this machine's network address
+# (services.resolve_ip_for_localhost), so that other machines can reach it. A loopback-only
+# cluster must not: the nodes run the real `ray start` with that one conversion switched off.
+_NODE_LAUNCHER = """
+import sys
+import ray._private.services as services
+services.resolve_ip_for_localhost = lambda host: host
+from ray.scripts.scripts import main
+sys.argv = ["ray"] + sys.argv[1:]
+main()
+"""
+
+
+def _session_members(sessions: set[int]) -> list[int]:
+    """Live (not zombie) processes whose session id is in `sessions` (Linux /proc)."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                stat = f.read()
+        except OSError:
+            continue
+        fields = stat.rsplit(")", 1)[1].split()  # after "pid (comm)": state ppid pgrp session
+        if fields[0] != "Z" and int(fields[3]) in sessions:
+            found.append(int(entry))
+    return found
+
+
+class LocalRayCluster:
+    """A Ray cluster of `num_nodes` node processes on this machine, bound to loopback only.
+
+    A head and `num_nodes - 1` more nodes, each the real `ray start --block` with
+    `--node-ip-address 127.0.0.1` (and 127.0.0.1 kept as it is: Ray would otherwise swap it for
+    the machine's network address), `cpus_per_node` CPUs, an object store of
+    `object_store_bytes`, no dashboard, no usage stats, Ray's token authentication with a fresh
+    token, its own temp dir and ports. Each node runs in its own process group, which `stop()`
+    ends (SIGTERM, then SIGKILL): other Ray processes of the machine are never touched.
+
+        with LocalRayCluster(num_nodes=2) as cluster:
+            cluster.connect()              # ray.init(address=cluster.address), on loopback
+            ...
+
+    `env` adds environment variables to the nodes (their workers inherit them)."""
+
+    def __init__(self, num_nodes: int = 2, cpus_per_node: int = 1,
+                 object_store_bytes: int = 80 * 1024 * 1024, env: Optional[Mapping[str, str]] = None,
+                 start_timeout_s: float = 180.0):
+        if not isinstance(num_nodes, int) or num_nodes < 1:
+            raise ValueError(f"num_nodes must be an int >= 1, got {num_nodes!r}")
+        if not isinstance(cpus_per_node, int) or cpus_per_node < 1:
+            raise ValueError(f"cpus_per_node must be an int >= 1, got {cpus_per_node!r}")
+        self.num_nodes = num_nodes
+        self.cpus_per_node = cpus_per_node
+        self.object_store_bytes = int(object_store_bytes)
+        self.start_timeout_s = start_timeout_s
+        self.extra_env = dict(env or {})
+        self.address = ""
+        self.temp_dir = ""
+        self.procs: list[subprocess.Popen] = []
+        self.logs: list[str] = []
+        self._saved: Optional[tuple] = None
+
+    @property
+    def token_path(self) -> str:
+        """The file holding this cluster's Ray auth token (RAY_AUTH_TOKEN_PATH of its processes)."""
+        return os.path.join(self.temp_dir, "auth_token")
+
+    def _env(self) -> dict[str, str]:
+        return {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "token",
+                "RAY_AUTH_TOKEN_PATH": self.token_path, **self.extra_env}
+
+    def _node_args(self) -> list[str]:
+        return [
+            "--block", "--node-ip-address", "127.0.0.1", "--num-cpus", str(self.cpus_per_node),
+            "--num-gpus", "0", "--object-store-memory", str(self.object_store_bytes),
+            "--disable-usage-stats", "--node-manager-port", str(_free_port()),
+            "--object-manager-port", str(_free_port()), "--metrics-export-port", str(_free_port()),
+            "--dashboard-agent-listen-port", str(_free_port()),
+            "--dashboard-agent-grpc-port", str(_free_port()),
+            "--runtime-env-agent-port", str(_free_port()),
+        ]
+
+    def _spawn(self, args: list[str], name: str) -> None:
+        log = os.path.join(self.temp_dir, f"{name}.log")
+        self.logs.append(log)
+        with open(log, "w") as out:
+            self.procs.append(subprocess.Popen([sys.executable, "-c", _NODE_LAUNCHER, "start", *args],
+                                               stdout=out, stderr=subprocess.STDOUT, env=self._env(),
+                                               stdin=subprocess.DEVNULL, start_new_session=True))
+
+    def _alive_nodes(self) -> int:
+        # `ray status` (through the same launcher: loopback kept) lists the active nodes.
+        r = subprocess.run([sys.executable, "-c", _NODE_LAUNCHER, "status", "--address", self.address],
+                           capture_output=True, text=True, env=self._env(), timeout=60)
+        if r.returncode != 0:
+            raise RuntimeError(r.stderr.strip()[-500:] or r.stdout.strip()[-500:])
+        active = r.stdout.split("Active:", 1)[-1].split("Pending:", 1)[0]
+        return len(re.findall(r"^\s*\d+ node_[0-9a-f]+", active, flags=re.M))
+
+    def _wait_nodes(self, n: int) -> None:
+        deadline = time.monotonic() + self.start_timeout_s
+        last = ""
+        while time.monotonic() < deadline:
+            for p, log in zip(self.procs, self.logs):
+                if p.poll() is not None:
+                    with open(log) as f:
+                        raise RuntimeError(f"ray start exited with {p.returncode}: {f.read()[-3000:]}")
+            try:
+                if self._alive_nodes() >= n:
+                    return
+            except Exception as e:  # the GCS is not up yet
+                last = str(e)
+            time.sleep(1.0)
+        raise TimeoutError(f"the Ray cluster did not reach {n} nodes in {self.start_timeout_s} s ({last})")
+
+    def start(self) -> "LocalRayCluster":
+        """Starts the head, then the other nodes; returns once the GCS lists them all alive."""
+        # Ray's socket paths must stay short (AF_UNIX: 107 bytes): a short temp dir.
+        self.temp_dir = tempfile.mkdtemp(prefix="fgray-", dir="/tmp")
+        fd = os.open(self.token_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.write(secrets.token_hex(32))
+        port = _free_port()
+        self.address = f"127.0.0.1:{port}"
+        try:
+            self._spawn(["--head", "--port", str(port), "--include-dashboard", "false",
+                         "--dashboard-host", "127.0.0.1", "--ray-client-server-port", str(_free_port()),
+                         "--temp-dir", self.temp_dir, *self._node_args()], "head")
+            self._wait_nodes(1)
+            for k in range(1, self.num_nodes):
+                self._spawn(["--address", self.address, *self._node_args()], f"node{k}")
+            self._wait_nodes(self.num_nodes)
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def connect(self, **init_kwargs: Any):
+        """`ray.init(address=self.address, **init_kwargs)` from this process, on loopback (the
+        same 127.0.0.1 conversion switched off, and this cluster's token), until `stop()`."""
+        import ray
+        import ray._private.services as services
+
+        if self._saved is None:
+            self._saved = (services.resolve_ip_for_localhost, os.environ.get("RAY_AUTH_TOKEN_PATH"),
+                           os.environ.get("RAY_AUTH_MODE"))
+        services.resolve_ip_for_localhost = lambda host: host
+        os.environ["RAY_AUTH_TOKEN_PATH"] = self.token_path
+        os.environ["RAY_AUTH_MODE"] = "token"
+        init_kwargs.setdefault("logging_level", "warning")
+        return ray.init(address=self.address, **init_kwargs)
+
+    def stop(self) -> None:
+        """Disconnects this process (if `connect`ed) and ends every node's process group
+        (SIGTERM, up to 15 s, then SIGKILL), newest node first; removes the temp dir."""
+        if self._saved is not None:
+            import ray
+            import ray._private.services as services
+
+            ray.shutdown()
+            services.resolve_ip_for_localhost, path, mode = self._saved
+            for k, v in (("RAY_AUTH_TOKEN_PATH", path), ("RAY_AUTH_MODE", mode)):
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+            self._saved = None
+        # Each node's launcher leads its own session; Ray's workers move to process groups of
+        # their own but stay in it. SIGTERM the groups, then SIGKILL whatever of the sessions is left.
+        sessions = {p.pid for p in self.procs}
+        for p in reversed(self.procs):
+            try:
+                os.killpg(p.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + 10.0
+        for p in reversed(self.procs):
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+        for _ in range(3):
+            left = _session_members(sessions)
+            if not left:
+                break
+            for pid in left:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            time.sleep(0.2)
+        for p in self.procs:
+            if p.poll() is None:
+                p.wait()
+        self.procs = []
+        if self.temp_dir:
+            shutil.rmtree(self.temp_dir, ignore_errors=True)
+
+    def __enter__(self) -> "LocalRayCluster":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
