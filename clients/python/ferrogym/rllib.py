@@ -166,7 +166,14 @@ class RLlibVectorEnv(RemoteVectorEnv):
             got = self.session.autoreset
             self.close()
             raise RuntimeError(f"server {address} answered autoreset {got!r} for a next-step session")
+        self.session_id = self.session.id
         self._episode_count = np.zeros(num_envs, dtype=np.int64)
+
+    def ledger(self) -> dict[str, Any]:
+        """Where this env ran and what it saw: address, session id, episodes ended per env (the
+        ledger keys it gave out are N = 0 .. count - 1 for each env) and whether it failed."""
+        return {"address": self.address, "session_id": self.session_id,
+                "episodes_ended": [int(n) for n in self._episode_count], "failed": self.failed}
 
     def _gone(self, e: ServerError, what: str) -> StepFailedRecreateEnvError:
         self.failed = True
@@ -195,7 +202,7 @@ class RLlibVectorEnv(RemoteVectorEnv):
         if done.any():
             keys = np.full(self.num_envs, "", dtype=object)
             for i in np.flatnonzero(done):
-                keys[i] = f"{self.address}|{self.session.id}|{i}|{self._episode_count[i]}"
+                keys[i] = f"{self.address}|{self.session_id}|{i}|{self._episode_count[i]}"
                 self._episode_count[i] += 1
             infos[EPISODE_INFO_KEY] = keys
             infos["_" + EPISODE_INFO_KEY] = done.copy()
@@ -279,13 +286,17 @@ class FerrogymEnvCreator:
 
 class FerrogymEnvRunner(SingleAgentEnvRunner):
     """`SingleAgentEnvRunner` that tells the env creator which runner it is and where its last
-    env was (RLlib passes the vector entry point a plain dict without the worker index)."""
+    env was (RLlib passes the vector entry point a plain dict without the worker index), and
+    keeps the ledger of the envs it retired (`env_ledgers()`)."""
 
     def make_env(self) -> None:
         """Builds (or rebuilds, after a failure) this runner's env through RLlib's make_env."""
         if not hasattr(self, "_ferrogym_env_config"):
             self._ferrogym_env_config = dict(self.config.env_config or {})
+            self._ferrogym_retired: list[dict[str, Any]] = []
         prev = self.env.unwrapped if self.env is not None else None
+        if isinstance(prev, RLlibVectorEnv):
+            self._ferrogym_retired.append(prev.ledger())
         hint = {
             "worker_index": self.worker_index,
             "previous_address": getattr(prev, "address", None),
@@ -293,6 +304,15 @@ class FerrogymEnvRunner(SingleAgentEnvRunner):
         }
         self.config.env_config = {**self._ferrogym_env_config, _RUNNER_KEY: hint}
         super().make_env()
+
+    def env_ledgers(self) -> list[dict[str, Any]]:
+        """`RLlibVectorEnv.ledger()` of every env this runner made, oldest first (the last one
+        is the current env)."""
+        envs = list(getattr(self, "_ferrogym_retired", []))
+        env = self.env.unwrapped if self.env is not None else None
+        if isinstance(env, RLlibVectorEnv):
+            envs.append(env.ledger())
+        return envs
 
     @property
     def server_address(self) -> Optional[str]:
