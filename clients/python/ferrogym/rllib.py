@@ -101,9 +101,9 @@ def server_env_id(env: str) -> str:
         raise ValueError(f"env must be a ferrogym Gymnasium name or server env id, got {env!r}")
     if env in ENV_NAMES:
         return env
-    if "/" not in env and "-v" not in env:
-        return env  # a server env id the server will check (ServerError NOT_FOUND if unknown)
     if env not in gym.registry:
+        if "/" not in env:
+            return env  # a server env id the server will check (ServerError NOT_FOUND if unknown)
         known = sorted(n for n in gym.registry if n.startswith("ferrogym/"))
         raise ValueError(f"{env!r} is not a registered Gymnasium env; ferrogym's are {known} "
                          "(ferrogym.register_server_envs(client) adds a server's others)")
@@ -222,7 +222,8 @@ class RLlibVectorEnv(RemoteVectorEnv):
 
 
 class FerrogymEnvCreator:
-    """The RLlib env creator (`config.environment(env=...)`) that `configure` installs.
+    """The RLlib env creator that `configure` registers with Tune's registry and names in
+    `config.environment(env=NAME)`.
 
     Called by `FerrogymEnvRunner.make_env` through RLlib with the env config plus `num_envs`; it
     builds an `RLlibVectorEnv` on this runner's address: at first the runner's round-robin start
@@ -239,6 +240,8 @@ class FerrogymEnvCreator:
             raise TypeError("root_certificates is the PEM file's bytes (open(path, 'rb').read())")
         if rpc_timeout_s is not None and not rpc_timeout_s > 0:
             raise ValueError(f"rpc_timeout_s must be > 0 or None, got {rpc_timeout_s!r}")
+        if not isinstance(threads, int) or threads < 0:
+            raise ValueError(f"threads must be an int >= 0 (0: the server's choice), got {threads!r}")
         self.token = token
         self.root_certificates = None if root_certificates is None else bytes(root_certificates)
         self.rpc_timeout_s = rpc_timeout_s

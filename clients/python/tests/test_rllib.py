@@ -35,6 +35,7 @@ def test_server_env_id_accepts_ferrogym_names_and_refuses_others():
         rllib.server_env_id("ferrogym/Nope-v0")
     with pytest.raises(ValueError, match="not a ferrogym env"):
         rllib.server_env_id("CartPole-v1")
+    assert rllib.server_env_id("some-valve") == "some-valve"  # a server id: the server checks it
 
 
 def test_runners_start_round_robin_and_episodes_are_keyed(server):
@@ -155,6 +156,7 @@ def test_configure_sets_one_batched_session_per_runner_and_fault_tolerance(serve
     ({"num_env_runners": -1}, "num_env_runners"),
     ({"num_envs_per_env_runner": 0}, "num_envs_per_env_runner"),
     ({"rpc_timeout_s": 0}, "rpc_timeout_s"),
+    ({"threads": -1}, "threads"),
 ])
 def test_configure_refuses_bad_input(kwargs, error):
     args = {"env": "ferrogym/PandaReach-v0", "addresses": ["127.0.0.1:50051"], **kwargs}
@@ -173,3 +175,13 @@ def test_the_creator_needs_its_runner_and_the_vector_entry_point(server):
     with pytest.raises(ValueError, match="connection setting"):
         creator({"num_envs": 2, "token": "x", **hint(1)})
     assert "s3cret" not in repr(rllib.FerrogymEnvCreator("panda-reach", [server.address], token="s3cret"))
+
+
+def test_an_env_the_server_does_not_know_is_its_clear_error_not_a_failover(server):
+    creator = rllib.FerrogymEnvCreator("no-such-env", [server.address])
+    with pytest.raises(ferrogym.ServerError) as e:
+        creator({"num_envs": 2, **hint(1)})
+    assert e.value.code not in rllib.RECREATE_CODES and "no-such-env" in e.value.details
+    with pytest.raises(ferrogym.ServerError) as e:
+        rllib.FerrogymEnvCreator("panda-reach", [server.address])({"num_envs": 2, "tsak": "task1", **hint(1)})
+    assert "tsak" in e.value.details
