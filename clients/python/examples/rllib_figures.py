@@ -105,7 +105,8 @@ def ferrogym_train_curve(args, out: pathlib.Path, at_steps: list[float]) -> dict
 
 def sampling_rate(addresses, args, runners: int, envs: int) -> dict[str, float]:
     """Env steps per second of `runners` runners sampling together (policy inference included,
-    no learning), after one warm-up round; and the build time of the algorithm."""
+    no learning): the median of `--repeats` rounds after a warm-up round; and the build time of
+    the algorithm."""
     t = time.perf_counter()
     algo = ppo(addresses, args, runners, envs, 10**9).build_algo()
     build_s = time.perf_counter() - t
@@ -113,39 +114,53 @@ def sampling_rate(addresses, args, runners: int, envs: int) -> dict[str, float]:
         group = algo.env_runner_group
         n = args.sample_steps
         group.foreach_env_runner(lambda r: len(r.sample(num_timesteps=n // 4)), local_env_runner=False)
-        t = time.perf_counter()
-        group.foreach_env_runner(lambda r: len(r.sample(num_timesteps=n)), local_env_runner=False)
-        seconds = time.perf_counter() - t
+        rates = []
+        for _ in range(args.repeats):
+            t = time.perf_counter()
+            group.foreach_env_runner(lambda r: len(r.sample(num_timesteps=n)), local_env_runner=False)
+            rates.append(runners * n / (time.perf_counter() - t))
         rss = group.foreach_env_runner(lambda r: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                                        local_env_runner=False)
         where = group.foreach_env_runner(lambda r: r.server_address, local_env_runner=False)
     finally:
         algo.stop()
-    return {"runners": runners, "envs_per_runner": envs, "env_steps_per_s": runners * n / seconds,
+    return {"runners": runners, "envs_per_runner": envs, "env_steps_per_s": float(np.median(rates)),
+            "env_steps_per_s_rounds": rates,
             "build_s": build_s, "runner_max_rss_mb": float(np.mean(rss)), "servers_used": len(set(where))}
 
 
-def direct_rate(address: str, envs: int, steps: int, max_episode_steps: int) -> float:
-    """Env steps per second stepping one session of `envs` envs with random actions (no Ray)."""
+def direct_rate(address: str, envs: int, steps: int, max_episode_steps: int, repeats: int) -> float:
+    """Env steps per second stepping one session of `envs` envs with random actions (no Ray), the
+    median of `repeats` rounds."""
     with ferrogym.RemoteVectorEnv("panda-reach", num_envs=envs, address=address, task="task1",
                                   max_episode_steps=max_episode_steps) as env:
         env.reset(seed=0)
         actions = [env.action_space.sample() for _ in range(16)]
         for k in range(16):
             env.step(actions[k])
-        t = time.perf_counter()
         n = max(1, steps // envs)
-        for k in range(n):
-            env.step(actions[k % 16])
-        return n * envs / (time.perf_counter() - t)
+        rates = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            for k in range(n):
+                env.step(actions[k % 16])
+            rates.append(n * envs / (time.perf_counter() - t))
+        return float(np.median(rates))
 
 
 def plot(out: pathlib.Path, data: dict[str, Any]) -> None:
+    """return_vs_steps.png (when the curves ran) and throughput.png."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    if "rllib" in data:
+        plot_curve(plt, out, data)
+    plot_throughput(plt, out, data)
+
+
+def plot_curve(plt, out: pathlib.Path, data: dict[str, Any]) -> None:
     steps = [r["env_steps"] for r in data["rllib"]]
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(steps, [r["return_mean"] for r in data["rllib"]], label="RLlib PPO (2 runners × 4 envs, 2 servers)")
@@ -158,6 +173,8 @@ def plot(out: pathlib.Path, data: dict[str, Any]) -> None:
     fig.savefig(out / "return_vs_steps.png", dpi=120)
     plt.close(fig)
 
+
+def plot_throughput(plt, out: pathlib.Path, data: dict[str, Any]) -> None:
     fig, ax = plt.subplots(figsize=(6, 4))
     t = data["throughput"]
     labels = ["1 session direct\n(no Ray)", "1 runner\n1 server", "2 runners\n1 server", "2 runners\n2 servers"]
@@ -177,6 +194,7 @@ def main() -> None:
     p.add_argument("--rollout", type=int, default=256, help="steps per env per iteration (default 256)")
     p.add_argument("--sample-steps", type=int, default=8192,
                    help="env steps per runner in the throughput runs (default 8192)")
+    p.add_argument("--repeats", type=int, default=3, help="timed rounds of each throughput run (default 3)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-episode-steps", type=int, default=500, help="episode length (default 500, Task 1's)")
     p.add_argument("--nodes", type=int, default=2, help="local Ray nodes (default 2)")
@@ -194,7 +212,7 @@ def main() -> None:
         cluster = stack.enter_context(rllib.LocalRayCluster(args.nodes, args.cpus_per_node))
         cluster.connect()
         envs = 4
-        direct = direct_rate(a, envs, args.sample_steps, args.max_episode_steps)
+        direct = direct_rate(a, envs, args.sample_steps, args.max_episode_steps, args.repeats)
         one_runner = sampling_rate([a], args, 1, envs)
         one = sampling_rate([a], args, 2, envs)
         two = sampling_rate([a, b], args, 2, envs)
@@ -213,8 +231,7 @@ def main() -> None:
         data["ferrogym_train"] = ferrogym_train_curve(args, out, [r["env_steps"] for r in data["rllib"]])
         data["rllib_seconds"] = sum(r["seconds"] for r in data["rllib"])
     (out / "figures.json").write_text(json.dumps(data, indent=1))
-    if not args.skip_curve:
-        plot(out, data)
+    plot(out, data)
     print(f"wrote {out / 'figures.json'}")
 
 
