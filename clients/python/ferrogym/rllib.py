@@ -354,6 +354,11 @@ def configure(config: AlgorithmConfig, env: str, addresses: Union[str, Sequence[
     remote runner."""
     if not isinstance(config, AlgorithmConfig):
         raise TypeError(f"config must be an RLlib AlgorithmConfig (e.g. PPOConfig()), got {type(config).__name__}")
+    if not config.enable_env_runner_and_connector_v2:
+        raise ValueError("ferrogym.rllib needs RLlib's new API stack (EnvRunners and ConnectorV2); "
+                         "this config has api_stack(enable_env_runner_and_connector_v2=False)")
+    if config.is_multi_agent:
+        raise ValueError("ferrogym.rllib runs single-agent configs; this one has policies (multi-agent)")
     if not isinstance(num_env_runners, int) or num_env_runners < 0:
         raise ValueError(f"num_env_runners must be an int >= 0, got {num_env_runners!r}")
     if not isinstance(num_envs_per_env_runner, int) or num_envs_per_env_runner < 1:

@@ -166,6 +166,15 @@ def test_configure_refuses_bad_input(kwargs, error):
         rllib.configure({"env": "x"}, "panda-reach", ["127.0.0.1:50051"])
 
 
+def test_configure_refuses_the_old_api_stack_and_multi_agent():
+    old = PPOConfig().api_stack(enable_rl_module_and_learner=False, enable_env_runner_and_connector_v2=False)
+    with pytest.raises(ValueError, match="new API stack"):
+        rllib.configure(old, "panda-reach", ["127.0.0.1:50051"])
+    multi = PPOConfig().multi_agent(policies={"a", "b"}, policy_mapping_fn=lambda agent, episode, **kw: "a")
+    with pytest.raises(ValueError, match="single-agent"):
+        rllib.configure(multi, "panda-reach", ["127.0.0.1:50051"])
+
+
 def test_the_creator_needs_its_runner_and_the_vector_entry_point(server):
     creator = rllib.FerrogymEnvCreator("panda-reach", [server.address])
     with pytest.raises(ValueError, match="FerrogymEnvRunner"):
