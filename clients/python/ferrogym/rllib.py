@@ -550,31 +550,35 @@ class LocalRayCluster:
             raise
         return self
 
+    _DRIVER_ENV = ("RAY_AUTH_TOKEN_PATH", "RAY_AUTH_MODE", "RAY_USAGE_STATS_ENABLED")
+
     def connect(self, **init_kwargs: Any):
         """`ray.init(address=self.address, **init_kwargs)` from this process, on loopback (the
-        same 127.0.0.1 conversion switched off, and this cluster's token), until `stop()`."""
+        same 127.0.0.1 conversion switched off, this cluster's token, no usage stats), until
+        `stop()`, which puts this process's settings back."""
         import ray
         import ray._private.services as services
 
         if self._saved is None:
-            self._saved = (services.resolve_ip_for_localhost, os.environ.get("RAY_AUTH_TOKEN_PATH"),
-                           os.environ.get("RAY_AUTH_MODE"))
+            self._saved = (services.resolve_ip_for_localhost,
+                           {k: os.environ.get(k) for k in self._DRIVER_ENV})
         services.resolve_ip_for_localhost = lambda host: host
-        os.environ["RAY_AUTH_TOKEN_PATH"] = self.token_path
-        os.environ["RAY_AUTH_MODE"] = "token"
+        os.environ.update({"RAY_AUTH_TOKEN_PATH": self.token_path, "RAY_AUTH_MODE": "token",
+                           "RAY_USAGE_STATS_ENABLED": "0"})
         init_kwargs.setdefault("logging_level", "warning")
         return ray.init(address=self.address, **init_kwargs)
 
     def stop(self) -> None:
         """Disconnects this process (if `connect`ed) and ends every node's process group
-        (SIGTERM, up to 15 s, then SIGKILL), newest node first; removes the temp dir."""
+        (SIGTERM, up to 10 s, then SIGKILL of whatever is left of the nodes' sessions), newest
+        node first; removes the temp dir."""
         if self._saved is not None:
             import ray
             import ray._private.services as services
 
             ray.shutdown()
-            services.resolve_ip_for_localhost, path, mode = self._saved
-            for k, v in (("RAY_AUTH_TOKEN_PATH", path), ("RAY_AUTH_MODE", mode)):
+            services.resolve_ip_for_localhost, saved_env = self._saved
+            for k, v in saved_env.items():
                 if v is None:
                     os.environ.pop(k, None)
                 else:

@@ -26,12 +26,13 @@ def cluster():
     c = rllib.LocalRayCluster(num_nodes=2, cpus_per_node=1, object_store_bytes=80 * 1024 * 1024,
                               env={"OMP_NUM_THREADS": "1"})
     c.start()
+    sessions = {p.pid for p in c.procs}
     try:
         c.connect()
         yield c
     finally:
         c.stop()
-    assert not rllib._session_members({p.pid for p in c.procs} or {-1})
+    assert not rllib._session_members(sessions), "a Ray process of the cluster outlived stop()"
 
 
 def ppo(addresses, **kwargs):
