@@ -18,8 +18,10 @@ clips the value loss at 10 rather than the value around its old estimate. The re
 for ferrogym train the mean of the last 20 episodes (episodes.csv) that ended by then; for RLlib
 its `episode_return_mean` (a window of 20 episodes, split over the runners).
 
-Run time on the 2-core machine: about 2 minutes of throughput runs, then the two learners at
-roughly 600-750 env steps/s each: 200 000 steps take about 5 + 5 minutes.
+Run time on the 2-core machine (estimated from short runs): about 4 minutes of throughput runs
+(3 rounds of 8192 steps per runner, 4 set-ups), then 200 000 steps of RLlib PPO (about 7
+minutes: some 2.5 s of sampling and 2 s of learning per 2048-step iteration) and of ferrogym
+train (about 3 minutes): about 15 minutes in all.
 """
 from __future__ import annotations
 
