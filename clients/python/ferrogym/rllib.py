@@ -341,8 +341,9 @@ def configure(config: AlgorithmConfig, env: str, addresses: Union[str, Sequence[
               token: Optional[str] = None, root_certificates: Optional[bytes] = None,
               env_config: Optional[Mapping[str, Any]] = None, rpc_timeout_s: Optional[float] = 60.0,
               threads: int = 0, episode_ledger: bool = True) -> AlgorithmConfig:
-    """Points an RLlib `AlgorithmConfig` (new API stack: PPO, APPO, SAC, ...) at ferrogym servers
-    and returns it.
+    """Points an RLlib `AlgorithmConfig` of the new API stack (PPO is the one tested; other
+    single-agent algorithms sample through the same env runners) at ferrogym servers and returns
+    it.
 
     `env`: a ferrogym Gymnasium name ("ferrogym/PandaReach-v0") or server env id; `addresses`: the
     servers (host:port, a list or a comma-separated string); `num_env_runners` runners of
