@@ -413,12 +413,14 @@ def _free_port() -> int:
 
 
 # Ray turns a node or bootstrap address of 127.0.0.1 into this machine's network address
-# (services.resolve_ip_for_localhost), so that other machines can reach it. A loopback-only
-# cluster must not: the nodes run the real `ray start` with that one conversion switched off.
+# (services.resolve_ip_for_localhost), so that other machines can reach it, and finds that
+# address by routing towards a public one (get_node_ip_address). A loopback-only cluster must
+# do neither: the nodes run the real `ray start` with both answering 127.0.0.1.
 _NODE_LAUNCHER = """
 import sys
 import ray._private.services as services
 services.resolve_ip_for_localhost = lambda host: host
+services.get_node_ip_address = lambda address=None: "127.0.0.1"
 from ray.scripts.scripts import main
 sys.argv = ["ray"] + sys.argv[1:]
 main()
@@ -555,15 +557,16 @@ class LocalRayCluster:
 
     def connect(self, **init_kwargs: Any):
         """`ray.init(address=self.address, **init_kwargs)` from this process, on loopback (the
-        same 127.0.0.1 conversion switched off, this cluster's token, no usage stats), until
-        `stop()`, which puts this process's settings back."""
+        same two address look-ups answering 127.0.0.1, this cluster's token, no usage stats),
+        until `stop()`, which puts this process's settings back."""
         import ray
         import ray._private.services as services
 
         if self._saved is None:
-            self._saved = (services.resolve_ip_for_localhost,
+            self._saved = (services.resolve_ip_for_localhost, services.get_node_ip_address,
                            {k: os.environ.get(k) for k in self._DRIVER_ENV})
         services.resolve_ip_for_localhost = lambda host: host
+        services.get_node_ip_address = lambda address=None: "127.0.0.1"
         os.environ.update({"RAY_AUTH_TOKEN_PATH": self.token_path, "RAY_AUTH_MODE": "token",
                            "RAY_USAGE_STATS_ENABLED": "0"})
         init_kwargs.setdefault("logging_level", "warning")
@@ -578,7 +581,7 @@ class LocalRayCluster:
             import ray._private.services as services
 
             ray.shutdown()
-            services.resolve_ip_for_localhost, saved_env = self._saved
+            services.resolve_ip_for_localhost, services.get_node_ip_address, saved_env = self._saved
             for k, v in saved_env.items():
                 if v is None:
                     os.environ.pop(k, None)
