@@ -194,3 +194,26 @@ def test_an_env_the_server_does_not_know_is_its_clear_error_not_a_failover(serve
     with pytest.raises(ferrogym.ServerError) as e:
         rllib.FerrogymEnvCreator("panda-reach", [server.address])({"num_envs": 2, "tsak": "task1", **hint(1)})
     assert "tsak" in e.value.details
+
+
+def test_a_server_that_hangs_counts_as_gone_past_the_rpc_timeout():
+    import signal
+
+    hung, live = (ferrogym.LocalServer("--idle-timeout-s", "60").start() for _ in range(2))
+    try:
+        creator = rllib.FerrogymEnvCreator("panda-reach", [hung.address, live.address], rpc_timeout_s=2.0)
+        env = creator({**SHORT, "num_envs": 2, **hint(1)})
+        env.reset(seed=0)
+        hung.proc.send_signal(signal.SIGSTOP)  # alive, but answers nothing
+        try:
+            with pytest.raises(StepFailedRecreateEnvError, match="DEADLINE_EXCEEDED"):
+                env.step(np.zeros(env.action_space.shape, np.float32))
+            rebuilt = creator({**SHORT, "num_envs": 2, **hint(1, hung.address, env.failed)})
+            assert rebuilt.address == live.address
+            rebuilt.close()
+        finally:
+            hung.proc.send_signal(signal.SIGCONT)
+        env.close()
+    finally:
+        hung.stop()
+        live.stop()
