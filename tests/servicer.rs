@@ -186,6 +186,12 @@ fn bad_configs_are_rejected() {
 /// held ≥ 30 s, the tolerance sweep, the grasp points) and the figures written.
 #[cfg(feature = "torch")]
 fn baseline_metrics(policy: &str, episodes: usize) -> (serde_json::Value, Vec<String>) {
+    scenario_metrics(policy, episodes, "baseline")
+}
+
+/// As [`baseline_metrics`], for a named scenario.
+#[cfg(feature = "torch")]
+fn scenario_metrics(policy: &str, episodes: usize, scenario: &str) -> (serde_json::Value, Vec<String>) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().to_str().unwrap();
     let n = episodes.to_string();
@@ -199,7 +205,7 @@ fn baseline_metrics(policy: &str, episodes: usize) -> (serde_json::Value, Vec<St
         "--num-envs",
         &n,
         "--scenario",
-        "baseline",
+        scenario,
         "--out",
         out,
     ]);
@@ -223,7 +229,7 @@ fn floats(v: &serde_json::Value) -> Vec<f64> {
 #[test]
 fn the_shipped_baseline_policy_holds_the_thesis_tolerances_and_a_zero_policy_does_not() {
     // models/policies/servicer-baseline: 100 % at all four tolerances over 500 episodes
-    // (its eval-main.json); a broken loader, controller or env would fail these 16.
+    // (its eval-baseline500.json); a broken loader, controller or env would fail these 16.
     let (shipped, files) = baseline_metrics("models/policies/servicer-baseline", 16);
     let rates = floats(&shipped["success_rate"]);
     assert!(rates[0] >= 0.9 && rates[2] >= 0.8, "shipped policy: {rates:?}");
@@ -245,6 +251,17 @@ fn the_shipped_baseline_policy_holds_the_thesis_tolerances_and_a_zero_policy_doe
     let (zero, _) = baseline_metrics("zero", 16);
     let zero = floats(&zero["success_rate"]);
     assert!(zero[0] < 0.2, "the zero policy should not synchronise: {zero:?}");
+}
+
+#[cfg(feature = "torch")]
+#[test]
+fn the_shipped_raw_observation_policy_is_insensitive_to_joint_state_noise() {
+    // models/policies/servicer-raw-obs (no observation normalisation) keeps the thesis'
+    // {5 cm, 5 deg} under σ = 0.01 joint-state noise (100 % of 100 episodes in its eval-noise.json;
+    // the normalised baseline policy: 14 %). A broken noise model or loader would fail this.
+    let (m, _) = scenario_metrics("models/policies/servicer-raw-obs", 16, "joint-noise-mid");
+    let rates = floats(&m["success_rate"]);
+    assert!(rates[0] >= 0.8, "raw-observation policy under joint noise: {rates:?}");
 }
 
 /// Observations of `steps` zero-action steps after a reset with `seed` (one RNG stream for both,
