@@ -410,7 +410,7 @@ pub fn scatter_png(
 ) -> Result<()> {
     register_font()?;
     let h = if half_range > 0.0 && half_range.is_finite() { half_range } else { 1.0 };
-    let root = BitMapBackend::new(path, (700, 700)).into_drawing_area();
+    let root = BitMapBackend::new(path, (760, 760)).into_drawing_area();
     let mut chart = new_chart(&root, title, labels, -h..h, -h..h)?;
     if let Some(r) = outline {
         let circle: Vec<(f64, f64)> = (0..=180)

@@ -217,7 +217,7 @@ impl ToleranceMetrics {
             let name = format!("grasp_{scenario}.png");
             crate::plot::scatter_png(
                 &out.join(&name),
-                &format!("{scenario}: grasp points on the face, {{5 cm, 5 deg}} held ≥ 30 s? (cf. Fig. 5)"),
+                &format!("{scenario}: {{5 cm, 5°}} held ≥ 30 s, by grasp point"),
                 ("x on the face (m)", "y on the face (m)"),
                 &[("held".to_string(), ok), ("not held".to_string(), failed)],
                 (reach * 1.1).max(0.1),
