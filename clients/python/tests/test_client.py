@@ -113,16 +113,8 @@ def test_a_huge_env_id_gets_its_real_status(client):
     assert "(15000 characters)" in e.value.details and len(e.value.details) < 1000
 
 
-def test_tls_with_a_self_signed_certificate(tmp_path):
-    import shutil
-    import subprocess
-
-    if shutil.which("openssl") is None:
-        pytest.skip("openssl not installed")
-    cert, key = tmp_path / "cert.pem", tmp_path / "key.pem"
-    subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1", "-subj", "/CN=localhost",
-                    "-addext", "subjectAltName=DNS:localhost,IP:127.0.0.1", "-keyout", str(key), "-out", str(cert)],
-                   check=True, capture_output=True)
+def test_tls_with_a_self_signed_certificate(tls_files):
+    cert, key = tls_files
     with ferrogym.LocalServer("--tls-cert", str(cert), "--tls-key", str(key)) as srv:
         port = srv.address.rsplit(":", 1)[1]
         c = ferrogym.Client(f"localhost:{port}", root_certificates=cert.read_bytes())

@@ -97,16 +97,8 @@ def test_a_server_that_goes_away_raises_the_recreate_error_and_the_next_live_one
             s.stop()
 
 
-def test_token_and_tls_are_passed_through_and_a_wrong_token_is_not_taken_for_a_dead_server(tmp_path):
-    import shutil
-    import subprocess
-
-    if shutil.which("openssl") is None:
-        pytest.skip("openssl not installed")
-    cert, key = tmp_path / "cert.pem", tmp_path / "key.pem"
-    subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1", "-subj", "/CN=localhost",
-                    "-addext", "subjectAltName=DNS:localhost,IP:127.0.0.1", "-keyout", str(key), "-out", str(cert)],
-                   check=True, capture_output=True)
+def test_token_and_tls_are_passed_through_and_a_wrong_token_is_not_taken_for_a_dead_server(tls_files):
+    cert, key = tls_files
     with ferrogym.LocalServer("--tls-cert", str(cert), "--tls-key", str(key), token="s3cret") as srv:
         good = rllib.FerrogymEnvCreator("panda-reach", [srv.address], token="s3cret",
                                         root_certificates=cert.read_bytes())

@@ -2,9 +2,7 @@
 two real ferrogym servers: training, spreading, token + TLS, and a server killed mid-training."""
 import math
 import os
-import shutil
 import socket
-import subprocess
 import threading
 from collections import defaultdict
 
@@ -89,18 +87,8 @@ def is_loopback(ip: str) -> bool:
     return ip.startswith("127.") or ip in ("::1", "::ffff:127.0.0.1") or ip.startswith("::ffff:127.")
 
 
-def tls_files(tmp_path):
-    if shutil.which("openssl") is None:
-        pytest.skip("openssl not installed")
-    cert, key = tmp_path / "cert.pem", tmp_path / "key.pem"
-    subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1", "-subj", "/CN=localhost",
-                    "-addext", "subjectAltName=DNS:localhost,IP:127.0.0.1", "-keyout", str(key), "-out", str(cert)],
-                   check=True, capture_output=True)
-    return cert, key
-
-
-def test_ppo_trains_over_two_servers_with_token_and_tls_on_a_loopback_cluster(cluster, tmp_path):
-    cert, key = tls_files(tmp_path)
+def test_ppo_trains_over_two_servers_with_token_and_tls_on_a_loopback_cluster(cluster, tls_files):
+    cert, key = tls_files
     tls = ("--tls-cert", str(cert), "--tls-key", str(key), "--idle-timeout-s", "120")
     with ferrogym.LocalServer(*tls, token="t0ken") as a, ferrogym.LocalServer(*tls, token="t0ken") as b:
         algo = ppo([a.address, b.address], token="t0ken", root_certificates=cert.read_bytes()).build_algo()
