@@ -138,15 +138,19 @@ pub fn histogram_png(
             .label(name.clone())
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled()));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()
-        .map_err(plot_err)?;
+    draw_legend(&mut chart, None)?;
     root.present().map_err(plot_err)?;
     Ok(())
+}
+
+/// The legend every chart here draws: a translucent white box with a black border, 15 px text,
+/// at `position` (plotters' default corner when None).
+fn draw_legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, position: Option<SeriesLabelPosition>) -> Result<()> {
+    let mut labels = chart.configure_series_labels();
+    if let Some(p) = position {
+        labels.position(p);
+    }
+    labels.background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 15)).draw().map_err(plot_err)
 }
 
 /// A named line for [`lines_png`]: (x, y, ± band half-width) points.
@@ -276,15 +280,7 @@ fn draw_panel(area: &DrawingArea<BitMapBackend<'_>, Shift>, panel: &Panel) -> Re
         SeriesStyle::Lines => SeriesLabelPosition::LowerRight,
         SeriesStyle::ErrorBars => SeriesLabelPosition::UpperLeft,
     };
-    chart
-        .configure_series_labels()
-        .position(corner)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()
-        .map_err(plot_err)?;
-    Ok(())
+    draw_legend(&mut chart, Some(corner))
 }
 
 /// One line per series (x, y), optionally with a ±band (x, y, half-width) per series.
@@ -431,14 +427,7 @@ pub fn scatter_png(
             .label(format!("{name} ({})", points.len()))
             .legend(move |(x, y)| Circle::new((x + 8, y), 4, color.filled()));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()
-        .map_err(plot_err)?;
+    draw_legend(&mut chart, Some(SeriesLabelPosition::UpperRight))?;
     root.present().map_err(plot_err)?;
     Ok(())
 }
