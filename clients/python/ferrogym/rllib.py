@@ -44,6 +44,7 @@ to 127.0.0.1 (tests, examples, one-machine runs).
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import re
 import secrets
@@ -72,6 +73,8 @@ except ImportError as e:  # pragma: no cover - depends on the installation
 from .client import Client, ServerError
 from .registration import ENV_NAMES, gym_name
 from .vector import RemoteVectorEnv
+
+_log = logging.getLogger(__name__)
 
 __all__ = [
     "RLlibVectorEnv", "FerrogymEnvCreator", "FerrogymEnvRunner", "configure", "ppo_config",
@@ -284,6 +287,7 @@ class FerrogymEnvCreator:
                 if e.code not in RECREATE_CODES:
                     raise
                 errors.append(f"{address}: {e}")
+                _log.warning("ferrogym server %s did not take the session (%s); trying the next address", address, e)
         raise ConnectionError("no ferrogym server accepts a session: " + "; ".join(errors))
 
 

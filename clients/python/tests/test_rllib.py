@@ -193,8 +193,11 @@ def test_a_server_that_hangs_counts_as_gone_past_the_rpc_timeout():
 
     hung, live = (ferrogym.LocalServer("--idle-timeout-s", "60").start() for _ in range(2))
     try:
-        creator = rllib.FerrogymEnvCreator("panda-reach", [hung.address, live.address], rpc_timeout_s=2.0)
+        # The timeout bounds session creation as well: generous, so that a loaded machine does
+        # not send the first env to the live server before the hang begins.
+        creator = rllib.FerrogymEnvCreator("panda-reach", [hung.address, live.address], rpc_timeout_s=10.0)
         env = creator({**SHORT, "num_envs": 2, **hint(1)})
+        assert env.address == hung.address, "runner 1 starts on the first address"
         env.reset(seed=0)
         hung.proc.send_signal(signal.SIGSTOP)  # alive, but answers nothing
         try:
