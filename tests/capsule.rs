@@ -247,6 +247,60 @@ fn heading_rotations_keep_the_desired_axis_tilt_and_report_its_rate_about_z() {
 }
 
 #[test]
+fn a_user_path_starts_the_capsule_at_its_first_pose_and_the_desired_pose_keeps_its_clock() {
+    // Poses 0.3 s apart against a 0.2 s control period: the desired pose must land on each pose
+    // at its time (carried across segment ends), then hold the last.
+    let path = "t x y heading\n0 -5 2 30\n0.3 -4.7 2 30\n2.3 -0.7 -2 90\n4.1 3 -2 90 20";
+    let mut e = env(CapsuleTrackConfig { path: path.into(), stomach: StomachName::Train(2), ..Default::default() });
+    let field = |e: &CapsuleTrackEnv, n: &str| e.spec().observation.fields.iter().find(|f| f.name == n).unwrap().offset;
+    let (dp, dw, dv) = (field(&e, "desired_position"), field(&e, "desired_axis"), field(&e, "desired_velocity"));
+    let mut r = start(&mut e, 5);
+    let (p, w) = e.pose();
+    assert!((p.xy() - nalgebra::Vector2::new(-0.05, 0.02)).norm() < 2e-3, "starts at the first pose: {p:?}");
+    assert!(w.xy().normalize().dot(&nalgebra::Vector2::new(30f64.to_radians().cos(), 30f64.to_radians().sin())) > 0.99);
+    let poses = [
+        (0.0, -5.0, 2.0, 30.0, 0.0),
+        (0.3, -4.7, 2.0, 30.0, 0.0),
+        (2.3, -0.7, -2.0, 90.0, 0.0),
+        (4.1, 3.0, -2.0, 90.0, 20.0),
+    ];
+    // The desired pose at time t (piecewise linear in position; the axis on the arc).
+    let want = |t: f64| {
+        let k = poses.iter().rposition(|q| q.0 <= t + 1e-9).unwrap().min(poses.len() - 2);
+        let (a, b) = (poses[k], poses[k + 1]);
+        let f = ((t - a.0) / (b.0 - a.0)).min(1.0);
+        (a.1 + f * (b.1 - a.1), a.2 + f * (b.2 - a.2), f, k)
+    };
+    for n in 1..=30 {
+        step(&mut e, &mut r, &[0.0; 9]);
+        let t = f64::from(n) * 0.2;
+        let (x, y, f, k) = want(t);
+        assert!(
+            (f64::from(r.obs[dp]) - x).abs() < 1e-4 && (f64::from(r.obs[dp + 1]) - y).abs() < 1e-4,
+            "t = {t}: desired ({}, {}), path ({x}, {y})",
+            r.obs[dp],
+            r.obs[dp + 1]
+        );
+        let axis = Vector3::new(r.obs[dw], r.obs[dw + 1], r.obs[dw + 2]).cast::<f64>();
+        if f >= 1.0 {
+            // Held at the last pose: heading 90°, tilt 20°, at rest.
+            let last = Vector3::new(0.0, 20f64.to_radians().cos(), 20f64.to_radians().sin());
+            assert!((axis - last).norm() < 1e-5 && r.obs[dv].abs() < 1e-6, "t = {t}: {axis:?}");
+        } else if k == 1 {
+            // 4 cm right and 4 cm down in 2 s while turning 60° about z.
+            assert!((r.obs[dv] - 2.0).abs() < 1e-4 && (r.obs[dv + 1] + 2.0).abs() < 1e-4, "t = {t}");
+            let heading = axis[1].atan2(axis[0]).to_degrees();
+            assert!((heading - (30.0 + 60.0 * f)).abs() < 1e-3, "t = {t}: heading {heading}");
+        }
+    }
+    assert_eq!(info(&e, &r, "motion_id"), 3.0, "three segments, then the hold");
+    // The path goes into the config's schema and is validated with the pose named.
+    let bad = serde_json::json!({"path": "0 0 0 0; 1 40 0 0"});
+    let err = parse_config::<CapsuleTrackConfig>("capsule-track", &bad).unwrap_err().to_string();
+    assert!(err.contains("path pose 2") && err.contains("outside the workspace"), "{err}");
+}
+
+#[test]
 fn hall_localisation_tracks_the_true_pose_within_millimetres() {
     let mut e = env(CapsuleTrackConfig { localization: Localization::Hall, ..glass(3) });
     let mut r = start(&mut e, 8);

@@ -24,6 +24,7 @@ fn every_command_has_help() {
         vec!["serve", "--help"],
         vec!["train", "--help"],
         vec!["curves", "--help"],
+        vec!["track", "--help"],
     ] {
         let out = ferrogym(&args);
         assert!(out.status.success(), "{args:?}");
@@ -277,4 +278,42 @@ fn a_busy_port_is_reported_once() {
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains(&format!("binding {addr}")), "{stderr}");
     assert_eq!(stderr.matches("os error").count(), 1, "the OS error once: {stderr}");
+}
+
+#[test]
+fn track_runs_a_path_file_and_writes_the_desired_path_beside_the_achieved_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("path.txt");
+    std::fs::write(&path, "# t x y heading\n0 -4 -2 0\n2 -2 -2 0\n4 -2 0 90\n").unwrap();
+    let out_dir = dir.path().join("out");
+    let (p, o) = (path.to_str().unwrap(), out_dir.to_str().unwrap());
+    let args = ["track", "capsule-track", "--path", p, "--out", o, "--hold-s", "1", "--set", "stomach=train-3"];
+    let out = ferrogym(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out_dir.join("track.json")).unwrap()).unwrap();
+    // 4 s of path and 1 s held at 5 Hz: 25 steps, the start row besides.
+    assert_eq!(doc["steps"], 25, "{doc}");
+    assert_eq!(doc["poses"], 3);
+    let csv = std::fs::read_to_string(out_dir.join("track.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv.lines().skip(1).map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 26);
+    // The desired position passes through each pose at its time and holds the last.
+    for (t, x, y) in [(0.0, -4.0, -2.0), (1.0, -3.0, -2.0), (2.0, -2.0, -2.0), (4.0, -2.0, 0.0), (5.0, -2.0, 0.0)] {
+        let r = rows.iter().find(|r| (r[0] - t).abs() < 1e-6).unwrap();
+        assert!((r[1] - x).abs() < 1e-3 && (r[2] - y).abs() < 1e-3, "t = {t}: {r:?}");
+    }
+    // With the coils off the capsule stays put while the desired pose moves away: the error
+    // grows to about the 2.8 cm the path travelled.
+    let last = rows.last().unwrap();
+    assert!(last[5] > 20.0 && last[5] < 40.0, "final error {} mm", last[5]);
+    for png in ["track_path.png", "track_errors.png"] {
+        assert!(std::fs::metadata(out_dir.join(png)).unwrap().len() > 1000, "{png}");
+    }
+    // A bad pose is named, and nothing but capsule-track is accepted.
+    std::fs::write(&path, "0 0 0 0\n2 0 30 0\n").unwrap();
+    let out = ferrogym(&args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("path pose 2") && err.contains("outside"), "{err}");
+    let out = ferrogym(&["track", "panda-reach", "--path", p, "--out", o]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("capsule-track"));
 }

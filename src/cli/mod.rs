@@ -18,6 +18,7 @@ pub mod rollout;
 pub mod serve;
 #[cfg(feature = "torch")]
 pub mod study;
+pub mod track;
 #[cfg(feature = "torch")]
 pub mod train;
 
@@ -49,6 +50,8 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Render an env headlessly to a PNG (any camera, any size); --bench times frames/s.
     Frame(frame::FrameArgs),
+    /// Steer capsule-track along a user-defined path (a file of timed poses) and plot it (paper 000 Figs 8–9).
+    Track(track::TrackArgs),
     /// Train a policy (PPO, A2C, ACKTR, TRPO, DDPG, TD3 or SAC on libtorch) against the in-process batch engine.
     #[cfg(feature = "torch")]
     Train(train::TrainArgs),
@@ -76,6 +79,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Rollout(args) => rollout::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Frame(args) => frame::run(args),
+        Command::Track(args) => track::run(args),
         Command::Eval(args) => eval::run(args),
         #[cfg(feature = "torch")]
         Command::Train(args) => train::run(args),

@@ -73,8 +73,12 @@
 //! The desired motions are drawn in `trajectory.rs`, the scene (capsule body, floor geoms, model
 //! cache) is built in `scene.rs`; `snapshot.rs` holds the env's state in snapshots.
 //!
+//! **User-defined paths** (`path`, paper 000 Figs 8–9): timed poses instead of random motions;
+//! `ferrogym track` runs a policy along a path file and plots it against the desired path.
+//!
 //! Version history: v0 — first version; `rotation_axes` added (default "tilt", the v0 motions;
-//! snapshots from before it restore with no rotation about z).
+//! snapshots from before it restore with no rotation about z); `path` added (default empty: the
+//! random motions as before).
 
 pub mod coils;
 pub mod evaluation;
@@ -109,7 +113,7 @@ use scene::{CapsuleBody, MagneticLoad};
 pub use scene::{CAPSULE_HALF_CYL_M, CAPSULE_MASS_KG, CAPSULE_RADIUS_M, PHYSICS_DT};
 use stomach::{Stomach, StomachName, WORKSPACE_HALF_M, WORKSPACE_Z_M};
 use trajectory::{Motion, MotionLimits};
-pub use trajectory::{MotionKind, RotationAxes};
+pub use trajectory::{MotionKind, PathPose, RotationAxes, UserPath};
 
 /// Registry entry.
 pub const ENTRY: EnvEntry = EnvEntry {
@@ -177,6 +181,14 @@ env_config! {
         pub v_safe_cm_s: f64 = 2.3, unit = "cm/s";
         /// Hall sensor noise, standard deviation per axis.
         pub hall_noise_t: f64 = 2e-6, unit = "T";
+        /// A user-defined desired trajectory instead of random motions (paper 000 Figs 8–9):
+        /// timed poses `t x y heading [tilt]` (s from the start, the first 0; cm from the
+        /// workspace centre, within ±13 × ±8 cm; degrees of the axis's heading from +x towards
+        /// +y and of its tilt above the horizontal), one per line or separated by `;`. The
+        /// capsule starts at the first pose; the desired pose moves at constant rates from pose
+        /// to pose and holds the last; `motion`, the motion limits and `rotation_axes` do not
+        /// apply. Empty (the default): random motions.
+        pub path: String = String::new(), unit = "none";
     }
 }
 
@@ -212,7 +224,22 @@ impl EnvConfig for CapsuleTrackConfig {
         if !(self.motion_max_s >= self.motion_min_s && self.motion_max_s <= 60.0) {
             return Err(format!("motion_max_s must be in [motion_min_s, 60], got {}", self.motion_max_s));
         }
+        self.user_path()?;
         Ok(())
+    }
+}
+
+/// How far a user-defined path may go from the workspace centre (m): 2 cm inside the walls, so
+/// that a capsule on it is not counted as having left (2 cm past them).
+const PATH_HALF_M: [f64; 2] = [WORKSPACE_HALF_M[0] - 0.02, WORKSPACE_HALF_M[1] - 0.02];
+
+impl CapsuleTrackConfig {
+    /// The `path` parsed (None when empty).
+    fn user_path(&self) -> std::result::Result<Option<UserPath>, String> {
+        if self.path.trim().is_empty() {
+            return Ok(None);
+        }
+        UserPath::parse(&self.path, PATH_HALF_M, self.max_tilt_rad).map(Some).map_err(|e| format!("path: {e}"))
     }
 }
 
@@ -229,6 +256,8 @@ pub struct CapsuleTrackEnv {
     clock: EpisodeClock,
     currents: Currents,
     limits: MotionLimits,
+    /// The user-defined path, when the config gives one (else random motions).
+    path: Option<UserPath>,
     motion: Motion,
     motion_id: u32,
     prev_p: Vector3<f64>,
@@ -265,7 +294,10 @@ impl CapsuleTrackEnv {
             shortest_s: 1.0 / config.control_hz,
             region: stomach.region,
         };
+        let path =
+            config.user_path().map_err(|message| Error::InvalidConfig { env: "capsule-track".into(), message })?;
         Ok(CapsuleTrackEnv {
+            path,
             last_obs: vec![0.0; spec.observation.size()],
             hall: HallArray::new(config.hall_noise_t),
             clock: EpisodeClock::new(max_steps),
@@ -461,10 +493,20 @@ impl Env for CapsuleTrackEnv {
     fn reset(&mut self, rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<()> {
         self.data.reset();
         self.currents = Currents::zeros();
-        let (centre, half) = self.stomach.region;
-        let xy =
-            Vector2::new(centre[0] + rng.gen_range(-half[0]..=half[0]), centre[1] + rng.gen_range(-half[1]..=half[1]));
-        let yaw = rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI);
+        let (xy, yaw) = match &self.path {
+            Some(path) => {
+                let start = path.poses()[0];
+                (start.p, start.w[1].atan2(start.w[0]))
+            }
+            None => {
+                let (centre, half) = self.stomach.region;
+                let xy = Vector2::new(
+                    centre[0] + rng.gen_range(-half[0]..=half[0]),
+                    centre[1] + rng.gen_range(-half[1]..=half[1]),
+                );
+                (xy, rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI))
+            }
+        };
         self.place(Vector3::new(xy[0], xy[1], self.floor_z(&xy) + CAPSULE_RADIUS_M + 0.002), yaw);
         // Settle onto the floor with the coils off.
         let (cap, drag) = (self.capsule, self.drag());
@@ -482,7 +524,10 @@ impl Env for CapsuleTrackEnv {
         let (p, w) = self.pose();
         self.prev_p = p;
         self.motion_id = 0;
-        self.motion = Motion::draw(rng, &self.limits, p.xy(), w);
+        self.motion = match &self.path {
+            Some(path) => path.segment(0),
+            None => Motion::draw(rng, &self.limits, p.xy(), w),
+        };
         self.clock.restart();
         self.last_load = MagneticLoad::default();
         self.measure(rng, true);
@@ -513,9 +558,26 @@ impl Env for CapsuleTrackEnv {
             return Ok(StepOutcome::unstable(w));
         }
         // Advance the desired trajectory; a finished motion starts the next from where the
-        // desired pose is.
-        if self.motion.advance(self.spec.control_period_s, rng, &self.limits) {
-            self.motion_id += 1;
+        // desired pose is (a random one), or the path's next segment, carrying the time past
+        // the pose so that the desired pose keeps to the path's clock.
+        let dt = self.spec.control_period_s;
+        match &self.path {
+            Some(path) => {
+                let m = &mut self.motion;
+                m.elapsed += dt;
+                // Segments shorter than a control period are passed through in one step.
+                while m.elapsed >= m.duration - 1e-9 {
+                    let carry = (m.elapsed - m.duration).max(0.0);
+                    self.motion_id += 1;
+                    *m = path.segment(self.motion_id as usize);
+                    m.elapsed = carry;
+                }
+            }
+            None => {
+                if self.motion.advance(dt, rng, &self.limits) {
+                    self.motion_id += 1;
+                }
+            }
         }
         self.measure(rng, false);
         self.write_obs(obs);

@@ -172,6 +172,131 @@ impl Motion {
     }
 }
 
+/// One timed pose of a user-defined path.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PathPose {
+    /// Time from the episode's start (s).
+    pub t: f64,
+    /// Position (x, y; m, coil frame: from the workspace centre).
+    pub p: Vector2<f64>,
+    /// Unit axis.
+    pub w: Vector3<f64>,
+}
+
+/// A user-defined desired trajectory (paper 000 Figs 8–9): timed poses, the desired pose moving
+/// at constant rates from one to the next (a straight line, and a turn of the axis about the
+/// normal of the two axes), then holding the last.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UserPath {
+    poses: Vec<PathPose>,
+}
+
+impl UserPath {
+    /// Parses timed poses `t x y heading [tilt]`: seconds from the start (the first 0, then
+    /// rising), centimetres from the workspace centre, degrees of the axis's heading in the
+    /// horizontal plane (from +x towards +y) and of its tilt above it (default 0). One pose per
+    /// line or separated by `;`; fields by spaces, tabs or commas; `#` starts a comment; a
+    /// first line that does not start with a number is a header. Every position must lie within
+    /// `half_m` (m) of the centre and every tilt within ±`max_tilt_rad`.
+    ///
+    /// # Errors
+    /// A message naming the pose and what is wrong with it.
+    pub fn parse(text: &str, half_m: [f64; 2], max_tilt_rad: f64) -> std::result::Result<UserPath, String> {
+        let mut poses: Vec<PathPose> = Vec::new();
+        let records = text.split(['\n', ';']).map(|l| l.split('#').next().unwrap_or("").trim());
+        for (k, record) in records.filter(|r| !r.is_empty()).enumerate() {
+            let fields: Vec<&str> = record.split([' ', '\t', ',']).filter(|f| !f.is_empty()).collect();
+            let numbers: std::result::Result<Vec<f64>, _> = fields.iter().map(|f| f.parse::<f64>()).collect();
+            let numbers = match numbers {
+                Ok(n) => n,
+                Err(_) if k == 0 => continue, // a header
+                Err(_) => {
+                    let n = poses.len() + 1;
+                    return Err(format!("path pose {n}: {record:?} is not numbers (t x y heading [tilt])"));
+                }
+            };
+            let n = poses.len() + 1;
+            if !(4..=5).contains(&numbers.len()) || numbers.iter().any(|x| !x.is_finite()) {
+                return Err(format!("path pose {n}: {record:?} needs 4 or 5 finite numbers: t x y heading [tilt]"));
+            }
+            let (t, x, y) = (numbers[0], numbers[1] * 0.01, numbers[2] * 0.01);
+            let (heading, tilt) = (numbers[3].to_radians(), numbers.get(4).copied().unwrap_or(0.0).to_radians());
+            match poses.last() {
+                None if t != 0.0 => return Err(format!("path pose 1: the first time must be 0, got {t}")),
+                Some(last) if t <= last.t => {
+                    return Err(format!("path pose {n}: times must rise, got {t} after {}", last.t))
+                }
+                _ => {}
+            }
+            if x.abs() > half_m[0] + 1e-12 || y.abs() > half_m[1] + 1e-12 {
+                return Err(format!(
+                    "path pose {n}: ({}, {}) cm is outside the workspace (±{} × ±{} cm)",
+                    numbers[1],
+                    numbers[2],
+                    half_m[0] * 100.0,
+                    half_m[1] * 100.0
+                ));
+            }
+            if tilt.abs() > max_tilt_rad + 1e-12 {
+                return Err(format!("path pose {n}: tilt {} rad is past max_tilt_rad {max_tilt_rad}", tilt));
+            }
+            let w = Vector3::new(heading.cos() * tilt.cos(), heading.sin() * tilt.cos(), tilt.sin());
+            poses.push(PathPose { t, p: Vector2::new(x, y), w });
+        }
+        if poses.len() < 2 {
+            return Err(format!("a path needs at least 2 timed poses, got {}", poses.len()));
+        }
+        let path = UserPath { poses };
+        // A turn between two axes within the tilt band can still leave it on the way (a great
+        // circle over the top): refuse it rather than bend it.
+        let max_z = max_tilt_rad.sin() + 1e-9;
+        for k in 0..path.poses.len() - 1 {
+            let m = path.segment(k);
+            if (0..=64).any(|i| m.axis(m.duration * f64::from(i) / 64.0)[2].abs() > max_z) {
+                return Err(format!(
+                    "path poses {} to {}: the turn between their axes tilts past max_tilt_rad {max_tilt_rad} on \
+                     the way; add a pose between them",
+                    k + 1,
+                    k + 2
+                ));
+            }
+        }
+        Ok(path)
+    }
+
+    /// The poses.
+    pub fn poses(&self) -> &[PathPose] {
+        &self.poses
+    }
+
+    /// The last pose's time (s).
+    pub fn duration_s(&self) -> f64 {
+        self.poses.last().map_or(0.0, |p| p.t)
+    }
+
+    /// Segment `k` (from pose k to pose k + 1) as a constant-rate motion; past the last pose, the
+    /// last pose held (for ever).
+    pub fn segment(&self, k: usize) -> Motion {
+        let Some((a, b)) = self.poses.get(k).zip(self.poses.get(k + 1)) else {
+            let last = self.poses[self.poses.len() - 1];
+            return Motion { start_p: last.p, start_w: last.w, duration: f64::INFINITY, ..Motion::default() };
+        };
+        let dt = b.t - a.t;
+        let cross = a.w.cross(&b.w);
+        let angle = cross.norm().atan2(a.w.dot(&b.w));
+        // Opposite axes: any normal works; turn about z (a heading change of 180°).
+        let normal = if cross.norm() > 1e-12 { cross.normalize() } else { Vector3::z() };
+        Motion {
+            start_p: a.p,
+            start_w: a.w,
+            v: (b.p - a.p) / dt,
+            omega: normal * (angle / dt),
+            duration: dt,
+            elapsed: 0.0,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -265,6 +390,63 @@ mod tests {
                 }
             }
             assert!(axes != RotationAxes::Heading || turned == 200);
+        }
+    }
+    #[test]
+    fn a_user_path_passes_through_its_poses_at_their_times_at_constant_rates() {
+        let text = "t_s x_cm y_cm heading_deg tilt_deg\n0 0 0 0\n4, 4, -2, 90, 10 # a comment\n; 10 -6 3 -120\n";
+        let path = UserPath::parse(text, [0.12, 0.075], 0.5).unwrap();
+        assert_eq!(path.poses().len(), 3);
+        assert_eq!(path.duration_s(), 10.0);
+        let deg = |d: f64| d.to_radians();
+        for (k, (p, heading, tilt)) in
+            [((0.04, -0.02), deg(90.0), deg(10.0)), ((-0.06, 0.03), deg(-120.0), 0.0)].into_iter().enumerate()
+        {
+            let m = path.segment(k);
+            let end_p = m.position(m.duration);
+            let end_w = m.axis(m.duration);
+            let want = Vector3::new(heading.cos() * tilt.cos(), heading.sin() * tilt.cos(), tilt.sin());
+            assert!((end_p - Vector2::new(p.0, p.1)).norm() < 1e-12, "segment {k} ends at {end_p:?}");
+            assert!((end_w - want).norm() < 1e-12, "segment {k} ends with axis {end_w:?}, want {want:?}");
+            // Constant rates: halfway in time is halfway along, and half the turn.
+            let start = path.poses()[k];
+            let mid = m.position(0.5 * m.duration);
+            assert!((mid - 0.5 * (start.p + end_p)).norm() < 1e-12);
+            let turned = |t: f64| start.w.dot(&m.axis(t)).clamp(-1.0, 1.0).acos();
+            assert!((turned(0.5 * m.duration) - 0.5 * turned(m.duration)).abs() < 1e-12);
+        }
+        // Past the end: the last pose, held.
+        let hold = path.segment(2);
+        assert_eq!((hold.v, hold.omega), (Vector2::zeros(), Vector3::zeros()));
+        assert!(hold.duration.is_infinite() && (hold.start_p - Vector2::new(-0.06, 0.03)).norm() < 1e-15);
+    }
+
+    #[test]
+    fn a_path_turning_its_axis_round_keeps_to_the_horizontal() {
+        let path = UserPath::parse("0 0 0 0; 5 0 0 180", [0.1, 0.1], 0.5).unwrap();
+        let m = path.segment(0);
+        for t in [0.0, 1.0, 2.5, 4.0, 5.0] {
+            assert!(m.axis(t)[2].abs() < 1e-12, "{:?}", m.axis(t));
+        }
+        assert!((m.axis(5.0) + Vector3::x()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn bad_paths_are_refused_with_the_pose_named() {
+        let half = [0.12, 0.075];
+        for (text, needle) in [
+            ("0 0 0 0", "at least 2"),
+            ("1 0 0 0; 2 1 1 0", "first time must be 0"),
+            ("0 0 0 0; 3 1 1 0; 3 2 2 0", "pose 3: times must rise"),
+            ("0 0 0 0; 2 20 0 0", "pose 2: (20, 0) cm is outside"),
+            ("0 0 0 0; 2 1 1 0 40", "pose 2: tilt"),
+            ("0 0 0 0; 2 1 1", "4 or 5 finite numbers"),
+            ("0 0 0 0; 2 1 NaN 0", "4 or 5 finite numbers"),
+            ("0 0 0 0; 2 1 x 0", "pose 2: \"2 1 x 0\" is not numbers"),
+            ("0 0 0 0 25; 4 0 0 180 25", "poses 1 to 2: the turn"),
+        ] {
+            let e = UserPath::parse(text, half, 0.5).unwrap_err();
+            assert!(e.contains(needle), "{text:?}: {e}");
         }
     }
 }
