@@ -14,7 +14,8 @@ where RLlib has the knob: 8 envs (2 runners × 4) × 256 steps per iteration, 10
 minibatches of 64, Adam lr 3e-4 annealed linearly to 0, γ 0.99, λ 0.95, clip 0.2, no entropy
 bonus, value coefficient 0.5, gradient-norm clip 0.5, 64×64 tanh actor and critic, observations
 normalised (RLlib's MeanStdFilter). RLlib has no reward normalisation (ferrogym train has) and
-clips the value loss at 10 rather than the value around its old estimate. The return at a step:
+no clip of the value around its old estimate; its value-loss clip is off here (see `ppo`), since
+RLlib's default of 10 on unnormalised returns of 10^4 starves the critic. The return at a step:
 for ferrogym train the mean of the last 20 episodes (episodes.csv) that ended by then; for RLlib
 its `episode_return_mean` (a window of 20 episodes, split over the runners).
 
@@ -57,7 +58,10 @@ def ppo(addresses, args, runners: int, envs: int, total_steps: int):
             .training(train_batch_size=batch, minibatch_size=64, num_epochs=10,
                       lr=[[0, 3e-4], [max(1, total_steps), 0.0]], gamma=0.99, lambda_=0.95,
                       clip_param=0.2, entropy_coeff=0.0, vf_loss_coeff=0.5, grad_clip=0.5,
-                      grad_clip_by="global_norm", use_kl_loss=False, vf_clip_param=10.0)
+                      grad_clip_by="global_norm", use_kl_loss=False,
+                      # RLlib clips the value *loss* at vf_clip_param (default 10): with
+                      # unnormalised returns of 10^4 that starves the critic. No clip.
+                      vf_clip_param=float("inf"))
             .env_runners(rollout_fragment_length=args.rollout, sample_timeout_s=600,
                          env_to_module_connector=lambda env, spaces=None, device=None: MeanStdFilter())
             .rl_module(model_config={"fcnet_hiddens": [64, 64], "fcnet_activation": "tanh",
@@ -163,10 +167,15 @@ def plot(out: pathlib.Path, data: dict[str, Any]) -> None:
 
 
 def plot_curve(plt, out: pathlib.Path, data: dict[str, Any]) -> None:
-    steps = [r["env_steps"] for r in data["rllib"]]
+    # An RLlib iteration that ends no episode reports no mean return (NaN): draw the points that
+    # have one, joined, rather than a line broken at every gap.
+    steps = np.array([r["env_steps"] for r in data["rllib"]])
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(steps, [r["return_mean"] for r in data["rllib"]], label="RLlib PPO (2 runners × 4 envs, 2 servers)")
-    ax.plot(steps, data["ferrogym_train"]["return_mean_at_rllib_steps"], label="ferrogym train (PPO, 8 envs)")
+    for label, ys in (("RLlib PPO (2 runners × 4 envs, 2 servers)", [r["return_mean"] for r in data["rllib"]]),
+                      ("ferrogym train (PPO, 8 envs)", data["ferrogym_train"]["return_mean_at_rllib_steps"])):
+        ys = np.array(ys, dtype=float)
+        ok = np.isfinite(ys)
+        ax.plot(steps[ok], ys[ok], label=label)
     ax.set_xlabel("env steps")
     ax.set_ylabel(f"mean return of the last {WINDOW} episodes")
     ax.set_title("panda-reach Task 1")
