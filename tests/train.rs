@@ -640,3 +640,84 @@ fn the_shipped_acktr_002_policy_reaches_the_papers_level() {
     let mean = report["scenarios"][0]["summary"]["mean_return"].as_f64().unwrap();
     assert!(mean >= 3e4, "mean episodic reward {mean}");
 }
+
+#[test]
+fn a_schedule_trains_its_stages_in_turn_each_from_the_last_and_evaluates_the_milestones() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("schedule.toml");
+    // 0.01 simulated h at 5 Hz = 180 steps, in rollouts of 4 envs × 32: 2 rollouts (256 steps).
+    std::fs::write(
+        &file,
+        r#"
+description = "test"
+set = { episode_s = 4.0, motion = "rotation" }
+[[stage]]
+name = "box-0"
+hours = 0.01
+set = { stomach = "glass-box", box_position = 0 }
+[[stage]]
+name = "box-3"
+hours = 0.01
+set = { stomach = "glass-box", box_position = 3 }
+milestone = true
+phase = "box-0"
+[[stage]]
+name = "stomach"
+hours = 0.01
+set = { stomach = "train-1", motion = "combined" }
+"#,
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
+    let mut args = vec!["train", "capsule-track", "--schedule", f, "--out", o, "--milestone-episodes", "4"];
+    args.extend_from_slice(SMALL);
+    ok(&args);
+    let stages = ["00-box-0", "01-box-3", "02-stomach"];
+    let info = |s: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out.join(s).join("run.json")).unwrap()).unwrap()
+    };
+    let (a, c) = (info(stages[0]), info(stages[2]));
+    assert_eq!(a["env_config"]["box_position"], 0);
+    assert_eq!(a["env_config"]["motion"], "rotation", "the schedule's fields reach every stage");
+    assert_eq!(c["env_config"]["stomach"], "train-1");
+    assert_eq!(c["env_config"]["motion"], "combined", "a stage's own field wins");
+    assert_eq!(c["train"]["total_steps"], 180);
+    // Each stage starts from the one before: its observation statistics carry on counting.
+    let count = |s: &str| -> f64 {
+        let p: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join(s).join("policy.json")).unwrap()).unwrap();
+        p["obs_rms"]["count"].as_f64().unwrap()
+    };
+    let counts: Vec<f64> = stages.iter().map(|s| count(s)).collect();
+    // 256 stepped observations and the 4 of the first reset; then 256 more per stage (a stage's
+    // own first reset is counted before the previous stage's statistics replace its own).
+    let near = |x: f64, y: f64| (x - y).abs() < 1e-2;
+    assert!(
+        near(counts[0], 260.0) && near(counts[1] - counts[0], 256.0) && near(counts[2] - counts[1], 256.0),
+        "{counts:?}"
+    );
+    // Milestones (and the last stage) are evaluated with the env's heatmap; the others are not.
+    assert!(!out.join(stages[0]).join("eval").exists());
+    for s in &stages[1..] {
+        assert!(out.join(s).join("eval/reward_heatmap_baseline.png").is_file(), "{s}");
+    }
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("schedule.json")).unwrap()).unwrap();
+    let rows = doc["stages"].as_array().unwrap();
+    assert_eq!(rows.len(), 3);
+    let h = 256.0 * 0.2 / 3600.0;
+    assert!((rows[2]["end_hours"].as_f64().unwrap() - 3.0 * h).abs() < 1e-9, "{doc}");
+    assert!(rows[1]["eval"]["metrics"].is_object() && rows[0]["eval"].is_null());
+    assert!(out.join("schedule_reward.png").is_file());
+    // --resume keeps the finished stages; without it the folder is refused; another schedule too.
+    assert_eq!(ok(&[&args[..], &["--resume"]].concat()).matches("finished, kept").count(), 3);
+    let again = ferrogym(&args);
+    assert!(!again.status.success() && String::from_utf8_lossy(&again.stderr).contains("--resume"));
+    std::fs::write(&file, "[[stage]]\nname = \"x\"\nhours = 0.01\n").unwrap();
+    let other = ferrogym(&[&args[..], &["--resume"]].concat());
+    assert!(String::from_utf8_lossy(&other.stderr).contains("another schedule"));
+    std::fs::write(&file, "[[stage]]\nname = \"x\"\nhours = 0\n").unwrap();
+    let bad = ferrogym(&["train", "capsule-track", "--schedule", f, "--out", tmp.path().join("b").to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("stage 1 (x): hours"), "{bad:?}");
+}

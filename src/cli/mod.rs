@@ -15,6 +15,8 @@ pub mod envs;
 pub mod eval;
 pub mod frame;
 pub mod rollout;
+#[cfg(feature = "torch")]
+pub mod schedule;
 pub mod serve;
 #[cfg(feature = "torch")]
 pub mod study;

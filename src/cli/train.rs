@@ -91,7 +91,7 @@ session!(Trainer);
 session!(OffPolicyTrainer);
 
 /// Arguments of `ferrogym train`.
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct TrainArgs {
     /// Registered env id, e.g. panda-reach.
     pub env: String,
@@ -147,6 +147,14 @@ pub struct TrainArgs {
     /// No progress bar (log one line per checkpoint instead).
     #[arg(long)]
     pub quiet: bool,
+    /// Train through a schedule of stages instead (a TOML file: each stage's env config fields
+    /// and length in simulated hours, each starting from the policy of the stage before; see
+    /// schedules/, e.g. paper 000's guided and curriculum training). OUT/KK-NAME holds stage k.
+    #[arg(long, value_name = "FILE")]
+    pub schedule: Option<PathBuf>,
+    /// With --schedule: episodes of the evaluation after each milestone stage.
+    #[arg(long, default_value_t = 64)]
+    pub milestone_episodes: usize,
 }
 
 /// The names --preset accepts, with their summaries for --help.
@@ -157,7 +165,7 @@ fn preset_names() -> PossibleValuesParser {
 /// The trainer config: the algorithm's defaults, the preset's fields, the --train-config file's
 /// fields, each --hp, then the --total-steps and --num-envs shortcuts (each layer replacing the
 /// values of the keys it names).
-fn train_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
+pub(super) fn train_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     let algo = match args.algo {
         AlgoArg::Ppo => Algo::Ppo,
         AlgoArg::A2c => Algo::A2c,
@@ -253,7 +261,7 @@ fn resume_run(args: &TrainArgs, dir: &Path) -> anyhow::Result<Box<dyn Session>> 
 }
 
 /// Trains one session to completion; returns its final metrics.
-fn train_one(
+pub(super) fn train_one(
     args: &TrainArgs,
     dir: &Path,
     seed: u64,
@@ -332,6 +340,9 @@ fn print_final(label: &str, m: &IterationMetrics) {
 /// Runs the command.
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.sessions >= 1, "--sessions must be at least 1");
+    if let Some(file) = &args.schedule {
+        return super::schedule::run(&args, file);
+    }
     if args.sessions == 1 && !args.out.join("session-0").exists() {
         let (info, m, _) = train_one(&args, &args.out, args.seed, args.resume)?;
         print_final(&format!("{} {} seed {}", info.env, info.train.algo.name(), args.seed), &m);

@@ -1,0 +1,266 @@
+//! `ferrogym train ENV --schedule FILE`: a training schedule — stages that each change the env's
+//! config (a stomach, a glass-box position, a motion type) and last a number of simulated hours,
+//! trained one after another, each starting from the policy the stage before it ended with
+//! (paper 000's guided and curriculum training, section III.B and IV). A milestone stage is
+//! evaluated when it ends (eval.json and the env's figures, e.g. capsule-track's reward heatmap
+//! on its fixed colour scale, so that heatmaps of successive milestones compare).
+//!
+//! The schedule file (TOML):
+//!
+//! ```toml
+//! description = "what it is and where its numbers come from"
+//! set = { motion = "combined" }          # env config fields of every stage (optional)
+//!
+//! [[stage]]
+//! name = "glass-box-0"                   # letters, digits, '-', '_' and '.'
+//! hours = 0.3333                         # simulated hours (env steps × control period)
+//! set = { stomach = "glass-box", box_position = 0 }
+//! phase = "glass box"                    # legend group in schedule_reward.png (default: name)
+//! milestone = true                       # evaluate when it ends (the last stage always is)
+//! ```
+//!
+//! Stage k trains in OUT/KK-NAME (a run folder like any other: `ferrogym eval OUT/KK-NAME`
+//! works); `--resume` keeps the finished stages and continues the one that stopped. Each stage is
+//! its own run (an on-policy learner: PPO, A2C, ACKTR or TRPO), so its learning-rate schedule
+//! starts afresh: pass `--hp anneal_lr=false` to keep one rate through the schedule.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use ferrogym::agent::RunDir;
+use ferrogym::batch::{AutoresetMode, Batch, BatchOptions};
+use ferrogym::envs::EnvContext;
+use serde::Deserialize;
+use serde_json::json;
+
+use super::common::{EnvArgs, EnvConfigArgs, VideoArgs};
+use super::eval::EvalArgs;
+use super::train::{train_config, train_one, TrainArgs};
+
+/// A training schedule file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Schedule {
+    /// What the schedule is, and where its numbers come from.
+    #[serde(default)]
+    pub description: String,
+    /// Env config fields every stage gets (a stage's own `set` wins).
+    #[serde(default)]
+    pub set: toml::Table,
+    /// The stages, in order.
+    pub stage: Vec<Stage>,
+}
+
+/// One stage of a schedule.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stage {
+    /// Name (its run folder is KK-NAME).
+    pub name: String,
+    /// Length in simulated hours (env steps × the env's control period).
+    pub hours: f64,
+    /// Env config fields of this stage, over the schedule's.
+    #[serde(default)]
+    pub set: toml::Table,
+    /// Legend group of its episodes in schedule_reward.png (default: its name).
+    #[serde(default)]
+    pub phase: Option<String>,
+    /// Evaluate the policy when the stage ends (the last stage always is).
+    #[serde(default)]
+    pub milestone: bool,
+}
+
+impl Schedule {
+    /// Parses and checks a schedule file's text.
+    ///
+    /// # Errors
+    /// TOML errors, no stages, bad names or hours.
+    pub fn parse(text: &str) -> anyhow::Result<Schedule> {
+        let s: Schedule = toml::from_str(text)?;
+        anyhow::ensure!(!s.stage.is_empty(), "a schedule needs at least one [[stage]]");
+        let mut seen = std::collections::HashSet::new();
+        for (k, st) in s.stage.iter().enumerate() {
+            let ok = !st.name.is_empty()
+                && st.name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+                && !st.name.starts_with('.');
+            anyhow::ensure!(ok, "stage {}: the name {:?} must be letters, digits, '-', '_' or '.'", k + 1, st.name);
+            anyhow::ensure!(seen.insert(&st.name), "stage {}: the name {:?} is used twice", k + 1, st.name);
+            anyhow::ensure!(
+                st.hours.is_finite() && st.hours > 0.0 && st.hours <= 1e4,
+                "stage {} ({}): hours must be in (0, 10000], got {}",
+                k + 1,
+                st.name,
+                st.hours
+            );
+        }
+        Ok(s)
+    }
+
+    /// The env config of stage `k`: `base`, then the schedule's fields, then the stage's.
+    fn config(&self, k: usize, base: &serde_json::Value) -> anyhow::Result<serde_json::Value> {
+        let mut config = base.clone();
+        let map = config.as_object_mut().context("an env config is a table")?;
+        for table in [&self.set, &self.stage[k].set] {
+            for (key, v) in table {
+                map.insert(key.clone(), serde_json::to_value(v)?);
+            }
+        }
+        Ok(config)
+    }
+}
+
+/// What one stage did, for schedule.json.
+struct StageResult {
+    dir: PathBuf,
+    steps: u64,
+    period_s: f64,
+    eval: Option<serde_json::Value>,
+}
+
+/// The env's control period (s) under `config`, from a one-env batch.
+fn control_period(env: &str, config: &serde_json::Value, models_dir: &Path) -> anyhow::Result<f64> {
+    let options = BatchOptions { threads: 1, autoreset: AutoresetMode::SameStep };
+    let batch = Batch::new(&EnvContext::new(models_dir), env, config, 1, options)?;
+    Ok(batch.spec().control_period_s)
+}
+
+/// Evaluates the stage's final policy into DIR/eval (kept when there already); returns eval.json.
+fn milestone_eval(args: &TrainArgs, dir: &Path) -> anyhow::Result<serde_json::Value> {
+    let out = dir.join("eval");
+    let path = out.join("eval.json");
+    if !path.is_file() {
+        super::eval::run(EvalArgs {
+            env: EnvArgs {
+                env: dir.to_string_lossy().into_owned(),
+                config: EnvConfigArgs::default(),
+                models_dir: args.models_dir.clone(),
+                num_envs: args.milestone_episodes.clamp(1, 16),
+                threads: 0,
+            },
+            episodes: args.milestone_episodes,
+            policy: None,
+            scenarios: vec!["baseline".into()],
+            seed: args.seed,
+            out: out.clone(),
+            sweep: None,
+            video: None,
+            videos: 1,
+            look: VideoArgs { camera: None, width: 640, height: 480, overlay: false, shadows: false },
+        })?;
+    }
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(serde_json::from_str(&text)?)
+}
+
+/// Runs the schedule `file` with the trainer, env and seed of `args`.
+pub fn run(args: &TrainArgs, file: &Path) -> anyhow::Result<()> {
+    anyhow::ensure!(args.sessions == 1, "--schedule trains one session; --sessions is not supported with it");
+    anyhow::ensure!(args.total_steps.is_none(), "--schedule gives each stage its length; drop --total-steps");
+    anyhow::ensure!(args.milestone_episodes >= 1, "--milestone-episodes must be at least 1");
+    let algo = train_config(args)?.algo;
+    anyhow::ensure!(
+        !algo.is_off_policy(),
+        "--schedule chains runs by their final policy, which {} cannot start from (no --init-from); use ppo, a2c, \
+         acktr or trpo",
+        algo.name()
+    );
+    let text = std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+    let schedule = Schedule::parse(&text).with_context(|| format!("schedule {}", file.display()))?;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let kept = args.out.join("schedule.toml");
+    if kept.is_file() {
+        let before = std::fs::read_to_string(&kept)?;
+        anyhow::ensure!(
+            before == text,
+            "{} was trained with another schedule ({}); choose another --out",
+            args.out.display(),
+            kept.display()
+        );
+    }
+    std::fs::write(&kept, &text)?;
+    let base = args.env_config.value()?;
+    let mut results: Vec<StageResult> = Vec::new();
+    for (k, stage) in schedule.stage.iter().enumerate() {
+        let dir = args.out.join(format!("{k:02}-{}", stage.name));
+        let config = schedule.config(k, &base)?;
+        let period_s = control_period(&args.env, &config, &args.models_dir)?;
+        let steps = ((stage.hours * 3600.0 / period_s).round() as u64).max(1);
+        let run = RunDir::new(&dir);
+        if args.resume && run.is_finished() {
+            println!("stage {k} {}: finished, kept", stage.name);
+        } else {
+            let mut stage_args = args.clone();
+            stage_args.env_config = EnvConfigArgs { env_config: None, set: config_assignments(&config)? };
+            stage_args.total_steps = Some(steps);
+            stage_args.init_from = if k == 0 { args.init_from.clone() } else { Some(results[k - 1].dir.clone()) };
+            stage_args.out = dir.clone();
+            println!(
+                "stage {k} {}: {} h ({steps} steps) with {}",
+                stage.name,
+                stage.hours,
+                serde_json::to_string(&config)?
+            );
+            let resume = args.resume && run.has_checkpoint();
+            train_one(&stage_args, &dir, args.seed + k as u64, resume)?;
+        }
+        let info = run.read_info()?;
+        let done = info.train.iterations() * info.train.batch_size() as u64;
+        let last = k + 1 == schedule.stage.len();
+        let eval = if stage.milestone || last { Some(milestone_eval(args, &dir)?) } else { None };
+        results.push(StageResult { dir, steps: done, period_s, eval });
+    }
+    write_report(args, &schedule, &results)
+}
+
+/// The config as `--set` assignments (JSON values).
+fn config_assignments(config: &serde_json::Value) -> anyhow::Result<Vec<String>> {
+    let map = config.as_object().context("an env config is a table")?;
+    map.iter().map(|(k, v)| Ok(format!("{k}={}", serde_json::to_string(v)?))).collect()
+}
+
+/// schedule.json (stages, steps, simulated hours, milestone evaluations) and
+/// schedule_reward.png (the mean reward per step of the training episodes against simulated
+/// hours, a colour per phase).
+fn write_report(args: &TrainArgs, schedule: &Schedule, results: &[StageResult]) -> anyhow::Result<()> {
+    const WINDOW: usize = 20;
+    let mut rows = Vec::new();
+    let mut series: Vec<ferrogym::plot::NamedLine> = Vec::new();
+    let mut hours = 0.0;
+    for (stage, r) in schedule.stage.iter().zip(results) {
+        let episodes = RunDir::new(&r.dir).read_episodes()?;
+        let per_step: Vec<f64> = episodes.iter().map(|e| e.episode_return / f64::from(e.length.max(1))).collect();
+        let phase = stage.phase.clone().unwrap_or_else(|| stage.name.clone());
+        let points = episodes.iter().enumerate().map(|(i, e)| {
+            let window = &per_step[i.saturating_sub(WINDOW - 1)..=i];
+            (hours + e.global_step as f64 * r.period_s / 3600.0, window.iter().sum::<f64>() / window.len() as f64, 0.0)
+        });
+        match series.iter_mut().find(|(name, _)| *name == phase) {
+            Some((_, v)) => v.extend(points),
+            None => series.push((phase.clone(), points.collect())),
+        }
+        let stage_hours = r.steps as f64 * r.period_s / 3600.0;
+        hours += stage_hours;
+        let metrics = r.eval.as_ref().map(|e| &e["scenarios"][0]);
+        rows.push(json!({
+            "name": stage.name, "phase": phase, "dir": r.dir, "hours": stage_hours, "end_hours": hours,
+            "steps": r.steps, "episodes": episodes.len(), "milestone": r.eval.is_some(),
+            "eval": metrics.map(|m| json!({"summary": m["summary"], "metrics": m["metrics"]})),
+        }));
+    }
+    let doc = json!({"env": args.env, "description": schedule.description, "hours": hours, "stages": rows});
+    std::fs::write(args.out.join("schedule.json"), serde_json::to_string_pretty(&doc)? + "\n")?;
+    ferrogym::plot::lines_png(
+        &args.out.join("schedule_reward.png"),
+        &format!("{}: training episodes through the schedule", args.env),
+        "simulated time (h)",
+        &format!("mean reward per step (last {WINDOW} episodes)"),
+        &series,
+        None,
+    )?;
+    println!(
+        "{} stages, {hours:.2} simulated h; wrote {}/schedule.json, schedule_reward.png",
+        rows.len(),
+        args.out.display()
+    );
+    Ok(())
+}
