@@ -203,7 +203,8 @@ impl UserPath {
     /// A message naming the pose and what is wrong with it.
     pub fn parse(text: &str, half_m: [f64; 2], max_tilt_rad: f64) -> std::result::Result<UserPath, String> {
         let mut poses: Vec<PathPose> = Vec::new();
-        let records = text.split(['\n', ';']).map(|l| l.split('#').next().unwrap_or("").trim());
+        // Comments first (a comment may hold a ';'), then records.
+        let records = text.lines().flat_map(|l| l.split('#').next().unwrap_or("").split(';')).map(str::trim);
         for (k, record) in records.filter(|r| !r.is_empty()).enumerate() {
             let fields: Vec<&str> = record.split([' ', '\t', ',']).filter(|f| !f.is_empty()).collect();
             let numbers: std::result::Result<Vec<f64>, _> = fields.iter().map(|f| f.parse::<f64>()).collect();
@@ -394,7 +395,7 @@ mod tests {
     }
     #[test]
     fn a_user_path_passes_through_its_poses_at_their_times_at_constant_rates() {
-        let text = "t_s x_cm y_cm heading_deg tilt_deg\n0 0 0 0\n4, 4, -2, 90, 10 # a comment\n; 10 -6 3 -120\n";
+        let text = "# a path; its comment\nt_s x_cm y_cm heading_deg tilt_deg\n0 0 0 0\n4, 4, -2, 90, 10 # a comment; 5 0 0 0\n; 10 -6 3 -120\n";
         let path = UserPath::parse(text, [0.12, 0.075], 0.5).unwrap();
         assert_eq!(path.poses().len(), 3);
         assert_eq!(path.duration_s(), 10.0);
