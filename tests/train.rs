@@ -650,7 +650,8 @@ fn a_schedule_trains_its_stages_in_turn_each_from_the_last_and_evaluates_the_mil
         &file,
         r#"
 description = "test"
-set = { episode_s = 4.0, motion = "rotation" }
+set = { episode_s = 1.0, motion = "rotation" }
+level = -1e9
 [[stage]]
 name = "box-0"
 hours = 0.01
@@ -709,6 +710,12 @@ set = { stomach = "train-1", motion = "combined" }
     let h = 256.0 * 0.2 / 3600.0;
     assert!((rows[2]["end_hours"].as_f64().unwrap() - 3.0 * h).abs() < 1e-9, "{doc}");
     assert!(rows[1]["eval"]["metrics"].is_object() && rows[0]["eval"].is_null());
+    // A level every episode clears is reached once a stage's own window of 20 episodes is full:
+    // 1 s episodes of 5 steps on 4 envs, so at the 20th episode, 25 steps per env into the stage.
+    for row in rows {
+        let t = row["level_reached_after_h"].as_f64().unwrap_or_else(|| panic!("{row}"));
+        assert!((t - 4.0 * 25.0 * 0.2 / 3600.0).abs() < 1e-9, "{row}");
+    }
     assert!(out.join("schedule_reward.png").is_file());
     // --resume keeps the finished stages; without it the folder is refused; another schedule too.
     assert_eq!(ok(&[&args[..], &["--resume"]].concat()).matches("finished, kept").count(), 3);

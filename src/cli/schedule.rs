@@ -10,6 +10,9 @@
 //! ```toml
 //! description = "what it is and where its numbers come from"
 //! set = { motion = "combined" }          # env config fields of every stage (optional)
+//! level = -6.0                           # optional: a mean reward per step; each stage reports
+//!                                        # the simulated time until its training episodes
+//!                                        # (mean of the last 20) reach it (adaptation, Fig. 10)
 //!
 //! [[stage]]
 //! name = "glass-box-0"                   # letters, digits, '-', '_' and '.'
@@ -47,6 +50,10 @@ pub struct Schedule {
     /// Env config fields every stage gets (a stage's own `set` wins).
     #[serde(default)]
     pub set: toml::Table,
+    /// A mean reward per step: each stage reports how long (simulated hours from its start) its
+    /// training episodes took to reach it, the mean of the last 20 (none: not reported).
+    #[serde(default)]
+    pub level: Option<f64>,
     /// The stages, in order.
     pub stage: Vec<Stage>,
 }
@@ -78,6 +85,9 @@ impl Schedule {
     pub fn parse(text: &str) -> anyhow::Result<Schedule> {
         let s: Schedule = toml::from_str(text)?;
         anyhow::ensure!(!s.stage.is_empty(), "a schedule needs at least one [[stage]]");
+        if let Some(level) = s.level {
+            anyhow::ensure!(level.is_finite(), "level must be a finite reward per step, got {level}");
+        }
         let mut seen = std::collections::HashSet::new();
         for (k, st) in s.stage.iter().enumerate() {
             let ok = !st.name.is_empty()
@@ -230,13 +240,26 @@ fn write_report(args: &TrainArgs, schedule: &Schedule, results: &[StageResult]) 
         let episodes = RunDir::new(&r.dir).read_episodes()?;
         let per_step: Vec<f64> = episodes.iter().map(|e| e.episode_return / f64::from(e.length.max(1))).collect();
         let phase = stage.phase.clone().unwrap_or_else(|| stage.name.clone());
-        let points = episodes.iter().enumerate().map(|(i, e)| {
-            let window = &per_step[i.saturating_sub(WINDOW - 1)..=i];
-            (hours + e.global_step as f64 * r.period_s / 3600.0, window.iter().sum::<f64>() / window.len() as f64, 0.0)
+        // The window starts afresh in each stage, so that a stage's curve is its own.
+        let points: Vec<(f64, f64, f64)> = episodes
+            .iter()
+            .enumerate()
+            .map(|(i, e)| {
+                let window = &per_step[i.saturating_sub(WINDOW - 1)..=i];
+                (
+                    hours + e.global_step as f64 * r.period_s / 3600.0,
+                    window.iter().sum::<f64>() / window.len() as f64,
+                    0.0,
+                )
+            })
+            .collect();
+        let reached_h = schedule.level.map(|level| {
+            // Counted once the window is full (a lucky first episode is not a recovery).
+            points.iter().skip(WINDOW - 1).find(|p| p.1 >= level).map(|p| p.0 - hours)
         });
         match series.iter_mut().find(|(name, _)| *name == phase) {
             Some((_, v)) => v.extend(points),
-            None => series.push((phase.clone(), points.collect())),
+            None => series.push((phase.clone(), points)),
         }
         let stage_hours = r.steps as f64 * r.period_s / 3600.0;
         hours += stage_hours;
@@ -244,10 +267,14 @@ fn write_report(args: &TrainArgs, schedule: &Schedule, results: &[StageResult]) 
         rows.push(json!({
             "name": stage.name, "phase": phase, "dir": r.dir, "hours": stage_hours, "end_hours": hours,
             "steps": r.steps, "episodes": episodes.len(), "milestone": r.eval.is_some(),
+            "level_reached_after_h": reached_h.flatten(),
             "eval": metrics.map(|m| json!({"summary": m["summary"], "metrics": m["metrics"]})),
         }));
     }
-    let doc = json!({"env": args.env, "description": schedule.description, "hours": hours, "stages": rows});
+    let doc = json!({
+        "env": args.env, "description": schedule.description, "hours": hours, "level": schedule.level,
+        "stages": rows,
+    });
     std::fs::write(args.out.join("schedule.json"), serde_json::to_string_pretty(&doc)? + "\n")?;
     ferrogym::plot::lines_png(
         &args.out.join("schedule_reward.png"),
@@ -255,7 +282,7 @@ fn write_report(args: &TrainArgs, schedule: &Schedule, results: &[StageResult]) 
         "simulated time (h)",
         &format!("mean reward per step (last {WINDOW} episodes)"),
         &series,
-        None,
+        schedule.level.map(|l| (l, "level")),
     )?;
     println!(
         "{} stages, {hours:.2} simulated h; wrote {}/schedule.json, schedule_reward.png",
