@@ -171,9 +171,11 @@ impl Metrics for TrackingMetrics {
         let (et, eo, n) = self.last_motions(CRITERION_MOTIONS);
         let met = et <= CRITERION_TRANSLATION_MM && eo <= CRITERION_ORIENTATION_RAD;
         let png = out.join(format!("reward_heatmap_{scenario}.png"));
+        // A run folder's own name says which policy; its whole path would not fit the title.
+        let who = Path::new(policy).file_name().map_or(policy.into(), |n| n.to_string_lossy());
         crate::plot::heatmap_png(
             &png,
-            &format!("{scenario}: mean reward per step over the workspace, 600 cells ({policy} policy)"),
+            &format!("{scenario}: reward per step over 600 cells ({who} policy)"),
             ("x (cm)", "y (cm)"),
             (HEAT_NX, HEAT_NY),
             ((-15.0, 15.0), (-10.0, 10.0)),
