@@ -728,3 +728,31 @@ set = { stomach = "train-1", motion = "combined" }
     let bad = ferrogym(&["train", "capsule-track", "--schedule", f, "--out", tmp.path().join("b").to_str().unwrap()]);
     assert!(String::from_utf8_lossy(&bad.stderr).contains("stage 1 (x): hours"), "{bad:?}");
 }
+
+#[test]
+fn the_shipped_guided_capsule_policy_steers_the_axis_along_the_square_path() {
+    // results/014-capsule: the policy after paper 000's 36 h guided schedule. Its positions are
+    // poor, but it turns the axis along the square's sides where coils off leave it at 1.6 rad
+    // (`ferrogym track capsule-track --path … --set motion=combined --set rotation_axes=heading`);
+    // a broken policy loader, coil model or path would not give the committed figure again.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("track");
+    ok(&[
+        "track",
+        "results/014-capsule/guided/policy",
+        "--path",
+        "results/014-capsule/paths/square.txt",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let read = |p: &Path| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
+    let now = read(&out.join("track.json"));
+    let kept = read(Path::new("results/014-capsule/track-square/track.json"));
+    let rad = now["orientational_error_rad"]["mean"].as_f64().unwrap();
+    let mm = now["translational_error_mm"]["mean"].as_f64().unwrap();
+    assert!(rad < 1.0, "mean axis error {rad} rad: no better than coils off (1.6)");
+    for (key, v) in [("orientational_error_rad", rad), ("translational_error_mm", mm)] {
+        let want = kept[key]["mean"].as_f64().unwrap();
+        assert!((v - want).abs() <= 0.02 * want, "{key}: {v}, committed {want}");
+    }
+}

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Copies what results/014-capsule keeps from a runs folder of reproduce.sh (default runs/014):
+# each schedule's schedule.json and schedule_reward.png, every milestone's eval.json and heatmap
+# (and all the guided milestones' heatmaps side by side, heatmaps.png), the final guided policy
+# (run.json, policy.json, policy.safetensors) and the tracked paths.
+#
+#   bash results/014-capsule/keep.sh [RUNS_DIR]
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+OUT="${1:-$ROOT/runs/014}"
+KEEP="$ROOT/results/014-capsule"
+for s in guided adaptation; do
+  [ -f "$OUT/$s/schedule.json" ] || continue
+  mkdir -p "$KEEP/$s"
+  cp "$OUT/$s/schedule.json" "$OUT/$s/schedule_reward.png" "$KEEP/$s/"
+  for e in "$OUT/$s"/*/eval; do
+    stage="$(basename "$(dirname "$e")")"
+    mkdir -p "$KEEP/$s/milestones/$stage"
+    cp "$e/eval.json" "$e/reward_heatmap_baseline.png" "$KEEP/$s/milestones/$stage/"
+  done
+done
+FINAL="$OUT/guided/17-stomach-5-extra"
+if [ -f "$FINAL/policy.json" ]; then
+  mkdir -p "$KEEP/guided/policy"
+  cp "$FINAL/run.json" "$FINAL/policy.json" "$FINAL/policy.safetensors" "$KEEP/guided/policy/"
+fi
+for t in "$OUT"/track-*/; do
+  [ -f "$t/track.json" ] || continue
+  mkdir -p "$KEEP/$(basename "$t")"
+  cp "$t"/track.json "$t"/track.csv "$t"/*.png "$KEEP/$(basename "$t")/"
+done
+"$ROOT/.venv/bin/python" "$KEEP/montage.py" "$KEEP/guided/milestones" "$KEEP/guided/heatmaps.png"
+"$ROOT/.venv/bin/python" "$ROOT/scripts/shrink_png.py" $(find "$KEEP" -name '*.png')
+echo "kept in $KEEP"
