@@ -756,3 +756,45 @@ fn the_shipped_guided_capsule_policy_steers_the_axis_along_the_square_path() {
         assert!((v - want).abs() <= 0.02 * want, "{key}: {v}, committed {want}");
     }
 }
+
+#[test]
+fn an_off_policy_run_starts_from_another_runs_networks() {
+    // With every step inside the warm-up (learning_starts), run B makes no update: whatever it
+    // ends with is what it started from, so its networks must be run A's, byte for byte.
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let mut args = vec!["train", "panda-reach", "--out", a.to_str().unwrap(), "--total-steps", "256", "--seed", "1"];
+    args.extend_from_slice(SAC);
+    ok(&args);
+    let mut args = vec!["train", "panda-reach", "--out", b.to_str().unwrap(), "--total-steps", "64", "--seed", "2"];
+    args.extend_from_slice(SAC);
+    args.extend_from_slice(&["--init-from", a.to_str().unwrap(), "--hp", "learning_starts=1000"]);
+    ok(&args);
+    let tensors = |p: std::path::PathBuf| {
+        let mut named = tch::Tensor::read_safetensors(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        named.sort_by(|x, y| x.0.cmp(&y.0));
+        named
+    };
+    let same = |x: std::path::PathBuf, y: std::path::PathBuf, what: &str| {
+        let (x, y) = (tensors(x), tensors(y));
+        assert_eq!(x.len(), y.len(), "{what}");
+        for ((nx, tx), (ny, ty)) in x.iter().zip(&y) {
+            assert!(nx == ny && tx.equal(ty), "{what}: {nx} differs");
+        }
+    };
+    same(a.join("policy.safetensors"), b.join("policy.safetensors"), "actor");
+    for part in ["critic", "target", "alpha"] {
+        same(a.join(format!("sac-4-{part}.safetensors")), b.join(format!("sac-1-{part}.safetensors")), part);
+    }
+    // Only from the same learner.
+    let ppo = tmp.path().join("ppo");
+    let mut args = vec!["train", "panda-reach", "--out", ppo.to_str().unwrap(), "--total-steps", "128"];
+    args.extend_from_slice(SMALL);
+    ok(&args);
+    let c = tmp.path().join("c");
+    let mut args = vec!["train", "panda-reach", "--out", c.to_str().unwrap(), "--total-steps", "64"];
+    args.extend_from_slice(&["--init-from", ppo.to_str().unwrap()]);
+    args.extend_from_slice(SAC);
+    let out = ferrogym(&args);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("is a ppo run"), "{out:?}");
+}

@@ -139,6 +139,43 @@ impl OffPolicyTrainer {
         Ok(t)
     }
 
+    /// Starts from another run's last checkpoint: the actor and every other network of the
+    /// learner (critics, their targets, SAC's temperature); not its replay buffer or counters,
+    /// so this run warms up and refills its buffer as a fresh one does. E.g. the next stage of a
+    /// training schedule, or a capsule policy moving to a new stomach.
+    ///
+    /// # Errors
+    /// The source is another learner, has other network shapes, or has no checkpoint.
+    pub fn init_from(&mut self, run: &std::path::Path) -> Result<()> {
+        let source = RunDir::new(run);
+        let info = source.read_info()?;
+        let (theirs, ours) = (info.train.algo, self.info.train.algo);
+        if theirs != ours {
+            return Err(Error::InvalidArgument(format!(
+                "{} is a {} run; a {} run starts only from another {} run",
+                run.display(),
+                theirs.name(),
+                ours.name(),
+                ours.name()
+            )));
+        }
+        if info.net != self.info.net {
+            return Err(Error::InvalidArgument(format!(
+                "{} has networks of shape {:?}, this run needs {:?}",
+                run.display(),
+                info.net,
+                self.info.net
+            )));
+        }
+        let state = source.read_checkpoint()?;
+        source.load_weights(self.learner.actor_vs_mut(), &state.weights)?;
+        let algo = ours.name();
+        for (part, vs) in self.learner.parts_mut() {
+            source.load_weights(vs, &part_file(algo, state.iteration, part))?;
+        }
+        Ok(())
+    }
+
     /// Iterations the run will do in total.
     pub fn total_iterations(&self) -> u64 {
         self.info.train.iterations()

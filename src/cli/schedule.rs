@@ -24,8 +24,10 @@
 //!
 //! Stage k trains in OUT/KK-NAME (a run folder like any other: `ferrogym eval OUT/KK-NAME`
 //! works); `--resume` keeps the finished stages and continues the one that stopped. Each stage is
-//! its own run (an on-policy learner: PPO, A2C, ACKTR or TRPO), so its learning-rate schedule
-//! starts afresh: pass `--hp anneal_lr=false` to keep one rate through the schedule.
+//! its own run started with `--init-from` the one before (on-policy learners: its final policy
+//! and observation statistics; DDPG, TD3, SAC: its last checkpoint's networks, the replay buffer
+//! refilled), so its learning-rate schedule starts afresh: pass `--hp anneal_lr=false` to keep
+//! one rate through the schedule.
 
 use std::path::{Path, PathBuf};
 
@@ -167,13 +169,7 @@ pub fn run(args: &TrainArgs, file: &Path) -> anyhow::Result<()> {
     anyhow::ensure!(args.sessions == 1, "--schedule trains one session; --sessions is not supported with it");
     anyhow::ensure!(args.total_steps.is_none(), "--schedule gives each stage its length; drop --total-steps");
     anyhow::ensure!(args.milestone_episodes >= 1, "--milestone-episodes must be at least 1");
-    let algo = train_config(args)?.algo;
-    anyhow::ensure!(
-        !algo.is_off_policy(),
-        "--schedule chains runs by their final policy, which {} cannot start from (no --init-from); use ppo, a2c, \
-         acktr or trpo",
-        algo.name()
-    );
+    train_config(args)?; // the trainer config's errors before any stage starts
     let text = std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
     let schedule = Schedule::parse(&text).with_context(|| format!("schedule {}", file.display()))?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;

@@ -140,8 +140,11 @@ pub struct TrainArgs {
     /// Report when the mean episodic return first reaches this level (steps and wall time).
     #[arg(long)]
     pub target_return: Option<f64>,
-    /// Start from the final policy of another run (same env and network shape), e.g. a
-    /// capsule policy moving to a new stomach: `--init-from runs/capsule --set stomach=test-0`.
+    /// Start from another run (same env and network shape), e.g. a capsule policy moving to a
+    /// new stomach: `--init-from runs/capsule --set stomach=test-0`. On-policy learners take its
+    /// final policy (weights and observation statistics); DDPG, TD3 and SAC its last checkpoint
+    /// (actor, critics, targets, temperature; not the replay buffer), from a run of the same
+    /// learner.
     #[arg(long)]
     pub init_from: Option<PathBuf>,
     /// No progress bar (log one line per checkpoint instead).
@@ -229,13 +232,12 @@ fn start_run(args: &TrainArgs, dir: &Path, seed: u64) -> anyhow::Result<Box<dyn 
     info.action_high = spec.action.high.clone();
     info.optimal_episode_return = spec.reward_max_per_step.map(|r| r * f64::from(spec.max_episode_steps));
     if info.train.algo.is_off_policy() {
-        anyhow::ensure!(
-            args.init_from.is_none(),
-            "--init-from is not supported with --algo {}",
-            info.train.algo.name()
-        );
         let run = RunDir::create(dir, &info).with_context(|| format!("creating {}", dir.display()))?;
-        return Ok(Box::new(OffPolicyTrainer::new(run, info, batch)?));
+        let mut t = OffPolicyTrainer::new(run, info, batch)?;
+        if let Some(src) = &args.init_from {
+            t.init_from(src)?;
+        }
+        return Ok(Box::new(t));
     }
     let run = RunDir::create(dir, &info).with_context(|| format!("creating {}", dir.display()))?;
     let mut t = Trainer::new(run, info, batch)?;
