@@ -232,6 +232,9 @@ fn write_report(args: &TrainArgs, schedule: &Schedule, results: &[StageResult]) 
     let mut rows = Vec::new();
     let mut series: Vec<ferrogym::plot::NamedLine> = Vec::new();
     let mut hours = 0.0;
+    // The first milestone whose evaluation says the env's own criterion is met (capsule-track:
+    // 3.0 mm and 0.05 rad over the last 100 motions), in simulated hours from the start.
+    let mut criterion_met_at_h: Option<f64> = None;
     for (stage, r) in schedule.stage.iter().zip(results) {
         let episodes = RunDir::new(&r.dir).read_episodes()?;
         let per_step: Vec<f64> = episodes.iter().map(|e| e.episode_return / f64::from(e.length.max(1))).collect();
@@ -260,6 +263,9 @@ fn write_report(args: &TrainArgs, schedule: &Schedule, results: &[StageResult]) 
         let stage_hours = r.steps as f64 * r.period_s / 3600.0;
         hours += stage_hours;
         let metrics = r.eval.as_ref().map(|e| &e["scenarios"][0]);
+        if criterion_met_at_h.is_none() && metrics.is_some_and(|m| m["metrics"]["criterion_met"] == true) {
+            criterion_met_at_h = Some(hours);
+        }
         rows.push(json!({
             "name": stage.name, "phase": phase, "dir": r.dir, "hours": stage_hours, "end_hours": hours,
             "steps": r.steps, "episodes": episodes.len(), "milestone": r.eval.is_some(),
@@ -269,6 +275,7 @@ fn write_report(args: &TrainArgs, schedule: &Schedule, results: &[StageResult]) 
     }
     let doc = json!({
         "env": args.env, "description": schedule.description, "hours": hours, "level": schedule.level,
+        "criterion_met_at_h": criterion_met_at_h,
         "stages": rows,
     });
     std::fs::write(args.out.join("schedule.json"), serde_json::to_string_pretty(&doc)? + "\n")?;
