@@ -799,3 +799,38 @@ fn an_off_policy_run_starts_from_another_runs_networks() {
     let out = ferrogym(&args);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("is a ppo run"), "{out:?}");
 }
+
+#[test]
+fn a_schedule_over_sessions_trains_each_seed_and_draws_their_mean_and_spread() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("schedule.toml");
+    std::fs::write(
+        &file,
+        "set = { episode_s = 1.0, stomach = \"glass-box\" }\n\
+         [[stage]]\nname = \"a\"\nhours = 0.01\n\
+         [[stage]]\nname = \"b\"\nhours = 0.01\nset = { box_position = 2 }\n",
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
+    let mut args = vec!["train", "capsule-track", "--schedule", f, "--out", o, "--sessions", "2", "--seed", "5"];
+    args.extend_from_slice(&["--milestone-episodes", "2"]);
+    args.extend_from_slice(SMALL);
+    ok(&args);
+    let read = |p: std::path::PathBuf| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
+    };
+    for (k, seed) in [(0, 5), (1, 1005)] {
+        let run = read(out.join(format!("session-{k}/01-b/run.json")));
+        assert_eq!(run["seed"], seed + 1, "session {k}'s stage 1 is seeded SEED + 1000 k + 1");
+        assert!(out.join(format!("session-{k}/schedule.json")).is_file());
+    }
+    let doc = read(out.join("sessions.json"));
+    assert_eq!(doc["sessions"].as_array().unwrap().len(), 2);
+    let curve = doc["curve"].as_array().unwrap();
+    assert!(curve.len() >= 10, "{doc}");
+    // Two seeds give two different reward streams: some bin has a spread.
+    assert!(curve.iter().any(|p| p["std"].as_f64().unwrap() > 0.0), "{doc}");
+    assert!(curve.iter().all(|p| p["mean"].as_f64().unwrap() < 0.0), "eq. 2 rewards are negative");
+    assert!(out.join("schedule_sessions.png").is_file());
+}

@@ -22,6 +22,10 @@
 //! milestone = true                       # evaluate when it ends (the last stage always is)
 //! ```
 //!
+//! `--sessions K` runs the schedule K times into OUT/session-k (seeded SEED + 1000·k) and
+//! writes sessions.json and schedule_sessions.png: the reward per step over simulated time,
+//! mean ± std over the sessions, and each session's `criterion_met_at_h`.
+//!
 //! Stage k trains in OUT/KK-NAME (a run folder like any other: `ferrogym eval OUT/KK-NAME`
 //! works); `--resume` keeps the finished stages and continues the one that stopped. Each stage is
 //! its own run started with `--init-from` the one before (on-policy learners: its final policy
@@ -164,14 +168,41 @@ fn milestone_eval(args: &TrainArgs, dir: &Path) -> anyhow::Result<serde_json::Va
     Ok(serde_json::from_str(&text)?)
 }
 
-/// Runs the schedule `file` with the trainer, env and seed of `args`.
+/// What one pass through a schedule gave: every training episode as (simulated hours from the
+/// start, reward per step), and the first milestone that met the env's criterion.
+struct SessionReport {
+    episodes: Vec<(f64, f64)>,
+    hours: f64,
+    criterion_met_at_h: Option<f64>,
+}
+
+/// Runs the schedule `file` with the trainer, env and seed of `args` (stage j seeded SEED + j);
+/// with `--sessions K`, K times (OUT/session-k seeded SEED + 1000·k, so that no two stages of
+/// any sessions share a seed) and their mean ± std.
 pub fn run(args: &TrainArgs, file: &Path) -> anyhow::Result<()> {
-    anyhow::ensure!(args.sessions == 1, "--schedule trains one session; --sessions is not supported with it");
     anyhow::ensure!(args.total_steps.is_none(), "--schedule gives each stage its length; drop --total-steps");
     anyhow::ensure!(args.milestone_episodes >= 1, "--milestone-episodes must be at least 1");
     train_config(args)?; // the trainer config's errors before any stage starts
     let text = std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
     let schedule = Schedule::parse(&text).with_context(|| format!("schedule {}", file.display()))?;
+    if args.sessions == 1 {
+        run_session(args, &schedule, &text)?;
+        return Ok(());
+    }
+    let mut reports = Vec::new();
+    for k in 0..args.sessions {
+        let mut one = args.clone();
+        one.out = args.out.join(format!("session-{k}"));
+        one.seed = args.seed + 1000 * k as u64;
+        one.sessions = 1;
+        println!("session {k} (seed {})", one.seed);
+        reports.push((one.out.clone(), run_session(&one, &schedule, &text)?));
+    }
+    write_sessions_report(args, &schedule, &reports)
+}
+
+/// One pass through the schedule into `args.out`.
+fn run_session(args: &TrainArgs, schedule: &Schedule, text: &str) -> anyhow::Result<SessionReport> {
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let kept = args.out.join("schedule.toml");
     if kept.is_file() {
@@ -183,7 +214,7 @@ pub fn run(args: &TrainArgs, file: &Path) -> anyhow::Result<()> {
             kept.display()
         );
     }
-    std::fs::write(&kept, &text)?;
+    std::fs::write(&kept, text)?;
     let base = args.env_config.value()?;
     let mut results: Vec<StageResult> = Vec::new();
     for (k, stage) in schedule.stage.iter().enumerate() {
@@ -215,7 +246,7 @@ pub fn run(args: &TrainArgs, file: &Path) -> anyhow::Result<()> {
         let eval = if stage.milestone || last { Some(milestone_eval(args, &dir)?) } else { None };
         results.push(StageResult { dir, steps: done, period_s, eval });
     }
-    write_report(args, &schedule, &results)
+    write_report(args, schedule, &results)
 }
 
 /// The config as `--set` assignments (JSON values).
@@ -227,8 +258,9 @@ fn config_assignments(config: &serde_json::Value) -> anyhow::Result<Vec<String>>
 /// schedule.json (stages, steps, simulated hours, milestone evaluations) and
 /// schedule_reward.png (the mean reward per step of the training episodes against simulated
 /// hours, a colour per phase).
-fn write_report(args: &TrainArgs, schedule: &Schedule, results: &[StageResult]) -> anyhow::Result<()> {
+fn write_report(args: &TrainArgs, schedule: &Schedule, results: &[StageResult]) -> anyhow::Result<SessionReport> {
     const WINDOW: usize = 20;
+    let mut all = Vec::new();
     let mut rows = Vec::new();
     let mut series: Vec<ferrogym::plot::NamedLine> = Vec::new();
     let mut hours = 0.0;
@@ -238,6 +270,9 @@ fn write_report(args: &TrainArgs, schedule: &Schedule, results: &[StageResult]) 
     for (stage, r) in schedule.stage.iter().zip(results) {
         let episodes = RunDir::new(&r.dir).read_episodes()?;
         let per_step: Vec<f64> = episodes.iter().map(|e| e.episode_return / f64::from(e.length.max(1))).collect();
+        all.extend(
+            episodes.iter().zip(&per_step).map(|(e, &x)| (hours + e.global_step as f64 * r.period_s / 3600.0, x)),
+        );
         let phase = stage.phase.clone().unwrap_or_else(|| stage.name.clone());
         // The window starts afresh in each stage, so that a stage's curve is its own.
         let points: Vec<(f64, f64, f64)> = episodes
@@ -292,5 +327,56 @@ fn write_report(args: &TrainArgs, schedule: &Schedule, results: &[StageResult]) 
         rows.len(),
         args.out.display()
     );
+    Ok(SessionReport { episodes: all, hours, criterion_met_at_h })
+}
+
+/// sessions.json (each session's hours and criterion time) and schedule_sessions.png (the
+/// sessions' reward per step, binned over simulated time: mean ± std over the sessions).
+fn write_sessions_report(
+    args: &TrainArgs,
+    schedule: &Schedule,
+    reports: &[(PathBuf, SessionReport)],
+) -> anyhow::Result<()> {
+    const BINS: usize = 50;
+    let hours = reports.iter().map(|(_, r)| r.hours).fold(0.0, f64::max).max(1e-9);
+    let width = hours / BINS as f64;
+    // Per bin: each session's mean over its episodes ending in the bin, then mean ± std over
+    // the sessions that have one.
+    let mut curve = Vec::new();
+    for b in 0..BINS {
+        let (lo, hi) = (b as f64 * width, (b + 1) as f64 * width);
+        let means: Vec<f64> = reports
+            .iter()
+            .filter_map(|(_, r)| {
+                let v: Vec<f64> = r.episodes.iter().filter(|e| e.0 > lo && e.0 <= hi).map(|e| e.1).collect();
+                (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+            })
+            .collect();
+        if means.is_empty() {
+            continue;
+        }
+        let m = means.iter().sum::<f64>() / means.len() as f64;
+        let var = means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / means.len() as f64;
+        curve.push((0.5 * (lo + hi), m, var.sqrt()));
+    }
+    let label = format!("{} sessions, mean ± std", reports.len());
+    ferrogym::plot::lines_png(
+        &args.out.join("schedule_sessions.png"),
+        &format!("{}: training episodes through the schedule", args.env),
+        "simulated time (h)",
+        "mean reward per step",
+        &[(label, curve.clone())],
+        schedule.level.map(|l| (l, "level")),
+    )?;
+    let sessions: Vec<_> = reports
+        .iter()
+        .map(|(dir, r)| json!({"dir": dir, "hours": r.hours, "criterion_met_at_h": r.criterion_met_at_h}))
+        .collect();
+    let doc = json!({
+        "env": args.env, "description": schedule.description, "sessions": sessions,
+        "curve": curve.iter().map(|&(h, m, s)| json!({"hours": h, "mean": m, "std": s})).collect::<Vec<_>>(),
+    });
+    std::fs::write(args.out.join("sessions.json"), serde_json::to_string_pretty(&doc)? + "\n")?;
+    println!("{} sessions; wrote {}/sessions.json, schedule_sessions.png", reports.len(), args.out.display());
     Ok(())
 }
