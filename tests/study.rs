@@ -106,6 +106,14 @@ fn a_study_trains_its_grid_reports_it_and_resumes_without_retraining() {
     let again = ok(&["study", f, "--out", o]);
     assert!(again.contains("4 cell(s) already done"), "{again}");
     assert_eq!(mtime(&metrics), before);
+    // A copy of the study folder continues where the original stood (the cells' remembered
+    // commands name the old --out).
+    let copy = tmp.path().join("copy");
+    assert!(std::process::Command::new("cp").arg("-r").arg(&out).arg(&copy).status().unwrap().success());
+    std::fs::remove_dir_all(copy.join("b-nogc/session-1")).unwrap();
+    let moved = ok(&["study", f, "--out", copy.to_str().unwrap()]);
+    assert!(moved.contains("3 cell(s) already done"), "{moved}");
+    assert!(copy.join("b-nogc/session-1/policy.json").is_file(), "the unfinished cell trained on");
 
     // More sessions: only the new ones train.
     std::fs::write(&file, study_text(3, "1e-3")).unwrap();

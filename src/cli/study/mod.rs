@@ -62,7 +62,8 @@ fn record_path(cell: &Cell, out: &Path) -> PathBuf {
 }
 
 /// The arguments that must not change between runs of a cell: all but the values of
-/// --total-steps and --sessions, which may grow.
+/// --total-steps and --sessions, which may grow, and of --out, which names where the study
+/// folder is now (a copied or moved study continues).
 fn fixed_args(args: &[String]) -> Vec<&str> {
     let mut keep = Vec::new();
     let mut skip_value = false;
@@ -72,7 +73,7 @@ fn fixed_args(args: &[String]) -> Vec<&str> {
             keep.push("…");
             continue;
         }
-        skip_value = a == "--total-steps" || a == "--sessions";
+        skip_value = a == "--total-steps" || a == "--sessions" || a == "--out";
         keep.push(a.as_str());
     }
     keep
