@@ -725,6 +725,16 @@ set = { stomach = "train-1", motion = "combined" }
     std::fs::write(&file, "[[stage]]\nname = \"x\"\nhours = 0.01\n").unwrap();
     let other = ferrogym(&[&args[..], &["--resume"]].concat());
     assert!(String::from_utf8_lossy(&other.stderr).contains("another schedule"));
+    // A bad env field in a late stage is refused before any stage trains.
+    let late = tmp.path().join("late.toml");
+    std::fs::write(&late, "[[stage]]\nname = \"x\"\nhours = 0.01\n[[stage]]\nname = \"y\"\nhours = 0.01\nset = { stomack = \"train-1\" }\n")
+        .unwrap();
+    let fresh = tmp.path().join("fresh");
+    let bad =
+        ferrogym(&["train", "capsule-track", "--schedule", late.to_str().unwrap(), "--out", fresh.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && err.contains("stage 2 (y)") && err.contains("stomack"), "{err}");
+    assert!(!fresh.join("00-x").exists(), "nothing trained");
     std::fs::write(&file, "[[stage]]\nname = \"x\"\nhours = 0\n").unwrap();
     let bad = ferrogym(&["train", "capsule-track", "--schedule", f, "--out", tmp.path().join("b").to_str().unwrap()]);
     assert!(String::from_utf8_lossy(&bad.stderr).contains("stage 1 (x): hours"), "{bad:?}");

@@ -214,13 +214,20 @@ fn run_session(args: &TrainArgs, schedule: &Schedule, text: &str) -> anyhow::Res
             kept.display()
         );
     }
-    std::fs::write(&kept, text)?;
     let base = args.env_config.value()?;
-    let mut results: Vec<StageResult> = Vec::new();
-    for (k, stage) in schedule.stage.iter().enumerate() {
-        let dir = args.out.join(format!("{k:02}-{}", stage.name));
+    // Every stage's env config is built (and so checked) before the first stage trains: a typo
+    // in stage 12 must not cost the hours of stages 0–11.
+    let mut plans = Vec::new();
+    for k in 0..schedule.stage.len() {
         let config = schedule.config(k, &base)?;
-        let period_s = control_period(&args.env, &config, &args.models_dir)?;
+        let period_s = control_period(&args.env, &config, &args.models_dir)
+            .with_context(|| format!("stage {} ({})", k + 1, schedule.stage[k].name))?;
+        plans.push((config, period_s));
+    }
+    std::fs::write(&kept, text)?;
+    let mut results: Vec<StageResult> = Vec::new();
+    for (k, (stage, (config, period_s))) in schedule.stage.iter().zip(plans).enumerate() {
+        let dir = args.out.join(format!("{k:02}-{}", stage.name));
         let steps = ((stage.hours * 3600.0 / period_s).round() as u64).max(1);
         let run = RunDir::new(&dir);
         if args.resume && run.is_finished() {
