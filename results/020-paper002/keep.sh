@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Copies what results/020-paper002 keeps from a runs folder of reproduce.sh (default
-# runs/020-paper002): each study's report and figures; per finished session run.json,
+# runs/020-paper002): per finished session run.json,
 # summary.json, episodes.csv and policy.json (enough for `ferrogym study FILE --out
 # results/020-paper002/STUDY --report-only` to redraw the tables and figures, and for a later
 # `ferrogym study` into a copy of it to keep those sessions instead of retraining them); the
-# weights of the sessions the behaviour analysis selected; the behaviour reports and figures.
+# weights of the sessions the behaviour analysis selected; the behaviour reports and figures. It
+# then redraws each study's report and figures from the kept sessions.
 #
 #   bash results/020-paper002/keep.sh [RUNS_DIR]
 set -euo pipefail
@@ -14,9 +15,6 @@ KEEP="$ROOT/results/020-paper002"
 for study in fig4-paper fig4-robosuite; do
   [ -d "$OUT/$study" ] || continue
   mkdir -p "$KEEP/$study"
-  # A study still running its first cell has no report yet.
-  for f in study.md study.json; do [ -f "$OUT/$study/$f" ] && cp "$OUT/$study/$f" "$KEEP/$study/"; done
-  cp "$OUT/$study"/*.png "$KEEP/$study/" 2>/dev/null || true
   for s in "$OUT/$study"/*/session-*/; do
     [ -f "$s/policy.json" ] || continue          # finished sessions only
     rel="${s#"$OUT/$study/"}"
@@ -29,6 +27,15 @@ for study in fig4-paper fig4-robosuite; do
       cp "$c/study-cell.json" "$KEEP/$study/$(basename "$c")/"
     fi
   done
+done
+# The reports are redrawn from what was kept (not copied from the runs folder, whose report may
+# predate the sessions that finished since), so that `study --report-only` on this folder gives
+# them again.
+B="${FERROGYM_BIN:-$ROOT/target/release/ferrogym}"
+for study in fig4-paper fig4-robosuite; do
+  [ -d "$KEEP/$study" ] || continue
+  (cd "$ROOT" && "$B" study "studies/002-$study.toml" --out "$KEEP/$study" --report-only)
+  "$ROOT/.venv/bin/python" "$ROOT/scripts/shrink_png.py" "$KEEP/$study"/*.png
 done
 if [ -d "$OUT/behaviour" ]; then
   for b in "$OUT/behaviour"/*/; do
