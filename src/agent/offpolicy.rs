@@ -121,11 +121,8 @@ impl OffPolicyTrainer {
     pub fn resume(run: RunDir, info: RunInfo, batch: Batch) -> Result<OffPolicyTrainer> {
         let state = run.resume_point()?;
         let mut t = OffPolicyTrainer::new(run, info, batch)?;
-        t.run.load_weights(t.learner.actor_vs_mut(), &state.weights)?;
-        let algo = t.info.train.algo.name();
-        for (part, vs) in t.learner.parts_mut() {
-            t.run.load_weights(vs, &part_file(algo, state.iteration, part))?;
-        }
+        let own = t.run.clone();
+        t.load_networks(&own, &state)?;
         t.iteration = state.iteration;
         t.global_step = state.global_step;
         t.episodes = EpisodeStats::new(t.info.train.return_window, state.episodes, &state.recent);
@@ -168,10 +165,15 @@ impl OffPolicyTrainer {
             )));
         }
         let state = source.read_checkpoint()?;
-        source.load_weights(self.learner.actor_vs_mut(), &state.weights)?;
-        let algo = ours.name();
+        self.load_networks(&source, &state)
+    }
+
+    /// Loads the actor and the learner's other networks of checkpoint `state` in `from`.
+    fn load_networks(&mut self, from: &RunDir, state: &CheckpointState) -> Result<()> {
+        from.load_weights(self.learner.actor_vs_mut(), &state.weights)?;
+        let algo = self.info.train.algo.name();
         for (part, vs) in self.learner.parts_mut() {
-            source.load_weights(vs, &part_file(algo, state.iteration, part))?;
+            from.load_weights(vs, &part_file(algo, state.iteration, part))?;
         }
         Ok(())
     }

@@ -214,6 +214,23 @@ impl std::str::FromStr for PolicyChoice {
     }
 }
 
+impl PolicyChoice {
+    /// The policy a command evaluates: `given` (--policy), else the run folder named as the env,
+    /// else zero.
+    pub fn or_run(given: Option<PolicyChoice>, env: &EnvChoice) -> PolicyChoice {
+        given.or(env.run.clone().map(PolicyChoice::Run)).unwrap_or(PolicyChoice::Zero)
+    }
+
+    /// The name reports and figure titles give it: zero, random, or the run folder's path.
+    pub fn name(&self) -> String {
+        match self {
+            PolicyChoice::Zero => "zero".to_string(),
+            PolicyChoice::Random => "random".to_string(),
+            PolicyChoice::Run(p) => p.display().to_string(),
+        }
+    }
+}
+
 /// Builds the actor for a policy choice on an env with `spec`.
 pub fn make_actor(
     choice: &PolicyChoice,

@@ -245,12 +245,8 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.episodes >= 1, "--episodes must be at least 1");
     let env = args.env.resolve()?;
     let entry = lookup(&env.id)?;
-    let choice = args.policy.clone().or(env.run.clone().map(PolicyChoice::Run)).unwrap_or(PolicyChoice::Zero);
-    let policy_name = match &choice {
-        PolicyChoice::Zero => "zero".to_string(),
-        PolicyChoice::Random => "random".to_string(),
-        PolicyChoice::Run(p) => p.display().to_string(),
-    };
+    let choice = PolicyChoice::or_run(args.policy.clone(), &env);
+    let policy_name = choice.name();
     let scenario_list = scenarios(entry, &args.scenarios)?;
     let sweep = args.sweep.as_deref().map(parse_sweep).transpose()?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;

@@ -96,11 +96,8 @@ pub fn run(args: TrackArgs) -> anyhow::Result<()> {
     let map = config.as_object_mut().context("an env config is a table")?;
     map.insert("path".into(), json!(text));
     map.insert("episode_s".into(), json!((path.duration_s() + args.hold_s).max(1.0)));
-    let choice = args.policy.clone().or(env.run.clone().map(PolicyChoice::Run)).unwrap_or(PolicyChoice::Zero);
-    let policy_name = match &choice {
-        PolicyChoice::Run(dir) => dir.display().to_string(),
-        other => format!("{other:?}").to_lowercase(),
-    };
+    let choice = PolicyChoice::or_run(args.policy.clone(), &env);
+    let policy_name = choice.name();
     let mut one = args.env.clone();
     one.num_envs = 1;
     let mut batch = one.batch(&env.id, &config, AutoresetMode::NextStep)?;
