@@ -710,7 +710,8 @@ set = { stomach = "train-1", motion = "combined" }
     let h = 256.0 * 0.2 / 3600.0;
     assert!((rows[2]["end_hours"].as_f64().unwrap() - 3.0 * h).abs() < 1e-9, "{doc}");
     assert!(rows[1]["eval"]["metrics"].is_object() && rows[0]["eval"].is_null());
-    assert!(doc["criterion_met_at_h"].is_null(), "256 steps do not track to 3 mm: {doc}");
+    let criterion = doc.get("criterion_met_at_h").expect("schedule.json reports criterion_met_at_h");
+    assert!(criterion.is_null(), "256 steps do not track to 3 mm: {doc}");
     // A level every episode clears is reached once a stage's own window of 20 episodes is full:
     // 1 s episodes of 5 steps on 4 envs, so at the 20th episode, 25 steps per env into the stage.
     for row in rows {
