@@ -2,16 +2,22 @@
 would pick: Gymnasium's AsyncVectorEnv over the same robosuite Panda MJCF stepped by the `mujoco`
 Python package at the same control rate (50 physics steps of 2 ms per action).
 
-    python clients/python/bench.py [--num-envs 16] [--steps 200]
+    python clients/python/bench.py [--num-envs 16] [--steps 200] [--rounds 7]
 
-Prints one table; --json prints one JSON object instead.
+Each round times the RemoteVectorEnv, then `ferrogym bench --grpc` on the same server (in-process
+and the Rust gRPC client), so drifts in the machine's speed hit all three alike; ratios are per
+round. Beside them: the client process's CPU per step (grpc's threads included) and the round trip
+of a 1-env cart-pole Step from Python and from Rust, the fixed cost every call pays. Prints one
+table; --json prints one JSON object instead.
 """
 import argparse
 import importlib.util
 import json
+import os
 import pathlib
 import re
 import subprocess
+import sys
 import time
 
 import gymnasium as gym
@@ -91,16 +97,45 @@ def make_mujoco_panda(xml):
     return lambda: MujocoPanda(xml)
 
 
+def process_cpu_s() -> float:
+    """CPU seconds of this process over all its threads (grpc's included), in nanoseconds'
+    precision from /proc (os.times() counts in 10 ms ticks)."""
+    total = 0
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{tid}/schedstat") as f:
+                total += int(f.read().split()[0])
+        except OSError:  # the thread ended meanwhile
+            pass
+    return total / 1e9
+
+
 def time_vector(envs, steps, seed=0):
+    """(env steps/s, this process's CPU ms per vector step) over `steps` random steps."""
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1, 1, (steps,) + envs.action_space.shape).astype(np.float32)
     envs.reset(seed=seed)
     for a in actions[:3]:
         envs.step(a)
-    t0 = time.perf_counter()
+    c0, t0 = process_cpu_s(), time.perf_counter()
     for a in actions:
         envs.step(a)
-    return steps * envs.num_envs / (time.perf_counter() - t0)
+    wall, cpu = time.perf_counter() - t0, process_cpu_s() - c0
+    return steps * envs.num_envs / wall, cpu / steps * 1e3
+
+
+def round_trip_us(address: str, calls: int = 2000) -> float:
+    """Mean µs of one sync Step of 1 cart-pole env (1 physics step), as the Rust client's figure."""
+    with ferrogym.Client(address) as client, client.create_session(
+            "mjcf", 1, config={"frame_skip": 1, "max_episode_steps": 1_000_000}) as s:
+        s.reset(seed=0)
+        a = np.zeros((1,) + s.spec.action_space.shape, np.float32)
+        for _ in range(50):
+            s.step_all_raw(a)
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            s.step_all_raw(a)
+        return (time.perf_counter() - t0) / calls * 1e6
 
 
 def main():
@@ -108,35 +143,49 @@ def main():
     p.add_argument("--num-envs", type=int, default=16)
     p.add_argument("--steps", type=int, default=200, help="vector steps per measurement")
     p.add_argument("--threads", type=int, default=0, help="server simulation threads (0: all cores)")
-    p.add_argument("--rounds", type=int, default=3)
+    p.add_argument("--rounds", type=int, default=7, help="interleaved rounds (medians are reported)")
     p.add_argument("--skip-async", action="store_true", help="skip the AsyncVectorEnv comparison")
     p.add_argument("--json", action="store_true")
     args = p.parse_args()
     n = args.num_envs
     binary = find_binary()
-    remote_rates, inproc_rates = [], []
+    remote, rust = [], []
     with ferrogym.LocalServer(binary=binary) as server:
         venv = ferrogym.RemoteVectorEnv("panda-reach", num_envs=n, address=server.address, threads=args.threads)
-        for _ in range(args.rounds):
-            remote_rates.append(time_vector(venv, args.steps))
+        for k in range(args.rounds):
+            print(f"round {k + 1}/{args.rounds}", file=sys.stderr, flush=True)
+            remote.append(time_vector(venv, args.steps) + (round_trip_us(server.address),))
+            # In-process and the Rust gRPC client on the same server, interleaved likewise.
             out = subprocess.run([binary, "bench", "panda-reach", "--num-envs", str(n), "--threads", str(args.threads),
-                                  "--steps", str(args.steps), "--rounds", "1", "--json"],
+                                  "--steps", str(args.steps), "--rounds", "1", "--json", "--grpc", server.address],
                                  capture_output=True, text=True, check=True, cwd=server.cwd)
-            inproc_rates.append(json.loads(out.stdout)["env_steps_per_s"])
+            rust.append(json.loads(out.stdout))
         threads = venv.session.threads
         venv.close()
+    rates, cpu_ms, rtt = (np.array(c) for c in zip(*remote))
+    inproc = np.array([r["in_process_env_steps_per_s"] for r in rust])
+    med = lambda a: float(np.median(a))  # noqa: E731
     result = {
         "num_envs": n,
         "server_threads": threads,
-        "remote_vector_env_steps_per_s": float(np.median(remote_rates)),
-        "in_process_env_steps_per_s": float(np.median(inproc_rates)),
-        "ratio": float(np.median(np.array(remote_rates) / np.array(inproc_rates))),
+        "rounds": args.rounds,
+        "in_process_env_steps_per_s": med(inproc),
+        "remote_vector_env_steps_per_s": med(rates),
+        "ratio": med(rates / inproc),
+        "rust_client_env_steps_per_s": med([r["grpc_env_steps_per_s"] for r in rust]),
+        "rust_client_ratio": med([r["grpc_env_steps_per_s"] / r["in_process_env_steps_per_s"] for r in rust]),
+        "in_process_ms_per_step": med(n / inproc * 1e3),
+        "remote_ms_per_step": med(n / rates * 1e3),
+        "client_cpu_ms_per_step": med(cpu_ms),
+        "python_round_trip_us": med(rtt),
+        "rust_round_trip_us": med([r["round_trip_us"] for r in rust]),
+        "in_process_cheap_step_us": med([r["in_process_step_us"] for r in rust]),
         "binary": binary,
     }
     if not args.skip_async:
         xml = physics_xml()
         envs = gym.vector.AsyncVectorEnv([make_mujoco_panda(xml) for _ in range(n)])
-        result["async_vector_env_steps_per_s"] = float(np.median([time_vector(envs, args.steps) for _ in range(args.rounds)]))
+        result["async_vector_env_steps_per_s"] = med([time_vector(envs, args.steps)[0] for _ in range(args.rounds)])
         envs.close()
         import mujoco
 
@@ -144,13 +193,21 @@ def main():
     if args.json:
         print(json.dumps(result))
         return
-    print(f"panda-reach, {n} envs, 50 physics steps per env step ({binary})")
-    print(f"  ferrogym in-process (ferrogym bench)   {result['in_process_env_steps_per_s']:10.0f} env steps/s")
-    print(f"  RemoteVectorEnv over gRPC              {result['remote_vector_env_steps_per_s']:10.0f} env steps/s"
-          f"   ratio {result['ratio']:.3f} of in-process")
-    if "async_vector_env_steps_per_s" in result:
-        print(f"  Gymnasium AsyncVectorEnv + mujoco {result['mujoco_python_version']:<5} "
-              f"{result['async_vector_env_steps_per_s']:10.0f} env steps/s   ({n} worker processes)")
+    r = result
+    print(f"panda-reach, {n} envs, {threads} server threads, 50 physics steps per env step, "
+          f"median of {args.rounds} interleaved rounds ({binary})")
+    print(f"  ferrogym in-process (ferrogym bench)   {r['in_process_env_steps_per_s']:8.0f} env steps/s"
+          f"   {r['in_process_ms_per_step']:.2f} ms per vector step")
+    print(f"  RemoteVectorEnv (Python, grpcio)       {r['remote_vector_env_steps_per_s']:8.0f} env steps/s"
+          f"   ratio {r['ratio']:.3f}   {r['remote_ms_per_step']:.2f} ms per step,"
+          f" {r['client_cpu_ms_per_step']:.2f} ms of it client CPU")
+    print(f"  Rust client (tonic)                    {r['rust_client_env_steps_per_s']:8.0f} env steps/s"
+          f"   ratio {r['rust_client_ratio']:.3f}")
+    print(f"  round trip of a 1-env cart-pole Step:  Python {r['python_round_trip_us']:.0f} µs, "
+          f"Rust {r['rust_round_trip_us']:.0f} µs (the step itself {r['in_process_cheap_step_us']:.1f} µs in-process)")
+    if "async_vector_env_steps_per_s" in r:
+        print(f"  Gymnasium AsyncVectorEnv + mujoco {r['mujoco_python_version']:<5} "
+              f"{r['async_vector_env_steps_per_s']:8.0f} env steps/s   ({n} worker processes)")
 
 
 if __name__ == "__main__":

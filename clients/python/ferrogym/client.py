@@ -44,6 +44,10 @@ class Session:
         self.autoreset = {v: k for k, v in AUTORESET_MODES.items()}[resp.autoreset]
         self.cameras = list(resp.cameras)
         self.closed = False
+        # The sync step's request, built once: a step only swaps the action bytes in (see
+        # `step_all_raw`).
+        self._step_request = pb.StepRequest(session_id=self.id)
+        self._step_shape: tuple = ()
 
     def reset(self, env_ids: Optional[Sequence[int]] = None,
               seed: Union[None, int, Sequence[int]] = None) -> StepResult:
@@ -64,10 +68,26 @@ class Session:
         `env_ids` with actions [len(env_ids), *action_shape] and returns the first `batch_size`
         envs to finish, sent now or before (default len(env_ids); 0 sends only and returns at
         once: collect them later with `recv`)."""
+        if env_ids is None and batch_size is None:
+            return StepResult.from_proto(self.step_all_raw(actions))
         req = pb.StepRequest(session_id=self.id, actions=tensors.encode_f32(actions), env_ids=list(env_ids or []))
         if batch_size is not None:
             req.batch_size = batch_size
         return StepResult.from_proto(self._client._rpc("Step", req).result)
+
+    def step_all_raw(self, actions: np.ndarray) -> "pb.StepResult":
+        """A sync step of every env, answered with the reply's StepResult message undecoded (the
+        hot path of `RemoteVectorEnv.step`, which decodes only the fields it returns). The
+        request message is reused: only the action bytes change from call to call."""
+        a = np.ascontiguousarray(actions, dtype="<f4")
+        req = self._step_request
+        if a.shape != self._step_shape:
+            req.actions.dtype = pb.DTYPE_FLOAT32
+            del req.actions.shape[:]
+            req.actions.shape.extend(a.shape)
+            self._step_shape = a.shape
+        req.actions.data = a.tobytes()
+        return self._client._rpc("Step", req).result
 
     def recv(self, batch_size: int) -> StepResult:
         """Receives the first `batch_size` (>= 1) envs to finish among those sent and not yet

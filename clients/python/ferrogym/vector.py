@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
+from . import tensors
 from .client import Client
 from .env import default_address
 
@@ -91,6 +92,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             self._np_random_seed = seed
         r = self.session.reset(env_ids=ids, seed=seed)
         info = np.zeros((self.num_envs, len(self.info_names)), dtype=np.float32)
+        self._obs = self._obs.copy()
         self._obs[r.env_ids] = r.obs
         info[r.env_ids] = r.info
         reset = np.zeros(self.num_envs, dtype=bool)
@@ -99,27 +101,37 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
 
     def step(self, actions):
         actions = np.asarray(actions, dtype=np.float32).reshape(self.action_space.shape)
-        r = self.session.step(actions)
-        infos = self._infos(r.info, self._all)
-        done = r.terminated | r.truncated
+        # Decode only what is returned, each array once, straight from the reply's bytes: at a
+        # few milliseconds per step the client's Python work is a visible share of it.
+        r = self.session.step_all_raw(actions)
+        n = self.num_envs
+        obs = tensors.decode(r.obs).copy()
+        reward = tensors.decode(r.reward).copy()
+        terminated = tensors.decode(r.terminated, as_bool=True).copy()
+        truncated = tensors.decode(r.truncated, as_bool=True).copy()
+        if len(obs) != n or len(reward) != n:
+            raise RuntimeError(f"server answered {len(obs)} rows for a step of {n} envs")
+        infos = self._infos(tensors.decode(r.info), self._all)
+        done = terminated | truncated
         if done.any():
-            reasons = np.array(r.end_reasons, dtype=object)
-            infos["end_reason"] = reasons
+            infos["end_reason"] = np.array(r.end_reasons, dtype=object)
             infos["_end_reason"] = done
-        # The server sends no final tensors when no row has a final (r.final_obs is None).
-        if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP and r.final_obs is not None:
-            final_obs = np.empty(self.num_envs, dtype=object)
-            final_info = np.empty(self.num_envs, dtype=object)
-            for i in np.flatnonzero(r.has_final):
-                final_obs[i] = r.final_obs[i].copy()
-                final_info[i] = {n: float(v) for n, v in zip(self.info_names, r.final_info[i])}
-            infos["final_obs"] = final_obs
-            infos["_final_obs"] = r.has_final.copy()
-            infos["final_info"] = final_info
-            infos["_final_info"] = r.has_final.copy()
-        obs = r.obs.copy()
-        self._obs[:] = obs
-        return obs, r.reward.copy(), r.terminated.copy(), r.truncated.copy(), infos
+        # The server sends no final tensors when no row has a final (final_obs has no rows).
+        final_obs = tensors.decode(r.final_obs) if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP else ()
+        if len(final_obs):
+            has_final = tensors.decode(r.has_final, as_bool=True)
+            final_info = tensors.decode(r.final_info)
+            obs_rows = np.empty(n, dtype=object)
+            info_rows = np.empty(n, dtype=object)
+            for i in np.flatnonzero(has_final):
+                obs_rows[i] = final_obs[i].copy()
+                info_rows[i] = {k: float(v) for k, v in zip(self.info_names, final_info[i])}
+            infos["final_obs"] = obs_rows
+            infos["_final_obs"] = has_final.copy()
+            infos["final_info"] = info_rows
+            infos["_final_info"] = has_final.copy()
+        self._obs = obs  # reset and set_state write into a copy, never into an array handed out
+        return obs.copy(), reward, terminated, truncated, infos
 
     def render(self):
         """Every env's current frame, uint8 [num_envs, H, W, 3] (render_mode "rgb_array"); None
@@ -152,6 +164,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
                                                  np.zeros(self.num_envs, dtype=bool))
         r = self.session.set_state(snapshots, env_ids=ids)
         info = np.zeros((self.num_envs, len(self.info_names)), dtype=np.float32)
+        self._obs = self._obs.copy()
         self._obs[r.env_ids] = r.obs
         info[r.env_ids] = r.info
         restored = np.zeros(self.num_envs, dtype=bool)

@@ -90,6 +90,25 @@ def test_step_errors_keep_code_and_message(client):
     assert e.value.code == grpc.StatusCode.NOT_FOUND  # closed by the context manager
 
 
+def test_the_reused_step_request_carries_each_calls_actions(client):
+    # A sync step reuses one request message and swaps in the action bytes: the results must be
+    # those of the send/recv form, which builds a fresh request every call.
+    actions = [np.full((2, 1), v, np.float32) for v in (1.0, -1.0, 0.5)]
+    with client.create_session("mjcf", 2) as fast, client.create_session("mjcf", 2) as fresh:
+        fast.reset(seed=3)
+        fresh.reset(seed=3)
+        for a in actions:
+            r = fast.step(a)
+            q = fresh.step(a, env_ids=[0, 1])  # rows in completion order
+            np.testing.assert_array_equal(r.obs, q.obs[np.argsort(q.env_ids)])
+        repeated = client.create_session("mjcf", 2)
+        repeated.reset(seed=3)
+        for _ in actions:
+            last = repeated.step(actions[0])
+        assert not np.array_equal(last.obs, r.obs)  # the actions mattered
+        repeated.close()
+
+
 def test_token_is_required_when_set(tmp_path):
     token_file = tmp_path / "token"
     token_file.write_text("f1le-t0ken\n")
