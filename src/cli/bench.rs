@@ -58,6 +58,13 @@ pub struct GrpcReport {
     pub round_trip_us: f64,
     pub in_process_step_us: f64,
     pub overhead_per_call_us: f64,
+    /// The same steps as messages of one StepStream (no call set-up, headers or trailers per
+    /// step), env steps/s.
+    pub stream_env_steps_per_s: f64,
+    /// `stream_env_steps_per_s` over the in-process figure of the same round (median).
+    pub stream_ratio: f64,
+    /// Round trip of one cart-pole step over the StepStream (µs).
+    pub stream_round_trip_us: f64,
 }
 
 /// What `bench --json` prints.
@@ -278,6 +285,43 @@ async fn grpc_steps(
     Ok(t0.elapsed().as_secs_f64())
 }
 
+/// Resets every env of `session` with `seed`.
+async fn reset_session(client: &mut Client, session: &str, seed: u64) -> anyhow::Result<()> {
+    use ferrogym::proto::v1 as pb;
+    let req = pb::ResetRequest { session_id: session.to_string(), env_ids: vec![], seed: Some(seed), seeds: vec![] };
+    client.reset(req).await?;
+    Ok(())
+}
+
+/// Sync steps of every env as messages of one StepStream: each request waits for the previous
+/// reply, as a policy's loop would. Returns the seconds for all of `actions`.
+async fn stream_steps(
+    client: &mut Client,
+    session: &str,
+    n: usize,
+    a: usize,
+    actions: &[Vec<f32>],
+) -> anyhow::Result<f64> {
+    use ferrogym::proto::v1 as pb;
+    let (tx, rx) = tokio::sync::mpsc::channel(1);
+    let mut replies = client.step_stream(tokio_stream::wrappers::ReceiverStream::new(rx)).await?.into_inner();
+    let t0 = Instant::now();
+    for act in actions {
+        let req = pb::StepRequest {
+            session_id: session.to_string(),
+            actions: Some(ferrogym::server::tensor(vec![n as u32, a as u32], act)),
+            env_ids: vec![],
+            batch_size: None,
+        };
+        tx.send(req).await.map_err(|_| anyhow::anyhow!("the StepStream closed"))?;
+        replies.message().await?.ok_or_else(|| anyhow::anyhow!("the StepStream ended early"))?;
+    }
+    let secs = t0.elapsed().as_secs_f64();
+    drop(tx);
+    while replies.message().await?.is_some() {}
+    Ok(secs)
+}
+
 /// gRPC beside in-process, same env, config, sizes and actions, rounds interleaved.
 fn measure_grpc(args: &BenchArgs, addr: &str) -> anyhow::Result<GrpcReport> {
     use ferrogym::proto::v1 as pb;
@@ -294,7 +338,7 @@ fn measure_grpc(args: &BenchArgs, addr: &str) -> anyhow::Result<GrpcReport> {
         let token = super::common::read_token(args.token_file.as_deref())?;
         let mut client = connect(addr, token.as_deref()).await?;
         let (session, _) = grpc_session(&mut client, &env.id, &env.config, n, batch.threads(), args.seed).await?;
-        let (mut grpc_rates, mut local_rates) = (Vec::new(), Vec::new());
+        let (mut grpc_rates, mut local_rates, mut stream_rates) = (Vec::new(), Vec::new(), Vec::new());
         grpc_steps(&mut client, &session, n, a, &actions[..actions.len().min(3)]).await?;
         for _ in 0..args.rounds {
             batch.reset(None, Some(args.seed))?;
@@ -303,19 +347,16 @@ fn measure_grpc(args: &BenchArgs, addr: &str) -> anyhow::Result<GrpcReport> {
                 batch.step(act)?;
             }
             local_rates.push((args.steps * n) as f64 / t0.elapsed().as_secs_f64());
-            client
-                .reset(pb::ResetRequest {
-                    session_id: session.clone(),
-                    env_ids: vec![],
-                    seed: Some(args.seed),
-                    seeds: vec![],
-                })
-                .await?;
+            reset_session(&mut client, &session, args.seed).await?;
             let secs = grpc_steps(&mut client, &session, n, a, &actions).await?;
             grpc_rates.push((args.steps * n) as f64 / secs);
+            reset_session(&mut client, &session, args.seed).await?;
+            let secs = stream_steps(&mut client, &session, n, a, &actions).await?;
+            stream_rates.push((args.steps * n) as f64 / secs);
         }
         client.close_session(pb::CloseSessionRequest { session_id: session }).await?;
         let ratios: Vec<f64> = grpc_rates.iter().zip(&local_rates).map(|(g, l)| g / l).collect();
+        let stream_ratios: Vec<f64> = stream_rates.iter().zip(&local_rates).map(|(g, l)| g / l).collect();
 
         // Round-trip overhead on a cheap model: 1 cart-pole env, one physics step per call.
         let cheap = serde_json::json!({"frame_skip": 1, "max_episode_steps": 1_000_000});
@@ -324,6 +365,7 @@ fn measure_grpc(args: &BenchArgs, addr: &str) -> anyhow::Result<GrpcReport> {
         let (cheap_session, _) = grpc_session(&mut client, "mjcf", &cheap, 1, 1, 0).await?;
         grpc_steps(&mut client, &cheap_session, 1, 1, &zeros[..50]).await?;
         let grpc_secs = grpc_steps(&mut client, &cheap_session, 1, 1, &zeros).await?;
+        let stream_secs = stream_steps(&mut client, &cheap_session, 1, 1, &zeros).await?;
         client.close_session(pb::CloseSessionRequest { session_id: cheap_session }).await?;
         let ctx = ferrogym::envs::EnvContext::new(&args.env.models_dir);
         let opts = ferrogym::batch::BatchOptions { threads: 1, autoreset: AutoresetMode::NextStep };
@@ -343,6 +385,9 @@ fn measure_grpc(args: &BenchArgs, addr: &str) -> anyhow::Result<GrpcReport> {
             round_trip_us,
             in_process_step_us,
             overhead_per_call_us: round_trip_us - in_process_step_us,
+            stream_ratio: median(stream_ratios),
+            stream_env_steps_per_s: median(stream_rates),
+            stream_round_trip_us: stream_secs / calls as f64 * 1e6,
         })
     })
 }
@@ -360,12 +405,13 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             args.env.env, args.env.num_envs, args.rounds
         );
         println!("  in-process       {:>12.0} env steps/s", g.in_process_env_steps_per_s);
-        println!("  gRPC             {:>12.0} env steps/s", g.grpc_env_steps_per_s);
-        println!("  ratio            {:>12.3}", g.grpc_ratio);
+        println!("  gRPC (Step)      {:>12.0} env steps/s   ratio {:.3}", g.grpc_env_steps_per_s, g.grpc_ratio);
+        println!("  gRPC (StepStream){:>12.0} env steps/s   ratio {:.3}", g.stream_env_steps_per_s, g.stream_ratio);
         println!(
             "  round trip       {:>12.1} µs per Step call (1 cart-pole env, 1 physics step); in-process {:.1} µs; overhead {:.1} µs",
             g.round_trip_us, g.in_process_step_us, g.overhead_per_call_us
         );
+        println!("  round trip       {:>12.1} µs per StepStream message (the same step)", g.stream_round_trip_us);
         return Ok(());
     }
     let r = measure(&args)?;

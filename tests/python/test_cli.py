@@ -91,6 +91,23 @@ def test_bench_json_reports_the_limit_beside_the_measurement():
     assert r["rss_per_env_mb"] >= 0
 
 
+def test_bench_grpc_measures_step_and_step_stream_against_a_live_server():
+    import ferrogym
+
+    with ferrogym.LocalServer(binary=BIN) as server:
+        res = run("bench", "mjcf", "--num-envs", "4", "--threads", "1", "--steps", "20", "--rounds", "1", "--json",
+                  "--grpc", server.address)
+    assert res.returncode == 0, res.stderr
+    r = json.loads(res.stdout)
+    for key in ("in_process_env_steps_per_s", "grpc_env_steps_per_s", "stream_env_steps_per_s", "round_trip_us",
+                "stream_round_trip_us", "in_process_step_us"):
+        assert r[key] > 0, key
+    # A call over loopback costs more than the step it carries, and the ratios are per round.
+    assert r["round_trip_us"] > r["in_process_step_us"] and r["stream_round_trip_us"] > r["in_process_step_us"]
+    assert abs(r["stream_ratio"] - r["stream_env_steps_per_s"] / r["in_process_env_steps_per_s"]) < 1e-9
+    assert abs(r["grpc_ratio"] - r["grpc_env_steps_per_s"] / r["in_process_env_steps_per_s"]) < 1e-9
+
+
 def test_rollout_env_config_file_equals_set_flags(tmp_path):
     import numpy as np
 
