@@ -86,6 +86,11 @@ pub struct ServeArgs {
     /// UNAVAILABLE and the server exits 0 (calls in flight finish either way).
     #[arg(long, default_value_t = DEFAULT_SHUTDOWN_GRACE_S, value_name = "SECONDS")]
     pub shutdown_grace_s: f64,
+    /// Also shut down, as at SIGTERM, when standard input reaches its end. A parent that starts
+    /// the server with a pipe on its stdin then takes the server down with it however it exits,
+    /// a crash or SIGKILL included (Python's `LocalServer` does). Off by default.
+    #[arg(long)]
+    pub exit_when_stdin_closes: bool,
 }
 
 /// Runs the server until SIGINT/SIGTERM.
@@ -138,9 +143,42 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     // only compete with the simulation threads for cores.
     let runtime =
         tokio::runtime::Builder::new_multi_thread().worker_threads(args.runtime_threads.max(1)).enable_all().build()?;
-    let result = runtime.block_on(server::serve(config, server::shutdown_signal()));
+    let stdin_closed = stdin_closed(args.exit_when_stdin_closes)?;
+    let shutdown = async move {
+        tokio::select! {
+            () = server::shutdown_signal() => {},
+            () = stdin_closed => tracing::info!("standard input closed: shutting down"),
+        }
+    };
+    let result = runtime.block_on(server::serve(config, shutdown));
     // Simulation work still running on blocking threads (a step a vanished client started) must
     // not hold the exit up.
     runtime.shutdown_timeout(Duration::from_secs(2));
     Ok(result?)
+}
+
+/// A future that completes when standard input reaches its end (or fails), read on a thread of
+/// its own; one that never completes when `watch` is false.
+fn stdin_closed(watch: bool) -> anyhow::Result<std::pin::Pin<Box<dyn std::future::Future<Output = ()> + Send>>> {
+    if !watch {
+        return Ok(Box::pin(std::future::pending()));
+    }
+    let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+    std::thread::Builder::new().name("ferrogym-stdin".into()).spawn(move || {
+        use std::io::Read;
+        let mut buf = [0u8; 256];
+        let mut stdin = std::io::stdin().lock();
+        loop {
+            match stdin.read(&mut buf) {
+                Ok(0) => break,
+                Ok(_) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(_) => break,
+            }
+        }
+        let _ = tx.send(());
+    })?;
+    Ok(Box::pin(async move {
+        let _ = rx.await;
+    }))
 }

@@ -27,7 +27,9 @@ class LocalServer:
     """`with LocalServer() as s: Client(s.address)`: a server on a free loopback port.
 
     `token` is handed to the server in its environment ($FERROGYM_TOKEN), never on its command
-    line, where every user of the machine could read it."""
+    line, where every user of the machine could read it. The server's stdin is a pipe from this
+    process and the server exits when it closes (`--exit-when-stdin-closes`), so a Python
+    process that dies without `stop()` (a crash, SIGKILL) does not leave its server behind."""
 
     def __init__(self, *args: str, binary: Optional[str] = None, cwd: Optional[str] = None,
                  token: Optional[str] = None):
@@ -43,8 +45,9 @@ class LocalServer:
         self.viewer_url = ""  # with --viewer ADDR: the page's URL
 
     def start(self) -> "LocalServer":
-        self.proc = subprocess.Popen([self.binary, "serve", "--addr", "127.0.0.1:0", *self.args],
-                                     stdout=subprocess.PIPE, text=True, cwd=self.cwd, env=self.env)
+        self.proc = subprocess.Popen([self.binary, "serve", "--addr", "127.0.0.1:0", "--exit-when-stdin-closes",
+                                      *self.args], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                     cwd=self.cwd, env=self.env)
         line = self.proc.stdout.readline().strip()
         prefix = "ferrogym listening on "
         if not line.startswith(prefix):
@@ -72,6 +75,9 @@ class LocalServer:
                 self.proc.kill()
                 self.proc.wait()
         code = self.proc.returncode
+        for pipe in (self.proc.stdin, self.proc.stdout):
+            if pipe is not None:
+                pipe.close()
         self.proc = None
         return code
 

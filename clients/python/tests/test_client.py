@@ -1,4 +1,10 @@
 """Client: info, specs, tensors, sessions, and server errors as Python exceptions."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
 import grpc
 import numpy as np
 import pytest
@@ -121,6 +127,32 @@ def test_token_is_required_when_set(tmp_path):
             assert e.value.code == grpc.StatusCode.UNAUTHENTICATED
             assert ferrogym.Client(srv.address, token=token).server_info().protocol_version == 1
             assert token not in " ".join(srv.proc.args)  # not in the process list
+
+
+def _gone(pid: int) -> bool:
+    """The process has exited (no longer listed, or a zombie waiting for its reaper)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+    except FileNotFoundError:
+        return True
+
+
+def test_a_local_server_exits_when_its_python_process_dies_without_stopping_it():
+    # os._exit skips every finaliser, as a crash or SIGKILL would: only the closed stdin pipe
+    # tells the server its parent is gone.
+    code = ("import os, ferrogym; s = ferrogym.LocalServer().start(); "
+            "print(s.proc.pid, s.address, flush=True); os._exit(3)")
+    out = subprocess.run([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                         timeout=60)
+    assert out.returncode == 3
+    pid = int(out.stdout.split()[0])
+    deadline = time.monotonic() + 15
+    while not _gone(pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    if not _gone(pid):
+        os.kill(pid, signal.SIGKILL)
+        pytest.fail(f"the orphaned server {pid} was still running 15 s after its parent died")
 
 
 def test_a_huge_env_id_gets_its_real_status(client):
