@@ -263,6 +263,16 @@ async fn grpc_session(
     Ok((s.session_id, a))
 }
 
+/// A sync step of all `n` envs of `session` with actions `act` (n × a).
+fn sync_step(session: &str, n: usize, a: usize, act: &[f32]) -> ferrogym::proto::v1::StepRequest {
+    ferrogym::proto::v1::StepRequest {
+        session_id: session.to_string(),
+        actions: Some(ferrogym::server::tensor(vec![n as u32, a as u32], act)),
+        env_ids: vec![],
+        batch_size: None,
+    }
+}
+
 async fn grpc_steps(
     client: &mut Client,
     session: &str,
@@ -270,17 +280,9 @@ async fn grpc_steps(
     a: usize,
     actions: &[Vec<f32>],
 ) -> anyhow::Result<f64> {
-    use ferrogym::proto::v1 as pb;
     let t0 = Instant::now();
     for act in actions {
-        client
-            .step(pb::StepRequest {
-                session_id: session.to_string(),
-                actions: Some(ferrogym::server::tensor(vec![n as u32, a as u32], act)),
-                env_ids: vec![],
-                batch_size: None,
-            })
-            .await?;
+        client.step(sync_step(session, n, a, act)).await?;
     }
     Ok(t0.elapsed().as_secs_f64())
 }
@@ -302,18 +304,11 @@ async fn stream_steps(
     a: usize,
     actions: &[Vec<f32>],
 ) -> anyhow::Result<f64> {
-    use ferrogym::proto::v1 as pb;
     let (tx, rx) = tokio::sync::mpsc::channel(1);
     let mut replies = client.step_stream(tokio_stream::wrappers::ReceiverStream::new(rx)).await?.into_inner();
     let t0 = Instant::now();
     for act in actions {
-        let req = pb::StepRequest {
-            session_id: session.to_string(),
-            actions: Some(ferrogym::server::tensor(vec![n as u32, a as u32], act)),
-            env_ids: vec![],
-            batch_size: None,
-        };
-        tx.send(req).await.map_err(|_| anyhow::anyhow!("the StepStream closed"))?;
+        tx.send(sync_step(session, n, a, act)).await.map_err(|_| anyhow::anyhow!("the StepStream closed"))?;
         replies.message().await?.ok_or_else(|| anyhow::anyhow!("the StepStream ended early"))?;
     }
     let secs = t0.elapsed().as_secs_f64();
