@@ -188,6 +188,27 @@ def test_an_env_the_server_does_not_know_is_its_clear_error_not_a_failover(serve
     assert "tsak" in e.value.details
 
 
+def wait_stopped(pid: int, timeout_s: float = 10.0) -> None:
+    """Waits until every thread of process `pid` is in the stopped state (T)."""
+    import os
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        states = []
+        for tid in os.listdir(f"/proc/{pid}/task"):
+            try:
+                with open(f"/proc/{pid}/task/{tid}/stat") as f:
+                    states.append(f.read().rsplit(")", 1)[1].split()[0])
+            except FileNotFoundError:  # the thread ended meanwhile
+                pass
+        if states and all(st in ("T", "t") for st in states):
+            return
+        if time.monotonic() > deadline:
+            raise AssertionError(f"process {pid} did not stop within {timeout_s} s: thread states {states}")
+        time.sleep(0.01)
+
+
 def test_a_server_that_hangs_counts_as_gone_past_the_rpc_timeout():
     import signal
 
@@ -200,6 +221,9 @@ def test_a_server_that_hangs_counts_as_gone_past_the_rpc_timeout():
         assert env.address == hung.address, "runner 1 starts on the first address"
         env.reset(seed=0)
         hung.proc.send_signal(signal.SIGSTOP)  # alive, but answers nothing
+        # kill() returns before every thread has stopped: on a loaded machine a runtime thread
+        # that is still running could answer the step below. Wait until all of them are stopped.
+        wait_stopped(hung.proc.pid)
         try:
             with pytest.raises(StepFailedRecreateEnvError, match="DEADLINE_EXCEEDED"):
                 env.step(np.zeros(env.action_space.shape, np.float32))
