@@ -97,6 +97,10 @@ def make_mujoco_panda(xml):
     return lambda: MujocoPanda(xml)
 
 
+def med(values) -> float:
+    return float(np.median(values))
+
+
 def process_cpu_s() -> float:
     """CPU seconds of this process over all its threads (grpc's included), in nanoseconds'
     precision from /proc (os.times() counts in 10 ms ticks)."""
@@ -164,7 +168,6 @@ def main():
         venv.close()
     rates, cpu_ms, rtt = (np.array(c) for c in zip(*remote))
     inproc = np.array([r["in_process_env_steps_per_s"] for r in rust])
-    med = lambda a: float(np.median(a))  # noqa: E731
     result = {
         "num_envs": n,
         "server_threads": threads,

@@ -105,7 +105,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         # few milliseconds per step the client's Python work is a visible share of it.
         r = self.session.step_all_raw(actions)
         n = self.num_envs
-        obs = tensors.decode(r.obs).copy()
+        obs = tensors.decode(r.obs)  # read-only view: kept as the envs' current rows, copied out
         reward = tensors.decode(r.reward).copy()
         terminated = tensors.decode(r.terminated, as_bool=True).copy()
         truncated = tensors.decode(r.truncated, as_bool=True).copy()
@@ -130,7 +130,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             infos["_final_obs"] = has_final.copy()
             infos["final_info"] = info_rows
             infos["_final_info"] = has_final.copy()
-        self._obs = obs  # reset and set_state write into a copy, never into an array handed out
+        self._obs = obs  # reset and set_state write into a copy of it
         return obs.copy(), reward, terminated, truncated, infos
 
     def render(self):
