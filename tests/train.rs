@@ -820,6 +820,92 @@ fn an_off_policy_run_starts_from_another_runs_networks() {
 }
 
 #[test]
+fn an_off_policy_run_that_continues_a_saved_one_keeps_its_replay_buffer_and_warm_up() {
+    // A trains 256 steps and saves its buffer; A2 the same without saving it. B and C continue
+    // them for 64 steps with learning_starts = 200. Counted from A's 256 steps B is past the
+    // warm-up, and its buffer (A's 256 transitions and its own) is full enough to update from
+    // its first iteration. C's 64 transitions are too few: it makes no update.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = |name: &str| tmp.path().join(name);
+    for (name, save) in [("a", true), ("a2", false)] {
+        let out = dir(name);
+        let mut args =
+            vec!["train", "panda-reach", "--out", out.to_str().unwrap(), "--total-steps", "256", "--seed", "1"];
+        args.extend_from_slice(SAC);
+        if save {
+            args.push("--save-replay");
+        }
+        ok(&args);
+    }
+    assert!(!dir("a2").join("replay.bin").exists(), "written only with --save-replay");
+    let bytes = std::fs::read(dir("a").join("replay.bin")).unwrap();
+    let field = |k: usize| u64::from_le_bytes(bytes[12 + 8 * k..20 + 8 * k].try_into().unwrap()) as usize;
+    let (o, a, len, steps) = (field(0), field(1), field(2), field(3));
+    assert_eq!((&bytes[..8], len, steps), (&b"FGREPLAY"[..], 256, 256));
+    assert_eq!(bytes.len(), 44 + len * ((2 * o + a + 1) * 4 + 2), "obs {o}, actions {a}");
+
+    let first_update = |from: &str, to: &str| -> (f64, serde_json::Value) {
+        let out = dir(to);
+        let mut args =
+            vec!["train", "panda-reach", "--out", out.to_str().unwrap(), "--total-steps", "64", "--seed", "2"];
+        args.extend_from_slice(SAC);
+        let src = dir(from);
+        args.extend_from_slice(&["--init-from", src.to_str().unwrap(), "--hp", "learning_starts=200"]);
+        ok(&args);
+        let text = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+        let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+        let col = header.iter().position(|h| *h == "value_loss").unwrap();
+        let m = rows(&out.join("metrics.csv"));
+        let checkpoint = serde_json::from_str(&std::fs::read_to_string(out.join("checkpoint.json")).unwrap()).unwrap();
+        (m[0][col].parse().unwrap_or(f64::NAN), checkpoint)
+    };
+    let (loss, checkpoint) = first_update("a", "b");
+    assert!(loss.is_finite() && loss >= 0.0, "B updates from its first iteration: critic loss {loss}");
+    assert_eq!(checkpoint["prior_steps"], 256, "{checkpoint}");
+    let (loss, checkpoint) = first_update("a2", "c");
+    assert!(loss.is_nan(), "C makes no update with 64 transitions: critic loss {loss}");
+    assert_eq!(checkpoint["prior_steps"], 256, "the steps count without a buffer too: {checkpoint}");
+}
+
+#[test]
+fn an_off_policy_schedule_hands_each_stage_its_predecessors_replay_buffer_and_removes_it_after() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("schedule.toml");
+    std::fs::write(
+        &file,
+        "set = { episode_s = 1.0, stomach = \"glass-box\" }\n\
+         [[stage]]\nname = \"a\"\nhours = 0.01\nmilestone = false\n\
+         [[stage]]\nname = \"b\"\nhours = 0.01\nset = { box_position = 2 }\n",
+    )
+    .unwrap();
+    let out = tmp.path().join("sched");
+    let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
+    let mut args = vec!["train", "capsule-track", "--schedule", f, "--out", o, "--milestone-episodes", "2"];
+    args.extend_from_slice(&[
+        "--algo",
+        "sac",
+        "--num-envs",
+        "4",
+        "--hp",
+        "learning_starts=64",
+        "--hp",
+        "batch_size=32",
+    ]);
+    args.push("--quiet");
+    ok(&args);
+    let read = |p: std::path::PathBuf| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))).unwrap()
+    };
+    let a = read(out.join("00-a").join("checkpoint.json"));
+    let b = read(out.join("01-b").join("checkpoint.json"));
+    assert_eq!(a["prior_steps"], 0);
+    assert!(a["global_step"].as_u64().unwrap() >= 180, "{a}");
+    assert_eq!(b["prior_steps"], a["global_step"], "stage b counts stage a's steps");
+    assert!(!out.join("00-a").join("replay.bin").exists(), "removed once stage b finished");
+    assert!(!out.join("01-b").join("replay.bin").exists(), "the last stage writes none");
+}
+
+#[test]
 fn a_schedule_over_sessions_trains_each_seed_and_draws_their_mean_and_spread() {
     let tmp = tempfile::tempdir().unwrap();
     let file = tmp.path().join("schedule.toml");

@@ -25,8 +25,15 @@
 //! transitions — acting with its policy (or randomly while the run is still before
 //! `learning_starts`).
 //!
-//! The replay buffer's capacity is `min(buffer_size, total_steps)`: a short run does not allocate
-//! CleanRL's million slots.
+//! **Continuing another run** ([`OffPolicyTrainer::init_from`], e.g. the next stage of a training
+//! schedule) takes its networks and, where that run saved it ([`OffPolicyTrainer::save_replay`],
+//! replay.bin), its replay buffer and its count of env steps. The warm-up then counts those steps:
+//! a run that continues one past `learning_starts` acts with its policy from the first step, and
+//! one that brings a full enough buffer updates from the first step, as a single run through all
+//! the stages would. Without a saved buffer it refills its own before updating.
+//!
+//! The replay buffer's capacity is `min(buffer_size, total_steps)`, plus the transitions brought
+//! from the run it continues: a short run does not allocate CleanRL's million slots.
 
 use std::time::Instant;
 
@@ -35,7 +42,7 @@ use rand::{Rng, SeedableRng};
 use super::net::{copy_into, tensor2};
 use super::normalize::{RewardScaler, RunningMeanStd};
 use super::offpolicy_learner::{LossSums, OffPolicyLearner};
-use super::replay::{BatchStep, ReplayBuffer, ReplaySample};
+use super::replay::{BatchStep, ReplayBuffer, ReplaySample, REPLAY_FILE};
 use super::run_dir::{CheckpointState, EpisodeRow, IterationMetrics, PolicyFile, RunDir, RunInfo};
 use super::timings::Timings;
 use super::trainer::EpisodeStats;
@@ -68,6 +75,8 @@ pub struct OffPolicyTrainer {
     timings: Timings,
     /// Updates owed (the fraction of `updates_per_step × num_envs` carried over).
     update_credit: f64,
+    /// Env steps the learner took in the runs this one continues (see the module docs).
+    prior_steps: u64,
 }
 
 impl OffPolicyTrainer {
@@ -109,6 +118,7 @@ impl OffPolicyTrainer {
             finished: Vec::with_capacity(n),
             timings: Timings::default(),
             update_credit: 0.0,
+            prior_steps: 0,
         })
     }
 
@@ -127,6 +137,7 @@ impl OffPolicyTrainer {
         t.global_step = state.global_step;
         t.episodes = EpisodeStats::new(t.info.train.return_window, state.episodes, &state.recent);
         t.timings = state.timings;
+        t.prior_steps = state.prior_steps;
         let seed = t.info.seed ^ (state.iteration << 20);
         tch::manual_seed(seed as i64);
         t.rng = EnvRng::seed_from_u64(seed);
@@ -137,12 +148,13 @@ impl OffPolicyTrainer {
     }
 
     /// Starts from another run's last checkpoint: the actor and every other network of the
-    /// learner (critics, their targets, SAC's temperature); not its replay buffer or counters,
-    /// so this run warms up and refills its buffer as a fresh one does. E.g. the next stage of a
-    /// training schedule, or a capsule policy moving to a new stomach.
+    /// learner (critics, their targets, SAC's temperature), and its env steps and replay buffer
+    /// where it saved one (replay.bin, see [`OffPolicyTrainer::save_replay`] and the module docs).
+    /// E.g. the next stage of a training schedule, or a capsule policy moving to a new stomach.
     ///
     /// # Errors
-    /// The source is another learner, has other network shapes, or has no checkpoint.
+    /// The source is another learner, has other network shapes, has no checkpoint, or its
+    /// replay.bin cannot be read or holds other sizes.
     pub fn init_from(&mut self, run: &std::path::Path) -> Result<()> {
         let source = RunDir::new(run);
         let info = source.read_info()?;
@@ -165,7 +177,28 @@ impl OffPolicyTrainer {
             )));
         }
         let state = source.read_checkpoint()?;
-        self.load_networks(&source, &state)
+        self.load_networks(&source, &state)?;
+        let file = run.join(REPLAY_FILE);
+        self.prior_steps = state.prior_steps + state.global_step;
+        if file.is_file() {
+            let cfg = &self.info.train;
+            let own = usize::try_from(cfg.total_steps).unwrap_or(usize::MAX);
+            let (o, a) = (self.replay.obs_dim(), self.replay.act_dim());
+            let (replay, steps) = ReplayBuffer::load(&file, cfg.buffer_size, own, o, a)?;
+            self.replay = replay;
+            self.prior_steps = steps;
+        }
+        Ok(())
+    }
+
+    /// Writes the replay buffer to replay.bin in the run folder, with the env steps the learner
+    /// has taken (this run's and those it continues), for a run that continues this one
+    /// ([`OffPolicyTrainer::init_from`]). Not a checkpoint: a resumed run does not read it.
+    ///
+    /// # Errors
+    /// I/O.
+    pub fn save_replay(&self) -> Result<()> {
+        self.replay.save(&self.run.path().join(REPLAY_FILE), self.prior_steps + self.global_step)
     }
 
     /// Loads the actor and the learner's other networks of checkpoint `state` in `from`.
@@ -200,7 +233,7 @@ impl OffPolicyTrainer {
         let mut steps = 0usize;
         for _ in 0..cfg.n_steps {
             let t0 = Instant::now();
-            if self.global_step < cfg.learning_starts {
+            if self.prior_steps + self.global_step < cfg.learning_starts {
                 let (low, high) = (&self.info.action_low, &self.info.action_high);
                 for (j, dst) in self.actions.iter_mut().enumerate() {
                     *dst = self.rng.gen_range(low[j % act_dim]..high[j % act_dim]);
@@ -297,6 +330,7 @@ impl OffPolicyTrainer {
             episodes: self.episodes.finished,
             recent: self.episodes.recent.iter().copied().collect(),
             timings: self.timings,
+            prior_steps: self.prior_steps,
         };
         self.run.save_checkpoint(self.learner.actor_vs(), &state)?;
         let (prefix, keep) = (format!("{algo}-"), format!("{algo}-{}-", self.iteration));

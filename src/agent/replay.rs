@@ -11,6 +11,16 @@
 //!
 //! Observations are stored as given (raw or normalised is the caller's choice). Plain Rust: no
 //! libtorch here.
+//!
+//! [`ReplayBuffer::save`] writes the held transitions, oldest first, to a file that
+//! [`ReplayBuffer::load`] reads back (little-endian; magic `FGREPLAY`, format version 1, then
+//! obs size, action size, transitions and the env steps the learner had taken, each u64; then
+//! s, s′, a and r as f32 and the two end flags as bytes, each field in one block). A training
+//! schedule hands a stage's buffer to the next stage this way, as one continuous run would keep
+//! its replay memory.
+
+use std::io::{BufReader, BufWriter, Read, Write};
+use std::path::Path;
 
 use rand::Rng;
 
@@ -247,6 +257,154 @@ impl ReplayBuffer {
     }
 }
 
+/// The file in a run folder that holds the replay buffer a finished run hands to the run that
+/// continues it (`ferrogym train --save-replay`, then `--init-from`).
+pub const REPLAY_FILE: &str = "replay.bin";
+
+/// The first bytes of a replay file.
+const REPLAY_MAGIC: &[u8; 8] = b"FGREPLAY";
+/// Format version of the replay file.
+const REPLAY_VERSION: u32 = 1;
+
+/// A replay file's header fields after the magic and version.
+struct ReplayHeader {
+    obs_dim: usize,
+    act_dim: usize,
+    len: usize,
+    env_steps: u64,
+}
+
+impl ReplayBuffer {
+    /// The slots of the held transitions, oldest first.
+    fn chronological(&self) -> impl Iterator<Item = usize> + '_ {
+        let start = if self.len < self.capacity { 0 } else { self.next };
+        (0..self.len).map(move |j| (start + j) % self.capacity)
+    }
+
+    /// Writes the held transitions, oldest first, to `path` (see the module docs), with
+    /// `env_steps`, the env steps the learner has taken up to now (a run continuing from it
+    /// counts its warm-up from there).
+    ///
+    /// # Errors
+    /// [`Error::Io`] when the file cannot be written.
+    pub fn save(&self, path: &Path, env_steps: u64) -> Result<()> {
+        let io = |source| Error::Io { context: format!("writing the replay buffer {}", path.display()), source };
+        let file = std::fs::File::create(path).map_err(io)?;
+        let mut w = BufWriter::new(file);
+        let (o, a) = (self.obs_dim, self.act_dim);
+        let mut put = |bytes: &[u8]| w.write_all(bytes).map_err(io);
+        put(REPLAY_MAGIC)?;
+        put(&REPLAY_VERSION.to_le_bytes())?;
+        for v in [o as u64, a as u64, self.len as u64, env_steps] {
+            put(&v.to_le_bytes())?;
+        }
+        let floats = |data: &[f32], width: usize| -> Vec<u8> {
+            let mut out = Vec::with_capacity(self.len * width * 4);
+            for k in self.chronological() {
+                for x in &data[k * width..(k + 1) * width] {
+                    out.extend_from_slice(&x.to_le_bytes());
+                }
+            }
+            out
+        };
+        put(&floats(&self.obs, o))?;
+        put(&floats(&self.next_obs, o))?;
+        put(&floats(&self.actions, a))?;
+        put(&floats(&self.rewards, 1))?;
+        let flags = |data: &[bool]| -> Vec<u8> { self.chronological().map(|k| u8::from(data[k])).collect() };
+        put(&flags(&self.terminated))?;
+        put(&flags(&self.truncated))?;
+        w.flush().map_err(io)
+    }
+
+    /// Reads a replay file written by [`ReplayBuffer::save`] into a new buffer with room for
+    /// the file's transitions and `extra` more, at most `max_capacity` (and at least 1); when the
+    /// file holds more than that, the newest are kept. Returns the buffer and the env steps the
+    /// file records.
+    ///
+    /// # Errors
+    /// [`Error::Io`] when the file cannot be read or is cut short; [`Error::InvalidArgument`]
+    /// when it is not a replay file of this version or holds other observation or action sizes
+    /// than `obs_dim` and `act_dim`.
+    pub fn load(
+        path: &Path,
+        max_capacity: usize,
+        extra: usize,
+        obs_dim: usize,
+        act_dim: usize,
+    ) -> Result<(ReplayBuffer, u64)> {
+        let io = |source| Error::Io { context: format!("reading the replay buffer {}", path.display()), source };
+        let file = std::fs::File::open(path).map_err(io)?;
+        let mut r = BufReader::new(file);
+        let mut magic = [0u8; 12];
+        r.read_exact(&mut magic).map_err(io)?;
+        let version = u32::from_le_bytes(magic[8..12].try_into().expect("4 bytes"));
+        if &magic[..8] != REPLAY_MAGIC || version != REPLAY_VERSION {
+            return Err(Error::InvalidArgument(format!(
+                "{} is not a ferrogym replay file of format version {REPLAY_VERSION}",
+                path.display()
+            )));
+        }
+        let mut fields = [0u64; 4];
+        for f in &mut fields {
+            let mut b = [0u8; 8];
+            r.read_exact(&mut b).map_err(io)?;
+            *f = u64::from_le_bytes(b);
+        }
+        let to_usize = |v: u64| usize::try_from(v).unwrap_or(usize::MAX);
+        let h = ReplayHeader {
+            obs_dim: to_usize(fields[0]),
+            act_dim: to_usize(fields[1]),
+            len: to_usize(fields[2]),
+            env_steps: fields[3],
+        };
+        if (h.obs_dim, h.act_dim) != (obs_dim, act_dim) {
+            return Err(Error::InvalidArgument(format!(
+                "{} holds observations of {} and actions of {} values, this run has {obs_dim} and {act_dim}",
+                path.display(),
+                h.obs_dim,
+                h.act_dim
+            )));
+        }
+        let expected = h.len.checked_mul(2 * obs_dim + act_dim + 1).and_then(|f| f.checked_mul(4));
+        let size = std::fs::metadata(path).map_err(io)?.len();
+        if expected.and_then(|e| e.checked_add(2 * h.len + 44)).map(|e| e as u64) != Some(size) {
+            return Err(Error::InvalidArgument(format!(
+                "{} is {size} bytes, not the size its header gives for {} transitions",
+                path.display(),
+                h.len
+            )));
+        }
+        let mut floats = |width: usize| -> Result<Vec<f32>> {
+            let mut bytes = vec![0u8; h.len * width * 4];
+            r.read_exact(&mut bytes).map_err(io)?;
+            Ok(bytes.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect())
+        };
+        let (obs, next_obs, actions, rewards) = (floats(obs_dim)?, floats(obs_dim)?, floats(act_dim)?, floats(1)?);
+        let mut flags = || -> Result<Vec<bool>> {
+            let mut bytes = vec![0u8; h.len];
+            r.read_exact(&mut bytes).map_err(io)?;
+            Ok(bytes.iter().map(|&b| b != 0).collect())
+        };
+        let (terminated, truncated) = (flags()?, flags()?);
+        let mut rb = ReplayBuffer::new(max_capacity.min(h.len.saturating_add(extra)).max(1), obs_dim, act_dim);
+        let skip = h.len.saturating_sub(rb.capacity);
+        for k in skip..h.len {
+            let slot = rb.next;
+            let (o, a) = (obs_dim, act_dim);
+            rb.obs[slot * o..(slot + 1) * o].copy_from_slice(&obs[k * o..(k + 1) * o]);
+            rb.next_obs[slot * o..(slot + 1) * o].copy_from_slice(&next_obs[k * o..(k + 1) * o]);
+            rb.actions[slot * a..(slot + 1) * a].copy_from_slice(&actions[k * a..(k + 1) * a]);
+            rb.rewards[slot] = rewards[k];
+            rb.terminated[slot] = terminated[k];
+            rb.truncated[slot] = truncated[k];
+            rb.next = (slot + 1) % rb.capacity;
+            rb.len = (rb.len + 1).min(rb.capacity);
+        }
+        Ok((rb, h.env_steps))
+    }
+}
+
 /// A replay buffer holding one-step bandit transitions (observation 0, one action dimension,
 /// each row terminated), for the off-policy learners' tests.
 #[cfg(test)]
@@ -408,6 +566,65 @@ mod tests {
         }
         let mut wrong = ReplaySample::new(4, 2, 1);
         assert!(matches!(rb.sample(&mut wrong, &mut EnvRng::seed_from_u64(0)), Err(Error::InvalidArgument(_))));
+    }
+
+    /// A fresh path in the system's temp folder for test `name`.
+    fn temp_file(name: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("ferrogym-replay-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir.join("replay.bin")
+    }
+
+    #[test]
+    fn a_saved_buffer_loads_back_oldest_first_and_a_smaller_one_keeps_the_newest() {
+        let mut rb = ReplayBuffer::new(4, 1, 1);
+        // Six pushes into four slots: the ring holds 2, 3, 4, 5 with 4 and 5 in slots 0 and 1.
+        rb.push(&Rows::plain(&[0.0, 1.0, 2.0]).step()).unwrap();
+        let mut ended = Rows::plain(&[3.0, 4.0, 5.0]);
+        ended.terminated[1] = true;
+        ended.has_final[1] = true;
+        ended.final_obs[1] = 9.0;
+        rb.push(&ended.step()).unwrap();
+        assert_eq!(rb.obs, [4.0, 5.0, 2.0, 3.0]);
+        let path = temp_file("roundtrip");
+        rb.save(&path, 1234).unwrap();
+
+        let (back, steps) = ReplayBuffer::load(&path, 10, 100, 1, 1).unwrap();
+        assert_eq!((steps, back.len(), back.capacity(), back.next), (1234, 4, 10, 4));
+        assert_eq!(back.obs[..4], [2.0, 3.0, 4.0, 5.0], "oldest first");
+        assert_eq!(back.next_obs[..4], [2.5, 3.5, 9.0, 5.5], "the final observation where 4's episode ended");
+        assert_eq!((&back.actions[..4], &back.rewards[..4]), (&[2.0, 3.0, 4.0, 5.0][..], &[2.0, 3.0, 4.0, 5.0][..]));
+        assert_eq!(back.terminated[..4], [false, false, true, false]);
+        assert_eq!(back.truncated[..4], [false; 4]);
+
+        let (small, _) = ReplayBuffer::load(&path, 3, 100, 1, 1).unwrap();
+        assert_eq!((small.len(), small.next), (3, 0));
+        assert_eq!(small.obs, [3.0, 4.0, 5.0], "the newest three");
+        std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
+    }
+
+    #[test]
+    fn a_replay_file_of_other_sizes_or_cut_short_or_not_one_is_refused() {
+        let mut rb = ReplayBuffer::new(8, 2, 1);
+        let mut rows = Rows::plain(&[1.0, 2.0]);
+        rows.obs = vec![1.0; 4];
+        rows.next_obs = vec![2.0; 4];
+        rows.final_obs = vec![0.0; 4];
+        rb.push(&rows.step()).unwrap();
+        let path = temp_file("refused");
+        rb.save(&path, 2).unwrap();
+        let err = ReplayBuffer::load(&path, 8, 0, 3, 1).err().unwrap();
+        assert!(matches!(err, Error::InvalidArgument(ref m) if m.contains("observations of 2")), "{err}");
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() - 1]).unwrap();
+        let err = ReplayBuffer::load(&path, 8, 0, 2, 1).err().unwrap();
+        assert!(matches!(err, Error::InvalidArgument(ref m) if m.contains("bytes")), "{err}");
+        std::fs::write(&path, b"not a replay file at all, just text").unwrap();
+        let err = ReplayBuffer::load(&path, 8, 0, 2, 1).err().unwrap();
+        assert!(matches!(err, Error::InvalidArgument(ref m) if m.contains("not a ferrogym replay file")), "{err}");
+        std::fs::write(&path, b"FGR").unwrap();
+        assert!(matches!(ReplayBuffer::load(&path, 8, 0, 2, 1), Err(Error::Io { .. })));
+        std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
     }
 
     #[test]

@@ -246,6 +246,7 @@ impl Trainer {
             episodes: self.episodes.finished,
             recent: self.episodes.recent.iter().copied().collect(),
             timings: self.timings,
+            prior_steps: 0,
         };
         self.run.save_checkpoint(&self.learner.net.vs, &state)
     }

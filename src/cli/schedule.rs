@@ -30,9 +30,12 @@
 //! Stage k trains in OUT/KK-NAME (a run folder like any other: `ferrogym eval OUT/KK-NAME`
 //! works); `--resume` keeps the finished stages and continues the one that stopped. Each stage is
 //! its own run started with `--init-from` the one before (on-policy learners: its final policy
-//! and observation statistics; DDPG, TD3, SAC: its last checkpoint's networks, the replay buffer
-//! refilled), so its learning-rate schedule starts afresh: pass `--hp anneal_lr=false` to keep
-//! one rate through the schedule.
+//! and observation statistics; DDPG, TD3, SAC: its last checkpoint's networks, its replay buffer
+//! and its count of env steps, so that warm-up and replay run on through the stages as in one
+//! run), so its learning-rate schedule starts afresh: pass `--hp anneal_lr=false` to keep one
+//! rate through the schedule. The replay buffer travels as KK-NAME/replay.bin, removed once the
+//! stage after it has finished (the last stage writes none). A stage resumed mid-way
+//! (`--resume`) starts with an empty buffer, as any resumed off-policy run.
 
 use std::path::{Path, PathBuf};
 
@@ -240,6 +243,7 @@ fn run_session(args: &TrainArgs, schedule: &Schedule, text: &str) -> anyhow::Res
             stage_args.total_steps = Some(steps);
             stage_args.init_from = if k == 0 { args.init_from.clone() } else { Some(results[k - 1].dir.clone()) };
             stage_args.out = dir.clone();
+            stage_args.save_replay = k + 1 < schedule.stage.len();
             println!(
                 "stage {k} {}: {} h ({steps} steps) with {}",
                 stage.name,
@@ -248,6 +252,13 @@ fn run_session(args: &TrainArgs, schedule: &Schedule, text: &str) -> anyhow::Res
             );
             let resume = args.resume && run.has_checkpoint();
             train_one(&stage_args, &dir, args.seed + k as u64, resume)?;
+        }
+        if k > 0 {
+            // The stage before handed its replay buffer over; this one has finished with it.
+            let handed = results[k - 1].dir.join(ferrogym::agent::replay::REPLAY_FILE);
+            if handed.is_file() {
+                std::fs::remove_file(&handed).with_context(|| format!("removing {}", handed.display()))?;
+            }
         }
         let info = run.read_info()?;
         let done = info.train.iterations() * info.train.batch_size() as u64;

@@ -57,11 +57,21 @@ trait Session {
     fn save_checkpoint(&self) -> ferrogym::Result<()>;
     /// Writes the final policy.
     fn save_policy(&self) -> ferrogym::Result<()>;
+    /// Writes the replay buffer for a run that continues this one (`--save-replay`); on-policy
+    /// runs keep none, and write nothing.
+    fn save_replay(&self) -> ferrogym::Result<()> {
+        Ok(())
+    }
 }
 
 /// Implements [`Session`] for a trainer type with those methods and fields.
 macro_rules! session {
-    ($t:ty) => {
+    ($t:ty, replay) => {
+        session!($t, fn save_replay(&self) -> ferrogym::Result<()> {
+            <$t>::save_replay(self)
+        });
+    };
+    ($t:ty $(, $extra:item)?) => {
         impl Session for $t {
             fn info(&self) -> &RunInfo {
                 &self.info
@@ -84,11 +94,12 @@ macro_rules! session {
             fn save_policy(&self) -> ferrogym::Result<()> {
                 <$t>::save_policy(self)
             }
+            $($extra)?
         }
     };
 }
 session!(Trainer);
-session!(OffPolicyTrainer);
+session!(OffPolicyTrainer, replay);
 
 /// Arguments of `ferrogym train`.
 #[derive(Args, Debug, Clone)]
@@ -143,10 +154,15 @@ pub struct TrainArgs {
     /// Start from another run (same env and network shape), e.g. a capsule policy moving to a
     /// new stomach: `--init-from runs/capsule --set stomach=test-0`. On-policy learners take its
     /// final policy (weights and observation statistics); DDPG, TD3 and SAC its last checkpoint
-    /// (actor, critics, targets, temperature; not the replay buffer), from a run of the same
-    /// learner.
+    /// (actor, critics, targets, temperature), from a run of the same learner, and its replay
+    /// buffer and count of env steps where it was trained with --save-replay.
     #[arg(long)]
     pub init_from: Option<PathBuf>,
+    /// DDPG, TD3, SAC: write the replay buffer to OUT/replay.bin at the end, for a run that
+    /// continues this one with --init-from (schedules do this between stages). It takes
+    /// (2·observation + action + 1) × 4 + 2 bytes per transition. On-policy learners ignore it.
+    #[arg(long)]
+    pub save_replay: bool,
     /// No progress bar (log one line per checkpoint instead).
     #[arg(long)]
     pub quiet: bool,
@@ -325,6 +341,9 @@ pub(super) fn train_one(
         last = m;
     }
     trainer.save_policy()?;
+    if args.save_replay {
+        trainer.save_replay()?;
+    }
     bar.finish_and_clear();
     run.write_summary(&Summary::new(&info, &last, args.target_return, reached))?;
     Ok((info, last, reached))

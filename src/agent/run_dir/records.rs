@@ -174,6 +174,11 @@ pub struct CheckpointState {
     pub recent: Vec<(f64, u32)>,
     /// Cumulative timings (s), stored as [wall, sim, act, learn].
     pub timings: Timings,
+    /// DDPG, TD3, SAC: env steps the learner took in the runs this one continues (`--init-from`,
+    /// a schedule's earlier stages); its random warm-up of `learning_starts` steps counts them.
+    /// 0 for a fresh run and for on-policy learners (absent in older checkpoints: 0).
+    #[serde(default)]
+    pub prior_steps: u64,
 }
 
 /// Which network a policy file's weights belong to.
