@@ -14,6 +14,7 @@ fn main() -> std::process::ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let cli = cli::Cli::parse();
+    pin_cpu_numerics(&cli.command);
     if let Err(e) = ferrogym::mujoco::init() {
         eprintln!("ferrogym: {e}");
         return std::process::ExitCode::from(2);
@@ -26,6 +27,44 @@ fn main() -> std::process::ExitCode {
             std::process::ExitCode::from(1)
         }
     }
+}
+
+/// Makes libtorch compute the same floats on every x86-64 machine in the commands that evaluate a
+/// saved policy (eval, track, behaviour, rollout, frame), so that a shipped policy's committed
+/// figures come out again elsewhere. PyTorch's MKL picks its matrix-product kernels by processor:
+/// the same capsule policy tracked the square path at 0.642 rad on the machine that committed it
+/// and 0.684 rad on an AMD EPYC (AVX2), the tiny differences of rounding grown by the contact
+/// dynamics over a minute. MKL's conditional numerical reproducibility mode
+/// `MKL_CBWR=COMPATIBLE` takes the same code path on every Intel-compatible processor, and
+/// `ATEN_CPU_CAPABILITY=avx2` keeps ATen's element-wise kernels off AVX-512 where a machine has
+/// it. Training keeps MKL's fastest path: the compatible one made SAC's updates 1.5× (64 × 64
+/// networks) to 2.6× (256 × 256) slower here. Either variable set by the user wins. Called
+/// before any thread or libtorch call exists.
+fn pin_cpu_numerics(command: &cli::Command) {
+    use cli::Command as C;
+    if !matches!(command, C::Eval(_) | C::Track(_) | C::Rollout(_) | C::Frame(_)) && !is_behaviour(command) {
+        return;
+    }
+    if std::env::var_os("MKL_CBWR").is_none() {
+        std::env::set_var("MKL_CBWR", "COMPATIBLE");
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::env::var_os("ATEN_CPU_CAPABILITY").is_none()
+        && std::is_x86_feature_detected!("avx2")
+        && std::is_x86_feature_detected!("fma")
+    {
+        std::env::set_var("ATEN_CPU_CAPABILITY", "avx2");
+    }
+}
+
+/// True for `ferrogym behaviour` (a command of the `torch` feature).
+fn is_behaviour(command: &cli::Command) -> bool {
+    #[cfg(feature = "torch")]
+    if matches!(command, cli::Command::Behaviour(_)) {
+        return true;
+    }
+    let _ = command;
+    false
 }
 
 /// A command whose reader went away (`ferrogym envs | head -1`) ends quietly with status 0, as
