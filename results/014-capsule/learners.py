@@ -6,10 +6,16 @@ motions at a milestone) and the last milestone's errors.
     .venv/bin/python results/014-capsule/learners.py RUNS_DIR OUT_DIR
 
 RUNS_DIR holds PROTOCOL-LEARNER/ folders of `ferrogym train capsule-track --schedule ...`
-(each with sessions.json); OUT_DIR gets learners.png, learners.md and learners.json.
+(each with sessions.json). Each cell's small records (sessions.json and every session's
+schedule.json with its milestone evaluations) are copied into OUT_DIR/cells/PROTOCOL-LEARNER/,
+and the figure and tables are drawn from OUT_DIR/cells: cells of earlier runs kept there stay in
+the comparison when RUNS_DIR no longer holds them (run folders do not survive a new machine),
+and a cell RUNS_DIR holds again replaces its kept copy. OUT_DIR gets learners.png, learners.md
+and learners.json.
 """
 import json
 import pathlib
+import shutil
 import sys
 
 import matplotlib
@@ -31,12 +37,42 @@ def last_milestone(session_dir: pathlib.Path):
     return None
 
 
+def session_dirs(cell: pathlib.Path, sessions: dict):
+    """Each session's folder: the one of its recorded name inside `cell` (where the runs were
+    moved or kept), else the recorded path, else `cell` itself (one session writes into the
+    cell's folder)."""
+    for sess in sessions["sessions"]:
+        named = pathlib.Path(sess["dir"])
+        yield sess, next((c for c in (cell / named.name, named, cell) if (c / "schedule.json").is_file()), cell)
+
+
+def keep(cell: pathlib.Path, kept: pathlib.Path) -> None:
+    """Copies a cell's sessions.json and each session's schedule.json into `kept`, replacing
+    what was kept of it before."""
+    sessions = json.loads((cell / "sessions.json").read_text())
+    if kept.exists():
+        shutil.rmtree(kept)
+    kept.mkdir(parents=True)
+    for sess, d in session_dirs(cell, sessions):
+        if (d / "schedule.json").is_file():
+            target = kept if d == cell else kept / d.name
+            target.mkdir(exist_ok=True)
+            shutil.copy2(d / "schedule.json", target / "schedule.json")
+        sess["dir"] = d.name if d != cell else "."
+    (kept / "sessions.json").write_text(json.dumps(sessions, indent=1) + "\n")
+
+
 def main() -> None:
     runs, out = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
     out.mkdir(parents=True, exist_ok=True)
-    cells = sorted(d for d in runs.iterdir() if (d / "sessions.json").is_file() and "-" in d.name)
+    fresh = sorted(d for d in runs.iterdir() if (d / "sessions.json").is_file() and "-" in d.name) \
+        if runs.is_dir() else []
+    for cell in fresh:
+        keep(cell, out / "cells" / cell.name)
+    kept = out / "cells"
+    cells = sorted(d for d in kept.iterdir() if (d / "sessions.json").is_file()) if kept.is_dir() else []
     if not cells:
-        sys.exit(f"no PROTOCOL-LEARNER/sessions.json under {runs}")
+        sys.exit(f"no PROTOCOL-LEARNER/sessions.json under {runs} or {kept}")
     protocols = [p for p in PROTOCOLS if any(c.name.startswith(p + "-") for c in cells)]
     fig, axes = plt.subplots(1, len(protocols), figsize=(6.5 * len(protocols), 4.2), squeeze=False)
     rows, doc = [], []
@@ -50,11 +86,7 @@ def main() -> None:
             line, = ax.plot(h, m, label=f"{learner} ({len(s['sessions'])})")
             ax.fill_between(h, [a - b for a, b in zip(m, sd)], [a + b for a, b in zip(m, sd)],
                             color=line.get_color(), alpha=0.2)
-            for sess in s["sessions"]:
-                # The recorded folder, or where it is now if the runs were moved (one session
-                # writes into the cell's folder itself).
-                named = pathlib.Path(sess["dir"])
-                d = next((c for c in (named, cell / named.name, cell) if (c / "schedule.json").is_file()), cell)
+            for sess, d in session_dirs(cell, s):
                 last = last_milestone(d)
                 row = {"protocol": protocol, "learner": learner, "session": d.name, "hours": sess["hours"],
                        "criterion_met_at_h": sess["criterion_met_at_h"]}
