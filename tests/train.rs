@@ -881,16 +881,8 @@ fn an_off_policy_schedule_hands_each_stage_its_predecessors_replay_buffer_and_re
     let out = tmp.path().join("sched");
     let (f, o) = (file.to_str().unwrap(), out.to_str().unwrap());
     let mut args = vec!["train", "capsule-track", "--schedule", f, "--out", o, "--milestone-episodes", "2"];
-    args.extend_from_slice(&[
-        "--algo",
-        "sac",
-        "--num-envs",
-        "4",
-        "--hp",
-        "learning_starts=64",
-        "--hp",
-        "batch_size=32",
-    ]);
+    // SAC's learner flags, without its panda-reach env setting.
+    args.extend_from_slice(&SAC[..8]);
     args.push("--quiet");
     ok(&args);
     let read = |p: std::path::PathBuf| -> serde_json::Value {
