@@ -298,22 +298,18 @@ impl ReplayBuffer {
         for v in [o as u64, a as u64, self.len as u64, env_steps] {
             put(&v.to_le_bytes())?;
         }
-        let floats = |data: &[f32], width: usize| -> Vec<u8> {
-            let mut out = Vec::with_capacity(self.len * width * 4);
+        for (data, width) in [(&self.obs, o), (&self.next_obs, o), (&self.actions, a), (&self.rewards, 1)] {
             for k in self.chronological() {
                 for x in &data[k * width..(k + 1) * width] {
-                    out.extend_from_slice(&x.to_le_bytes());
+                    put(&x.to_le_bytes())?;
                 }
             }
-            out
-        };
-        put(&floats(&self.obs, o))?;
-        put(&floats(&self.next_obs, o))?;
-        put(&floats(&self.actions, a))?;
-        put(&floats(&self.rewards, 1))?;
-        let flags = |data: &[bool]| -> Vec<u8> { self.chronological().map(|k| u8::from(data[k])).collect() };
-        put(&flags(&self.terminated))?;
-        put(&flags(&self.truncated))?;
+        }
+        for data in [&self.terminated, &self.truncated] {
+            for k in self.chronological() {
+                put(&[u8::from(data[k])])?;
+            }
+        }
         w.flush().map_err(io)
     }
 
@@ -375,32 +371,29 @@ impl ReplayBuffer {
                 h.len
             )));
         }
-        let mut floats = |width: usize| -> Result<Vec<f32>> {
-            let mut bytes = vec![0u8; h.len * width * 4];
-            r.read_exact(&mut bytes).map_err(io)?;
-            Ok(bytes.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect())
-        };
-        let (obs, next_obs, actions, rewards) = (floats(obs_dim)?, floats(obs_dim)?, floats(act_dim)?, floats(1)?);
-        let mut flags = || -> Result<Vec<bool>> {
-            let mut bytes = vec![0u8; h.len];
-            r.read_exact(&mut bytes).map_err(io)?;
-            Ok(bytes.iter().map(|&b| b != 0).collect())
-        };
-        let (terminated, truncated) = (flags()?, flags()?);
+        // The newest `keep` transitions go to slots 0..keep, oldest first, as pushes would.
         let mut rb = ReplayBuffer::new(max_capacity.min(h.len.saturating_add(extra)).max(1), obs_dim, act_dim);
-        let skip = h.len.saturating_sub(rb.capacity);
-        for k in skip..h.len {
-            let slot = rb.next;
-            let (o, a) = (obs_dim, act_dim);
-            rb.obs[slot * o..(slot + 1) * o].copy_from_slice(&obs[k * o..(k + 1) * o]);
-            rb.next_obs[slot * o..(slot + 1) * o].copy_from_slice(&next_obs[k * o..(k + 1) * o]);
-            rb.actions[slot * a..(slot + 1) * a].copy_from_slice(&actions[k * a..(k + 1) * a]);
-            rb.rewards[slot] = rewards[k];
-            rb.terminated[slot] = terminated[k];
-            rb.truncated[slot] = truncated[k];
-            rb.next = (slot + 1) % rb.capacity;
-            rb.len = (rb.len + 1).min(rb.capacity);
+        let keep = h.len.min(rb.capacity);
+        let skip = h.len - keep;
+        let mut block = |width: usize| -> Result<Vec<u8>> {
+            let mut bytes = vec![0u8; h.len * width];
+            r.read_exact(&mut bytes).map_err(io)?;
+            Ok(bytes.split_off(skip * width))
+        };
+        for (field, width) in
+            [(&mut rb.obs, obs_dim), (&mut rb.next_obs, obs_dim), (&mut rb.actions, act_dim), (&mut rb.rewards, 1)]
+        {
+            for (dst, c) in field.iter_mut().zip(block(4 * width)?.chunks_exact(4)) {
+                *dst = f32::from_le_bytes(c.try_into().expect("4 bytes"));
+            }
         }
+        for field in [&mut rb.terminated, &mut rb.truncated] {
+            for (dst, &b) in field.iter_mut().zip(&block(1)?) {
+                *dst = b != 0;
+            }
+        }
+        rb.len = keep;
+        rb.next = keep % rb.capacity;
         Ok((rb, h.env_steps))
     }
 }
