@@ -215,6 +215,13 @@ fn draw_panel(area: &DrawingArea<BitMapBackend<'_>, Shift>, panel: &Panel) -> Re
     if panel.style == SeriesStyle::ErrorBars {
         (x0, x1) = (x0 - 0.5, x1 + 0.5);
     }
+    // A series whose x goes back is a path in the plane (e.g. `track`'s square), whose sides at
+    // the x range's ends would lie on the frame: give x the same margin as y.
+    let path_like = panel.series.iter().any(|(_, v)| v.windows(2).any(|w| w[1].0 < w[0].0));
+    if path_like && x1 > x0 {
+        let pad = 0.05 * (x1 - x0);
+        (x0, x1) = (x0 - pad, x1 + pad);
+    }
     if x1 <= x0 {
         x1 = x0 + 1.0;
     }

@@ -128,7 +128,11 @@ pub fn run(args: TrackArgs) -> anyhow::Result<()> {
     });
     std::fs::write(args.out.join("track.json"), serde_json::to_string_pretty(&summary)? + "\n")?;
 
-    let title = format!("capsule-track along {} ({policy_name} policy)", args.path.display());
+    // File names only: full paths overflow the figure's width.
+    let name =
+        |p: &std::path::Path| p.file_name().map_or_else(|| p.display().to_string(), |f| f.to_string_lossy().into());
+    let title =
+        format!("capsule-track along {} ({} policy)", name(&args.path), name(std::path::Path::new(&policy_name)));
     let line = |f: fn(&Row) -> (f64, f64)| rows.iter().map(|r| (f(r).0, f(r).1, 0.0)).collect::<Vec<_>>();
     let lines = [("desired".to_string(), line(|r| r.desired)), ("achieved".to_string(), line(|r| r.actual))];
     lines_png(&args.out.join("track_path.png"), &title, "x (cm)", "y (cm)", &lines, None)?;
