@@ -778,6 +778,45 @@ fn the_shipped_guided_capsule_policy_steers_the_axis_along_the_square_path() {
 }
 
 #[test]
+fn the_shipped_sac_capsule_policy_turns_the_axis_with_hall_localisation() {
+    // models/policies/capsule-sac: SAC after the 36 h guided schedule (results/014-capsule
+    // sac-policy.sh). On train-4 with Hall localisation it keeps the axis within about 0.5 rad
+    // where coils off leave it at 1.4; a broken policy loader (SAC's squashed mean), coil model
+    // or localiser would not give the committed brief evaluation again.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("eval");
+    let kept: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string("models/policies/capsule-sac/eval-brief.json").unwrap()).unwrap();
+    ok(&[
+        "eval",
+        "models/policies/capsule-sac",
+        "--episodes",
+        "8",
+        "--num-envs",
+        "8",
+        "--set",
+        "localization=hall",
+        "--set",
+        "stomach=train-4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let now: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("eval.json")).unwrap()).unwrap();
+    let now = &now["scenarios"][0];
+    assert_eq!(now["config"]["localization"], "hall");
+    let rad = now["metrics"]["orientational_error_rad"].as_f64().unwrap();
+    assert!(rad < 0.8, "axis error {rad} rad over the last 100 motions: no better than coils off (1.4)");
+    for key in ["orientational_error_rad", "translational_error_mm"] {
+        let (v, want) = (now["metrics"][key].as_f64().unwrap(), kept["metrics"][key].as_f64().unwrap());
+        assert!((v - want).abs() <= 0.02 * want, "{key}: {v}, committed {want}");
+    }
+    let (ret, want) =
+        (now["summary"]["mean_return"].as_f64().unwrap(), kept["summary"]["mean_return"].as_f64().unwrap());
+    assert!((ret - want).abs() <= 0.02 * want.abs(), "mean return {ret}, committed {want}");
+}
+
+#[test]
 fn an_off_policy_run_starts_from_another_runs_networks() {
     // With every step inside the warm-up (learning_starts), run B makes no update: whatever it
     // ends with is what it started from, so its networks must be run A's, byte for byte.
