@@ -1,5 +1,6 @@
 """Paper 000's learner comparison (Figs 6-7) from the runs of learners.sh: per protocol, each
-learner's training reward per step against simulated time (mean +- std over its sessions), and a
+learner's training reward per step against simulated time (mean +- std over its sessions; one
+colour per learner in both panels, dashed lines where the schedule's phase changes), and a
 table of the time each session met the paper's criterion (3.0 mm, 0.05 rad over the last 100
 motions at a milestone) and the last milestone's errors.
 
@@ -24,6 +25,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 PROTOCOLS = {"guided": "guided training (Fig. 6)", "curriculum": "curriculum training (Fig. 7)"}
+# One colour per learner in every panel (tab10, in learners.sh's order).
+COLOURS = {name: f"C{k}" for k, name in enumerate(("ppo", "a2c", "acktr", "trpo", "ddpg", "td3", "sac"))}
+
+
+def phase_ends(session_dir: pathlib.Path):
+    """The simulated hours at which each phase of a session's schedule ends, but the last."""
+    stages = json.loads((session_dir / "schedule.json").read_text())["stages"]
+    return [a["end_hours"] for a, b in zip(stages, stages[1:])
+            if a.get("phase") != b.get("phase") and "end_hours" in a]
 
 
 def last_milestone(session_dir: pathlib.Path):
@@ -83,7 +93,7 @@ def main() -> None:
             h = [p["hours"] for p in s["curve"]]
             m = [p["mean"] for p in s["curve"]]
             sd = [p["std"] for p in s["curve"]]
-            line, = ax.plot(h, m, label=f"{learner} ({len(s['sessions'])})")
+            line, = ax.plot(h, m, label=f"{learner} ({len(s['sessions'])})", color=COLOURS.get(learner))
             ax.fill_between(h, [a - b for a, b in zip(m, sd)], [a + b for a, b in zip(m, sd)],
                             color=line.get_color(), alpha=0.2)
             for sess, d in session_dirs(cell, s):
@@ -95,6 +105,10 @@ def main() -> None:
                                orientational_error_rad=last[3])
                 doc.append(row)
                 rows.append(row)
+        first = next(c for c in cells if c.name.startswith(protocol + "-"))
+        _, d = next(session_dirs(first, json.loads((first / "sessions.json").read_text())))
+        for end in phase_ends(d):
+            ax.axvline(end, color="0.5", ls="--", lw=0.8)
         ax.set_title(PROTOCOLS[protocol])
         ax.set_xlabel("simulated time (h)")
         ax.set_ylabel("training reward per step")
