@@ -33,18 +33,27 @@ def viewer_server():
 
             t = threading.Thread(target=step)
             t.start()
+
+            def pause():
+                """Stop the random stepping and put env 0 back at its seed-4 start, where the goal is
+                in view: random arm poses can hide the small goal sphere behind a link."""
+                stop.set()
+                t.join()
+                s.reset(seed=4)
+
             try:
-                yield srv, s
+                yield srv, s, pause
             finally:
                 stop.set()
                 t.join()
 
 
 def test_the_page_in_headless_chromium_lists_the_session_and_shows_its_frames(viewer_server, tmp_path):
-    srv, s = viewer_server
+    srv, s, pause = viewer_server
     dom = subprocess.run(CHROMIUM + ["--dump-dom", srv.viewer_url], capture_output=True, text=True, timeout=120).stdout
     assert s.id[:8] in dom and "panda-reach" in dom, dom[-2000:]
     assert f"/frame/{s.id}" in dom  # the image asks for the chosen session's frames
+    pause()
     shot = tmp_path / "viewer.png"
     subprocess.run(CHROMIUM + ["--window-size=1000,700", f"--screenshot={shot}", srv.viewer_url],
                    capture_output=True, timeout=120, check=True)
@@ -55,7 +64,7 @@ def test_the_page_in_headless_chromium_lists_the_session_and_shows_its_frames(vi
 
 
 def test_stream_keeps_to_its_rate_cap_and_frames_are_jpeg(viewer_server):
-    srv, s = viewer_server
+    srv, s, _ = viewer_server
     one = urllib.request.urlopen(f"{srv.viewer_url}frame/{s.id}?env=1&camera=side&width=160&height=120").read()
     assert Image.open(io.BytesIO(one)).size == (160, 120)
     r = urllib.request.urlopen(f"{srv.viewer_url}stream/{s.id}?width=64&height=48", timeout=10)
