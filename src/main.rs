@@ -5,6 +5,12 @@ mod cli;
 use clap::Parser;
 
 fn main() -> std::process::ExitCode {
+    // FERROGYM_MUJOCO=debian|official|DIR: start again on that MuJoCo library when another one
+    // was loaded (before any thread exists; returns only when nothing changes or it cannot).
+    if let ferrogym::mujoco::library::Selection::Refused(why) = ferrogym::mujoco::library::reexec_for_requested() {
+        eprintln!("ferrogym: {why}");
+        return std::process::ExitCode::from(2);
+    }
     quiet_on_closed_stdout();
     tracing_subscriber::fmt()
         .with_env_filter(

@@ -15,6 +15,11 @@ async fn round_trip_for_every_registered_env() {
     let info = c.get_server_info(pb::GetServerInfoRequest {}).await.unwrap().into_inner();
     assert_eq!(info.protocol_version, 1);
     assert_eq!(info.mujoco_version, "2.2.2");
+    // The server names the library it loaded, the same one this test process loaded (the server
+    // inherits FERROGYM_MUJOCO and LD_LIBRARY_PATH).
+    let here = ferrogym::mujoco::library::loaded().unwrap();
+    assert_eq!(info.mujoco_library, here.name);
+    assert_eq!(info.mujoco_library_sha256, here.sha256);
     assert!(info.capabilities.iter().any(|c| c == "async-step"));
     let envs = c.list_envs(pb::ListEnvsRequest {}).await.unwrap().into_inner().envs;
     assert!(envs.len() >= 2);

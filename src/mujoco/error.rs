@@ -3,8 +3,11 @@
 use std::path::PathBuf;
 
 /// What can go wrong when loading or addressing a MuJoCo model.
-#[derive(Debug, thiserror::Error)]
+#[derive(Clone, Debug, thiserror::Error)]
 pub enum MjError {
+    /// The MuJoCo library file is not what it claims to be, or cannot be found.
+    #[error("MuJoCo library: {0}")]
+    Library(String),
     /// The shared library and the headers the crate was compiled against disagree.
     #[error(
         "MuJoCo library version {library} does not match the headers ferrogym was built with \

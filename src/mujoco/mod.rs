@@ -13,6 +13,7 @@
 //! * [`render`] — offscreen frames (RGB, depth) through MuJoCo's renderer on a headless EGL
 //!   context.
 //! * [`allocator`] — makes the C allocator return freed `mjData` arenas to the system.
+//! * [`library`] — which build of MuJoCo 2.2.2 is loaded (`official`, `debian`), and switching.
 //! * [`init`] — called once before anything else (every constructor calls it too): checks the
 //!   library version against the headers and installs error and warning handlers.
 
@@ -23,6 +24,7 @@ pub mod allocator;
 mod data;
 mod error;
 mod ids;
+pub mod library;
 mod load;
 mod model;
 pub mod render;
@@ -47,7 +49,7 @@ pub const HEADER_VERSION: i32 = sys::mjVERSION_HEADER as i32;
 /// Size in bytes of one `mjtNum` (MuJoCo is built in double precision).
 pub const MJTNUM_BYTES: usize = std::mem::size_of::<sys::mjtNum>();
 
-static INIT: OnceLock<Result<(), (i32, i32)>> = OnceLock::new();
+static INIT: OnceLock<Result<(), MjError>> = OnceLock::new();
 static WARNING_MESSAGES: AtomicU64 = AtomicU64::new(0);
 
 thread_local! {
@@ -68,8 +70,9 @@ pub fn init() -> Result<(), MjError> {
         // SAFETY: mj_version has no preconditions; it returns a compile-time constant.
         let library = unsafe { sys::mj_version() };
         if library != HEADER_VERSION {
-            return Err((library, HEADER_VERSION));
+            return Err(MjError::VersionMismatch { library, headers: HEADER_VERSION });
         }
+        check_library_file()?;
         // SAFETY: the two handler pointers are process-wide globals read by MuJoCo when it reports
         // an error or warning. They are written exactly once, here, inside OnceLock's
         // initialisation (so no other thread runs this concurrently), before any model exists,
@@ -81,10 +84,23 @@ pub fn init() -> Result<(), MjError> {
         }
         Ok(())
     });
-    match outcome {
-        Ok(()) => Ok(()),
-        Err((library, headers)) => Err(MjError::VersionMismatch { library: *library, headers: *headers }),
+    outcome.clone()
+}
+
+/// The official build's file must be the official build: a file in `.mujoco/official/` whose
+/// SHA-256 is not [`library::OFFICIAL_SHA256`] is refused (a partial download, another version).
+fn check_library_file() -> Result<(), MjError> {
+    let lib = library::loaded().map_err(MjError::Library)?;
+    let official = std::fs::canonicalize(library::folder_of("official").join(library::FILE_NAME)).ok();
+    if official.as_deref() == Some(lib.path.as_path()) && lib.name != "official" {
+        return Err(MjError::Library(format!(
+            "{} has SHA-256 {}, not the official MuJoCo 2.2.2 build's {}: run scripts/setup.sh again",
+            lib.path.display(),
+            lib.sha256,
+            library::OFFICIAL_SHA256
+        )));
     }
+    Ok(())
 }
 
 /// The MuJoCo library version as a string, e.g. "2.2.2".

@@ -114,6 +114,11 @@ fn check_token(
     }
 }
 
+/// The MuJoCo library in use, for logs: "official (/path)" or why it cannot be told.
+fn describe_library() -> String {
+    crate::mujoco::library::loaded().map_or_else(|e| format!("unknown ({e})"), ToString::to_string)
+}
+
 /// Binds, prints `ferrogym listening on ADDR` on stdout, serves until `shutdown` resolves, then
 /// lets in-flight calls finish, ends streams still open after `shutdown_grace` with UNAVAILABLE,
 /// and frees every session.
@@ -217,6 +222,7 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
         }
     }
     tracing::info!(%local, "serving");
+    eprintln!("ferrogym: MuJoCo {} on the {} library", crate::mujoco::version_string(), describe_library());
 
     // The signal, seen by the transport (stop accepting, drain) and by the deadline below.
     let (signalled_tx, signalled) = tokio::sync::watch::channel(false);

@@ -228,6 +228,8 @@ impl FerroGym for Service {
         Ok(Response::new(pb::ServerInfo {
             ferrogym_version: env!("CARGO_PKG_VERSION").to_string(),
             mujoco_version: crate::mujoco::version_string(),
+            mujoco_library: crate::mujoco::library::loaded_name(),
+            mujoco_library_sha256: crate::mujoco::library::loaded().map(|l| l.sha256.clone()).unwrap_or_default(),
             protocol_version: PROTOCOL_VERSION,
             capabilities: self.capabilities.clone(),
             limits: Some(pb::Limits {

@@ -151,11 +151,16 @@ class ServerInfo:
     total_envs: int
     #: Bytes of the memory budget the live sessions hold.
     memory_bytes: int = 0
+    #: The MuJoCo 2.2.2 build the server runs on: "official" (with AVX), "debian" or "custom".
+    mujoco_library: str = ""
+    #: SHA-256 of that library file (hex).
+    mujoco_library_sha256: str = ""
 
     @classmethod
     def from_proto(cls, r: "pb.ServerInfo") -> "ServerInfo":
         return cls(r.ferrogym_version, r.mujoco_version, r.protocol_version, tuple(r.capabilities),
-                   Limits.from_proto(r.limits), r.sessions, r.total_envs, r.memory_bytes)
+                   Limits.from_proto(r.limits), r.sessions, r.total_envs, r.memory_bytes,
+                   r.mujoco_library, r.mujoco_library_sha256)
 
 
 @dataclass(frozen=True, eq=False)

@@ -24,17 +24,17 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1a\x66\x65rrogym/v1/ferrogym.proto\x12\x0b\x66\x65rrogym.v1\"H\n\x06Tensor\x12\r\n\x05shape\x18\x01 \x03(\r\x12!\n\x05\x64type\x18\x02 \x01(\x0e\x32\x12.ferrogym.v1.Dtype\x12\x0c\n\x04\x64\x61ta\x18\x03 \x01(\x0c\"C\n\tFieldSpec\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0e\n\x06offset\x18\x02 \x01(\r\x12\x0b\n\x03len\x18\x03 \x01(\r\x12\x0b\n\x03\x64oc\x18\x04 \x01(\t\"\x96\x01\n\nTensorSpec\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\r\n\x05shape\x18\x02 \x03(\r\x12 \n\x03low\x18\x03 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12!\n\x04high\x18\x04 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12&\n\x06\x66ields\x18\x05 \x03(\x0b\x32\x16.ferrogym.v1.FieldSpec\"H\n\x08InfoSpec\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0b\n\x03\x64oc\x18\x02 \x01(\t\x12\x0c\n\x04unit\x18\x03 \x01(\t\x12\x13\n\x0breward_term\x18\x04 \x01(\x08\"\xa4\x02\n\x07\x45nvSpec\x12\x0e\n\x06\x65nv_id\x18\x01 \x01(\t\x12,\n\x0bobservation\x18\x02 \x01(\x0b\x32\x17.ferrogym.v1.TensorSpec\x12\'\n\x06\x61\x63tion\x18\x03 \x01(\x0b\x32\x17.ferrogym.v1.TensorSpec\x12#\n\x04info\x18\x04 \x03(\x0b\x32\x15.ferrogym.v1.InfoSpec\x12\x18\n\x10\x63ontrol_period_s\x18\x05 \x01(\x01\x12\x1e\n\x16physics_steps_per_step\x18\x06 \x01(\r\x12\x19\n\x11max_episode_steps\x18\x07 \x01(\r\x12 \n\x13reward_max_per_step\x18\x08 \x01(\x01H\x00\x88\x01\x01\x42\x16\n\x14_reward_max_per_step\"p\n\x0b\x43onfigField\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x11\n\ttype_name\x18\x02 \x01(\t\x12\x14\n\x0c\x64\x65\x66\x61ult_json\x18\x03 \x01(\t\x12\x0c\n\x04unit\x18\x04 \x01(\t\x12\x0b\n\x03\x64oc\x18\x05 \x01(\t\x12\x0f\n\x07\x63hoices\x18\x06 \x03(\t\"\x9f\x01\n\x0e\x45nvDescription\x12\n\n\x02id\x18\x01 \x01(\t\x12\x0f\n\x07summary\x18\x02 \x01(\t\x12(\n\x06\x63onfig\x18\x03 \x03(\x0b\x32\x18.ferrogym.v1.ConfigField\x12*\n\x0c\x64\x65\x66\x61ult_spec\x18\x04 \x01(\x0b\x32\x14.ferrogym.v1.EnvSpec\x12\x1a\n\x12\x64\x65\x66\x61ult_spec_error\x18\x05 \x01(\t\"\xff\x01\n\x06Limits\x12\x14\n\x0cmax_sessions\x18\x01 \x01(\r\x12\x1c\n\x14max_envs_per_session\x18\x02 \x01(\r\x12\x16\n\x0emax_total_envs\x18\x03 \x01(\r\x12\x19\n\x11max_message_bytes\x18\x04 \x01(\x04\x12\x16\n\x0eidle_timeout_s\x18\x05 \x01(\x01\x12\x1f\n\x17max_threads_per_session\x18\x06 \x01(\r\x12\x18\n\x10max_memory_bytes\x18\x07 \x01(\x04\x12 \n\x18max_session_memory_bytes\x18\x08 \x01(\x04\x12\x19\n\x11\x63ompile_timeout_s\x18\t \x01(\x01\"\x16\n\x14GetServerInfoRequest\"\xcf\x01\n\nServerInfo\x12\x18\n\x10\x66\x65rrogym_version\x18\x01 \x01(\t\x12\x16\n\x0emujoco_version\x18\x02 \x01(\t\x12\x18\n\x10protocol_version\x18\x03 \x01(\r\x12\x14\n\x0c\x63\x61pabilities\x18\x04 \x03(\t\x12#\n\x06limits\x18\x05 \x01(\x0b\x32\x13.ferrogym.v1.Limits\x12\x10\n\x08sessions\x18\x06 \x01(\r\x12\x12\n\ntotal_envs\x18\x07 \x01(\r\x12\x14\n\x0cmemory_bytes\x18\x08 \x01(\x04\"\x11\n\x0fListEnvsRequest\"=\n\x10ListEnvsResponse\x12)\n\x04\x65nvs\x18\x01 \x03(\x0b\x32\x1b.ferrogym.v1.EnvDescription\"\xa9\x01\n\x14\x43reateSessionRequest\x12\x0e\n\x06\x65nv_id\x18\x01 \x01(\t\x12\x10\n\x08num_envs\x18\x02 \x01(\r\x12\x11\n\x04seed\x18\x03 \x01(\x04H\x00\x88\x01\x01\x12\x13\n\x0b\x63onfig_json\x18\x04 \x01(\t\x12-\n\tautoreset\x18\x05 \x01(\x0e\x32\x1a.ferrogym.v1.AutoresetMode\x12\x0f\n\x07threads\x18\x06 \x01(\rB\x07\n\x05_seed\"\xb2\x01\n\x15\x43reateSessionResponse\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\"\n\x04spec\x18\x02 \x01(\x0b\x32\x14.ferrogym.v1.EnvSpec\x12-\n\tautoreset\x18\x03 \x01(\x0e\x32\x1a.ferrogym.v1.AutoresetMode\x12\x10\n\x08num_envs\x18\x04 \x01(\r\x12\x0f\n\x07threads\x18\x05 \x01(\r\x12\x0f\n\x07\x63\x61meras\x18\x06 \x03(\t\"^\n\x0cResetRequest\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\x0f\n\x07\x65nv_ids\x18\x02 \x03(\r\x12\x11\n\x04seed\x18\x03 \x01(\x04H\x00\x88\x01\x01\x12\r\n\x05seeds\x18\x04 \x03(\x04\x42\x07\n\x05_seed\"\xe7\x03\n\nStepResult\x12\x0f\n\x07\x65nv_ids\x18\x01 \x03(\r\x12 \n\x03obs\x18\x02 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12#\n\x06reward\x18\x03 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12\'\n\nterminated\x18\x04 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12&\n\ttruncated\x18\x05 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12!\n\x04info\x18\x06 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12%\n\x08is_first\x18\x07 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12&\n\thas_final\x18\x08 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12&\n\tfinal_obs\x18\t \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12\'\n\nfinal_info\x18\n \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12\x13\n\x0b\x65nd_reasons\x18\x0b \x03(\t\x12+\n\x0e\x65pisode_return\x18\x0c \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12+\n\x0e\x65pisode_length\x18\r \x01(\x0b\x32\x13.ferrogym.v1.Tensor\"8\n\rResetResponse\x12\'\n\x06result\x18\x01 \x01(\x0b\x32\x17.ferrogym.v1.StepResult\"\x80\x01\n\x0bStepRequest\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12$\n\x07\x61\x63tions\x18\x02 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12\x0f\n\x07\x65nv_ids\x18\x03 \x03(\r\x12\x17\n\nbatch_size\x18\x04 \x01(\rH\x00\x88\x01\x01\x42\r\n\x0b_batch_size\"7\n\x0cStepResponse\x12\'\n\x06result\x18\x01 \x01(\x0b\x32\x17.ferrogym.v1.StepResult\")\n\x13\x43loseSessionRequest\x12\x12\n\nsession_id\x18\x01 \x01(\t\"\x16\n\x14\x43loseSessionResponse\"6\n\x0fGetStateRequest\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\x0f\n\x07\x65nv_ids\x18\x02 \x03(\r\"6\n\x10GetStateResponse\x12\x0f\n\x07\x65nv_ids\x18\x01 \x03(\r\x12\x11\n\tsnapshots\x18\x02 \x03(\x0c\"I\n\x0fSetStateRequest\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\x0f\n\x07\x65nv_ids\x18\x02 \x03(\r\x12\x11\n\tsnapshots\x18\x03 \x03(\x0c\";\n\x10SetStateResponse\x12\'\n\x06result\x18\x01 \x01(\x0b\x32\x17.ferrogym.v1.StepResult\"\x97\x01\n\rRenderRequest\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\x0f\n\x07\x65nv_ids\x18\x02 \x03(\r\x12\x0e\n\x06\x63\x61mera\x18\x03 \x01(\t\x12\r\n\x05width\x18\x04 \x01(\r\x12\x0e\n\x06height\x18\x05 \x01(\r\x12\r\n\x05\x64\x65pth\x18\x06 \x01(\x08\x12\x12\n\nno_markers\x18\x07 \x01(\x08\x12\x0f\n\x07shadows\x18\x08 \x01(\x08\"w\n\x0eRenderResponse\x12\x0f\n\x07\x65nv_ids\x18\x01 \x03(\r\x12 \n\x03rgb\x18\x02 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12\"\n\x05\x64\x65pth\x18\x03 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12\x0e\n\x06\x63\x61mera\x18\x04 \x01(\t*g\n\x05\x44type\x12\x15\n\x11\x44TYPE_UNSPECIFIED\x10\x00\x12\x11\n\rDTYPE_FLOAT32\x10\x01\x12\x11\n\rDTYPE_FLOAT64\x10\x02\x12\x0f\n\x0b\x44TYPE_UINT8\x10\x03\x12\x10\n\x0c\x44TYPE_UINT32\x10\x04*\x88\x01\n\rAutoresetMode\x12\x1e\n\x1a\x41UTORESET_MODE_UNSPECIFIED\x10\x00\x12\x1c\n\x18\x41UTORESET_MODE_NEXT_STEP\x10\x01\x12\x1c\n\x18\x41UTORESET_MODE_SAME_STEP\x10\x02\x12\x1b\n\x17\x41UTORESET_MODE_DISABLED\x10\x03\x32\xe6\x05\n\x08\x46\x65rroGym\x12K\n\rGetServerInfo\x12!.ferrogym.v1.GetServerInfoRequest\x1a\x17.ferrogym.v1.ServerInfo\x12G\n\x08ListEnvs\x12\x1c.ferrogym.v1.ListEnvsRequest\x1a\x1d.ferrogym.v1.ListEnvsResponse\x12V\n\rCreateSession\x12!.ferrogym.v1.CreateSessionRequest\x1a\".ferrogym.v1.CreateSessionResponse\x12>\n\x05Reset\x12\x19.ferrogym.v1.ResetRequest\x1a\x1a.ferrogym.v1.ResetResponse\x12;\n\x04Step\x12\x18.ferrogym.v1.StepRequest\x1a\x19.ferrogym.v1.StepResponse\x12\x45\n\nStepStream\x12\x18.ferrogym.v1.StepRequest\x1a\x19.ferrogym.v1.StepResponse(\x01\x30\x01\x12S\n\x0c\x43loseSession\x12 .ferrogym.v1.CloseSessionRequest\x1a!.ferrogym.v1.CloseSessionResponse\x12G\n\x08GetState\x12\x1c.ferrogym.v1.GetStateRequest\x1a\x1d.ferrogym.v1.GetStateResponse\x12G\n\x08SetState\x12\x1c.ferrogym.v1.SetStateRequest\x1a\x1d.ferrogym.v1.SetStateResponse\x12\x41\n\x06Render\x12\x1a.ferrogym.v1.RenderRequest\x1a\x1b.ferrogym.v1.RenderResponseb\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x1a\x66\x65rrogym/v1/ferrogym.proto\x12\x0b\x66\x65rrogym.v1\"H\n\x06Tensor\x12\r\n\x05shape\x18\x01 \x03(\r\x12!\n\x05\x64type\x18\x02 \x01(\x0e\x32\x12.ferrogym.v1.Dtype\x12\x0c\n\x04\x64\x61ta\x18\x03 \x01(\x0c\"C\n\tFieldSpec\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0e\n\x06offset\x18\x02 \x01(\r\x12\x0b\n\x03len\x18\x03 \x01(\r\x12\x0b\n\x03\x64oc\x18\x04 \x01(\t\"\x96\x01\n\nTensorSpec\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\r\n\x05shape\x18\x02 \x03(\r\x12 \n\x03low\x18\x03 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12!\n\x04high\x18\x04 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12&\n\x06\x66ields\x18\x05 \x03(\x0b\x32\x16.ferrogym.v1.FieldSpec\"H\n\x08InfoSpec\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x0b\n\x03\x64oc\x18\x02 \x01(\t\x12\x0c\n\x04unit\x18\x03 \x01(\t\x12\x13\n\x0breward_term\x18\x04 \x01(\x08\"\xa4\x02\n\x07\x45nvSpec\x12\x0e\n\x06\x65nv_id\x18\x01 \x01(\t\x12,\n\x0bobservation\x18\x02 \x01(\x0b\x32\x17.ferrogym.v1.TensorSpec\x12\'\n\x06\x61\x63tion\x18\x03 \x01(\x0b\x32\x17.ferrogym.v1.TensorSpec\x12#\n\x04info\x18\x04 \x03(\x0b\x32\x15.ferrogym.v1.InfoSpec\x12\x18\n\x10\x63ontrol_period_s\x18\x05 \x01(\x01\x12\x1e\n\x16physics_steps_per_step\x18\x06 \x01(\r\x12\x19\n\x11max_episode_steps\x18\x07 \x01(\r\x12 \n\x13reward_max_per_step\x18\x08 \x01(\x01H\x00\x88\x01\x01\x42\x16\n\x14_reward_max_per_step\"p\n\x0b\x43onfigField\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x11\n\ttype_name\x18\x02 \x01(\t\x12\x14\n\x0c\x64\x65\x66\x61ult_json\x18\x03 \x01(\t\x12\x0c\n\x04unit\x18\x04 \x01(\t\x12\x0b\n\x03\x64oc\x18\x05 \x01(\t\x12\x0f\n\x07\x63hoices\x18\x06 \x03(\t\"\x9f\x01\n\x0e\x45nvDescription\x12\n\n\x02id\x18\x01 \x01(\t\x12\x0f\n\x07summary\x18\x02 \x01(\t\x12(\n\x06\x63onfig\x18\x03 \x03(\x0b\x32\x18.ferrogym.v1.ConfigField\x12*\n\x0c\x64\x65\x66\x61ult_spec\x18\x04 \x01(\x0b\x32\x14.ferrogym.v1.EnvSpec\x12\x1a\n\x12\x64\x65\x66\x61ult_spec_error\x18\x05 \x01(\t\"\xff\x01\n\x06Limits\x12\x14\n\x0cmax_sessions\x18\x01 \x01(\r\x12\x1c\n\x14max_envs_per_session\x18\x02 \x01(\r\x12\x16\n\x0emax_total_envs\x18\x03 \x01(\r\x12\x19\n\x11max_message_bytes\x18\x04 \x01(\x04\x12\x16\n\x0eidle_timeout_s\x18\x05 \x01(\x01\x12\x1f\n\x17max_threads_per_session\x18\x06 \x01(\r\x12\x18\n\x10max_memory_bytes\x18\x07 \x01(\x04\x12 \n\x18max_session_memory_bytes\x18\x08 \x01(\x04\x12\x19\n\x11\x63ompile_timeout_s\x18\t \x01(\x01\"\x16\n\x14GetServerInfoRequest\"\x86\x02\n\nServerInfo\x12\x18\n\x10\x66\x65rrogym_version\x18\x01 \x01(\t\x12\x16\n\x0emujoco_version\x18\x02 \x01(\t\x12\x18\n\x10protocol_version\x18\x03 \x01(\r\x12\x14\n\x0c\x63\x61pabilities\x18\x04 \x03(\t\x12#\n\x06limits\x18\x05 \x01(\x0b\x32\x13.ferrogym.v1.Limits\x12\x10\n\x08sessions\x18\x06 \x01(\r\x12\x12\n\ntotal_envs\x18\x07 \x01(\r\x12\x14\n\x0cmemory_bytes\x18\x08 \x01(\x04\x12\x16\n\x0emujoco_library\x18\t \x01(\t\x12\x1d\n\x15mujoco_library_sha256\x18\n \x01(\t\"\x11\n\x0fListEnvsRequest\"=\n\x10ListEnvsResponse\x12)\n\x04\x65nvs\x18\x01 \x03(\x0b\x32\x1b.ferrogym.v1.EnvDescription\"\xa9\x01\n\x14\x43reateSessionRequest\x12\x0e\n\x06\x65nv_id\x18\x01 \x01(\t\x12\x10\n\x08num_envs\x18\x02 \x01(\r\x12\x11\n\x04seed\x18\x03 \x01(\x04H\x00\x88\x01\x01\x12\x13\n\x0b\x63onfig_json\x18\x04 \x01(\t\x12-\n\tautoreset\x18\x05 \x01(\x0e\x32\x1a.ferrogym.v1.AutoresetMode\x12\x0f\n\x07threads\x18\x06 \x01(\rB\x07\n\x05_seed\"\xb2\x01\n\x15\x43reateSessionResponse\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\"\n\x04spec\x18\x02 \x01(\x0b\x32\x14.ferrogym.v1.EnvSpec\x12-\n\tautoreset\x18\x03 \x01(\x0e\x32\x1a.ferrogym.v1.AutoresetMode\x12\x10\n\x08num_envs\x18\x04 \x01(\r\x12\x0f\n\x07threads\x18\x05 \x01(\r\x12\x0f\n\x07\x63\x61meras\x18\x06 \x03(\t\"^\n\x0cResetRequest\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\x0f\n\x07\x65nv_ids\x18\x02 \x03(\r\x12\x11\n\x04seed\x18\x03 \x01(\x04H\x00\x88\x01\x01\x12\r\n\x05seeds\x18\x04 \x03(\x04\x42\x07\n\x05_seed\"\xe7\x03\n\nStepResult\x12\x0f\n\x07\x65nv_ids\x18\x01 \x03(\r\x12 \n\x03obs\x18\x02 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12#\n\x06reward\x18\x03 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12\'\n\nterminated\x18\x04 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12&\n\ttruncated\x18\x05 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12!\n\x04info\x18\x06 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12%\n\x08is_first\x18\x07 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12&\n\thas_final\x18\x08 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12&\n\tfinal_obs\x18\t \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12\'\n\nfinal_info\x18\n \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12\x13\n\x0b\x65nd_reasons\x18\x0b \x03(\t\x12+\n\x0e\x65pisode_return\x18\x0c \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12+\n\x0e\x65pisode_length\x18\r \x01(\x0b\x32\x13.ferrogym.v1.Tensor\"8\n\rResetResponse\x12\'\n\x06result\x18\x01 \x01(\x0b\x32\x17.ferrogym.v1.StepResult\"\x80\x01\n\x0bStepRequest\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12$\n\x07\x61\x63tions\x18\x02 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12\x0f\n\x07\x65nv_ids\x18\x03 \x03(\r\x12\x17\n\nbatch_size\x18\x04 \x01(\rH\x00\x88\x01\x01\x42\r\n\x0b_batch_size\"7\n\x0cStepResponse\x12\'\n\x06result\x18\x01 \x01(\x0b\x32\x17.ferrogym.v1.StepResult\")\n\x13\x43loseSessionRequest\x12\x12\n\nsession_id\x18\x01 \x01(\t\"\x16\n\x14\x43loseSessionResponse\"6\n\x0fGetStateRequest\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\x0f\n\x07\x65nv_ids\x18\x02 \x03(\r\"6\n\x10GetStateResponse\x12\x0f\n\x07\x65nv_ids\x18\x01 \x03(\r\x12\x11\n\tsnapshots\x18\x02 \x03(\x0c\"I\n\x0fSetStateRequest\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\x0f\n\x07\x65nv_ids\x18\x02 \x03(\r\x12\x11\n\tsnapshots\x18\x03 \x03(\x0c\";\n\x10SetStateResponse\x12\'\n\x06result\x18\x01 \x01(\x0b\x32\x17.ferrogym.v1.StepResult\"\x97\x01\n\rRenderRequest\x12\x12\n\nsession_id\x18\x01 \x01(\t\x12\x0f\n\x07\x65nv_ids\x18\x02 \x03(\r\x12\x0e\n\x06\x63\x61mera\x18\x03 \x01(\t\x12\r\n\x05width\x18\x04 \x01(\r\x12\x0e\n\x06height\x18\x05 \x01(\r\x12\r\n\x05\x64\x65pth\x18\x06 \x01(\x08\x12\x12\n\nno_markers\x18\x07 \x01(\x08\x12\x0f\n\x07shadows\x18\x08 \x01(\x08\"w\n\x0eRenderResponse\x12\x0f\n\x07\x65nv_ids\x18\x01 \x03(\r\x12 \n\x03rgb\x18\x02 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12\"\n\x05\x64\x65pth\x18\x03 \x01(\x0b\x32\x13.ferrogym.v1.Tensor\x12\x0e\n\x06\x63\x61mera\x18\x04 \x01(\t*g\n\x05\x44type\x12\x15\n\x11\x44TYPE_UNSPECIFIED\x10\x00\x12\x11\n\rDTYPE_FLOAT32\x10\x01\x12\x11\n\rDTYPE_FLOAT64\x10\x02\x12\x0f\n\x0b\x44TYPE_UINT8\x10\x03\x12\x10\n\x0c\x44TYPE_UINT32\x10\x04*\x88\x01\n\rAutoresetMode\x12\x1e\n\x1a\x41UTORESET_MODE_UNSPECIFIED\x10\x00\x12\x1c\n\x18\x41UTORESET_MODE_NEXT_STEP\x10\x01\x12\x1c\n\x18\x41UTORESET_MODE_SAME_STEP\x10\x02\x12\x1b\n\x17\x41UTORESET_MODE_DISABLED\x10\x03\x32\xe6\x05\n\x08\x46\x65rroGym\x12K\n\rGetServerInfo\x12!.ferrogym.v1.GetServerInfoRequest\x1a\x17.ferrogym.v1.ServerInfo\x12G\n\x08ListEnvs\x12\x1c.ferrogym.v1.ListEnvsRequest\x1a\x1d.ferrogym.v1.ListEnvsResponse\x12V\n\rCreateSession\x12!.ferrogym.v1.CreateSessionRequest\x1a\".ferrogym.v1.CreateSessionResponse\x12>\n\x05Reset\x12\x19.ferrogym.v1.ResetRequest\x1a\x1a.ferrogym.v1.ResetResponse\x12;\n\x04Step\x12\x18.ferrogym.v1.StepRequest\x1a\x19.ferrogym.v1.StepResponse\x12\x45\n\nStepStream\x12\x18.ferrogym.v1.StepRequest\x1a\x19.ferrogym.v1.StepResponse(\x01\x30\x01\x12S\n\x0c\x43loseSession\x12 .ferrogym.v1.CloseSessionRequest\x1a!.ferrogym.v1.CloseSessionResponse\x12G\n\x08GetState\x12\x1c.ferrogym.v1.GetStateRequest\x1a\x1d.ferrogym.v1.GetStateResponse\x12G\n\x08SetState\x12\x1c.ferrogym.v1.SetStateRequest\x1a\x1d.ferrogym.v1.SetStateResponse\x12\x41\n\x06Render\x12\x1a.ferrogym.v1.RenderRequest\x1a\x1b.ferrogym.v1.RenderResponseb\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'ferrogym.v1.ferrogym_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_DTYPE']._serialized_start=3333
-  _globals['_DTYPE']._serialized_end=3436
-  _globals['_AUTORESETMODE']._serialized_start=3439
-  _globals['_AUTORESETMODE']._serialized_end=3575
+  _globals['_DTYPE']._serialized_start=3388
+  _globals['_DTYPE']._serialized_end=3491
+  _globals['_AUTORESETMODE']._serialized_start=3494
+  _globals['_AUTORESETMODE']._serialized_end=3630
   _globals['_TENSOR']._serialized_start=43
   _globals['_TENSOR']._serialized_end=115
   _globals['_FIELDSPEC']._serialized_start=117
@@ -54,41 +54,41 @@ if not _descriptor._USE_C_DESCRIPTORS:
   _globals['_GETSERVERINFOREQUEST']._serialized_start=1242
   _globals['_GETSERVERINFOREQUEST']._serialized_end=1264
   _globals['_SERVERINFO']._serialized_start=1267
-  _globals['_SERVERINFO']._serialized_end=1474
-  _globals['_LISTENVSREQUEST']._serialized_start=1476
-  _globals['_LISTENVSREQUEST']._serialized_end=1493
-  _globals['_LISTENVSRESPONSE']._serialized_start=1495
-  _globals['_LISTENVSRESPONSE']._serialized_end=1556
-  _globals['_CREATESESSIONREQUEST']._serialized_start=1559
-  _globals['_CREATESESSIONREQUEST']._serialized_end=1728
-  _globals['_CREATESESSIONRESPONSE']._serialized_start=1731
-  _globals['_CREATESESSIONRESPONSE']._serialized_end=1909
-  _globals['_RESETREQUEST']._serialized_start=1911
-  _globals['_RESETREQUEST']._serialized_end=2005
-  _globals['_STEPRESULT']._serialized_start=2008
-  _globals['_STEPRESULT']._serialized_end=2495
-  _globals['_RESETRESPONSE']._serialized_start=2497
-  _globals['_RESETRESPONSE']._serialized_end=2553
-  _globals['_STEPREQUEST']._serialized_start=2556
-  _globals['_STEPREQUEST']._serialized_end=2684
-  _globals['_STEPRESPONSE']._serialized_start=2686
-  _globals['_STEPRESPONSE']._serialized_end=2741
-  _globals['_CLOSESESSIONREQUEST']._serialized_start=2743
-  _globals['_CLOSESESSIONREQUEST']._serialized_end=2784
-  _globals['_CLOSESESSIONRESPONSE']._serialized_start=2786
-  _globals['_CLOSESESSIONRESPONSE']._serialized_end=2808
-  _globals['_GETSTATEREQUEST']._serialized_start=2810
-  _globals['_GETSTATEREQUEST']._serialized_end=2864
-  _globals['_GETSTATERESPONSE']._serialized_start=2866
-  _globals['_GETSTATERESPONSE']._serialized_end=2920
-  _globals['_SETSTATEREQUEST']._serialized_start=2922
-  _globals['_SETSTATEREQUEST']._serialized_end=2995
-  _globals['_SETSTATERESPONSE']._serialized_start=2997
-  _globals['_SETSTATERESPONSE']._serialized_end=3056
-  _globals['_RENDERREQUEST']._serialized_start=3059
-  _globals['_RENDERREQUEST']._serialized_end=3210
-  _globals['_RENDERRESPONSE']._serialized_start=3212
-  _globals['_RENDERRESPONSE']._serialized_end=3331
-  _globals['_FERROGYM']._serialized_start=3578
-  _globals['_FERROGYM']._serialized_end=4320
+  _globals['_SERVERINFO']._serialized_end=1529
+  _globals['_LISTENVSREQUEST']._serialized_start=1531
+  _globals['_LISTENVSREQUEST']._serialized_end=1548
+  _globals['_LISTENVSRESPONSE']._serialized_start=1550
+  _globals['_LISTENVSRESPONSE']._serialized_end=1611
+  _globals['_CREATESESSIONREQUEST']._serialized_start=1614
+  _globals['_CREATESESSIONREQUEST']._serialized_end=1783
+  _globals['_CREATESESSIONRESPONSE']._serialized_start=1786
+  _globals['_CREATESESSIONRESPONSE']._serialized_end=1964
+  _globals['_RESETREQUEST']._serialized_start=1966
+  _globals['_RESETREQUEST']._serialized_end=2060
+  _globals['_STEPRESULT']._serialized_start=2063
+  _globals['_STEPRESULT']._serialized_end=2550
+  _globals['_RESETRESPONSE']._serialized_start=2552
+  _globals['_RESETRESPONSE']._serialized_end=2608
+  _globals['_STEPREQUEST']._serialized_start=2611
+  _globals['_STEPREQUEST']._serialized_end=2739
+  _globals['_STEPRESPONSE']._serialized_start=2741
+  _globals['_STEPRESPONSE']._serialized_end=2796
+  _globals['_CLOSESESSIONREQUEST']._serialized_start=2798
+  _globals['_CLOSESESSIONREQUEST']._serialized_end=2839
+  _globals['_CLOSESESSIONRESPONSE']._serialized_start=2841
+  _globals['_CLOSESESSIONRESPONSE']._serialized_end=2863
+  _globals['_GETSTATEREQUEST']._serialized_start=2865
+  _globals['_GETSTATEREQUEST']._serialized_end=2919
+  _globals['_GETSTATERESPONSE']._serialized_start=2921
+  _globals['_GETSTATERESPONSE']._serialized_end=2975
+  _globals['_SETSTATEREQUEST']._serialized_start=2977
+  _globals['_SETSTATEREQUEST']._serialized_end=3050
+  _globals['_SETSTATERESPONSE']._serialized_start=3052
+  _globals['_SETSTATERESPONSE']._serialized_end=3111
+  _globals['_RENDERREQUEST']._serialized_start=3114
+  _globals['_RENDERREQUEST']._serialized_end=3265
+  _globals['_RENDERRESPONSE']._serialized_start=3267
+  _globals['_RENDERRESPONSE']._serialized_end=3386
+  _globals['_FERROGYM']._serialized_start=3633
+  _globals['_FERROGYM']._serialized_end=4375
 # @@protoc_insertion_point(module_scope)

@@ -156,7 +156,7 @@ class GetServerInfoRequest(_message.Message):
     def __init__(self) -> None: ...
 
 class ServerInfo(_message.Message):
-    __slots__ = ("ferrogym_version", "mujoco_version", "protocol_version", "capabilities", "limits", "sessions", "total_envs", "memory_bytes")
+    __slots__ = ("ferrogym_version", "mujoco_version", "protocol_version", "capabilities", "limits", "sessions", "total_envs", "memory_bytes", "mujoco_library", "mujoco_library_sha256")
     FERROGYM_VERSION_FIELD_NUMBER: _ClassVar[int]
     MUJOCO_VERSION_FIELD_NUMBER: _ClassVar[int]
     PROTOCOL_VERSION_FIELD_NUMBER: _ClassVar[int]
@@ -165,6 +165,8 @@ class ServerInfo(_message.Message):
     SESSIONS_FIELD_NUMBER: _ClassVar[int]
     TOTAL_ENVS_FIELD_NUMBER: _ClassVar[int]
     MEMORY_BYTES_FIELD_NUMBER: _ClassVar[int]
+    MUJOCO_LIBRARY_FIELD_NUMBER: _ClassVar[int]
+    MUJOCO_LIBRARY_SHA256_FIELD_NUMBER: _ClassVar[int]
     ferrogym_version: str
     mujoco_version: str
     protocol_version: int
@@ -173,7 +175,9 @@ class ServerInfo(_message.Message):
     sessions: int
     total_envs: int
     memory_bytes: int
-    def __init__(self, ferrogym_version: _Optional[str] = ..., mujoco_version: _Optional[str] = ..., protocol_version: _Optional[int] = ..., capabilities: _Optional[_Iterable[str]] = ..., limits: _Optional[_Union[Limits, _Mapping]] = ..., sessions: _Optional[int] = ..., total_envs: _Optional[int] = ..., memory_bytes: _Optional[int] = ...) -> None: ...
+    mujoco_library: str
+    mujoco_library_sha256: str
+    def __init__(self, ferrogym_version: _Optional[str] = ..., mujoco_version: _Optional[str] = ..., protocol_version: _Optional[int] = ..., capabilities: _Optional[_Iterable[str]] = ..., limits: _Optional[_Union[Limits, _Mapping]] = ..., sessions: _Optional[int] = ..., total_envs: _Optional[int] = ..., memory_bytes: _Optional[int] = ..., mujoco_library: _Optional[str] = ..., mujoco_library_sha256: _Optional[str] = ...) -> None: ...
 
 class ListEnvsRequest(_message.Message):
     __slots__ = ()
