@@ -8,6 +8,11 @@
 //! ctrlranges, each held for the env's physics steps per env step). Both then simulate the same
 //! motion and contacts; what the limit leaves out is ferrogym's overhead (worker pool, env logic
 //! such as gravity compensation, observations, rewards, buffers).
+//!
+//! The limit is also measured on every other installed MuJoCo 2.2.2 library (a child process of
+//! this binary on it, see `libraries`): the ratio compares the env with its own library's raw
+//! mj_step, and the fastest raw figure over the libraries is printed beside it, so a slow build
+//! cannot hide a ceiling.
 
 use std::path::PathBuf;
 use std::sync::{Arc, Barrier};
@@ -47,6 +52,13 @@ pub struct BenchArgs {
     /// there is no --token flag, a command line is visible in the process list).
     #[arg(long, value_name = "FILE")]
     pub token_file: Option<PathBuf>,
+    /// Measure the raw limit on the loaded MuJoCo library only (not on the other installed ones).
+    #[arg(long)]
+    pub this_library_only: bool,
+    /// Measure the raw limit only and print it as JSON (what `bench` asks of its children on the
+    /// other libraries).
+    #[arg(long, hide = true)]
+    pub limit_only: bool,
 }
 
 /// What `bench --grpc --json` adds.
@@ -67,10 +79,22 @@ pub struct GrpcReport {
     pub stream_round_trip_us: f64,
 }
 
+/// The raw limit on one MuJoCo library.
+#[derive(serde::Serialize, serde::Deserialize, Clone, Debug)]
+pub struct LibraryLimit {
+    /// `official`, `debian` or `custom`.
+    pub mujoco_library: String,
+    /// Raw mj_step of the batch's model, states and actions on the batch's threads (median
+    /// round).
+    pub limit_physics_steps_per_s: f64,
+}
+
 /// What `bench --json` prints.
 #[derive(serde::Serialize)]
 pub struct BenchReport {
     pub env: String,
+    /// The MuJoCo library the batch ran on (and its own limit, `limit_physics_steps_per_s`).
+    pub mujoco_library: String,
     pub num_envs: usize,
     pub threads: usize,
     pub physics_steps_per_env_step: u32,
@@ -91,6 +115,14 @@ pub struct BenchReport {
     /// Resident memory the batch added, per env, MB (after the batch is built and reset, less
     /// the process's before).
     pub rss_per_env_mb: f64,
+    /// The raw limit on every installed library, the loaded one first.
+    pub limits: Vec<LibraryLimit>,
+    /// The fastest raw limit over `limits`: the physical limit of this model on this CPU.
+    pub fastest_limit_physics_steps_per_s: f64,
+    /// The library that gave it.
+    pub fastest_library: String,
+    /// physics_steps_per_s / fastest_limit_physics_steps_per_s.
+    pub ratio_to_fastest: f64,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -140,6 +172,36 @@ fn raw_limit(starts: &[Data], actions: &[Vec<f32>], a: usize, substeps: u32, thr
     (n * actions.len() * substeps as usize) as f64 / start.elapsed().as_secs_f64()
 }
 
+/// The raw limit alone on the loaded library: the same batch, reset, snapshots and actions as
+/// [`measure`], `rounds` timed runs after a warm-up, the median.
+fn measure_limit(args: &BenchArgs) -> anyhow::Result<LibraryLimit> {
+    anyhow::ensure!(args.steps >= 1 && args.rounds >= 1, "--steps and --rounds must be at least 1");
+    let env = args.env.resolve()?;
+    let mut batch = args.env.batch(&env.id, &env.config, AutoresetMode::NextStep)?;
+    let spec = batch.spec().clone();
+    let (n, a) = (batch.num_envs(), spec.action.size());
+    batch.reset(None, Some(args.seed))?;
+    let actions = random_actions(args.seed, args.steps, n, &spec.action);
+    let starts: Vec<Data> = (0..n).map(|i| batch.physics_snapshot(i)).collect();
+    let threads = batch.threads();
+    drop(batch);
+    raw_limit(&starts, &actions[..actions.len().min(3)], a, spec.physics_steps_per_step, threads);
+    let rates =
+        (0..args.rounds).map(|_| raw_limit(&starts, &actions, a, spec.physics_steps_per_step, threads)).collect();
+    Ok(LibraryLimit {
+        mujoco_library: ferrogym::mujoco::library::loaded_name(),
+        limit_physics_steps_per_s: median(rates),
+    })
+}
+
+/// `steps` rows of N × a actions drawn uniformly in the action space (pre-generated, so RNG
+/// cost is not timed).
+fn random_actions(seed: u64, steps: usize, n: usize, space: &ferrogym::envs::TensorSpec) -> Vec<Vec<f32>> {
+    let a = space.size();
+    let mut rng = seeded_rng(seed);
+    (0..steps).map(|_| (0..n * a).map(|j| rng.gen_range(space.low[j % a]..=space.high[j % a])).collect()).collect()
+}
+
 /// Runs the benchmark.
 pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     anyhow::ensure!(args.steps >= 1 && args.rounds >= 1, "--steps and --rounds must be at least 1");
@@ -153,11 +215,7 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     batch.reset(None, Some(args.seed))?;
     // Resident memory of the batch itself, before the limit's state copies exist.
     let rss_mb = rss_bytes().unwrap_or(0) as f64 / 1e6;
-    // Pre-generated random actions, so RNG cost is not timed.
-    let mut rng = seeded_rng(args.seed);
-    let actions: Vec<Vec<f32>> = (0..args.steps)
-        .map(|_| (0..n * a).map(|j| rng.gen_range(spec.action.low[j % a]..=spec.action.high[j % a])).collect())
-        .collect();
+    let actions = random_actions(args.seed, args.steps, n, &spec.action);
     let starts: Vec<Data> = (0..n).map(|i| batch.physics_snapshot(i)).collect();
     // Warm-up of both.
     raw_limit(&starts, &actions[..actions.len().min(3)], a, substeps, threads);
@@ -188,7 +246,25 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let physics_steps_per_s = env_steps_per_s * f64::from(substeps);
     let limit = median(limit_rates);
     let own_limit = median(own_limits);
+    drop((batch, starts));
+    let mut limits = vec![LibraryLimit {
+        mujoco_library: ferrogym::mujoco::library::loaded_name(),
+        limit_physics_steps_per_s: limit,
+    }];
+    if !args.this_library_only {
+        for other in super::libraries::run_on_other_libraries(&["--limit-only"])? {
+            limits.push(serde_json::from_value(other.report)?);
+        }
+    }
+    let fastest =
+        limits.iter().max_by(|x, y| x.limit_physics_steps_per_s.total_cmp(&y.limit_physics_steps_per_s)).cloned();
+    let fastest = fastest.expect("the loaded library's limit is there");
     Ok(BenchReport {
+        mujoco_library: limits[0].mujoco_library.clone(),
+        fastest_limit_physics_steps_per_s: fastest.limit_physics_steps_per_s,
+        fastest_library: fastest.mujoco_library,
+        ratio_to_fastest: physics_steps_per_s / fastest.limit_physics_steps_per_s,
+        limits,
         own_limit_physics_steps_per_s: own_limit,
         own_ratio: physics_steps_per_s / own_limit,
         rss_per_env_mb: (rss_mb - rss_before).max(0.0) / n as f64,
@@ -325,10 +401,7 @@ fn measure_grpc(args: &BenchArgs, addr: &str) -> anyhow::Result<GrpcReport> {
     let mut batch = args.env.batch(&env.id, &env.config, AutoresetMode::NextStep)?;
     let spec = batch.spec().clone();
     let (n, a) = (batch.num_envs(), spec.action.size());
-    let mut rng = seeded_rng(args.seed);
-    let actions: Vec<Vec<f32>> = (0..args.steps)
-        .map(|_| (0..n * a).map(|j| rng.gen_range(spec.action.low[j % a]..=spec.action.high[j % a])).collect())
-        .collect();
+    let actions = random_actions(args.seed, args.steps, n, &spec.action);
     rt.block_on(async {
         let token = super::common::read_token(args.token_file.as_deref())?;
         let mut client = connect(addr, token.as_deref()).await?;
@@ -409,14 +482,23 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         println!("  round trip       {:>12.1} µs per StepStream message (the same step)", g.stream_round_trip_us);
         return Ok(());
     }
+    if args.limit_only {
+        println!("{}", serde_json::to_string(&measure_limit(&args)?)?);
+        return Ok(());
+    }
     let r = measure(&args)?;
     if args.json {
         println!("{}", serde_json::to_string(&r)?);
         return Ok(());
     }
     println!(
-        "{} × {} envs on {} threads ({} physics steps per env step)",
-        r.env, r.num_envs, r.threads, r.physics_steps_per_env_step
+        "{} × {} envs on {} threads ({} physics steps per env step), MuJoCo {} ({} library)",
+        r.env,
+        r.num_envs,
+        r.threads,
+        r.physics_steps_per_env_step,
+        ferrogym::mujoco::version_string(),
+        r.mujoco_library
     );
     println!(
         "  batch            {:>12.0} env steps/s   {:>12.0} physics steps/s",
@@ -426,7 +508,19 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         "  raw mj_step      {:>12}               {:>12.0} physics steps/s  (same model, {} threads: the limit)",
         "", r.limit_physics_steps_per_s, r.threads
     );
-    println!("  ratio            {:>12.3}", r.ratio);
+    println!("  ratio            {:>12.3}   (batch / raw mj_step on its own library)", r.ratio);
+    for other in &r.limits[1..] {
+        println!(
+            "  raw mj_step      {:>12}               {:>12.0} physics steps/s  (same model and threads, {} library)",
+            "", other.limit_physics_steps_per_s, other.mujoco_library
+        );
+    }
+    if r.limits.len() > 1 {
+        println!(
+            "  fastest limit    {:>12}               {:>12.0} physics steps/s  ({} library; batch / fastest {:.3})",
+            "", r.fastest_limit_physics_steps_per_s, r.fastest_library, r.ratio_to_fastest
+        );
+    }
     println!(
         "  inside mj_step   {:>12}               {:>12.0} physics steps/s  (the batch's own trajectory: its \
          workers' time inside MuJoCo)",

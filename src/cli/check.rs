@@ -3,6 +3,9 @@
 //! The speed loop is the one Debian's `mujoco-testspeed` runs (one mjData per thread, control
 //! noise of the same form and default scale — a Halton sequence, pre-generated —, mj_step in a
 //! tight loop), so the two numbers are directly comparable.
+//!
+//! The same loop is run on every other installed MuJoCo 2.2.2 library too (children of this
+//! binary, see `libraries`), and the fastest total is reported as the model's limit on this CPU.
 
 use std::path::PathBuf;
 use std::sync::{Arc, Barrier};
@@ -36,6 +39,17 @@ pub struct CheckArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Measure on the loaded MuJoCo library only (not on the other installed ones too).
+    #[arg(long)]
+    pub this_library_only: bool,
+}
+
+/// The speed loop on another library.
+#[derive(serde::Serialize)]
+struct OtherSpeed {
+    mujoco_library: String,
+    steps_per_s_per_thread: f64,
+    steps_per_s_total: f64,
 }
 
 /// Measured speed and memory of one model.
@@ -43,6 +57,11 @@ pub struct CheckArgs {
 struct Report {
     model: String,
     mujoco_version: String,
+    /// The library loaded (`official`, `debian`, `custom`).
+    mujoco_library: String,
+    /// Its file and SHA-256.
+    mujoco_library_path: String,
+    mujoco_library_sha256: String,
     counts: ferrogym::mujoco::ModelCounts,
     requested_nconmax: i32,
     requested_njmax: i32,
@@ -55,6 +74,12 @@ struct Report {
     steps_per_s_total: f64,
     contacts_per_step: f64,
     unstable_resets: u64,
+    /// The same loop on the other installed libraries.
+    other_libraries: Vec<OtherSpeed>,
+    /// The fastest `steps_per_s_total` over all libraries: the model's limit on this CPU.
+    limit_steps_per_s_total: f64,
+    /// The library that gave it.
+    limit_library: String,
 }
 
 /// The radical inverse of `index` in `base`: its base-`base` digits mirrored behind the point
@@ -129,9 +154,36 @@ pub fn run(args: CheckArgs) -> anyhow::Result<()> {
     });
     let wall = start.elapsed().as_secs_f64();
     let per_thread = results.iter().map(|(t, _, _)| args.steps as f64 / t).sum::<f64>() / args.threads as f64;
+    let total = (args.steps * args.threads) as f64 / wall;
+    let lib = ferrogym::mujoco::library::loaded().map_err(anyhow::Error::msg)?;
+    let mut other_libraries = Vec::new();
+    if !args.this_library_only {
+        for other in super::libraries::run_on_other_libraries(&["--json", "--this-library-only"])? {
+            let figure = |k: &str| {
+                other.report[k]
+                    .as_f64()
+                    .ok_or_else(|| anyhow::anyhow!("the {} library's report has no {k}", other.library))
+            };
+            other_libraries.push(OtherSpeed {
+                steps_per_s_per_thread: figure("steps_per_s_per_thread")?,
+                steps_per_s_total: figure("steps_per_s_total")?,
+                mujoco_library: other.library,
+            });
+        }
+    }
+    let (limit_library, limit_steps_per_s_total) = other_libraries
+        .iter()
+        .map(|o| (o.mujoco_library.clone(), o.steps_per_s_total))
+        .fold((lib.name.clone(), total), |best, o| if o.1 > best.1 { o } else { best });
     let report = Report {
         model: args.model.display().to_string(),
         mujoco_version: ferrogym::mujoco::version_string(),
+        mujoco_library: lib.name.clone(),
+        mujoco_library_path: lib.path.display().to_string(),
+        mujoco_library_sha256: lib.sha256.clone(),
+        other_libraries,
+        limit_steps_per_s_total,
+        limit_library,
         counts: model.counts(),
         requested_nconmax: req_con,
         requested_njmax: req_jmax,
@@ -141,7 +193,7 @@ pub fn run(args: CheckArgs) -> anyhow::Result<()> {
         threads: args.threads,
         steps_per_thread: args.steps,
         steps_per_s_per_thread: per_thread,
-        steps_per_s_total: (args.steps * args.threads) as f64 / wall,
+        steps_per_s_total: total,
         contacts_per_step: results[0].1 as f64 / args.steps as f64,
         unstable_resets: results.iter().map(|r| r.2).sum(),
     };
@@ -150,7 +202,10 @@ pub fn run(args: CheckArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     let c = &report.counts;
-    println!("model      {} (MuJoCo {})", report.model, report.mujoco_version);
+    println!(
+        "model      {} (MuJoCo {}, {} library: {})",
+        report.model, report.mujoco_version, report.mujoco_library, report.mujoco_library_path
+    );
     println!(
         "counts     bodies {}  joints {}  dofs {}  actuators {}  geoms {}  sites {}  meshes {}",
         c.nbody, c.njnt, c.nv, c.nu, c.ngeom, c.nsite, c.nmesh
@@ -176,6 +231,21 @@ pub fn run(args: CheckArgs) -> anyhow::Result<()> {
         args.ctrl_noise
     );
     println!("contacts   {:.2} per step; unstable resets {}", report.contacts_per_step, report.unstable_resets);
+    for o in &report.other_libraries {
+        println!(
+            "speed      {:.0} steps/s per thread, {:.0} steps/s total on the {} library (same loop)",
+            o.steps_per_s_per_thread, o.steps_per_s_total, o.mujoco_library
+        );
+    }
+    if !report.other_libraries.is_empty() {
+        println!(
+            "limit      {:.0} steps/s total ({} library, the fastest here); {} runs at {:.3} of it",
+            report.limit_steps_per_s_total,
+            report.limit_library,
+            report.mujoco_library,
+            report.steps_per_s_total / report.limit_steps_per_s_total
+        );
+    }
     Ok(())
 }
 

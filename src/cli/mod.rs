@@ -14,6 +14,7 @@ pub mod curves;
 pub mod envs;
 pub mod eval;
 pub mod frame;
+pub mod libraries;
 pub mod rollout;
 #[cfg(feature = "torch")]
 pub mod schedule;
