@@ -299,8 +299,14 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         sweep_report = json!(rows);
     }
     let json_path = args.out.join("eval.json");
-    let doc =
-        json!({"env": env.id, "policy": ev.policy_name, "seed": args.seed, "scenarios": report, "sweep": sweep_report});
+    let doc = json!({
+        "env": env.id,
+        "policy": ev.policy_name,
+        "seed": args.seed,
+        "mujoco_library": ferrogym::mujoco::library::loaded_name(),
+        "scenarios": report,
+        "sweep": sweep_report,
+    });
     std::fs::write(&json_path, serde_json::to_string_pretty(&doc)?)?;
     println!("wrote {}", json_path.display());
     write_histograms(&args.out, &ev.policy_name, &hists)?;

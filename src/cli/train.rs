@@ -240,6 +240,7 @@ fn start_run(args: &TrainArgs, dir: &Path, seed: u64) -> anyhow::Result<Box<dyn 
         action_high: Vec::new(),
         optimal_episode_return: None,
         version: env!("CARGO_PKG_VERSION").to_string(),
+        mujoco_library: Some(ferrogym::mujoco::library::loaded_name()),
     };
     let batch = make_batch(&info, &args.models_dir)?;
     let spec = batch.spec();
@@ -269,6 +270,15 @@ fn resume_run(args: &TrainArgs, dir: &Path) -> anyhow::Result<Box<dyn Session>> 
     let mut info = run.read_info()?;
     if let Some(n) = args.total_steps {
         info.train.total_steps = n;
+    }
+    let library = ferrogym::mujoco::library::loaded_name();
+    if info.note_mujoco_library(&library) {
+        tracing::warn!(
+            "resuming {} on the {library} MuJoCo library; it ran on another before (run.json: mujoco_library {:?}): \
+             the two agree to rounding only, so the run is no longer bit-reproducible from its seed",
+            dir.display(),
+            info.mujoco_library.as_deref().unwrap_or("")
+        );
     }
     run.write_info(&info)?;
     let batch = make_batch(&info, &args.models_dir)?;

@@ -307,6 +307,7 @@ mod tests {
             action_high: vec![],
             optimal_episode_return: None,
             version: "0".into(),
+            mujoco_library: None,
         };
         let last = IterationMetrics {
             global_step: 100,

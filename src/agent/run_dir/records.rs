@@ -32,6 +32,30 @@ pub struct RunInfo {
     pub optimal_episode_return: Option<f64>,
     /// ferrogym version that wrote it.
     pub version: String,
+    /// The MuJoCo 2.2.2 library that stepped the run (`official`, `debian` or `custom`, see
+    /// src/mujoco/library.rs); a run resumed on another library names each in turn, joined by
+    /// "+". Absent from run.json files written before the choice existed (those ran on Debian's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mujoco_library: Option<String>,
+}
+
+impl RunInfo {
+    /// Records that the run (re)starts on `library`: sets it on a new run, appends it when a
+    /// resume runs on another library than the last one named (a run.json without the field was
+    /// written when only Debian's library existed). Returns true when the library changed.
+    pub fn note_mujoco_library(&mut self, library: &str) -> bool {
+        let history = self.mujoco_library.get_or_insert_with(|| "debian".to_string());
+        if history.is_empty() {
+            *history = library.to_string();
+            return false;
+        }
+        if history.rsplit('+').next() == Some(library) {
+            return false;
+        }
+        history.push('+');
+        history.push_str(library);
+        true
+    }
 }
 
 /// Writes an f64 with `P` decimals (`{:.P}`): the fixed formats metrics.csv has always used.
