@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Every test: sets up what is missing, checks formatting (cargo fmt) and lints (clippy, warnings
 # are errors), then runs the Rust tests (unit + integration, real MuJoCo) and the Python tests
-# (pytest, against the real binary).
+# (pytest, against the real binary). Everything runs on the default MuJoCo library (the official
+# 2.2.2 build, src/mujoco/library.rs); the Rust tests then run a second time on Debian's build.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -19,5 +20,9 @@ fi
 cargo fmt --check
 cargo clippy --all-targets --quiet -- -D warnings
 cargo test --all-targets
+# The second library: the same test binaries (no rebuild) with Debian's libmujoco first on
+# LD_LIBRARY_PATH and FERROGYM_MUJOCO=debian, which the ferrogym processes they start inherit.
+echo "[test] the Rust tests again on Debian's MuJoCo 2.2.2 (FERROGYM_MUJOCO=debian)" >&2
+CARGO_TARGET_X86_64_UNKNOWN_LINUX_GNU_RUNNER="$ROOT/scripts/on_library.sh debian" cargo test --all-targets
 cargo build --quiet
 FERROGYM_BIN="$ROOT/target/debug/ferrogym" .venv/bin/python -m pytest -q -p no:cacheprovider tests/python clients/python/tests
