@@ -3,11 +3,21 @@
 //! which runs jobs while it waits for a step (or a recv) to complete, so no core idles and the
 //! first job starts without a wake-up. Queues are allocated once (capacity N), so a step
 //! allocates nothing. A panicking env is caught and reported; the workers live on.
+//!
+//! Waking a sleeping thread costs a futex call by the waker and tens of µs of latency for the
+//! woken on a VM, against jobs of 10–100 µs. So a thread about to sleep spins first for up to
+//! [`SPIN`] (the next step's jobs, or the last completion, usually come within that), and
+//! condvars are signalled only when someone sleeps on them (counted under the queues' lock).
 
 use std::collections::VecDeque;
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// How long a thread spins for work (a worker) or for a completion (the caller) before it sleeps.
+const SPIN: Duration = Duration::from_micros(50);
 
 use super::slot::{Phase, Slot};
 
@@ -15,6 +25,10 @@ struct Queues {
     pending: VecDeque<usize>,
     completed: VecDeque<usize>,
     shutdown: bool,
+    /// Workers asleep on `work`.
+    sleeping_workers: usize,
+    /// The caller is asleep on `done`.
+    caller_sleeping: bool,
 }
 
 pub(super) struct Shared {
@@ -22,6 +36,26 @@ pub(super) struct Shared {
     queues: Mutex<Queues>,
     work: Condvar,
     done: Condvar,
+    /// Jobs queued (`pending.len()`), or completed (`completed.len()`), written under the lock
+    /// and read without it by spinning threads (a hint: they take the lock before acting).
+    pending_hint: AtomicUsize,
+    completed_hint: AtomicUsize,
+}
+
+/// Spins until `ready()` or [`SPIN`] has passed; true when ready.
+fn spin_until(ready: impl Fn() -> bool) -> bool {
+    let start = Instant::now();
+    loop {
+        for _ in 0..64 {
+            if ready() {
+                return true;
+            }
+            std::hint::spin_loop();
+        }
+        if start.elapsed() >= SPIN {
+            return ready();
+        }
+    }
 }
 
 /// Locks a mutex, recovering the data if a previous holder panicked (the slot's own state
@@ -45,9 +79,13 @@ impl Pool {
                 pending: VecDeque::with_capacity(n),
                 completed: VecDeque::with_capacity(n),
                 shutdown: false,
+                sleeping_workers: 0,
+                caller_sleeping: false,
             }),
             work: Condvar::new(),
             done: Condvar::new(),
+            pending_hint: AtomicUsize::new(0),
+            completed_hint: AtomicUsize::new(0),
         });
         let threads = threads.max(1);
         let workers = (1..threads)
@@ -71,8 +109,12 @@ impl Pool {
     pub fn submit(&self, ids: impl IntoIterator<Item = usize>) {
         let mut q = lock(&self.shared.queues);
         q.pending.extend(ids);
+        self.shared.pending_hint.store(q.pending.len(), Ordering::Release);
+        let wake = q.sleeping_workers > 0;
         drop(q);
-        self.shared.work.notify_all();
+        if wake {
+            self.shared.work.notify_all();
+        }
     }
 
     /// Waits until at least `count` envs have completed, then hands the first `count` of them
@@ -80,20 +122,32 @@ impl Pool {
     /// itself instead of sleeping: no wake-up latency before the first job, and the caller's
     /// core is not idle during a synchronous step.
     pub fn wait_completed(&self, count: usize, mut take: impl FnMut(usize)) {
-        let mut q = lock(&self.shared.queues);
+        let shared = &*self.shared;
+        let mut q = lock(&shared.queues);
         while q.completed.len() < count {
             if let Some(id) = q.pending.pop_front() {
+                shared.pending_hint.store(q.pending.len(), Ordering::Release);
                 drop(q);
-                run_job(&self.shared, id);
-                q = lock(&self.shared.queues);
+                run_job(shared, id);
+                q = lock(&shared.queues);
                 continue;
             }
-            q = self.shared.done.wait(q).unwrap_or_else(|e| e.into_inner());
+            // The last jobs run on the workers: spin for their completion before sleeping.
+            drop(q);
+            spin_until(|| shared.completed_hint.load(Ordering::Acquire) >= count);
+            q = lock(&shared.queues);
+            if q.completed.len() >= count || !q.pending.is_empty() {
+                continue;
+            }
+            q.caller_sleeping = true;
+            q = shared.done.wait(q).unwrap_or_else(|e| e.into_inner());
+            q.caller_sleeping = false;
         }
         for _ in 0..count {
             let id = q.completed.pop_front().expect("counted above");
             take(id);
         }
+        shared.completed_hint.store(q.completed.len(), Ordering::Release);
     }
 }
 
@@ -101,6 +155,7 @@ impl Drop for Pool {
     fn drop(&mut self) {
         lock(&self.shared.queues).shutdown = true;
         self.shared.work.notify_all();
+        // A worker spinning sees shutdown once it takes the lock (at most SPIN later).
         for w in self.workers.drain(..) {
             let _ = w.join();
         }
@@ -116,9 +171,19 @@ fn worker(shared: &Shared) {
                     return;
                 }
                 if let Some(id) = q.pending.pop_front() {
+                    shared.pending_hint.store(q.pending.len(), Ordering::Release);
                     break id;
                 }
+                // The next step's jobs usually come soon: spin for them before sleeping.
+                drop(q);
+                let queued = spin_until(|| shared.pending_hint.load(Ordering::Acquire) > 0);
+                q = lock(&shared.queues);
+                if queued || !q.pending.is_empty() || q.shutdown {
+                    continue;
+                }
+                q.sleeping_workers += 1;
                 q = shared.work.wait(q).unwrap_or_else(|e| e.into_inner());
+                q.sleeping_workers -= 1;
             }
         };
         run_job(shared, id);
@@ -139,6 +204,12 @@ fn run_job(shared: &Shared, id: usize) {
             slot.error = Some(format!("env {id} panicked: {what}"));
         }
     }
-    lock(&shared.queues).completed.push_back(id);
-    shared.done.notify_all();
+    let mut q = lock(&shared.queues);
+    q.completed.push_back(id);
+    shared.completed_hint.store(q.completed.len(), Ordering::Release);
+    let wake = q.caller_sleeping;
+    drop(q);
+    if wake {
+        shared.done.notify_all();
+    }
 }
