@@ -265,4 +265,11 @@ fn a_restored_physics_state_continues_bit_for_bit_and_needs_the_warmstart() {
     let before = c.save_state();
     assert!(c.restore_state(&nan).is_err());
     assert_eq!(c.save_state(), before);
+    // Written without a forward pass (what bench's replay does), into a data that is elsewhere:
+    // the next steps are still the same, since mj_step recomputes everything from the state.
+    let mut d = Data::new(m.clone());
+    let _ = state_bits(&mut d, 37);
+    d.write_state_for_step(&saved).unwrap();
+    assert_eq!(state_bits(&mut d, 400), expected);
+    assert!(matches!(d.write_state_for_step(&short), Err(MjError::Invalid(_))));
 }

@@ -2,12 +2,16 @@
 //! raw `mj_step` on the very same compiled model, one mjData per thread, on as many threads.
 //!
 //! Rounds alternate (batch, limit) so that a noisy machine slows both alike; the median round of
-//! each is reported. The limit replays the batch's own work with nothing but `mj_step`: its
-//! thread t owns copies of the MuJoCo states of envs t, t+K, … taken right after the batch's
-//! reset, and drives them with the very same pre-generated actions (scaled to the actuators'
-//! ctrlranges, each held for the env's physics steps per env step). Both then simulate the same
-//! motion and contacts; what the limit leaves out is ferrogym's overhead (worker pool, env logic
-//! such as gravity compensation, observations, rewards, buffers).
+//! each is reported. The limit replays the batch's own trajectory with nothing but `mj_step`: an
+//! untimed recording run of the batch (same seed, same pre-generated actions, so every timed
+//! round repeats it exactly) keeps each env's MuJoCo state before every env step — qpos, qvel,
+//! act, warm start, and the controls and applied forces the env set, gravity compensation and
+//! magnetic wrenches included — and which steps were resets. The limit's thread t owns envs t,
+//! t+K, …; per env step it writes the recorded state (a copy, no forward pass) and runs the env's
+//! physics steps, or for a reset writes the reset state and runs `mj_forward`. So both simulate
+//! the same motion and contacts (an env that changes its forces inside a step, between physics
+//! steps, is replayed with the forces of its step's start); what the limit leaves out is
+//! ferrogym's overhead (worker pool, env logic, observations, rewards, buffers).
 //!
 //! The limit is also measured on every other installed MuJoCo 2.2.2 library (a child process of
 //! this binary on it, see `libraries`): the ratio compares the env with its own library's raw
@@ -20,7 +24,7 @@ use std::time::Instant;
 
 use clap::Args;
 use ferrogym::batch::AutoresetMode;
-use ferrogym::mujoco::Data;
+use ferrogym::mujoco::{Data, PhysicsState};
 use ferrogym::rng::seeded_rng;
 use ferrogym::sysinfo::rss_bytes;
 use rand::Rng;
@@ -130,64 +134,111 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Raw mj_step: thread t steps copies of envs t, t+threads, … for `steps` env steps with the
-/// batch's actions (`actions[step]` is N × a in [-1, 1]), each held for `substeps`. Returns
-/// total physics steps/s.
-fn raw_limit(starts: &[Data], actions: &[Vec<f32>], a: usize, substeps: u32, threads: usize) -> f64 {
-    let model = starts[0].model();
-    let ranges: Vec<Option<(f64, f64)>> = model.actuators().map(|u| model.actuator_ctrlrange(u)).collect();
+/// The batch's own trajectory, recorded for the limit's replay.
+struct Tape {
+    /// `states[k][i]`: env i's MuJoCo state before env step k (k = 0 ..= steps: the last is the
+    /// state after the last step).
+    states: Vec<Vec<PhysicsState>>,
+    /// `resets[k][i]`: env step k reset env i (autoreset) instead of stepping it.
+    resets: Vec<Vec<bool>>,
+}
+
+impl Tape {
+    /// Env steps recorded.
+    fn steps(&self) -> usize {
+        self.resets.len()
+    }
+}
+
+/// Runs the batch (reset with `seed`) through `actions`, untimed, keeping every env's state
+/// before each step and which steps were resets.
+fn record(batch: &mut ferrogym::batch::Batch, seed: u64, actions: &[Vec<f32>]) -> anyhow::Result<Tape> {
+    let n = batch.num_envs();
+    batch.reset(None, Some(seed))?;
+    let save = |batch: &ferrogym::batch::Batch| -> Vec<PhysicsState> {
+        (0..n).map(|i| batch.with_physics(i, |d| d.save_state())).collect()
+    };
+    let mut tape = Tape { states: vec![save(batch)], resets: Vec::with_capacity(actions.len()) };
+    for act in actions {
+        let out = batch.step(act)?;
+        let mut reset = vec![false; n];
+        for (row, &id) in out.env_ids.iter().enumerate() {
+            reset[id as usize] = out.is_first[row];
+        }
+        tape.resets.push(reset);
+        tape.states.push(save(batch));
+    }
+    Ok(tape)
+}
+
+/// Raw mj_step on the batch's trajectory: thread t replays envs t, t+threads, … for the first
+/// `steps` env steps of `tape`, `substeps` physics steps each. Returns total physics steps/s
+/// (resets count as the env's physics steps, as in the batch's figure).
+fn raw_limit(starts: &[Data], tape: &Tape, steps: usize, substeps: u32, threads: usize) -> f64 {
     let n = starts.len();
-    let barrier = Barrier::new(threads);
-    let start = Instant::now();
-    std::thread::scope(|s| {
-        for t in 0..threads {
-            let (barrier, ranges) = (&barrier, &ranges);
-            let mut mine: Vec<(usize, Data)> = (t..n)
+    // Each thread's copies of its envs, made before the clock starts (mj_makeData and the first
+    // touch of its arena are not stepping).
+    let mut per_thread: Vec<Vec<(usize, Data)>> = (0..threads)
+        .map(|t| {
+            (t..n)
                 .step_by(threads)
                 .map(|i| {
                     let mut d = Data::new(Arc::clone(starts[i].model()));
                     d.copy_from(&starts[i]).expect("same model");
                     (i, d)
                 })
-                .collect();
-            s.spawn(move || {
-                barrier.wait();
-                for act in actions {
-                    for (i, d) in &mut mine {
-                        for (u, c) in d.ctrl_mut().iter_mut().enumerate() {
-                            let v = act[*i * a + u];
-                            *c = match ranges[u] {
-                                Some((lo, hi)) => ferrogym::envs::scale_action(v, lo, hi),
-                                None => f64::from(v.clamp(-1.0, 1.0)),
-                            };
-                        }
-                        for _ in 0..substeps {
-                            let _ = d.step();
+                .collect()
+        })
+        .collect();
+    let barrier = Barrier::new(threads);
+    // The wall time is the slowest thread's, each timed from the common start at the barrier.
+    let slowest = std::thread::scope(|s| {
+        let handles: Vec<_> = per_thread
+            .iter_mut()
+            .map(|mine| {
+                let barrier = &barrier;
+                s.spawn(move || {
+                    barrier.wait();
+                    let t0 = Instant::now();
+                    for k in 0..steps {
+                        for (i, d) in mine.iter_mut() {
+                            if tape.resets[k][*i] {
+                                d.write_state_for_step(&tape.states[k + 1][*i]).expect("same model");
+                                let _ = d.forward();
+                                continue;
+                            }
+                            d.write_state_for_step(&tape.states[k][*i]).expect("same model");
+                            for _ in 0..substeps {
+                                let _ = d.step();
+                            }
                         }
                     }
-                }
-            });
-        }
+                    t0.elapsed().as_secs_f64()
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().expect("a limit thread panicked")).fold(0.0, f64::max)
     });
-    (n * actions.len() * substeps as usize) as f64 / start.elapsed().as_secs_f64()
+    (n * steps * substeps as usize) as f64 / slowest.max(1e-12)
 }
 
-/// The raw limit alone on the loaded library: the same batch, reset, snapshots and actions as
-/// [`measure`], `rounds` timed runs after a warm-up, the median.
+/// The raw limit alone on the loaded library: the same batch, seed, actions and recorded
+/// trajectory as [`measure`], `rounds` timed replays after a warm-up, the median.
 fn measure_limit(args: &BenchArgs) -> anyhow::Result<LibraryLimit> {
     anyhow::ensure!(args.steps >= 1 && args.rounds >= 1, "--steps and --rounds must be at least 1");
     let env = args.env.resolve()?;
     let mut batch = args.env.batch(&env.id, &env.config, AutoresetMode::NextStep)?;
     let spec = batch.spec().clone();
-    let (n, a) = (batch.num_envs(), spec.action.size());
-    batch.reset(None, Some(args.seed))?;
+    let n = batch.num_envs();
     let actions = random_actions(args.seed, args.steps, n, &spec.action);
+    batch.reset(None, Some(args.seed))?;
     let starts: Vec<Data> = (0..n).map(|i| batch.physics_snapshot(i)).collect();
+    let tape = record(&mut batch, args.seed, &actions)?;
     let threads = batch.threads();
     drop(batch);
-    raw_limit(&starts, &actions[..actions.len().min(3)], a, spec.physics_steps_per_step, threads);
-    let rates =
-        (0..args.rounds).map(|_| raw_limit(&starts, &actions, a, spec.physics_steps_per_step, threads)).collect();
+    let substeps = spec.physics_steps_per_step;
+    raw_limit(&starts, &tape, tape.steps().min(3), substeps, threads);
+    let rates = (0..args.rounds).map(|_| raw_limit(&starts, &tape, tape.steps(), substeps, threads)).collect();
     Ok(LibraryLimit {
         mujoco_library: ferrogym::mujoco::library::loaded_name(),
         limit_physics_steps_per_s: median(rates),
@@ -209,7 +260,7 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let rss_before = rss_bytes().unwrap_or(0) as f64 / 1e6;
     let mut batch = args.env.batch(&env.id, &env.config, AutoresetMode::NextStep)?;
     let spec = batch.spec().clone();
-    let (n, a) = (batch.num_envs(), spec.action.size());
+    let n = batch.num_envs();
     let threads = batch.threads();
     let substeps = spec.physics_steps_per_step;
     batch.reset(None, Some(args.seed))?;
@@ -217,9 +268,9 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let rss_mb = rss_bytes().unwrap_or(0) as f64 / 1e6;
     let actions = random_actions(args.seed, args.steps, n, &spec.action);
     let starts: Vec<Data> = (0..n).map(|i| batch.physics_snapshot(i)).collect();
-    // Warm-up of both.
-    raw_limit(&starts, &actions[..actions.len().min(3)], a, substeps, threads);
-    batch.reset(None, Some(args.seed))?;
+    // The trajectory the limit replays; recording it warms the batch up too.
+    let tape = record(&mut batch, args.seed, &actions)?;
+    raw_limit(&starts, &tape, tape.steps().min(3), substeps, threads);
     let (mut env_rates, mut limit_rates, mut own_limits) = (Vec::new(), Vec::new(), Vec::new());
     let inside_ns =
         |batch: &ferrogym::batch::Batch| (0..n).map(|i| batch.with_physics(i, |d| d.step_ns())).sum::<u64>();
@@ -236,7 +287,7 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         let inside = (inside_ns(&batch) - before) as f64 * 1e-9 / threads as f64;
         env_rates.push((args.steps * n) as f64 / wall);
         own_limits.push((args.steps * n) as f64 * f64::from(substeps) / inside.max(1e-12));
-        limit_rates.push(raw_limit(&starts, &actions, a, substeps, threads));
+        limit_rates.push(raw_limit(&starts, &tape, tape.steps(), substeps, threads));
     }
     ferrogym::mujoco::set_step_timing(false);
     // Each round pairs a batch run with a limit run under the same machine load: the ratio is the
@@ -246,7 +297,7 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let physics_steps_per_s = env_steps_per_s * f64::from(substeps);
     let limit = median(limit_rates);
     let own_limit = median(own_limits);
-    drop((batch, starts));
+    drop((batch, starts, tape));
     let mut limits = vec![LibraryLimit {
         mujoco_library: ferrogym::mujoco::library::loaded_name(),
         limit_physics_steps_per_s: limit,

@@ -115,6 +115,29 @@ impl Data {
         Ok(())
     }
 
+    /// Writes `state` into the data without recomputing what derives from it: all that a
+    /// replay needs right before `mj_step`, which recomputes poses and forces from the state
+    /// itself (a state saved just before a step, written back, gives that step bit for bit).
+    /// Cheaper than [`Data::restore_state`] (no `mj_forward`); positions, contacts and other
+    /// derived fields are stale until the next step or forward pass.
+    ///
+    /// # Errors
+    /// [`MjError::Invalid`] when an array's length differs from this model's; the data is then
+    /// unchanged.
+    pub fn write_state_for_step(&mut self, state: &PhysicsState) -> Result<(), MjError> {
+        for (k, (array, len)) in state.arrays.iter().zip(self.state_lengths()).enumerate() {
+            if array.len() != len {
+                return Err(MjError::Invalid(format!(
+                    "state array {} has {} values, this model needs {len}",
+                    STATE_ARRAYS[k],
+                    array.len()
+                )));
+            }
+        }
+        self.write_state(state);
+        Ok(())
+    }
+
     /// Copies `state` (lengths checked by the caller) into the data.
     fn write_state(&mut self, state: &PhysicsState) {
         let lengths = self.state_lengths();
