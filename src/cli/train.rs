@@ -275,7 +275,8 @@ fn resume_run(args: &TrainArgs, dir: &Path) -> anyhow::Result<Box<dyn Session>> 
     if info.note_mujoco_library(&library) {
         tracing::warn!(
             "resuming {} on the {library} MuJoCo library; it ran on another before (run.json: mujoco_library {:?}): \
-             the two agree to rounding only, so the run is no longer bit-reproducible from its seed",
+             where the two round differently the run is no longer bit-reproducible from its seed (official and \
+             debian agreed bit for bit on every model measured in results/mujoco-libraries; a custom build need not)",
             dir.display(),
             info.mujoco_library.as_deref().unwrap_or("")
         );
