@@ -1,14 +1,17 @@
 """ferrogym's batch engine beside EnvPool and Gymnasium's AsyncVectorEnv on Gymnasium's own
-MuJoCo models (issue 17, item 2): the same MJCF files, envs, threads and physics steps per env
-step, random actions, one table with ratios and the raw mj_step limit `ferrogym bench` prints.
+MuJoCo models: the same MJCF files, envs, threads and physics steps per env step, random
+actions, one table with ratios and the raw mj_step limits `ferrogym bench` prints.
 
-    python clients/python/bench_peers.py [--envs 16] [--threads 2] [--steps 32000] [--rounds 3]
+    python clients/python/bench_peers.py [--envs 16] [--threads 2] [--steps 32000] [--rounds 5]
     python clients/python/bench_peers.py --install-envpool      # pip install envpool==1.2.5 first
 
-Run it on a quiet machine: every figure is a wall-clock rate (median of --rounds rounds after a
-warm-up). What each column runs:
+Run it on a quiet machine: every figure is a wall-clock rate, the median of --rounds rounds.
+The rounds are interleaved (one round of each ferrogym library, then one of EnvPool, then the
+next round), so a machine whose speed drifts slows every column alike. What each column runs:
 - ferrogym: `ferrogym bench mjcf` on a copy of Gymnasium's XML (its mjcf env: frame_skip as
-  Gymnasium's v5 env, reset noise, no reward logic beyond forward velocity), --threads workers;
+  Gymnasium's v5 env, reset noise, no reward logic beyond forward velocity), --threads workers,
+  once per MuJoCo 2.2.2 library in --libraries (FERROGYM_MUJOCO: `official` is the default
+  build, with AVX; `debian` is Debian's), each beside raw mj_step on its own library;
 - EnvPool 1.2.5: `envpool.make_gymnasium(NAME-v4)`, the same XML (EnvPool ships Gymnasium's
   v4 assets) and frame skip, num_threads = --threads, synchronous (batch_size = envs);
 - AsyncVectorEnv: `gymnasium.make_vec(NAME-v5, vectorization_mode="async")`, one process per
@@ -20,6 +23,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
+import os
 import pathlib
 import shutil
 import statistics
@@ -48,44 +52,60 @@ def gym_assets() -> pathlib.Path:
     return pathlib.Path(spec.submodule_search_locations[0]) / "envs/mujoco/assets"
 
 
-def ferrogym_rate(models_dir: pathlib.Path, name: str, args) -> dict:
+def ferrogym_round(models_dir: pathlib.Path, name: str, library: str, args) -> dict:
+    """One round of `ferrogym bench` on `library`: the batch and raw mj_step on that library."""
     xml, skip, body = MODELS[name]
     cmd = [find_binary(), "bench", "mjcf", "--models-dir", str(models_dir), "--set", f"model={xml}",
            "--set", f"frame_skip={skip}", "--set", f"forward_body={body}", "--num-envs", str(args.envs),
-           "--threads", str(args.threads), "--steps", str(args.steps), "--rounds", str(args.rounds), "--json"]
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
-    doc = json.loads(out)
-    return {"env_steps_per_s": doc["env_steps_per_s"], "limit_env_steps_per_s":
-            doc["limit_physics_steps_per_s"] / doc["physics_steps_per_env_step"], "ratio_to_limit": doc["ratio"]}
+           "--threads", str(args.threads), "--steps", str(max(1, args.steps // args.envs)), "--rounds", "1",
+           "--this-library-only", "--json"]
+    env = dict(os.environ, FERROGYM_MUJOCO=library)
+    doc = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout)
+    if doc["mujoco_library"] != library:
+        raise SystemExit(f"asked ferrogym for the {library} library, it ran on {doc['mujoco_library']}")
+    return {"env_steps_per_s": doc["env_steps_per_s"],
+            "limit_env_steps_per_s": doc["limit_physics_steps_per_s"] / doc["physics_steps_per_env_step"],
+            "ratio_to_limit": doc["ratio"]}
 
 
-def timed(step, actions, n: int, rounds: int) -> float:
-    """Median env steps per second of `rounds` rounds of n batch steps (after a warm-up)."""
-    for k in range(max(1, n // 10)):
+def timed(step, actions, n: int) -> float:
+    """Env steps (rows) per second of n batch steps."""
+    t = time.perf_counter()
+    for k in range(n):
         step(actions[k % len(actions)])
-    rates = []
-    for _ in range(rounds):
-        t = time.perf_counter()
-        for k in range(n):
-            step(actions[k % len(actions)])
-        rates.append(n / (time.perf_counter() - t))
-    return statistics.median(rates)
+    return n / (time.perf_counter() - t)
 
 
-def envpool_rate(name: str, args) -> float | None:
-    try:
+class EnvPoolColumn:
+    """EnvPool 1.2.5's synchronous batch of the same model, kept between rounds."""
+
+    def __init__(self, name: str, args):
         import envpool
-    except ImportError:
-        return None
-    env = envpool.make_gymnasium(f"{name}-v4", num_envs=args.envs, num_threads=args.threads, batch_size=args.envs,
-                                 seed=0)
-    env.reset()
-    rng = np.random.default_rng(0)
-    shape = (args.envs, *env.action_space.shape)
-    actions = [rng.uniform(env.action_space.low, env.action_space.high, shape).astype(np.float32) for _ in range(16)]
-    rate = timed(env.step, actions, max(1, args.steps // args.envs), args.rounds) * args.envs
-    env.close()
-    return rate
+
+        self.env = envpool.make_gymnasium(f"{name}-v4", num_envs=args.envs, num_threads=args.threads,
+                                          batch_size=args.envs, seed=0)
+        self.env.reset()
+        rng = np.random.default_rng(0)
+        space = self.env.action_space
+        shape = (args.envs, *space.shape)
+        self.actions = [rng.uniform(space.low, space.high, shape).astype(np.float32) for _ in range(16)]
+        self.n, self.envs = max(1, args.steps // args.envs), args.envs
+        timed(self.env.step, self.actions, max(1, self.n // 10))  # warm-up
+
+    def round(self) -> float:
+        return timed(self.env.step, self.actions, self.n) * self.envs
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def have_envpool() -> bool:
+    return importlib.util.find_spec("envpool") is not None
+
+
+def median_row(rounds: list[dict]) -> dict:
+    """Per-key medians of ferrogym's rounds (the ratio too: the median of the per-round ratios)."""
+    return {k: statistics.median(r[k] for r in rounds) for k in rounds[0]}
 
 
 def async_rate(name: str, args) -> float:
@@ -97,7 +117,9 @@ def async_rate(name: str, args) -> float:
     space = env.action_space
     actions = [rng.uniform(space.low, space.high).astype(np.float32) for _ in range(16)]
     # AsyncVectorEnv is slow: a tenth of the steps keeps the run short, the rate is the same.
-    rate = timed(env.step, actions, max(1, args.steps // args.envs // 10), args.rounds) * args.envs
+    n = max(1, args.steps // args.envs // 10)
+    timed(env.step, actions, max(1, n // 10))
+    rate = statistics.median(timed(env.step, actions, n) for _ in range(args.rounds)) * args.envs
     env.close()
     return rate
 
@@ -107,7 +129,9 @@ def main() -> None:
     p.add_argument("--envs", type=int, default=16, help="envs per batch (default 16)")
     p.add_argument("--threads", type=int, default=2, help="simulation threads (default 2)")
     p.add_argument("--steps", type=int, default=32_000, help="env steps per round (default 32000)")
-    p.add_argument("--rounds", type=int, default=3, help="timed rounds (default 3; the median is reported)")
+    p.add_argument("--rounds", type=int, default=5, help="timed rounds (default 5; the median is reported)")
+    p.add_argument("--libraries", default="official,debian",
+                   help="ferrogym's MuJoCo 2.2.2 libraries, one column each (default official,debian)")
     p.add_argument("--models", default=",".join(MODELS), help=f"comma-separated, of {', '.join(MODELS)}")
     p.add_argument("--no-async", action="store_true", help="skip AsyncVectorEnv (the slowest column)")
     p.add_argument("--install-envpool", action="store_true",
@@ -121,26 +145,47 @@ def main() -> None:
     unknown = [m for m in names if m not in MODELS]
     if unknown:
         raise SystemExit(f"unknown models {unknown}; choose from {', '.join(MODELS)}")
+    libraries = [x.strip() for x in args.libraries.split(",") if x.strip()]
+    if not libraries:
+        raise SystemExit("--libraries names none")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         models_dir = pathlib.Path(tmp)
         for name in names:
             shutil.copy(gym_assets() / MODELS[name][0], models_dir)
-            row = {"model": name, "ferrogym": ferrogym_rate(models_dir, name, args)}
-            row["envpool"] = envpool_rate(name, args)
+            pool = EnvPoolColumn(name, args) if have_envpool() else None
+            ours: dict[str, list[dict]] = {lib: [] for lib in libraries}
+            theirs = []
+            for r in range(args.rounds):
+                for lib in libraries:
+                    ours[lib].append(ferrogym_round(models_dir, name, lib, args))
+                if pool is not None:
+                    theirs.append(pool.round())
+                print(f"{name} round {r + 1}/{args.rounds}: "
+                      + ", ".join(f"{lib} {ours[lib][-1]['env_steps_per_s']:.0f}" for lib in libraries)
+                      + (f", EnvPool {theirs[-1]:.0f}" if theirs else "") + " env steps/s", file=sys.stderr, flush=True)
+            if pool is not None:
+                pool.close()
+            row = {"model": name, "ferrogym": {lib: median_row(ours[lib]) for lib in libraries},
+                   "ferrogym_rounds": ours, "envpool": statistics.median(theirs) if theirs else None,
+                   "envpool_rounds": theirs}
+            # Per-round ratios against EnvPool (the rounds are interleaved), medians.
+            row["vs_envpool"] = {lib: statistics.median(o["env_steps_per_s"] / e for o, e in zip(ours[lib], theirs))
+                                 for lib in libraries} if theirs else None
             row["async_vector_env"] = None if args.no_async else async_rate(name, args)
             rows.append(row)
-            print(f"measured {name}", file=sys.stderr, flush=True)
-    head = (f"{'model':<12} {'ferrogym':>10} {'EnvPool':>10} {'Async':>10} {'vs EnvPool':>11} {'vs Async':>9}"
-            f" {'mj_step limit':>14}")
-    print(f"env steps/s, {args.envs} envs, {args.threads} threads (median of {args.rounds} rounds)")
-    print(head)
+    print(f"env steps/s, {args.envs} envs, {args.threads} threads (median of {args.rounds} interleaved rounds)")
+    print(f"{'model':<12} " + " ".join(f"{'ferrogym ' + lib:>18} {'limit':>8}" for lib in libraries)
+          + f" {'EnvPool':>9} {'Async':>8} " + " ".join(f"{'vs EnvPool (' + lib + ')':>20}" for lib in libraries))
     for r in rows:
-        f, e, a = r["ferrogym"]["env_steps_per_s"], r["envpool"], r["async_vector_env"]
-        fmt = lambda x: f"{x:>10.0f}" if x else f"{'—':>10}"  # noqa: E731
-        ratio = lambda x: f"{f / x:>.2f}×" if x else "—"  # noqa: E731
-        print(f"{r['model']:<12} {f:>10.0f} {fmt(e)} {fmt(a)} {ratio(e):>11} {ratio(a):>9}"
-              f" {r['ferrogym']['limit_env_steps_per_s']:>14.0f}")
+        fmt = lambda x, w: f"{x:>{w}.0f}" if x else f"{'—':>{w}}"  # noqa: E731
+        cells = " ".join(f"{fmt(r['ferrogym'][lib]['env_steps_per_s'], 18)} "
+                         f"{fmt(r['ferrogym'][lib]['limit_env_steps_per_s'], 8)}" for lib in libraries)
+        ratios = [f"{r['vs_envpool'][lib]:.2f}×" if r["vs_envpool"] else "—" for lib in libraries]
+        vs = " ".join(f"{x:>20}" for x in ratios)
+        print(f"{r['model']:<12} {cells} {fmt(r['envpool'], 9)} {fmt(r['async_vector_env'], 8)} {vs}")
+    print("limit: raw mj_step of the same model, states and actions on the same threads, on that library "
+          "(env steps/s)")
     if any(r["envpool"] is None for r in rows):
         print("EnvPool is not installed: rerun with --install-envpool")
     if args.json:
