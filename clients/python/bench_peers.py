@@ -61,7 +61,8 @@ def ferrogym_round(models_dir: pathlib.Path, name: str, library: str, args) -> d
            "--this-library-only", "--json"]
     env = dict(os.environ, FERROGYM_MUJOCO=library)
     doc = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout)
-    if doc["mujoco_library"] != library:
+    expected = library if library in ("official", "debian") else "custom"  # a folder is a custom build
+    if doc["mujoco_library"] != expected:
         raise SystemExit(f"asked ferrogym for the {library} library, it ran on {doc['mujoco_library']}")
     return {"env_steps_per_s": doc["env_steps_per_s"],
             "limit_env_steps_per_s": doc["limit_physics_steps_per_s"] / doc["physics_steps_per_env_step"],
@@ -131,7 +132,8 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=32_000, help="env steps per round (default 32000)")
     p.add_argument("--rounds", type=int, default=5, help="timed rounds (default 5; the median is reported)")
     p.add_argument("--libraries", default="official,debian",
-                   help="ferrogym's MuJoCo 2.2.2 libraries, one column each (default official,debian)")
+                   help="ferrogym's MuJoCo 2.2.2 libraries, one column each: official, debian or a folder holding "
+                        "a libmujoco.so.2.2.2 (default official,debian)")
     p.add_argument("--models", default=",".join(MODELS), help=f"comma-separated, of {', '.join(MODELS)}")
     p.add_argument("--no-async", action="store_true", help="skip AsyncVectorEnv (the slowest column)")
     p.add_argument("--install-envpool", action="store_true",
