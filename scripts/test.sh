@@ -2,7 +2,7 @@
 # Every test: sets up what is missing, checks formatting (cargo fmt) and lints (clippy, warnings
 # are errors), then runs the Rust tests (unit + integration, real MuJoCo) and the Python tests
 # (pytest, against the real binary). Everything runs on the default MuJoCo library (the official
-# 2.2.2 build, src/mujoco/library.rs); the Rust tests then run a second time on Debian's build.
+# 2.2.2 build, src/mujoco/library.rs), then a second time on Debian's build.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -26,3 +26,6 @@ echo "[test] the Rust tests again on Debian's MuJoCo 2.2.2 (FERROGYM_MUJOCO=debi
 CARGO_TARGET_X86_64_UNKNOWN_LINUX_GNU_RUNNER="$ROOT/scripts/on_library.sh debian" cargo test --all-targets
 cargo build --quiet
 FERROGYM_BIN="$ROOT/target/debug/ferrogym" .venv/bin/python -m pytest -q -p no:cacheprovider tests/python clients/python/tests
+echo "[test] the Python tests again on Debian's MuJoCo 2.2.2 (FERROGYM_MUJOCO=debian)" >&2
+FERROGYM_BIN="$ROOT/target/debug/ferrogym" bash scripts/on_library.sh debian \
+  .venv/bin/python -m pytest -q -p no:cacheprovider tests/python clients/python/tests

@@ -16,6 +16,11 @@ from ferrogym import ServerError
 def test_server_info_and_env_list(client):
     info = client.server_info()
     assert info.protocol_version == 1 and info.mujoco_version == "2.2.2"
+    # The library the server loaded: the one FERROGYM_MUJOCO asks for (scripts/test.sh runs these
+    # tests on both), else the default, the official build.
+    asked = os.environ.get("FERROGYM_MUJOCO", "official")
+    assert info.mujoco_library == (asked if asked in ("official", "debian") else "custom")
+    assert len(info.mujoco_library_sha256) == 64
     assert "async-step" in info.capabilities
     assert info.limits.max_sessions > 0
     assert 0 < info.limits.max_session_memory_bytes <= info.limits.max_memory_bytes
