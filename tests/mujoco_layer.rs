@@ -273,3 +273,28 @@ fn a_restored_physics_state_continues_bit_for_bit_and_needs_the_warmstart() {
     assert_eq!(state_bits(&mut d, 400), expected);
     assert!(matches!(d.write_state_for_step(&short), Err(MjError::Invalid(_))));
 }
+
+#[test]
+fn a_step_with_a_controller_inside_is_mj_step_with_those_forces_for_rk4_and_euler() {
+    // A controller that sets forces inside the step must give exactly what setting them before
+    // mj_step gives (here the forces do not depend on the state, so both are defined): the RK4
+    // path splits mj_forward at the acceleration stage, and must drop nothing mj_step computes.
+    for integrator in ["RK4", "Euler"] {
+        let size = format!(r#"<option integrator="{integrator}"/>"#);
+        let m = model(&common::box_pile_xml(10, &size));
+        let (mut inside, mut before) = (Data::new(m.clone()), Data::new(m.clone()));
+        let force = |k: usize| 0.02 * ((k % 5) as f64 - 2.0);
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for k in 0..300 {
+            let w = inside.step_with_control(|d| d.qfrc_applied_mut()[0] = force(k));
+            assert!(w.instability().is_none());
+            before.qfrc_applied_mut()[0] = force(k);
+            assert!(before.step().instability().is_none());
+            a.extend(inside.qpos().iter().chain(inside.qvel()).map(|v| v.to_bits()));
+            b.extend(before.qpos().iter().chain(before.qvel()).map(|v| v.to_bits()));
+        }
+        assert!(inside.ncon() > 0, "{integrator}: the boxes touch, so the constraint solver runs");
+        assert_eq!(a, b, "{integrator}");
+        assert_eq!(inside.save_state(), before.save_state(), "{integrator}: the warm start too");
+    }
+}

@@ -211,12 +211,22 @@ impl Data {
             let (m, d) = (data.model.as_ptr(), data.raw.as_ptr());
             let t = clock();
             // SAFETY: as in `step`: model and data belong together, the data is exclusively borrowed
-            // and the model only read. For RK4 these are the calls mj_step makes, in its order.
+            // and the model only read. For RK4 these are the first calls mj_step makes, in its
+            // order (mj_forward split at the acceleration stage).
             unsafe {
                 if rk4 {
+                    // mj_forward's position and velocity stages only (its order, sensors and
+                    // energy included): the acceleration stage runs once, below, after `control`.
+                    // Running it here too (a whole mj_forward) cost one constraint solve more per
+                    // RK4 step and changed nothing: it writes no state the second one reads.
                     sys::mj_checkPos(m, d);
                     sys::mj_checkVel(m, d);
-                    sys::mj_forward(m, d);
+                    sys::mj_fwdPosition(m, d);
+                    sys::mj_sensorPos(m, d);
+                    sys::mj_energyPos(m, d);
+                    sys::mj_fwdVelocity(m, d);
+                    sys::mj_sensorVel(m, d);
+                    sys::mj_energyVel(m, d);
                 } else {
                     sys::mj_step1(m, d);
                 }
