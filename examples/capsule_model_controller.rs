@@ -18,7 +18,7 @@
 //! Prints the largest horizontal force the coils can make at the workspace centre beside the
 //! floor's friction, then the mean translational and orientational error over each episode's
 //! steps after its first 10 s, with the controller and with the coils off. Measured figures:
-//! results/014-capsule/README.md ("A model-based yardstick").
+//! results/paper000-capsule/README.md ("A model-based yardstick").
 
 use ferrogym::envs::capsule_track::coils::{Currents, N_COILS};
 use ferrogym::envs::capsule_track::{CapsuleTrackConfig, CapsuleTrackEnv};

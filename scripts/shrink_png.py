@@ -4,7 +4,7 @@ Re-encodes each PNG given (or every PNG under each folder given) with an adaptiv
 palette, which keeps the charts' few flat colours and text as they were and cuts the file
 about 15×. Files already palette-encoded are left alone.
 
-    .venv/bin/python scripts/shrink_png.py models/policies/servicer-baseline results/019-servicer
+    .venv/bin/python scripts/shrink_png.py models/policies/servicer-baseline results/paper001-servicer
 """
 
 import pathlib

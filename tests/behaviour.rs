@@ -135,15 +135,15 @@ fn paper_dynamics_forces_are_the_scaled_actions_clamped_to_the_ctrlrange() {
     }
 }
 
-/// The Task 1 PPO2 policy results/020-paper002 analysed (paper dynamics, no gravity
+/// The Task 1 PPO2 policy results/paper002-panda analysed (paper dynamics, no gravity
 /// compensation) still behaves as reported: its first two episodes return what behaviour.json
 /// says (to 0.5 %), and it holds at least five of the seven torques at their limits (paper 002 §5.3).
 #[test]
 fn the_shipped_002_task1_policy_holds_five_torques_at_their_limits() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let kept = root.join("results/020-paper002/behaviour/fig4-paper-task1-ppo2-nogc/behaviour.json");
+    let kept = root.join("results/paper002-panda/behaviour/fig4-paper-task1-ppo2-nogc/behaviour.json");
     let was: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(kept).unwrap()).unwrap();
-    let session = root.join("results/020-paper002/fig4-paper/task1-ppo2-nogc/session-1");
+    let session = root.join("results/paper002-panda/fig4-paper/task1-ppo2-nogc/session-1");
     assert!(was["selected"]["path"].as_str().unwrap().ends_with("task1-ppo2-nogc/session-1"));
     let tmp = tempfile::tempdir().unwrap();
     let (_, now) = behaviour_by(&session, &tmp.path().join("b"), "55000", "trained");

@@ -142,12 +142,12 @@ fn a_study_trains_its_grid_reports_it_and_resumes_without_retraining() {
     assert_eq!(rows, 10, "retrained from the start, not appended to");
 }
 
-/// results/020-paper002 keeps per finished session only what the report needs: redrawing it from
+/// results/paper002-panda keeps per finished session only what the report needs: redrawing it from
 /// them gives the committed table, cell by cell.
 #[test]
 fn the_committed_002_study_is_redrawn_from_its_committed_sessions() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let kept = root.join("results/020-paper002/fig4-paper");
+    let kept = root.join("results/paper002-panda/fig4-paper");
     let tmp = tempfile::tempdir().unwrap();
     let copy = tmp.path().join("fig4-paper");
     let status = Command::new("cp").arg("-r").arg(&kept).arg(&copy).status().unwrap();

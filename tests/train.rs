@@ -626,13 +626,13 @@ fn a_trpo_run_keeps_its_kl_bound_checkpoints_resumes_and_evaluates() {
     }
 }
 
-/// The ACKTR policy of results/013-learners (preset 002-acktr-gc, seed 0, 5×10⁵ steps) still
+/// The ACKTR policy of results/learners (preset 002-acktr-gc, seed 0, 5×10⁵ steps) still
 /// reaches paper 002's level on panda-reach Task 1 with gravity compensation: a mean episodic
 /// reward of at least 3×10⁴ (the model, the env and the policy loader all take part).
 #[test]
 fn the_shipped_acktr_002_policy_reaches_the_papers_level() {
     let tmp = tempfile::tempdir().unwrap();
-    let run = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/013-learners/acktr-002-gc-seed0");
+    let run = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/learners/acktr-002-gc-seed0");
     let e = tmp.path().join("eval");
     ok(&["eval", run.to_str().unwrap(), "--episodes", "4", "--num-envs", "4", "--out", e.to_str().unwrap()]);
     let report: serde_json::Value =
@@ -751,7 +751,7 @@ set = { stomach = "train-1", motion = "combined" }
 
 #[test]
 fn the_shipped_guided_capsule_policy_steers_the_axis_along_the_square_path() {
-    // results/014-capsule: the policy after paper 000's 36 h guided schedule. Its positions are
+    // results/paper000-capsule: the policy after paper 000's 36 h guided schedule. Its positions are
     // poor, but it turns the axis along the square's sides where coils off leave it at 1.6 rad
     // (`ferrogym track capsule-track --path … --set motion=combined --set rotation_axes=heading`);
     // a broken policy loader, coil model or path would not give the committed figure again.
@@ -759,15 +759,15 @@ fn the_shipped_guided_capsule_policy_steers_the_axis_along_the_square_path() {
     let out = tmp.path().join("track");
     ok(&[
         "track",
-        "results/014-capsule/guided/policy",
+        "results/paper000-capsule/guided/policy",
         "--path",
-        "results/014-capsule/paths/square.txt",
+        "results/paper000-capsule/paths/square.txt",
         "--out",
         out.to_str().unwrap(),
     ]);
     let read = |p: &Path| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
     let now = read(&out.join("track.json"));
-    let kept = read(Path::new("results/014-capsule/track-square/track.json"));
+    let kept = read(Path::new("results/paper000-capsule/track-square/track.json"));
     let rad = now["orientational_error_rad"]["mean"].as_f64().unwrap();
     let mm = now["translational_error_mm"]["mean"].as_f64().unwrap();
     assert!(rad < 1.0, "mean axis error {rad} rad: no better than coils off (1.6)");
@@ -779,7 +779,7 @@ fn the_shipped_guided_capsule_policy_steers_the_axis_along_the_square_path() {
 
 #[test]
 fn the_shipped_sac_capsule_policy_turns_the_axis_with_hall_localisation() {
-    // models/policies/capsule-sac: SAC after the 36 h guided schedule (results/014-capsule
+    // models/policies/capsule-sac: SAC after the 36 h guided schedule (results/paper000-capsule
     // sac-policy.sh). On train-4 with Hall localisation it keeps the axis within about 0.5 rad
     // where coils off leave it at 1.4; a broken policy loader (SAC's squashed mean), coil model
     // or localiser would not give the committed brief evaluation again.

@@ -1,4 +1,4 @@
-"""results/014-capsule/learners.py keeps every cell it is shown, so that the learner comparison
+"""tools/capsule_learners.py keeps every cell it is shown, so that the learner comparison
 (paper 000's Figs 6-7) accumulates over machines whose run folders are gone."""
 
 import json
@@ -7,12 +7,12 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-SCRIPT = ROOT / "results" / "014-capsule" / "learners.py"
+SCRIPT = ROOT / "tools" / "capsule_learners.py"
 
 
 def _cell(runs: Path, name: str, sessions: int, mm: float) -> None:
     """A finished PROTOCOL-LEARNER cell as `train --schedule --sessions K` leaves it (only the
-    files learners.py reads), recorded under a path that no longer exists."""
+    files capsule_learners.py reads), recorded under a path that no longer exists."""
     cell = runs / name
     schedule = {"stages": [{"name": "stomach-5-extra", "eval": {
         "metrics": {"translational_error_mm": mm, "orientational_error_rad": 0.5},

@@ -1,4 +1,4 @@
-"""results/014-capsule/sac_policy.py: the shipped capsule-sac policy's table is what its committed
+"""tools/capsule_sac_policy.py: the shipped capsule-sac policy's table is what its committed
 evaluations say, in the order training stomachs, train-4 with Hall, unseen stomachs by number."""
 
 import json
@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-SCRIPT = ROOT / "results" / "014-capsule" / "sac_policy.py"
+SCRIPT = ROOT / "tools" / "capsule_sac_policy.py"
 POLICY = ROOT / "models" / "policies" / "capsule-sac"
 
 

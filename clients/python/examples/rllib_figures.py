@@ -6,7 +6,7 @@
 3. Per-runner overhead: a runner's sampling rate against stepping the same session directly
    (random actions, no Ray), the runners' start-up time and memory.
 
-    python clients/python/examples/rllib_figures.py --steps 200000 --out results/021-rllib
+    python clients/python/examples/rllib_figures.py --steps 200000 --out results/rllib
 
 Writes OUT/figures.json (every number), OUT/return_vs_steps.png, OUT/throughput.png and the
 ferrogym train run under OUT/ferrogym-train/. Both learners get `ferrogym train`'s PPO defaults
@@ -211,7 +211,7 @@ def main() -> None:
     p.add_argument("--nodes", type=int, default=2, help="local Ray nodes (default 2)")
     p.add_argument("--cpus-per-node", type=int, default=1, help="CPUs of each Ray node (default 1)")
     p.add_argument("--skip-curve", action="store_true", help="only the throughput figures")
-    p.add_argument("--out", default="results/021-rllib", help="output folder (default results/021-rllib)")
+    p.add_argument("--out", default="results/rllib", help="output folder (default results/rllib)")
     args = p.parse_args()
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

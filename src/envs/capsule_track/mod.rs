@@ -27,7 +27,7 @@
 //! [0.005, 0.05], the range measured for sleds on wet porcine bowel mucosa (sources at
 //! [`TissueFriction`]); v0's unsourced [0.2, 0.5] ("dry") was ten times that, and with it the
 //! coils cannot slide the capsule along its axis, one way or the other, at most places of the
-//! workspace (results/014-capsule/authority.py).
+//! workspace (tools/capsule_coil_authority.py).
 //!
 //! **Task.** Desired poses follow random motions inside the stomach's region: each motion lasts
 //! 2–5 s at a constant rate drawn uniformly within the paper's limits (|v_x|, |v_y| ≤

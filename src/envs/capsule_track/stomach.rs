@@ -201,7 +201,7 @@ crate::config_enum! {
         /// measurement of stomach mucosa is at hand; the bowel's mucosa is the nearest one.
         Wet = "wet",
         /// ferrogym v0's unsourced guess, μ uniform in [0.2, 0.5]: ten times the measured
-        /// coefficients. Kept so that results trained on it (results/014-capsule) reproduce.
+        /// coefficients. Kept so that results trained on it (results/paper000-capsule) reproduce.
         Dry = "dry",
     }
 }

@@ -17,7 +17,7 @@
 //! | `paper` | robot.xml's damping only: no armature, no frictionloss — the authors' 2019-era robosuite Panda as issue 20 found it in their published code | robosuite 1.5.2's PandaGripper (`grippers/panda_gripper.xml` and `grippers/meshes/panda_gripper/`, read from the installed package) inside `right_hand`, where robosuite attaches it, held closed: the two finger slide joints are dropped, so the fingers are welded at qpos 0 (both slides' closed end), and the gripper's position actuators and force/torque sensors are not taken — the simplest exact "closed" (no servo to tune, no extra dofs: observation and action stay 14 and 7). Collision geoms kept, 0.52 kg in all (hand 0.3, fingers 2 × 0.1, pads 2 × 0.01) | a·(87, 87, 87, 87, 12, 12, 12) N·m (Franka Emika's joint torque limits, as the authors' code scales actions), then clamped to the ctrlranges as MuJoCo clamps ctrl: joints 1–4 get at most ±80 N·m, joint 5 ±12 N·m |
 //!
 //! `robosuite-1.5` stays the default because every earlier run, preset pairing and the policies
-//! shipped in `results/013-learners` were trained and tested on it (its rollouts are unchanged bit
+//! shipped in `results/learners` were trained and tested on it (its rollouts are unchanged bit
 //! for bit); `paper` is opt-in, for reproducing paper 002 on the authors' simulator (issue 20:
 //! removing the armature — several times the distal links' own inertia — and the frictionloss
 //! alone moved PPO's Task 1 result by a quarter). The end-effector point below is the same in
