@@ -3,7 +3,7 @@
 //! declares them (see [`crate::envs::evaluation`]).
 
 use rand::Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::batch::Batch;
 use crate::envs::evaluation::{Metrics, StepView};
@@ -50,7 +50,7 @@ impl Actor for RandomActor {
 }
 
 /// One finished episode.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct EpisodeRecord {
     /// Env that ran it.
     pub env: u32,
@@ -126,7 +126,7 @@ pub fn run_episodes(
 }
 
 /// Summary of a set of episodes.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Summary {
     /// Episodes.
     pub episodes: usize,
@@ -137,6 +137,7 @@ pub struct Summary {
     /// Mean length (env steps).
     pub mean_length: f64,
     /// Mean over episodes of each info scalar at the episode's last step.
+    #[serde(with = "crate::json_f64::vec")]
     pub final_info_mean: Vec<f64>,
 }
 

@@ -10,7 +10,10 @@
 //! - [`batch`]: N envs of one id on a worker pool with contiguous buffers, seeding and autoreset.
 //! - [`eval`] (Monte Carlo evaluation), [`agent`] (the libtorch trainer), [`server`] (gRPC):
 //!   clients of the batch engine. [`npz`] and [`plot`] write rollouts and figures; [`frames`]
-//!   renders a batch's envs (through [`mujoco::render`]) and [`video`] writes MP4 files.
+//!   renders a batch's envs (through [`mujoco::render`]) and [`video`] writes MP4 files;
+//!   [`json_f64`] reads back the NaNs JSON writes as null.
+//! - [`experiment`]: training sessions, schedules, evaluations, curves and their record files —
+//!   the commands' work as a library, on top of everything else.
 //!
 //! The binary `ferrogym` (src/main.rs, src/cli/) puts a command line on top.
 #![warn(missing_docs)]
@@ -24,7 +27,9 @@ pub mod control;
 pub mod envs;
 mod error;
 pub mod eval;
+pub mod experiment;
 pub mod frames;
+pub mod json_f64;
 pub mod mujoco;
 pub mod npz;
 pub mod physics;

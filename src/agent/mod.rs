@@ -8,7 +8,6 @@
 //! - [`timings`]: where a run's wall time goes (simulation, acting, learning, other).
 //! - [`run_dir`]: a run folder and all its files (run.json, metrics.csv, episodes.csv, the
 //!   TensorBoard event file, checkpoint, summary, policy files).
-//! - [`report`]: learning curves over sessions (mean ± std), cumulative regret.
 //! - [`replay`]: the off-policy learners' replay buffer (a preallocated ring, uniform sampling;
 //!   truncation bootstraps, termination does not).
 //!
@@ -62,7 +61,6 @@ pub mod offpolicy_learner;
 pub mod policy;
 pub mod presets;
 pub mod replay;
-pub mod report;
 #[cfg(feature = "torch")]
 pub mod rollout;
 pub mod run_dir;

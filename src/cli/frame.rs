@@ -8,7 +8,8 @@ use clap::Args;
 use ferrogym::batch::AutoresetMode;
 use ferrogym::frames::{camera_names, BatchRenderer, FrameRequest};
 
-use super::common::{make_actor, EnvArgs, PolicyChoice};
+use super::common::EnvArgs;
+use ferrogym::experiment::policy::{make_actor, PolicyChoice};
 
 /// Arguments of `ferrogym frame`.
 #[derive(Args, Debug)]

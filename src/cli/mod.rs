@@ -16,8 +16,6 @@ pub mod eval;
 pub mod frame;
 pub mod libraries;
 pub mod rollout;
-#[cfg(feature = "torch")]
-pub mod schedule;
 pub mod serve;
 #[cfg(feature = "torch")]
 pub mod study;

@@ -8,7 +8,8 @@ use ferrogym::batch::AutoresetMode;
 use ferrogym::npz::NpzWriter;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::common::{make_actor, EnvArgs, PolicyChoice, VideoArgs};
+use super::common::{EnvArgs, VideoArgs};
+use ferrogym::experiment::policy::{make_actor, PolicyChoice};
 
 /// Arguments of `ferrogym rollout`.
 #[derive(Args, Debug)]

@@ -12,7 +12,8 @@ use ferrogym::eval::{run_episodes, Moment};
 use ferrogym::plot::{lines_png, panels_png, Panel, SeriesStyle};
 use serde_json::json;
 
-use super::common::{make_actor, EnvArgs, PolicyChoice};
+use super::common::EnvArgs;
+use ferrogym::experiment::policy::{make_actor, PolicyChoice};
 
 /// Arguments of `ferrogym track`.
 #[derive(Args, Debug)]
@@ -96,7 +97,7 @@ pub fn run(args: TrackArgs) -> anyhow::Result<()> {
     let map = config.as_object_mut().context("an env config is a table")?;
     map.insert("path".into(), json!(text));
     map.insert("episode_s".into(), json!((path.duration_s() + args.hold_s).max(1.0)));
-    let choice = PolicyChoice::or_run(args.policy.clone(), &env);
+    let choice = PolicyChoice::or_run(args.policy.clone(), env.run.as_deref());
     let policy_name = choice.name();
     let mut one = args.env.clone();
     one.num_envs = 1;

@@ -1,7 +1,8 @@
-//! `ferrogym train`: PPO, A2C or SAC on the in-process batch engine, with named presets, a progress
-//! bar, metrics.csv (and its TensorBoard event file), learning curves, atomic checkpoints
-//! (`--resume`), and `--sessions K` seeds with mean ± std and cumulative regret. The run folder's
-//! files are ferrogym::agent::run_dir's; the figures are cli/curves.rs's.
+//! `ferrogym train`: PPO, A2C, ACKTR, TRPO, DDPG, TD3 or SAC on the in-process batch engine,
+//! with named presets, a progress bar, `--resume`, `--sessions K` seeds with mean ± std and
+//! cumulative regret, and `--schedule` stages. This file parses the arguments into requests and
+//! prints; the work is ferrogym::experiment's (session, schedule, curves), the run folder's files
+//! ferrogym::agent::run_dir's.
 
 use std::path::{Path, PathBuf};
 
@@ -9,18 +10,16 @@ use anyhow::Context;
 use clap::builder::{PossibleValue, PossibleValuesParser};
 use clap::{Args, ValueEnum};
 use ferrogym::agent::config::set_field;
-use ferrogym::agent::net::NetSpec;
-use ferrogym::agent::offpolicy::OffPolicyTrainer;
 use ferrogym::agent::presets::{self, PRESETS};
-use ferrogym::agent::run_dir::{IterationMetrics, ReachedTarget, Summary};
-use ferrogym::agent::trainer::Trainer;
-use ferrogym::agent::{Algo, RunDir, RunInfo, TrainConfig};
-use ferrogym::batch::{AutoresetMode, Batch, BatchOptions};
-use ferrogym::envs::EnvContext;
+use ferrogym::agent::run_dir::IterationMetrics;
+use ferrogym::agent::{Algo, RunDir, TrainConfig};
+use ferrogym::experiment::curves::{plot_sessions, CurveOptions};
+use ferrogym::experiment::records;
+use ferrogym::experiment::schedule::{self, Schedule, ScheduleEvent, ScheduleRequest};
+use ferrogym::experiment::session::{self, TrainEvent, TrainOptions, TrainRequest, Trained};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::common::EnvConfigArgs;
-use super::curves::{plot_run, plot_sessions, CurveOptions};
 
 /// Learning rule.
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -40,66 +39,6 @@ pub enum AlgoArg {
     /// Soft actor-critic (off-policy, replay buffer).
     Sac,
 }
-
-/// A run being trained: the on-policy [`Trainer`] or the off-policy [`OffPolicyTrainer`].
-trait Session {
-    /// The run's description.
-    fn info(&self) -> &RunInfo;
-    /// Iterations done.
-    fn iteration(&self) -> u64;
-    /// Env steps done.
-    fn global_step(&self) -> u64;
-    /// Iterations in the run.
-    fn total_iterations(&self) -> u64;
-    /// One iteration.
-    fn iterate(&mut self) -> ferrogym::Result<IterationMetrics>;
-    /// Writes a checkpoint.
-    fn save_checkpoint(&self) -> ferrogym::Result<()>;
-    /// Writes the final policy.
-    fn save_policy(&self) -> ferrogym::Result<()>;
-    /// Writes the replay buffer for a run that continues this one (`--save-replay`); on-policy
-    /// runs keep none, and write nothing.
-    fn save_replay(&self) -> ferrogym::Result<()> {
-        Ok(())
-    }
-}
-
-/// Implements [`Session`] for a trainer type with those methods and fields.
-macro_rules! session {
-    ($t:ty, replay) => {
-        session!($t, fn save_replay(&self) -> ferrogym::Result<()> {
-            <$t>::save_replay(self)
-        });
-    };
-    ($t:ty $(, $extra:item)?) => {
-        impl Session for $t {
-            fn info(&self) -> &RunInfo {
-                &self.info
-            }
-            fn iteration(&self) -> u64 {
-                self.iteration
-            }
-            fn global_step(&self) -> u64 {
-                self.global_step
-            }
-            fn total_iterations(&self) -> u64 {
-                <$t>::total_iterations(self)
-            }
-            fn iterate(&mut self) -> ferrogym::Result<IterationMetrics> {
-                <$t>::iterate(self)
-            }
-            fn save_checkpoint(&self) -> ferrogym::Result<()> {
-                <$t>::save_checkpoint(self)
-            }
-            fn save_policy(&self) -> ferrogym::Result<()> {
-                <$t>::save_policy(self)
-            }
-            $($extra)?
-        }
-    };
-}
-session!(Trainer);
-session!(OffPolicyTrainer, replay);
 
 /// Arguments of `ferrogym train`.
 #[derive(Args, Debug, Clone)]
@@ -214,150 +153,111 @@ pub(super) fn train_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     Ok(TrainConfig::from_table(algo, table)?)
 }
 
-/// The run's batch: its env and env config, the trainer's envs and threads, same-step autoreset.
-fn make_batch(info: &RunInfo, models_dir: &Path) -> anyhow::Result<Batch> {
-    let ctx = EnvContext::new(models_dir);
-    let options = BatchOptions { threads: info.train.threads, autoreset: AutoresetMode::SameStep };
-    Ok(Batch::new(&ctx, &info.env, &info.env_config, info.train.num_envs, options)?)
-}
-
-/// A fresh run in `dir`: configs from the arguments, run.json written once the batch is built.
-fn start_run(args: &TrainArgs, dir: &Path, seed: u64) -> anyhow::Result<Box<dyn Session>> {
-    anyhow::ensure!(
-        !RunDir::new(dir).holds_run(),
-        "{} already holds a run; pass --resume to continue it or choose another --out",
-        dir.display()
-    );
-    let train = train_config(args)?;
-    let env_config = args.env_config.value()?;
-    let mut info = RunInfo {
+/// The fresh run these arguments ask for in a folder seeded `seed`.
+fn train_request(args: &TrainArgs, seed: u64) -> anyhow::Result<TrainRequest> {
+    Ok(TrainRequest {
         env: args.env.clone(),
-        env_config,
-        net: NetSpec::new(&train, 0, 0),
-        train,
+        env_config: args.env_config.value()?,
+        train: train_config(args)?,
         seed,
-        action_low: Vec::new(),
-        action_high: Vec::new(),
-        optimal_episode_return: None,
-        version: env!("CARGO_PKG_VERSION").to_string(),
-        mujoco_library: Some(ferrogym::mujoco::library::loaded_name()),
-    };
-    let batch = make_batch(&info, &args.models_dir)?;
-    let spec = batch.spec();
-    info.net = NetSpec::new(&info.train, spec.observation.size(), spec.action.size());
-    info.action_low = spec.action.low.clone();
-    info.action_high = spec.action.high.clone();
-    info.optimal_episode_return = spec.reward_max_per_step.map(|r| r * f64::from(spec.max_episode_steps));
-    if info.train.algo.is_off_policy() {
-        let run = RunDir::create(dir, &info).with_context(|| format!("creating {}", dir.display()))?;
-        let mut t = OffPolicyTrainer::new(run, info, batch)?;
-        if let Some(src) = &args.init_from {
-            t.init_from(src)?;
+        models_dir: args.models_dir.clone(),
+        init_from: args.init_from.clone(),
+    })
+}
+
+/// Draws a training session's progress: a bar (or, with `quiet`, a line per checkpoint) and a
+/// line when the target return is reached.
+fn printer(quiet: bool) -> impl FnMut(TrainEvent<'_>) {
+    let mut bar = ProgressBar::hidden();
+    let (mut env, mut seed, mut algo) = (String::new(), 0, Algo::Ppo);
+    move |event| match event {
+        TrainEvent::Started { info, total_steps, global_step } => {
+            (env, seed, algo) = (info.env.clone(), info.seed, info.train.algo);
+            bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(total_steps) };
+            bar.set_style(
+                ProgressStyle::with_template(
+                    "{spinner} {prefix} {bar:30} {human_pos}/{human_len} steps  {msg}  eta {eta}",
+                )
+                .expect("valid template"),
+            );
+            bar.set_prefix(format!("{env} seed {seed}"));
+            bar.set_position(global_step);
         }
-        return Ok(Box::new(t));
-    }
-    let run = RunDir::create(dir, &info).with_context(|| format!("creating {}", dir.display()))?;
-    let mut t = Trainer::new(run, info, batch)?;
-    if let Some(src) = &args.init_from {
-        t.init_from(src)?;
-    }
-    Ok(Box::new(t))
-}
-
-/// The run in `dir` continued from its checkpoint (--total-steps may extend it).
-fn resume_run(args: &TrainArgs, dir: &Path) -> anyhow::Result<Box<dyn Session>> {
-    let run = RunDir::new(dir);
-    let mut info = run.read_info()?;
-    if let Some(n) = args.total_steps {
-        info.train.total_steps = n;
-    }
-    let library = ferrogym::mujoco::library::loaded_name();
-    if info.note_mujoco_library(&library) {
-        tracing::warn!(
-            "resuming {} on the {library} MuJoCo library; it ran on another before (run.json: mujoco_library {:?}): \
-             where the two round differently the run is no longer bit-reproducible from its seed (official and \
-             debian agreed bit for bit on every model measured in results/mujoco-libraries; a custom build need not)",
-            dir.display(),
-            info.mujoco_library.as_deref().unwrap_or("")
-        );
-    }
-    run.write_info(&info)?;
-    let batch = make_batch(&info, &args.models_dir)?;
-    if info.train.algo.is_off_policy() {
-        return Ok(Box::new(OffPolicyTrainer::resume(run, info, batch)?));
-    }
-    Ok(Box::new(Trainer::resume(run, info, batch)?))
-}
-
-/// Trains one session to completion; returns its final metrics.
-pub(super) fn train_one(
-    args: &TrainArgs,
-    dir: &Path,
-    seed: u64,
-    resume: bool,
-) -> anyhow::Result<(RunInfo, IterationMetrics, Option<ReachedTarget>)> {
-    let mut trainer = if resume { resume_run(args, dir)? } else { start_run(args, dir, seed)? };
-    let run = RunDir::new(dir);
-    let info = trainer.info().clone();
-    // A resumed run keeps its own seed, whatever --seed says.
-    let seed = info.seed;
-    let total = trainer.total_iterations();
-    let total_steps = total * info.train.batch_size() as u64;
-    let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(total_steps) };
-    bar.set_style(
-        ProgressStyle::with_template("{spinner} {prefix} {bar:30} {human_pos}/{human_len} steps  {msg}  eta {eta}")
-            .expect("valid template"),
-    );
-    bar.set_prefix(format!("{} seed {seed}", info.env));
-    bar.set_position(trainer.global_step());
-    let mut last = IterationMetrics::default();
-    let mut reached: Option<ReachedTarget> = None;
-    while trainer.iteration() < total {
-        let m = trainer.iterate()?;
-        if let (Some(level), None) = (args.target_return, reached) {
-            if m.mean_return >= level {
-                reached = Some(ReachedTarget { global_step: m.global_step, wall_s: m.time_s });
-                let line = format!(
-                    "  seed {seed}: mean return {:.0} ≥ {level} at {} steps, {:.1} s",
-                    m.mean_return, m.global_step, m.time_s
-                );
-                if args.quiet {
-                    eprintln!("{line}");
-                } else {
-                    bar.println(line);
-                }
+        TrainEvent::Reached { at, mean_return, level } => {
+            let line = format!(
+                "  seed {seed}: mean return {mean_return:.0} ≥ {level} at {} steps, {:.1} s",
+                at.global_step, at.wall_s
+            );
+            if quiet {
+                eprintln!("{line}");
+            } else {
+                bar.println(line);
             }
         }
-        bar.set_position(m.global_step);
-        // SAC's clip_fraction column holds α; DDPG's/TD3's explained_variance the mean Q.
-        let (key, value) = match info.train.algo {
-            Algo::Sac => ("α", m.clip_fraction),
-            Algo::Ddpg | Algo::Td3 => ("Q", m.explained_variance),
-            _ => ("kl", m.approx_kl),
-        };
-        bar.set_message(format!("{:>6.0} steps/s  return {:>9.1}  {key} {value:.4}", m.steps_per_s, m.mean_return));
-        if m.iteration % info.train.checkpoint_every as u64 == 0 || m.iteration == total {
-            trainer.save_checkpoint()?;
-            plot_run(&run, &info)?;
-            if args.quiet {
+        TrainEvent::Iteration(m) => {
+            bar.set_position(m.global_step);
+            // SAC's clip_fraction column holds α; DDPG's/TD3's explained_variance the mean Q.
+            let (key, value) = match algo {
+                Algo::Sac => ("α", m.clip_fraction),
+                Algo::Ddpg | Algo::Td3 => ("Q", m.explained_variance),
+                _ => ("kl", m.approx_kl),
+            };
+            bar.set_message(format!("{:>6.0} steps/s  return {:>9.1}  {key} {value:.4}", m.steps_per_s, m.mean_return));
+        }
+        TrainEvent::Finished => bar.finish_and_clear(),
+        TrainEvent::Checkpoint(m) => {
+            if quiet {
                 eprintln!(
-                    "{} seed {seed}: {} steps, mean return {:.1}, {:.0} steps/s",
-                    info.env,
+                    "{env} seed {seed}: {} steps, mean return {:.1}, {:.0} steps/s",
                     m.global_step,
                     m.mean_return,
                     m.global_step as f64 / m.time_s.max(1e-9)
                 );
             }
         }
-        last = m;
     }
-    trainer.save_policy()?;
-    if args.save_replay {
-        trainer.save_replay()?;
-    }
-    bar.finish_and_clear();
-    run.write_summary(&Summary::new(&info, &last, args.target_return, reached))?;
-    Ok((info, last, reached))
+}
+
+/// Trains one session in `dir` to completion (a fresh one seeded `seed`, or the one there
+/// continued from its checkpoint); returns it.
+fn train_one(args: &TrainArgs, dir: &Path, seed: u64, resume: bool) -> anyhow::Result<Trained> {
+    let mut s = if resume {
+        session::resume(dir, &args.models_dir, args.total_steps)?
+    } else {
+        session::start(dir, &train_request(args, seed)?)?
+    };
+    let options = TrainOptions { target_return: args.target_return, save_replay: args.save_replay };
+    let mut show = printer(args.quiet);
+    let trained = session::train(s.as_mut(), dir, options, &mut show)?;
+    Ok(trained)
+}
+
+/// `--schedule FILE`: the schedule's stages one after another (ferrogym::experiment::schedule).
+fn run_schedule(args: &TrainArgs, file: &Path) -> anyhow::Result<()> {
+    anyhow::ensure!(args.total_steps.is_none(), "--schedule gives each stage its length; drop --total-steps");
+    let train = train_config(args)?; // the trainer config's errors before any stage starts
+    let text = std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+    let schedule = Schedule::parse(&text).with_context(|| format!("schedule {}", file.display()))?;
+    let req = ScheduleRequest {
+        env: args.env.clone(),
+        env_config: args.env_config.value()?,
+        train,
+        seed: args.seed,
+        models_dir: args.models_dir.clone(),
+        init_from: args.init_from.clone(),
+        out: args.out.clone(),
+        resume: args.resume,
+        sessions: args.sessions,
+        milestone_episodes: args.milestone_episodes,
+        target_return: args.target_return,
+    };
+    let (mut train_show, mut eval_show) = (printer(args.quiet), super::eval::printer());
+    schedule::run(&req, &schedule, &text, &mut |event| match event {
+        ScheduleEvent::Line(line) => println!("{line}"),
+        ScheduleEvent::Train(e) => train_show(e),
+        ScheduleEvent::Eval(e) => eval_show(e),
+    })?;
+    Ok(())
 }
 
 fn print_final(label: &str, m: &IterationMetrics) {
@@ -373,16 +273,15 @@ fn print_final(label: &str, m: &IterationMetrics) {
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.sessions >= 1, "--sessions must be at least 1");
     if let Some(file) = &args.schedule {
-        return super::schedule::run(&args, file);
+        return run_schedule(&args, file);
     }
     if args.sessions == 1 && !args.out.join("session-0").exists() {
-        let (info, m, _) = train_one(&args, &args.out, args.seed, args.resume)?;
+        let Trained { info, last: m, .. } = train_one(&args, &args.out, args.seed, args.resume)?;
         print_final(&format!("{} {} seed {}", info.env, info.train.algo.name(), args.seed), &m);
         println!("wrote {} (metrics.csv, episodes.csv, learning_curve.png, policy.json)", args.out.display());
         return Ok(());
     }
     let mut dirs = Vec::new();
-    let mut reached = Vec::new();
     for k in 0..args.sessions {
         let dir = args.out.join(format!("session-{k}"));
         let seed = args.seed + k as u64;
@@ -391,16 +290,15 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
             println!("session {k}: already finished, kept");
         } else {
             let resume = args.resume && RunDir::new(&dir).has_checkpoint();
-            let (info, m, r) = train_one(&args, &dir, seed, resume)?;
+            let Trained { info, last: m, .. } = train_one(&args, &dir, seed, resume)?;
             print_final(&format!("session {k} ({} {} seed {seed})", info.env, info.train.algo.name()), &m);
-            reached.push(r);
         }
         dirs.push(dir);
     }
     let options =
         CurveOptions { level: args.target_return.unwrap_or(CurveOptions::default().level), ..CurveOptions::default() };
     let report = plot_sessions(&[(args.env.clone(), dirs)], &args.out, &args.env, options)?;
-    std::fs::write(args.out.join("sessions.json"), serde_json::to_string_pretty(&report)?)?;
+    records::write(&args.out.join("sessions.json"), &report)?;
     println!("{}", serde_json::to_string_pretty(&report)?);
     println!("wrote {} (sessions_reward.png, sessions_regret.png, sessions.json)", args.out.display());
     Ok(())

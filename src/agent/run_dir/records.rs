@@ -265,7 +265,8 @@ pub struct Summary {
     pub global_step: u64,
     /// Episodes finished.
     pub episodes: u64,
-    /// Mean return of the last `return_window` episodes (null before the first).
+    /// Mean return of the last `return_window` episodes (null before the first; read back as NaN).
+    #[serde(with = "crate::json_f64::scalar")]
     pub final_mean_return: f64,
     /// Episodes in that mean.
     pub return_window: usize,

@@ -6,10 +6,11 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use ferrogym::plot::{panels_png, NamedLine, Panel, SeriesStyle};
-use serde_json::json;
 
 use super::spec::{matches, Cell, Study};
-use crate::cli::curves::{group_stats, mean, CurveOptions, GroupStats};
+use ferrogym::experiment::curves::{group_stats, CurveOptions, GroupStats};
+use ferrogym::experiment::records::{self, StudyCell, StudyReport};
+use ferrogym::experiment::report::mean;
 
 /// A cell with its finished sessions, reduced.
 pub struct CellResult<'a> {
@@ -105,11 +106,14 @@ pub fn write(study: &Study, file: &Path, results: &[CellResult<'_>], out: &Path)
             None => format!("| {} | {} | | | | | | |", r.cell.name, r.state()),
         };
         writeln!(md, "{row}")?;
-        cells_json.push(json!({
-            "name": r.cell.name, "labels": r.cell.labels, "state": r.state(),
-            "sessions_planned": r.runs.len(), "sessions_finished": r.finished,
-            "stats": r.stats.as_ref().map(GroupStats::report),
-        }));
+        cells_json.push(StudyCell {
+            name: r.cell.name.clone(),
+            labels: r.cell.labels.clone(),
+            state: r.state().to_string(),
+            sessions_planned: r.runs.len(),
+            sessions_finished: r.finished,
+            stats: r.stats.as_ref().map(GroupStats::record),
+        });
     }
     for f in &study.figures {
         let panels = figure_panels(study, results, f.rows.as_deref(), f.cols.as_deref(), &f.series, &f.filter)?;
@@ -136,9 +140,14 @@ pub fn write(study: &Study, file: &Path, results: &[CellResult<'_>], out: &Path)
         }
     }
     std::fs::write(out.join("study.md"), md)?;
-    let report =
-        json!({ "study": file.display().to_string(), "env": study.env, "level": study.level, "cells": cells_json });
-    std::fs::write(out.join("study.json"), serde_json::to_string_pretty(&report)?)?;
+    let report = StudyReport {
+        format_version: records::FORMAT_VERSION,
+        study: file.display().to_string(),
+        env: study.env.clone(),
+        level: study.level,
+        cells: cells_json,
+    };
+    records::write(&out.join("study.json"), &report)?;
     Ok(())
 }
 

@@ -1,4 +1,4 @@
-//! `ferrogym train ENV --schedule FILE`: a training schedule — stages that each change the env's
+//! Training schedules (`ferrogym train ENV --schedule FILE`): stages — stages that each change the env's
 //! config (a stomach, a glass-box position, a motion type) and last a number of simulated hours,
 //! trained one after another, each starting from the policy the stage before it ended with
 //! (paper 000's guided and curriculum training, section III.B and IV). A milestone stage is
@@ -40,15 +40,18 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use ferrogym::agent::RunDir;
-use ferrogym::batch::{AutoresetMode, Batch, BatchOptions};
-use ferrogym::envs::EnvContext;
 use serde::Deserialize;
-use serde_json::json;
 
-use super::common::{EnvArgs, EnvConfigArgs, VideoArgs};
-use super::eval::EvalArgs;
-use super::train::{train_config, train_one, TrainArgs};
+use super::evaluate::{evaluate, EvalEvent, EvalRequest};
+use super::policy::PolicyChoice;
+use super::records::{
+    self, CurvePoint, EvalReport, ScheduleReport, ScheduleSession, ScheduleSessions, StageEval, StageRecord,
+};
+use super::report::sessions_binned;
+use super::session::{self, TrainEvent, TrainOptions, TrainRequest};
+use crate::agent::{RunDir, TrainConfig};
+use crate::batch::{AutoresetMode, Batch, BatchOptions};
+use crate::envs::EnvContext;
 
 /// A training schedule file.
 #[derive(Debug, Deserialize)]
@@ -134,7 +137,7 @@ struct StageResult {
     dir: PathBuf,
     steps: u64,
     period_s: f64,
-    eval: Option<serde_json::Value>,
+    eval: Option<EvalReport>,
 }
 
 /// The env's control period (s) under `config`, from a one-env batch.
@@ -145,31 +148,29 @@ fn control_period(env: &str, config: &serde_json::Value, models_dir: &Path) -> a
 }
 
 /// Evaluates the stage's final policy into DIR/eval (kept when there already); returns eval.json.
-fn milestone_eval(args: &TrainArgs, dir: &Path) -> anyhow::Result<serde_json::Value> {
+fn milestone_eval(
+    req: &ScheduleRequest,
+    dir: &Path,
+    events: &mut dyn FnMut(ScheduleEvent<'_>),
+) -> anyhow::Result<EvalReport> {
     let out = dir.join("eval");
     let path = out.join("eval.json");
     if !path.is_file() {
-        super::eval::run(EvalArgs {
-            env: EnvArgs {
-                env: dir.to_string_lossy().into_owned(),
-                config: EnvConfigArgs::default(),
-                models_dir: args.models_dir.clone(),
-                num_envs: args.milestone_episodes.clamp(1, 16),
-                threads: 0,
-            },
-            episodes: args.milestone_episodes,
-            policy: None,
-            scenarios: vec!["baseline".into()],
-            seed: args.seed,
-            out: out.clone(),
-            sweep: None,
-            video: None,
-            videos: 1,
-            look: VideoArgs { camera: None, width: 640, height: 480, overlay: false, shadows: false },
-        })?;
+        let info = RunDir::new(dir).read_info()?;
+        let eval = EvalRequest {
+            models_dir: req.models_dir.clone(),
+            seed: req.seed,
+            ..EvalRequest::new(
+                &info.env,
+                info.env_config,
+                PolicyChoice::Run(dir.to_path_buf()),
+                req.milestone_episodes,
+                &out,
+            )
+        };
+        evaluate(&eval, &mut |e| events(ScheduleEvent::Eval(e)))?;
     }
-    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    Ok(serde_json::from_str(&text)?)
+    records::read(&path)
 }
 
 /// What one pass through a schedule gave: every training episode as (simulated hours from the
@@ -180,82 +181,142 @@ struct SessionReport {
     criterion_met_at_h: Option<f64>,
 }
 
-/// Runs the schedule `file` with the trainer, env and seed of `args` (stage j seeded SEED + j);
-/// with `--sessions K`, K times (OUT/session-k seeded SEED + 1000·k, so that no two stages of
-/// any sessions share a seed) and their mean ± std.
-pub fn run(args: &TrainArgs, file: &Path) -> anyhow::Result<()> {
-    anyhow::ensure!(args.total_steps.is_none(), "--schedule gives each stage its length; drop --total-steps");
-    anyhow::ensure!(args.milestone_episodes >= 1, "--milestone-episodes must be at least 1");
-    train_config(args)?; // the trainer config's errors before any stage starts
-    let text = std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
-    let schedule = Schedule::parse(&text).with_context(|| format!("schedule {}", file.display()))?;
-    if args.sessions == 1 {
-        // sessions.json too, so that comparisons read one file whatever the session count.
-        let report = run_session(args, &schedule, &text)?;
-        return write_sessions_report(args, &schedule, &[(args.out.clone(), report)]);
-    }
-    let mut reports = Vec::new();
-    for k in 0..args.sessions {
-        let mut one = args.clone();
-        one.out = args.out.join(format!("session-{k}"));
-        one.seed = args.seed + 1000 * k as u64;
-        one.sessions = 1;
-        println!("session {k} (seed {})", one.seed);
-        reports.push((one.out.clone(), run_session(&one, &schedule, &text)?));
-    }
-    write_sessions_report(args, &schedule, &reports)
+/// A schedule to train: the env, the trainer config and seed every stage starts from, where.
+#[derive(Clone, Debug)]
+pub struct ScheduleRequest {
+    /// Registered env id.
+    pub env: String,
+    /// The env config under every stage's fields.
+    pub env_config: serde_json::Value,
+    /// The trainer config of every stage (its `total_steps` is each stage's length).
+    pub train: TrainConfig,
+    /// Seed: stage j of session k is seeded SEED + 1000·k + j.
+    pub seed: u64,
+    /// Models directory the `mjcf` env may load from.
+    pub models_dir: PathBuf,
+    /// The run the first stage starts from, if any.
+    pub init_from: Option<PathBuf>,
+    /// Output folder (OUT/KK-NAME per stage; OUT/session-k/KK-NAME with several sessions).
+    pub out: PathBuf,
+    /// Keep finished stages and continue the one that stopped.
+    pub resume: bool,
+    /// Passes through the schedule.
+    pub sessions: usize,
+    /// Episodes of the evaluation after each milestone stage.
+    pub milestone_episodes: usize,
+    /// Report when a stage's mean episodic return first reaches this level.
+    pub target_return: Option<f64>,
 }
 
-/// One pass through the schedule into `args.out`.
-fn run_session(args: &TrainArgs, schedule: &Schedule, text: &str) -> anyhow::Result<SessionReport> {
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let kept = args.out.join("schedule.toml");
+/// What [`run`] tells its caller on the way.
+pub enum ScheduleEvent<'a> {
+    /// A line for the user (a session or stage starting, a stage kept, a report written).
+    Line(String),
+    /// What the training of a stage says.
+    Train(TrainEvent<'a>),
+    /// What a milestone's evaluation says.
+    Eval(EvalEvent<'a>),
+}
+
+/// Runs `schedule` (its file's `text` is kept in each session's folder, so that a resume with
+/// another schedule is refused) with the trainer, env and seed of `req` (stage j seeded SEED + j);
+/// with several sessions, `req.sessions` times (OUT/session-k seeded SEED + 1000·k, so that no
+/// two stages of any sessions share a seed), and their mean ± std.
+///
+/// # Errors
+/// Bad requests, an unbuildable stage config (all are checked before the first stage trains),
+/// training, evaluation and I/O errors.
+pub fn run(
+    req: &ScheduleRequest,
+    schedule: &Schedule,
+    text: &str,
+    events: &mut dyn FnMut(ScheduleEvent<'_>),
+) -> anyhow::Result<ScheduleSessions> {
+    anyhow::ensure!(req.sessions >= 1, "--sessions must be at least 1");
+    anyhow::ensure!(req.milestone_episodes >= 1, "--milestone-episodes must be at least 1");
+    if req.sessions == 1 {
+        // sessions.json too, so that comparisons read one file whatever the session count.
+        let report = run_session(req, schedule, text, events)?;
+        return write_sessions_report(req, schedule, &[(req.out.clone(), report)], events);
+    }
+    let mut reports = Vec::new();
+    for k in 0..req.sessions {
+        let one = ScheduleRequest {
+            out: req.out.join(format!("session-{k}")),
+            seed: req.seed + 1000 * k as u64,
+            sessions: 1,
+            ..req.clone()
+        };
+        events(ScheduleEvent::Line(format!("session {k} (seed {})", one.seed)));
+        reports.push((one.out.clone(), run_session(&one, schedule, text, events)?));
+    }
+    write_sessions_report(req, schedule, &reports, events)
+}
+
+/// One pass through the schedule into `req.out`.
+fn run_session(
+    req: &ScheduleRequest,
+    schedule: &Schedule,
+    text: &str,
+    events: &mut dyn FnMut(ScheduleEvent<'_>),
+) -> anyhow::Result<SessionReport> {
+    std::fs::create_dir_all(&req.out).with_context(|| format!("creating {}", req.out.display()))?;
+    let kept = req.out.join("schedule.toml");
     if kept.is_file() {
         let before = std::fs::read_to_string(&kept)?;
         anyhow::ensure!(
             before == text,
             "{} was trained with another schedule ({}); choose another --out",
-            args.out.display(),
+            req.out.display(),
             kept.display()
         );
     }
-    let base = args.env_config.value()?;
     // Every stage's env config is built (and so checked) before the first stage trains: a typo
     // in stage 12 must not cost the hours of stages 0–11.
     let mut plans = Vec::new();
     for k in 0..schedule.stage.len() {
-        let config = schedule.config(k, &base)?;
-        let period_s = control_period(&args.env, &config, &args.models_dir)
+        let config = schedule.config(k, &req.env_config)?;
+        let period_s = control_period(&req.env, &config, &req.models_dir)
             .with_context(|| format!("stage {} ({})", k + 1, schedule.stage[k].name))?;
         plans.push((config, period_s));
     }
     std::fs::write(&kept, text)?;
     let mut results: Vec<StageResult> = Vec::new();
     for (k, (stage, (config, period_s))) in schedule.stage.iter().zip(plans).enumerate() {
-        let dir = args.out.join(format!("{k:02}-{}", stage.name));
+        let dir = req.out.join(format!("{k:02}-{}", stage.name));
         let steps = ((stage.hours * 3600.0 / period_s).round() as u64).max(1);
         let run = RunDir::new(&dir);
-        if args.resume && run.is_finished() {
-            println!("stage {k} {}: finished, kept", stage.name);
+        if req.resume && run.is_finished() {
+            events(ScheduleEvent::Line(format!("stage {k} {}: finished, kept", stage.name)));
         } else {
-            let mut stage_args = args.clone();
-            stage_args.env_config = EnvConfigArgs { env_config: None, set: config_assignments(&config)? };
-            stage_args.total_steps = Some(steps);
-            stage_args.init_from = if k == 0 { args.init_from.clone() } else { Some(results[k - 1].dir.clone()) };
-            stage_args.out = dir.clone();
-            stage_args.save_replay = k + 1 < schedule.stage.len();
-            println!(
+            events(ScheduleEvent::Line(format!(
                 "stage {k} {}: {} h ({steps} steps) with {}",
                 stage.name,
                 stage.hours,
                 serde_json::to_string(&config)?
-            );
-            let resume = args.resume && run.has_checkpoint();
-            train_one(&stage_args, &dir, args.seed + k as u64, resume)?;
+            )));
+            let mut train = req.train.clone();
+            train.total_steps = steps;
+            train.validate()?;
+            let stage_req = TrainRequest {
+                env: req.env.clone(),
+                env_config: config,
+                train,
+                seed: req.seed + k as u64,
+                models_dir: req.models_dir.clone(),
+                init_from: if k == 0 { req.init_from.clone() } else { Some(results[k - 1].dir.clone()) },
+            };
+            let options = TrainOptions { target_return: req.target_return, save_replay: k + 1 < schedule.stage.len() };
+            let mut s = if req.resume && run.has_checkpoint() {
+                session::resume(&dir, &req.models_dir, Some(steps))?
+            } else {
+                session::start(&dir, &stage_req)?
+            };
+            session::train(s.as_mut(), &dir, options, &mut |e| events(ScheduleEvent::Train(e)))?;
         }
         if k > 0 {
             // The stage before handed its replay buffer over; this one has finished with it.
-            let handed = results[k - 1].dir.join(ferrogym::agent::replay::REPLAY_FILE);
+            let handed = results[k - 1].dir.join(crate::agent::replay::REPLAY_FILE);
             if handed.is_file() {
                 std::fs::remove_file(&handed).with_context(|| format!("removing {}", handed.display()))?;
             }
@@ -263,26 +324,25 @@ fn run_session(args: &TrainArgs, schedule: &Schedule, text: &str) -> anyhow::Res
         let info = run.read_info()?;
         let done = info.train.iterations() * info.train.batch_size() as u64;
         let last = k + 1 == schedule.stage.len();
-        let eval = if stage.milestone || last { Some(milestone_eval(args, &dir)?) } else { None };
+        let eval = if stage.milestone || last { Some(milestone_eval(req, &dir, events)?) } else { None };
         results.push(StageResult { dir, steps: done, period_s, eval });
     }
-    write_report(args, schedule, &results)
-}
-
-/// The config as `--set` assignments (JSON values).
-fn config_assignments(config: &serde_json::Value) -> anyhow::Result<Vec<String>> {
-    let map = config.as_object().context("an env config is a table")?;
-    map.iter().map(|(k, v)| Ok(format!("{k}={}", serde_json::to_string(v)?))).collect()
+    write_report(req, schedule, &results, events)
 }
 
 /// schedule.json (stages, steps, simulated hours, milestone evaluations) and
 /// schedule_reward.png (the mean reward per step of the training episodes against simulated
 /// hours, a colour per phase).
-fn write_report(args: &TrainArgs, schedule: &Schedule, results: &[StageResult]) -> anyhow::Result<SessionReport> {
+fn write_report(
+    req: &ScheduleRequest,
+    schedule: &Schedule,
+    results: &[StageResult],
+    events: &mut dyn FnMut(ScheduleEvent<'_>),
+) -> anyhow::Result<SessionReport> {
     const WINDOW: usize = 20;
     let mut all = Vec::new();
     let mut rows = Vec::new();
-    let mut series: Vec<ferrogym::plot::NamedLine> = Vec::new();
+    let mut series: Vec<crate::plot::NamedLine> = Vec::new();
     let mut hours = 0.0;
     // The first milestone whose evaluation says the env's own criterion is met (capsule-track:
     // 3.0 mm and 0.05 rad over the last 100 motions), in simulated hours from the start.
@@ -317,91 +377,90 @@ fn write_report(args: &TrainArgs, schedule: &Schedule, results: &[StageResult]) 
         }
         let stage_hours = r.steps as f64 * r.period_s / 3600.0;
         hours += stage_hours;
-        let metrics = r.eval.as_ref().map(|e| &e["scenarios"][0]);
-        if criterion_met_at_h.is_none() && metrics.is_some_and(|m| m["metrics"]["criterion_met"] == true) {
+        let baseline = r.eval.as_ref().and_then(|e| e.scenarios.first());
+        if criterion_met_at_h.is_none() && baseline.is_some_and(|m| m.metrics["criterion_met"] == true) {
             criterion_met_at_h = Some(hours);
         }
-        rows.push(json!({
-            "name": stage.name, "phase": phase, "dir": r.dir, "hours": stage_hours, "end_hours": hours,
-            "steps": r.steps, "episodes": episodes.len(), "milestone": r.eval.is_some(),
-            "level_reached_after_h": reached_h.flatten(),
-            "eval": metrics.map(|m| json!({"summary": m["summary"], "metrics": m["metrics"]})),
-        }));
+        rows.push(StageRecord {
+            name: stage.name.clone(),
+            phase,
+            dir: r.dir.clone(),
+            hours: stage_hours,
+            end_hours: hours,
+            steps: r.steps,
+            episodes: episodes.len(),
+            milestone: r.eval.is_some(),
+            level_reached_after_h: reached_h.flatten(),
+            eval: baseline.map(|m| StageEval { summary: m.summary.clone(), metrics: m.metrics.clone() }),
+        });
     }
-    let doc = json!({
-        "env": args.env, "description": schedule.description, "hours": hours, "level": schedule.level,
-        "criterion_met_at_h": criterion_met_at_h,
-        "stages": rows,
-    });
-    std::fs::write(args.out.join("schedule.json"), serde_json::to_string_pretty(&doc)? + "\n")?;
-    ferrogym::plot::lines_png(
-        &args.out.join("schedule_reward.png"),
-        &format!("{}: training episodes through the schedule", args.env),
+    let n = rows.len();
+    let doc = ScheduleReport {
+        format_version: records::FORMAT_VERSION,
+        env: req.env.clone(),
+        description: schedule.description.clone(),
+        hours,
+        level: schedule.level,
+        criterion_met_at_h,
+        stages: rows,
+    };
+    records::write(&req.out.join("schedule.json"), &doc)?;
+    crate::plot::lines_png(
+        &req.out.join("schedule_reward.png"),
+        &format!("{}: training episodes through the schedule", req.env),
         "simulated time (h)",
         &format!("mean reward per step (last {WINDOW} episodes)"),
         &series,
         schedule.level.map(|l| (l, "level")),
     )?;
-    println!(
-        "{} stages, {hours:.2} simulated h; wrote {}/schedule.json, schedule_reward.png",
-        rows.len(),
-        args.out.display()
-    );
+    events(ScheduleEvent::Line(format!(
+        "{n} stages, {hours:.2} simulated h; wrote {}/schedule.json, schedule_reward.png",
+        req.out.display()
+    )));
     Ok(SessionReport { episodes: all, hours, criterion_met_at_h })
 }
 
 /// sessions.json (each session's hours and criterion time) and schedule_sessions.png (the
 /// sessions' reward per step, binned over simulated time: mean ± std over the sessions).
 fn write_sessions_report(
-    args: &TrainArgs,
+    req: &ScheduleRequest,
     schedule: &Schedule,
     reports: &[(PathBuf, SessionReport)],
-) -> anyhow::Result<()> {
+    events: &mut dyn FnMut(ScheduleEvent<'_>),
+) -> anyhow::Result<ScheduleSessions> {
     const BINS: usize = 50;
     let hours = reports.iter().map(|(_, r)| r.hours).fold(0.0, f64::max).max(1e-9);
-    let width = hours / BINS as f64;
-    // Per bin: each session's mean over its episodes ending in the bin, then mean ± std over
-    // the sessions that have one.
-    let mut curve = Vec::new();
-    for b in 0..BINS {
-        let (lo, hi) = (b as f64 * width, (b + 1) as f64 * width);
-        let means: Vec<f64> = reports
-            .iter()
-            .filter_map(|(_, r)| {
-                let v: Vec<f64> = r.episodes.iter().filter(|e| e.0 > lo && e.0 <= hi).map(|e| e.1).collect();
-                (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
-            })
-            .collect();
-        if means.is_empty() {
-            continue;
-        }
-        let m = means.iter().sum::<f64>() / means.len() as f64;
-        let var = means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / means.len() as f64;
-        curve.push((0.5 * (lo + hi), m, var.sqrt()));
-    }
+    let episodes: Vec<Vec<(f64, f64)>> = reports.iter().map(|(_, r)| r.episodes.clone()).collect();
+    let curve = sessions_binned(&episodes, hours, BINS);
     let label = format!("{} sessions, mean ± std", reports.len());
-    ferrogym::plot::lines_png(
-        &args.out.join("schedule_sessions.png"),
-        &format!("{}: training episodes through the schedule", args.env),
+    crate::plot::lines_png(
+        &req.out.join("schedule_sessions.png"),
+        &format!("{}: training episodes through the schedule", req.env),
         "simulated time (h)",
         "mean reward per step",
         &[(label, curve.clone())],
         schedule.level.map(|l| (l, "level")),
     )?;
-    let sessions: Vec<_> = reports
-        .iter()
-        .map(|(dir, r)| json!({"dir": dir, "hours": r.hours, "criterion_met_at_h": r.criterion_met_at_h}))
-        .collect();
-    let doc = json!({
-        "env": args.env, "description": schedule.description, "sessions": sessions,
-        "curve": curve.iter().map(|&(h, m, s)| json!({"hours": h, "mean": m, "std": s})).collect::<Vec<_>>(),
-    });
-    std::fs::write(args.out.join("sessions.json"), serde_json::to_string_pretty(&doc)? + "\n")?;
+    let doc = ScheduleSessions {
+        format_version: records::FORMAT_VERSION,
+        env: req.env.clone(),
+        description: schedule.description.clone(),
+        sessions: reports
+            .iter()
+            .map(|(dir, r)| ScheduleSession {
+                dir: dir.clone(),
+                hours: r.hours,
+                criterion_met_at_h: r.criterion_met_at_h,
+            })
+            .collect(),
+        curve: curve.iter().map(|&(hours, mean, std)| CurvePoint { hours, mean, std }).collect(),
+    };
+    records::write(&req.out.join("sessions.json"), &doc)?;
     let n = reports.len();
-    println!(
+    events(ScheduleEvent::Line(format!(
         "{n} session{}; wrote {}/sessions.json, schedule_sessions.png",
         if n == 1 { "" } else { "s" },
-        args.out.display()
-    );
-    Ok(())
+        req.out.display()
+    )));
+    Ok(doc)
 }
