@@ -75,8 +75,10 @@
 //! ±0.5 rad tilt band, 60 s episodes and the workspace-exit termination. The tissue's friction
 //! range is taken from bowel-mucosa tribology (cited at [`TissueFriction`]).
 //!
-//! The desired motions are drawn in `trajectory.rs`, the scene (capsule body, floor geoms, model
-//! cache) is built in `scene.rs`; `snapshot.rs` holds the env's state in snapshots.
+//! The config (its fields, enums and checks) is in `config.rs`; the desired motions are drawn in
+//! `trajectory.rs`, the scene (capsule body, floor geoms, model cache) is built in `scene.rs`;
+//! `observe.rs` measures the pose and writes the observation and the info row with the reward;
+//! `snapshot.rs` holds the env's state in snapshots.
 //!
 //! **User-defined paths** (`path`, paper 000 Figs 8–9): timed poses instead of random motions;
 //! `ferrogym track` runs a policy along a path file and plots it against the desired path.
@@ -88,9 +90,11 @@
 //! them); `action_mode` added (default "currents", as before).
 
 pub mod coils;
+mod config;
 pub mod evaluation;
 pub mod hall;
 mod layout;
+mod observe;
 mod scene;
 mod snapshot;
 pub mod stomach;
@@ -109,17 +113,14 @@ use super::{
 use crate::mujoco::render::{CameraView, Marker, NamedCamera};
 use crate::mujoco::Data;
 use crate::rng::EnvRng;
-use crate::{env_config, Error, Result};
+use crate::{Error, Result};
 use coils::{CoilArray, Currents};
+pub use config::{ActionMode, CapsuleTrackConfig, Localization};
 use hall::{HallArray, PoseEstimate};
-use layout::{
-    I_ANG, I_EORI, I_ETRANS, I_FIELD, I_FORCE, I_LOC, I_MOTION, I_ORI, I_POS, I_SPEED, I_STEP, I_TORQUE, I_VEL, I_X,
-    I_Y,
-};
 use scene::{CapsuleBody, MagneticLoad};
 pub use scene::{CAPSULE_HALF_CYL_M, CAPSULE_MASS_KG, CAPSULE_RADIUS_M, PHYSICS_DT};
 pub use stomach::TissueFriction;
-use stomach::{Stomach, StomachName, WORKSPACE_HALF_M, WORKSPACE_Z_M};
+use stomach::{Stomach, WORKSPACE_Z_M};
 use trajectory::{Motion, MotionLimits};
 pub use trajectory::{MotionKind, PathPose, RotationAxes, UserPath};
 
@@ -133,145 +134,6 @@ pub const ENTRY: EnvEntry = EnvEntry {
     scenarios: &[BASELINE],
     metrics: Some(evaluation::make_metrics),
 };
-
-crate::config_enum! {
-    /// What an action means.
-    pub enum ActionMode {
-        /// The commanded coil currents, a × max_current_a (the paper's action); the actual
-        /// currents follow at the slew limit.
-        Currents = "currents",
-        /// The change of each coil's current over the step, a × slew_rate_a_s / control_hz from
-        /// the actual current (clamped to ±max_current_a): ±1 is the slew limit's full swing,
-        /// so every action is reached by the step's end. Not the paper's; a rescaling for
-        /// learners, since under the 0.5 A/s limit a commanded current acts only through the
-        /// sign of its distance from the actual one.
-        Slew = "slew",
-    }
-}
-
-crate::config_enum! {
-    /// Where the observed pose comes from.
-    pub enum Localization {
-        /// The true pose, as the paper's Optitrack gives it.
-        Optitrack = "optitrack",
-        /// Estimated from the 64 Hall sensors by least squares ([`hall`]).
-        Hall = "hall",
-    }
-}
-
-env_config! {
-    /// Config of the `capsule-track` env.
-    pub struct CapsuleTrackConfig {
-        /// Floor: "train-0"…"train-4", "test-0"…"test-11" or "glass-box".
-        pub stomach: StomachName = StomachName::Train(0), unit = "none";
-        /// Sliding friction of the stomach floors: "wet" (μ in [0.005, 0.05], as measured on
-        /// wet porcine mucosa; see [`TissueFriction`]) or "dry" (v0's [0.2, 0.5]). The glass
-        /// box is 0.15 under both.
-        pub tissue_friction: TissueFriction = TissueFriction::Wet, unit = "none";
-        /// Position of the glass box, 0…5 (3 × 2 grid over the workspace; with "glass-box").
-        pub box_position: u32 = 0, unit = "none";
-        /// Curriculum stage: "rotation", "translation" or "combined".
-        pub motion: MotionKind = MotionKind::Combined, unit = "none";
-        /// Pose feedback: "optitrack" (exact) or "hall" (64 Hall sensors, least squares).
-        pub localization: Localization = Localization::Optitrack, unit = "none";
-        /// Control rate; 500 Hz / control_hz must be a whole number of physics steps.
-        pub control_hz: f64 = 5.0, unit = "Hz";
-        /// Current saturation (the paper: 5 A).
-        pub max_current_a: f64 = 5.0, unit = "A";
-        /// Slew-rate limit of the currents (the paper: 0.5 A/s).
-        pub slew_rate_a_s: f64 = 0.5, unit = "A/s";
-        /// What an action means: "currents" (commanded currents, the paper's) or "slew" (each
-        /// current's change over the step, ±1 the slew limit's full swing).
-        pub action_mode: ActionMode = ActionMode::Currents, unit = "none";
-        /// Dipole moment of the capsule magnet.
-        pub magnet_moment_am2: f64 = 0.2, unit = "A·m²";
-        /// Episode length.
-        pub episode_s: f64 = 60.0, unit = "s";
-        /// Trajectory limit on |v_x| and |v_y| (the paper: 2.30 cm/s).
-        pub max_speed_cm_s: f64 = 2.3, unit = "cm/s";
-        /// Trajectory limit on each drawn component of the axis rate (the paper: 0.52 rad/s).
-        pub max_rate_rad_s: f64 = 0.52, unit = "rad/s";
-        /// About which world axes desired rotations turn: "tilt" (x and y: the axis tilts and
-        /// swings), "heading" (z: heading changes in the horizontal plane, the paper's
-        /// "rotations in the xy-plane") or "all".
-        pub rotation_axes: RotationAxes = RotationAxes::Tilt, unit = "none";
-        /// Shortest motion.
-        pub motion_min_s: f64 = 2.0, unit = "s";
-        /// Longest motion.
-        pub motion_max_s: f64 = 5.0, unit = "s";
-        /// Largest tilt of the desired axis out of the horizontal plane.
-        pub max_tilt_rad: f64 = 0.5, unit = "rad";
-        /// Eq. 2's α: weight of the axis error (cm per unit of ‖w − w′‖ ≈ rad).
-        pub alpha_cm: f64 = 6.0, unit = "cm";
-        /// Eq. 2's β: weight of the step length.
-        pub beta: f64 = 0.5, unit = "none";
-        /// Eq. 2's θ: penalty for exceeding v_safe (the paper: 5).
-        pub theta: f64 = 5.0, unit = "cm";
-        /// Eq. 2's v_safe (the paper: 2.3 cm/s).
-        pub v_safe_cm_s: f64 = 2.3, unit = "cm/s";
-        /// Hall sensor noise, standard deviation per axis.
-        pub hall_noise_t: f64 = 2e-6, unit = "T";
-        /// A user-defined desired trajectory instead of random motions (paper 000 Figs 8–9):
-        /// timed poses `t x y heading [tilt]` (s from the start, the first 0; cm from the
-        /// workspace centre, within ±13 × ±8 cm; degrees of the axis's heading from +x towards
-        /// +y and of its tilt above the horizontal), one per line or separated by `;`. The
-        /// capsule starts at the first pose; the desired pose moves at constant rates from pose
-        /// to pose and holds the last; `motion`, the motion limits and `rotation_axes` do not
-        /// apply. Empty (the default): random motions.
-        pub path: String = String::new(), unit = "none";
-    }
-}
-
-impl EnvConfig for CapsuleTrackConfig {
-    fn schema() -> Vec<super::ConfigField> {
-        Self::schema_fields()
-    }
-    fn validate(&self) -> std::result::Result<(), String> {
-        self.stomach.at(self.box_position)?;
-        let sub = 1.0 / (self.control_hz * PHYSICS_DT);
-        if !(self.control_hz >= 1.0 && self.control_hz <= 20.0 && (sub - sub.round()).abs() < 1e-6) {
-            return Err(format!(
-                "control_hz must be in [1, 20] with 500/control_hz whole (5, 10, 20, …), got {}",
-                self.control_hz
-            ));
-        }
-        let ranges = [
-            ("max_current_a", self.max_current_a, 0.01, 50.0),
-            ("slew_rate_a_s", self.slew_rate_a_s, 1e-3, 1e6),
-            ("magnet_moment_am2", self.magnet_moment_am2, 0.0, 2.0),
-            ("episode_s", self.episode_s, 1.0, 3600.0),
-            ("max_speed_cm_s", self.max_speed_cm_s, 0.0, 10.0),
-            ("max_rate_rad_s", self.max_rate_rad_s, 0.0, 5.0),
-            ("motion_min_s", self.motion_min_s, 0.2, 60.0),
-            ("max_tilt_rad", self.max_tilt_rad, 0.0, 1.4),
-            ("alpha_cm", self.alpha_cm, 0.0, 1e3),
-            ("beta", self.beta, 0.0, 1e3),
-            ("theta", self.theta, 0.0, 1e3),
-            ("v_safe_cm_s", self.v_safe_cm_s, 0.0, 100.0),
-            ("hall_noise_t", self.hall_noise_t, 0.0, 1e-3),
-        ];
-        super::config::check_ranges(&ranges)?;
-        if !(self.motion_max_s >= self.motion_min_s && self.motion_max_s <= 60.0) {
-            return Err(format!("motion_max_s must be in [motion_min_s, 60], got {}", self.motion_max_s));
-        }
-        self.user_path()?;
-        Ok(())
-    }
-}
-
-/// How far a user-defined path may go from the workspace centre (m): 2 cm inside the walls, so
-/// that a capsule on it is not counted as having left (2 cm past them).
-const PATH_HALF_M: [f64; 2] = [WORKSPACE_HALF_M[0] - 0.02, WORKSPACE_HALF_M[1] - 0.02];
-
-impl CapsuleTrackConfig {
-    /// The `path` parsed (None when empty).
-    fn user_path(&self) -> std::result::Result<Option<UserPath>, String> {
-        if self.path.trim().is_empty() {
-            return Ok(None);
-        }
-        UserPath::parse(&self.path, PATH_HALF_M, self.max_tilt_rad).map(Some).map_err(|e| format!("path: {e}"))
-    }
-}
 
 /// The env.
 pub struct CapsuleTrackEnv {
@@ -394,102 +256,6 @@ impl CapsuleTrackEnv {
 
     fn floor_z(&self, xy: &Vector2<f64>) -> f64 {
         WORKSPACE_Z_M + self.stomach.height_at(xy[0], xy[1])
-    }
-
-    fn measure(&mut self, rng: &mut EnvRng, first: bool) {
-        let (p, w) = self.pose();
-        let (v, omega) = self.velocity();
-        self.estimate = match self.config.localization {
-            Localization::Optitrack => PoseEstimate { position: p, axis: w, velocity: v, angular_velocity: omega },
-            Localization::Hall => {
-                if first {
-                    self.hall.restart(p);
-                }
-                let m = w * self.config.magnet_moment_am2;
-                let readings = self.hall.read(&self.coils, &self.currents, &p, &m, rng);
-                let fix = self.hall.locate(&self.coils, &self.currents, &readings);
-                self.estimate.follow(&fix, (!first).then_some(self.spec.control_period_s))
-            }
-        };
-    }
-
-    fn write_obs(&mut self, obs: &mut [f32]) {
-        let cm = |p: &Vector3<f64>| Vector3::new(p[0] * 100.0, p[1] * 100.0, (p[2] - WORKSPACE_Z_M) * 100.0);
-        let (dp, dw) = self.desired();
-        let m = &self.motion;
-        let dz_rate = {
-            let t = m.elapsed;
-            let a = m.position(t);
-            let b = m.position(t + 0.01);
-            (self.floor_z(&b) - self.floor_z(&a)) / 0.01
-        };
-        let dv = Vector3::new(m.v[0] * 100.0, m.v[1] * 100.0, dz_rate * 100.0);
-        let dw_rate = m.omega.cross(&dw);
-        let e = &self.estimate;
-        let p = cm(&e.position);
-        let d = cm(&dp);
-        let (v, error) = (e.velocity * 100.0, d - p);
-        let currents = self.currents / self.config.max_current_a;
-        let parts: [&[f64]; 10] = [
-            p.as_slice(),
-            e.axis.as_slice(),
-            v.as_slice(),
-            e.angular_velocity.as_slice(),
-            d.as_slice(),
-            dv.as_slice(),
-            dw.as_slice(),
-            dw_rate.as_slice(),
-            error.as_slice(),
-            currents.as_slice(),
-        ];
-        for (o, x) in obs.iter_mut().zip(parts.into_iter().flatten()) {
-            *o = *x as f32;
-        }
-        self.last_obs.copy_from_slice(obs);
-    }
-
-    /// Writes the info row; returns the reward.
-    fn write_info(&self, info: &mut [f32], with_reward: bool) -> f32 {
-        let c = &self.config;
-        let (p, w) = self.pose();
-        let (v, omega) = self.velocity();
-        let (dp, dw) = self.desired();
-        let e_p = (p - dp).norm() * 100.0;
-        let e_w = (w - dw).norm();
-        let step = (p - self.prev_p).norm() * 100.0;
-        let speed = v.norm() * 100.0;
-        let terms = [-e_p, -c.alpha_cm * e_w, -c.beta * step, if speed >= c.v_safe_cm_s { -c.theta } else { 0.0 }];
-        info.fill(0.0);
-        if with_reward {
-            for (k, t) in terms.iter().enumerate() {
-                info[k] = *t as f32;
-            }
-        }
-        info[I_ETRANS] = (e_p * 10.0) as f32;
-        info[I_EORI] = (2.0 * (0.5 * e_w).clamp(-1.0, 1.0).asin()) as f32;
-        info[I_VEL] = speed as f32;
-        info[I_FIELD] = self.last_load.field.norm() as f32;
-        info[I_FORCE] = self.last_load.force.norm() as f32;
-        info[I_TORQUE] = self.last_load.torque.norm() as f32;
-        info[I_MOTION] = self.motion_id as f32;
-        info[I_LOC] = ((self.estimate.position - p).norm() * 1000.0) as f32;
-        info[I_X] = (p[0] * 100.0) as f32;
-        info[I_Y] = (p[1] * 100.0) as f32;
-        info[I_ANG] = omega.norm() as f32;
-        if with_reward {
-            info[I_POS] + info[I_ORI] + info[I_STEP] + info[I_SPEED]
-        } else {
-            0.0
-        }
-    }
-
-    fn out_of_bounds(&self) -> bool {
-        let (p, _) = self.pose();
-        let floor = self.floor_z(&p.xy());
-        p[0].abs() > WORKSPACE_HALF_M[0] + 0.02
-            || p[1].abs() > WORKSPACE_HALF_M[1] + 0.02
-            || p[2] < floor - 0.01
-            || p[2] > WORKSPACE_Z_M + 0.1
     }
 }
 

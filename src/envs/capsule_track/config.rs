@@ -1,0 +1,148 @@
+//! The `capsule-track` config: [`CapsuleTrackConfig`] (its fields' doc comments are the schema),
+//! what an action means ([`ActionMode`]), where the observed pose comes from ([`Localization`]),
+//! the checks on it, and the user-defined path it may name.
+
+use super::scene::PHYSICS_DT;
+use super::stomach::{StomachName, TissueFriction, WORKSPACE_HALF_M};
+use super::trajectory::{MotionKind, RotationAxes, UserPath};
+use crate::env_config;
+use crate::envs::{ConfigField, EnvConfig};
+
+crate::config_enum! {
+    /// What an action means.
+    pub enum ActionMode {
+        /// The commanded coil currents, a × max_current_a (the paper's action); the actual
+        /// currents follow at the slew limit.
+        Currents = "currents",
+        /// The change of each coil's current over the step, a × slew_rate_a_s / control_hz from
+        /// the actual current (clamped to ±max_current_a): ±1 is the slew limit's full swing,
+        /// so every action is reached by the step's end. Not the paper's; a rescaling for
+        /// learners, since under the 0.5 A/s limit a commanded current acts only through the
+        /// sign of its distance from the actual one.
+        Slew = "slew",
+    }
+}
+
+crate::config_enum! {
+    /// Where the observed pose comes from.
+    pub enum Localization {
+        /// The true pose, as the paper's Optitrack gives it.
+        Optitrack = "optitrack",
+        /// Estimated from the 64 Hall sensors by least squares ([`hall`](super::hall)).
+        Hall = "hall",
+    }
+}
+
+env_config! {
+    /// Config of the `capsule-track` env.
+    pub struct CapsuleTrackConfig {
+        /// Floor: "train-0"…"train-4", "test-0"…"test-11" or "glass-box".
+        pub stomach: StomachName = StomachName::Train(0), unit = "none";
+        /// Sliding friction of the stomach floors: "wet" (μ in [0.005, 0.05], as measured on
+        /// wet porcine mucosa; see [`TissueFriction`]) or "dry" (v0's [0.2, 0.5]). The glass
+        /// box is 0.15 under both.
+        pub tissue_friction: TissueFriction = TissueFriction::Wet, unit = "none";
+        /// Position of the glass box, 0…5 (3 × 2 grid over the workspace; with "glass-box").
+        pub box_position: u32 = 0, unit = "none";
+        /// Curriculum stage: "rotation", "translation" or "combined".
+        pub motion: MotionKind = MotionKind::Combined, unit = "none";
+        /// Pose feedback: "optitrack" (exact) or "hall" (64 Hall sensors, least squares).
+        pub localization: Localization = Localization::Optitrack, unit = "none";
+        /// Control rate; 500 Hz / control_hz must be a whole number of physics steps.
+        pub control_hz: f64 = 5.0, unit = "Hz";
+        /// Current saturation (the paper: 5 A).
+        pub max_current_a: f64 = 5.0, unit = "A";
+        /// Slew-rate limit of the currents (the paper: 0.5 A/s).
+        pub slew_rate_a_s: f64 = 0.5, unit = "A/s";
+        /// What an action means: "currents" (commanded currents, the paper's) or "slew" (each
+        /// current's change over the step, ±1 the slew limit's full swing).
+        pub action_mode: ActionMode = ActionMode::Currents, unit = "none";
+        /// Dipole moment of the capsule magnet.
+        pub magnet_moment_am2: f64 = 0.2, unit = "A·m²";
+        /// Episode length.
+        pub episode_s: f64 = 60.0, unit = "s";
+        /// Trajectory limit on |v_x| and |v_y| (the paper: 2.30 cm/s).
+        pub max_speed_cm_s: f64 = 2.3, unit = "cm/s";
+        /// Trajectory limit on each drawn component of the axis rate (the paper: 0.52 rad/s).
+        pub max_rate_rad_s: f64 = 0.52, unit = "rad/s";
+        /// About which world axes desired rotations turn: "tilt" (x and y: the axis tilts and
+        /// swings), "heading" (z: heading changes in the horizontal plane, the paper's
+        /// "rotations in the xy-plane") or "all".
+        pub rotation_axes: RotationAxes = RotationAxes::Tilt, unit = "none";
+        /// Shortest motion.
+        pub motion_min_s: f64 = 2.0, unit = "s";
+        /// Longest motion.
+        pub motion_max_s: f64 = 5.0, unit = "s";
+        /// Largest tilt of the desired axis out of the horizontal plane.
+        pub max_tilt_rad: f64 = 0.5, unit = "rad";
+        /// Eq. 2's α: weight of the axis error (cm per unit of ‖w − w′‖ ≈ rad).
+        pub alpha_cm: f64 = 6.0, unit = "cm";
+        /// Eq. 2's β: weight of the step length.
+        pub beta: f64 = 0.5, unit = "none";
+        /// Eq. 2's θ: penalty for exceeding v_safe (the paper: 5).
+        pub theta: f64 = 5.0, unit = "cm";
+        /// Eq. 2's v_safe (the paper: 2.3 cm/s).
+        pub v_safe_cm_s: f64 = 2.3, unit = "cm/s";
+        /// Hall sensor noise, standard deviation per axis.
+        pub hall_noise_t: f64 = 2e-6, unit = "T";
+        /// A user-defined desired trajectory instead of random motions (paper 000 Figs 8–9):
+        /// timed poses `t x y heading [tilt]` (s from the start, the first 0; cm from the
+        /// workspace centre, within ±13 × ±8 cm; degrees of the axis's heading from +x towards
+        /// +y and of its tilt above the horizontal), one per line or separated by `;`. The
+        /// capsule starts at the first pose; the desired pose moves at constant rates from pose
+        /// to pose and holds the last; `motion`, the motion limits and `rotation_axes` do not
+        /// apply. Empty (the default): random motions.
+        pub path: String = String::new(), unit = "none";
+    }
+}
+
+impl EnvConfig for CapsuleTrackConfig {
+    fn schema() -> Vec<ConfigField> {
+        Self::schema_fields()
+    }
+    fn validate(&self) -> std::result::Result<(), String> {
+        self.stomach.at(self.box_position)?;
+        let sub = 1.0 / (self.control_hz * PHYSICS_DT);
+        if !(self.control_hz >= 1.0 && self.control_hz <= 20.0 && (sub - sub.round()).abs() < 1e-6) {
+            return Err(format!(
+                "control_hz must be in [1, 20] with 500/control_hz whole (5, 10, 20, …), got {}",
+                self.control_hz
+            ));
+        }
+        let ranges = [
+            ("max_current_a", self.max_current_a, 0.01, 50.0),
+            ("slew_rate_a_s", self.slew_rate_a_s, 1e-3, 1e6),
+            ("magnet_moment_am2", self.magnet_moment_am2, 0.0, 2.0),
+            ("episode_s", self.episode_s, 1.0, 3600.0),
+            ("max_speed_cm_s", self.max_speed_cm_s, 0.0, 10.0),
+            ("max_rate_rad_s", self.max_rate_rad_s, 0.0, 5.0),
+            ("motion_min_s", self.motion_min_s, 0.2, 60.0),
+            ("max_tilt_rad", self.max_tilt_rad, 0.0, 1.4),
+            ("alpha_cm", self.alpha_cm, 0.0, 1e3),
+            ("beta", self.beta, 0.0, 1e3),
+            ("theta", self.theta, 0.0, 1e3),
+            ("v_safe_cm_s", self.v_safe_cm_s, 0.0, 100.0),
+            ("hall_noise_t", self.hall_noise_t, 0.0, 1e-3),
+        ];
+        crate::envs::config::check_ranges(&ranges)?;
+        if !(self.motion_max_s >= self.motion_min_s && self.motion_max_s <= 60.0) {
+            return Err(format!("motion_max_s must be in [motion_min_s, 60], got {}", self.motion_max_s));
+        }
+        self.user_path()?;
+        Ok(())
+    }
+}
+
+/// How far a user-defined path may go from the workspace centre (m): 2 cm inside the walls, so
+/// that a capsule on it is not counted as having left (2 cm past them).
+const PATH_HALF_M: [f64; 2] = [WORKSPACE_HALF_M[0] - 0.02, WORKSPACE_HALF_M[1] - 0.02];
+
+impl CapsuleTrackConfig {
+    /// The `path` parsed (None when empty).
+    pub(super) fn user_path(&self) -> std::result::Result<Option<UserPath>, String> {
+        if self.path.trim().is_empty() {
+            return Ok(None);
+        }
+        UserPath::parse(&self.path, PATH_HALF_M, self.max_tilt_rad).map(Some).map_err(|e| format!("path: {e}"))
+    }
+}

@@ -1,0 +1,198 @@
+//! Line figures: one chart of lines with ± bands ([`lines_png`]) and grids of [`Panel`]s, each
+//! drawn as lines or as dots with error bars ([`panels_png`]).
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use super::{draw_legend, new_chart, plot_err, register_font, COLORS};
+use crate::{Error, Result};
+
+/// A named line for [`lines_png`]: (x, y, ± band half-width) points.
+pub type NamedLine = (String, Vec<(f64, f64, f64)>);
+
+/// How a [`Panel`]'s series are drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SeriesStyle {
+    /// A line through the points, each point's ± half-width as a translucent band.
+    Lines,
+    /// A dot per point with a vertical bar from y − half-width to y + half-width; series k of m
+    /// is shifted right by 0.15·(k − (m−1)/2) x units so that bars at the same x stay visible
+    /// (a ranking, as paper 002's Fig. 3).
+    ErrorBars,
+}
+
+/// One chart: a title, axis labels, the series, an optional labelled horizontal line.
+#[derive(Clone, Debug)]
+pub struct Panel {
+    /// Chart title.
+    pub title: String,
+    /// x axis label.
+    pub x_label: String,
+    /// y axis label.
+    pub y_label: String,
+    /// The series, coloured in order (tab10).
+    pub series: Vec<NamedLine>,
+    /// A horizontal reference line (y, legend label), e.g. the maximum reward.
+    pub hline: Option<(f64, String)>,
+    /// How the series are drawn.
+    pub style: SeriesStyle,
+}
+
+/// The x shift of series `k` of `m` in [`SeriesStyle::ErrorBars`].
+fn bar_shift(style: SeriesStyle, k: usize, m: usize) -> f64 {
+    match style {
+        SeriesStyle::Lines => 0.0,
+        SeriesStyle::ErrorBars => 0.15 * (k as f64 - (m as f64 - 1.0) / 2.0),
+    }
+}
+
+/// Draws `panel` into `area` (axes spanning every point, its band and the reference line).
+fn draw_panel(area: &DrawingArea<BitMapBackend<'_>, Shift>, panel: &Panel) -> Result<()> {
+    let m = panel.series.len();
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for (k, (_, v)) in panel.series.iter().enumerate() {
+        let dx = bar_shift(panel.style, k, m);
+        for &(x, y, b) in v.iter().filter(|p| p.0.is_finite() && p.1.is_finite()) {
+            x0 = x0.min(x + dx);
+            x1 = x1.max(x + dx);
+            y0 = y0.min(y - b);
+            y1 = y1.max(y + b);
+        }
+    }
+    if let Some((h, _)) = &panel.hline {
+        y0 = y0.min(*h);
+        y1 = y1.max(*h);
+    }
+    if !x0.is_finite() {
+        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+    }
+    if panel.style == SeriesStyle::ErrorBars {
+        (x0, x1) = (x0 - 0.5, x1 + 0.5);
+    }
+    // A series whose x goes back is a path in the plane (e.g. `track`'s square), whose sides at
+    // the x range's ends would lie on the frame: give x the same margin as y.
+    let path_like = panel.series.iter().any(|(_, v)| v.windows(2).any(|w| w[1].0 < w[0].0));
+    if path_like && x1 > x0 {
+        let pad = 0.05 * (x1 - x0);
+        (x0, x1) = (x0 - pad, x1 + pad);
+    }
+    if x1 <= x0 {
+        x1 = x0 + 1.0;
+    }
+    if y1 <= y0 {
+        y1 = y0 + 1.0;
+    }
+    let pad = 0.05 * (y1 - y0);
+    let labels = (panel.x_label.as_str(), panel.y_label.as_str());
+    let mut chart = new_chart(area, &panel.title, labels, x0..x1, (y0 - pad)..(y1 + pad))?;
+    for (k, (name, v)) in panel.series.iter().enumerate() {
+        // An empty series keeps its colour slot, so a series has one colour in every panel.
+        if v.is_empty() {
+            continue;
+        }
+        let color = COLORS[k % COLORS.len()];
+        let dx = bar_shift(panel.style, k, m);
+        let v: Vec<(f64, f64, f64)> =
+            v.iter().filter(|p| p.0.is_finite() && p.1.is_finite()).map(|&(x, y, b)| (x + dx, y, b)).collect();
+        match panel.style {
+            SeriesStyle::Lines => {
+                if v.iter().any(|p| p.2 > 0.0) {
+                    let mut band: Vec<(f64, f64)> = v.iter().map(|&(x, y, b)| (x, y + b)).collect();
+                    band.extend(v.iter().rev().map(|&(x, y, b)| (x, y - b)));
+                    chart
+                        .draw_series(std::iter::once(Polygon::new(band, color.mix(0.2).filled())))
+                        .map_err(plot_err)?;
+                }
+                chart
+                    .draw_series(LineSeries::new(v.iter().map(|&(x, y, _)| (x, y)), color.stroke_width(2)))
+                    .map_err(plot_err)?
+                    .label(name.clone())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)));
+            }
+            SeriesStyle::ErrorBars => {
+                chart
+                    .draw_series(
+                        v.iter()
+                            .map(|&(x, y, b)| PathElement::new(vec![(x, y - b), (x, y + b)], color.stroke_width(2))),
+                    )
+                    .map_err(plot_err)?;
+                chart
+                    .draw_series(v.iter().map(|&(x, y, _)| Circle::new((x, y), 3, color.filled())))
+                    .map_err(plot_err)?
+                    .label(name.clone())
+                    .legend(move |(x, y)| Circle::new((x + 8, y), 4, color.filled()));
+            }
+        }
+    }
+    if let Some((h, label)) = &panel.hline {
+        chart
+            .draw_series(LineSeries::new(vec![(x0, *h), (x1, *h)], BLACK.mix(0.5)))
+            .map_err(plot_err)?
+            .label(label.clone())
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK.mix(0.5)));
+    }
+    if panel.series.iter().all(|(_, v)| v.is_empty()) {
+        let at = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+        let style = TextStyle::from(("sans-serif", 18)).pos(Pos::new(HPos::Center, VPos::Center));
+        chart.draw_series(std::iter::once(Text::new("no data yet", at, style))).map_err(plot_err)?;
+        return Ok(());
+    }
+    let corner = match panel.style {
+        SeriesStyle::Lines => SeriesLabelPosition::LowerRight,
+        SeriesStyle::ErrorBars => SeriesLabelPosition::UpperLeft,
+    };
+    draw_legend(&mut chart, Some(corner))
+}
+
+/// One line per series (x, y), optionally with a ±band (x, y, half-width) per series.
+///
+/// # Errors
+/// No font, or the PNG cannot be written.
+pub fn lines_png(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[NamedLine],
+    hline: Option<(f64, &str)>,
+) -> Result<()> {
+    register_font()?;
+    let panel = Panel {
+        title: title.to_string(),
+        x_label: x_label.to_string(),
+        y_label: y_label.to_string(),
+        series: series.to_vec(),
+        hline: hline.map(|(h, l)| (h, l.to_string())),
+        style: SeriesStyle::Lines,
+    };
+    let root = BitMapBackend::new(path, (900, 520)).into_drawing_area();
+    draw_panel(&root, &panel)?;
+    root.present().map_err(plot_err)?;
+    Ok(())
+}
+
+/// A figure of `panels` in a grid of `cols` columns (rows as needed, 640×420 px each) under one
+/// title, e.g. paper 002's Fig. 4: a row per task, a column per learner.
+///
+/// # Errors
+/// No panels, no font, or the PNG cannot be written.
+pub fn panels_png(path: &Path, title: &str, cols: usize, panels: &[Panel]) -> Result<()> {
+    if panels.is_empty() {
+        return Err(Error::InvalidArgument(format!("{}: a figure needs at least one panel", path.display())));
+    }
+    register_font()?;
+    let cols = cols.clamp(1, panels.len());
+    let rows = panels.len().div_ceil(cols);
+    let size = (640 * cols as u32, 420 * rows as u32 + 50);
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_err)?;
+    let body = root.titled(title, ("sans-serif", 26)).map_err(plot_err)?;
+    for (area, panel) in body.split_evenly((rows, cols)).iter().zip(panels) {
+        draw_panel(area, panel)?;
+    }
+    root.present().map_err(plot_err)?;
+    Ok(())
+}

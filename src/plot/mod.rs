@@ -1,0 +1,117 @@
+//! PNG figures (plotters, bitmap backend): histograms and learning curves. Text uses DejaVu Sans
+//! from Debian's fonts-dejavu-core (installed by scripts/setup.sh).
+//!
+//! Files: `mod.rs` (the font, the chart frame, tick labels, colours and legend every figure
+//! shares), `lines.rs` (lines with ± bands or error bars: [`lines_png`], grids of [`Panel`]s with
+//! [`panels_png`]), `distributions.rs` (histograms: [`histogram_png`], [`histogram_panels_png`];
+//! the [`heatmap_png`] of values over a grid; the [`scatter_png`] of point groups).
+
+mod distributions;
+mod lines;
+
+use std::sync::Once;
+
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::{Error, Result};
+
+pub use distributions::{heatmap_png, histogram_panels_png, histogram_png, scatter_png, HistogramPanel};
+pub use lines::{lines_png, panels_png, NamedLine, Panel, SeriesStyle};
+
+const FONT_PATHS: &[&str] =
+    &["/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", "/usr/share/fonts/dejavu/DejaVuSans.ttf"];
+
+static FONT: Once = Once::new();
+
+fn register_font() -> Result<()> {
+    let mut result = Ok(());
+    FONT.call_once(|| {
+        let Some(bytes) = FONT_PATHS.iter().find_map(|p| std::fs::read(p).ok()) else {
+            result = Err(Error::AssetMissing(
+                "DejaVu Sans not found (install Debian's fonts-dejavu-core; scripts/setup.sh does)".into(),
+            ));
+            return;
+        };
+        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_err() {
+            result = Err(Error::Internal("could not register the plot font".into()));
+        }
+    });
+    result
+}
+
+fn plot_err(e: impl std::fmt::Display) -> Error {
+    Error::Internal(format!("plotting failed: {e}"))
+}
+
+type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Tick label: 10^4 and above in k or M (so that step axes do not run together), whole numbers
+/// without decimals, small ones with up to 3 significant digits.
+fn tick(v: f64) -> String {
+    let trim = |s: String| s.trim_end_matches('0').trim_end_matches('.').to_string();
+    if v.abs() >= 1e6 {
+        format!("{}M", trim(format!("{:.2}", v / 1e6)))
+    } else if v.abs() >= 1e4 {
+        format!("{}k", trim(format!("{:.1}", v / 1e3)))
+    } else if v.abs() >= 100.0 || v == v.round() {
+        format!("{v:.0}")
+    } else {
+        format!("{v:.3}").trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
+/// A white 900×520 chart with title, axis labels and a mesh over `x` × `y`.
+fn new_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    title: &str,
+    (x_label, y_label): (&str, &str),
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+) -> Result<Chart<'a, 'b>> {
+    root.fill(&WHITE).map_err(plot_err)?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 22))
+        .margin(15)
+        .margin_right(40)
+        .x_label_area_size(45)
+        .y_label_area_size(95)
+        .build_cartesian_2d(x, y)
+        .map_err(plot_err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .x_label_formatter(&|v| tick(*v))
+        .y_label_formatter(&|v| tick(*v))
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(plot_err)?;
+    Ok(chart)
+}
+
+/// Series colours: matplotlib's ten-colour "tab10" cycle, so that up to ten series (e.g. the
+/// seven learners of one comparison) never share a colour.
+const COLORS: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+/// The legend every chart here draws: a translucent white box with a black border, 15 px text,
+/// at `position` (plotters' default corner when None).
+fn draw_legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, position: Option<SeriesLabelPosition>) -> Result<()> {
+    let mut labels = chart.configure_series_labels();
+    if let Some(p) = position {
+        labels.position(p);
+    }
+    labels.background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 15)).draw().map_err(plot_err)
+}
