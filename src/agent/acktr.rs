@@ -22,7 +22,7 @@ use tch::{Kind, Tensor};
 use super::config::TrainConfig;
 use super::gae::explained_variance;
 use super::kfac::{gradients, Kfac, KfacParams};
-use super::learner::UpdateStats;
+use super::loss::UpdateStats;
 use super::loss::{a2c_loss, LossInput};
 use super::net::{gaussian_entropy, gaussian_log_prob, tensor2, ActorCritic};
 use super::rollout::Rollout;

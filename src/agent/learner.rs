@@ -9,31 +9,11 @@ use tch::{Kind, Tensor};
 use super::acktr::Acktr;
 use super::config::{Algo, TrainConfig};
 use super::gae::explained_variance;
-use super::loss::{a2c_loss, ppo_loss, LossInput, PpoCoefs};
+use super::loss::{a2c_loss, ppo_loss, LossInput, PpoCoefs, UpdateStats};
 use super::net::{gaussian_entropy, gaussian_log_prob, tensor2, torch_err, ActorCritic, NetSpec};
 use super::rollout::Rollout;
 use super::trpo::{Trpo, TrpoBatch};
 use crate::{Error, Result};
-
-/// What one update reports (means over its gradient steps).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct UpdateStats {
-    /// Policy (surrogate) loss.
-    pub policy_loss: f64,
-    /// Value loss.
-    pub value_loss: f64,
-    /// Policy entropy.
-    pub entropy: f64,
-    /// Approximate KL between the rollout policy and the updated one (TRPO: the accepted step's
-    /// mean KL, 0 when rejected).
-    pub approx_kl: f64,
-    /// Fraction of clipped ratios (PPO; 0 for A2C; TRPO: failed line-search trials / most trials).
-    pub clip_fraction: f64,
-    /// Explained variance of the value targets by the rollout's values.
-    pub explained_variance: f64,
-    /// Mean σ of the policy after the update.
-    pub action_std: f64,
-}
 
 /// Running sums of the losses' parts over an update's gradient steps.
 #[derive(Default)]

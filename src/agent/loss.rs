@@ -1,7 +1,27 @@
 //! The two learning rules' losses on one minibatch, as plain functions of tensors so they can be
-//! checked against hand-computed values.
+//! checked against hand-computed values, and [`UpdateStats`], what an update reports of them.
 
 use tch::{Kind, Tensor};
+
+/// What one update reports (means over its gradient steps).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UpdateStats {
+    /// Policy (surrogate) loss.
+    pub policy_loss: f64,
+    /// Value loss.
+    pub value_loss: f64,
+    /// Policy entropy.
+    pub entropy: f64,
+    /// Approximate KL between the rollout policy and the updated one (TRPO: the accepted step's
+    /// mean KL, 0 when rejected).
+    pub approx_kl: f64,
+    /// Fraction of clipped ratios (PPO; 0 for A2C; TRPO: failed line-search trials / most trials).
+    pub clip_fraction: f64,
+    /// Explained variance of the value targets by the rollout's values.
+    pub explained_variance: f64,
+    /// Mean σ of the policy after the update.
+    pub action_std: f64,
+}
 
 /// One minibatch's inputs: the rollout's stored quantities and the current networks' outputs.
 pub struct LossInput<'a> {

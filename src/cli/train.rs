@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::builder::{PossibleValue, PossibleValuesParser};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use ferrogym::agent::config::set_field;
 use ferrogym::agent::presets::{self, PRESETS};
 use ferrogym::agent::run_dir::IterationMetrics;
@@ -21,33 +21,14 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use super::common::EnvConfigArgs;
 
-/// Learning rule.
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum AlgoArg {
-    /// Proximal policy optimisation.
-    Ppo,
-    /// Advantage actor-critic.
-    A2c,
-    /// Actor-critic using Kronecker-factored trust region.
-    Acktr,
-    /// Trust region policy optimisation.
-    Trpo,
-    /// Deep deterministic policy gradient (off-policy, replay buffer).
-    Ddpg,
-    /// Twin delayed DDPG (off-policy, replay buffer).
-    Td3,
-    /// Soft actor-critic (off-policy, replay buffer).
-    Sac,
-}
-
 /// Arguments of `ferrogym train`.
 #[derive(Args, Debug, Clone)]
 pub struct TrainArgs {
     /// Registered env id, e.g. panda-reach.
     pub env: String,
     /// Learning rule (the trainer config's `algo` field wins when it sets one).
-    #[arg(long, value_enum, default_value_t = AlgoArg::Ppo)]
-    pub algo: AlgoArg,
+    #[arg(long, value_enum, default_value_t = Algo::Ppo)]
+    pub algo: Algo,
     /// A named trainer config shipped in the repository's presets/ folder (its file says where
     /// every number comes from), applied first: --train-config and --hp override its fields.
     /// `--help` describes each; an unknown name (e.g. `list`) fails listing their names.
@@ -124,15 +105,7 @@ fn preset_names() -> PossibleValuesParser {
 /// fields, each --hp, then the --total-steps and --num-envs shortcuts (each layer replacing the
 /// values of the keys it names).
 pub(super) fn train_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
-    let algo = match args.algo {
-        AlgoArg::Ppo => Algo::Ppo,
-        AlgoArg::A2c => Algo::A2c,
-        AlgoArg::Acktr => Algo::Acktr,
-        AlgoArg::Trpo => Algo::Trpo,
-        AlgoArg::Ddpg => Algo::Ddpg,
-        AlgoArg::Td3 => Algo::Td3,
-        AlgoArg::Sac => Algo::Sac,
-    };
+    let algo = args.algo;
     let mut table = match &args.preset {
         Some(name) => presets::find(name)?.table()?,
         None => toml::Table::new(),

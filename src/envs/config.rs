@@ -231,9 +231,11 @@ macro_rules! env_config {
 }
 
 /// Declares an enumerated config value: a serde enum whose variants are spelled as given (serde
-/// then writes the "unknown variant …, expected one of …" error), with `as_str`, `Display` and
-/// [`ConfigType::choices`] for the schema. Written as
-/// `/// doc…` `pub enum Name { /// doc…` `Variant = "spelling", … }`.
+/// then writes the "unknown variant …, expected one of …" error), with `ALL`, `as_str`,
+/// `Display` and [`ConfigType::choices`] for the schema. Written as
+/// `/// doc…` `pub enum Name { /// doc…` `Variant = "spelling", … }`, optionally followed by
+/// `aliases { true => Variant, false => Variant }`: the booleans an earlier config used for the
+/// field, still read as those variants (written back by their spellings).
 #[macro_export]
 macro_rules! config_enum {
     (
@@ -254,7 +256,65 @@ macro_rules! config_enum {
                 $variant,
             )+
         }
+        $crate::config_enum!(@common $name { $($variant = $spelling,)+ });
+    };
+    (
+        $(#[doc = $edoc:literal])*
+        pub enum $name:ident {
+            $(
+                $(#[doc = $vdoc:literal])*
+                $variant:ident = $spelling:literal,
+            )+
+        }
+        aliases { true => $on:ident, false => $off:ident }
+    ) => {
+        $(#[doc = $edoc])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+        pub enum $name {
+            $(
+                $(#[doc = $vdoc])*
+                $variant,
+            )+
+        }
+        $crate::config_enum!(@common $name { $($variant = $spelling,)+ });
 
+        impl serde::Serialize for $name {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                s.serialize_str(self.as_str())
+            }
+        }
+
+        impl<'de> serde::Deserialize<'de> for $name {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                struct Spelling;
+                impl serde::de::Visitor<'_> for Spelling {
+                    type Value = $name;
+                    fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                        let names: Vec<String> = [$($spelling),+].iter().map(|s| format!("{s:?}")).collect();
+                        write!(
+                            f,
+                            "one of {} (or true/false for {:?}/{:?})",
+                            names.join(", "),
+                            $name::$on.as_str(),
+                            $name::$off.as_str()
+                        )
+                    }
+                    fn visit_bool<E: serde::de::Error>(self, v: bool) -> Result<$name, E> {
+                        Ok(if v { $name::$on } else { $name::$off })
+                    }
+                    fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<$name, E> {
+                        $name::ALL
+                            .iter()
+                            .copied()
+                            .find(|m| m.as_str() == v)
+                            .ok_or_else(|| E::unknown_variant(v, &[$($spelling),+]))
+                    }
+                }
+                d.deserialize_any(Spelling)
+            }
+        }
+    };
+    (@common $name:ident { $($variant:ident = $spelling:literal,)+ }) => {
         impl $name {
             /// Every value, in declaration order.
             pub const ALL: &'static [$name] = &[$($name::$variant),+];

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 import ferrogym
-from ferrogym import rllib
+from ferrogym import ray_cluster, rllib
 from ferrogym.launch import find_binary
 
 WINDOW = 20  # episodes in the mean return, both learners
@@ -220,7 +220,7 @@ def main() -> None:
     with contextlib.ExitStack() as stack:
         servers = [stack.enter_context(ferrogym.LocalServer()) for _ in range(2)]
         a, b = servers[0].address, servers[1].address
-        cluster = stack.enter_context(rllib.LocalRayCluster(args.nodes, args.cpus_per_node))
+        cluster = stack.enter_context(ray_cluster.LocalRayCluster(args.nodes, args.cpus_per_node))
         cluster.connect()
         envs = 4
         direct = direct_rate(a, envs, args.sample_steps, args.max_episode_steps, args.repeats)

@@ -22,7 +22,7 @@ import csv
 import pathlib
 
 import ferrogym
-from ferrogym import rllib
+from ferrogym import ray_cluster, rllib
 
 
 def main() -> None:
@@ -57,7 +57,7 @@ def main() -> None:
             ray.init(address=args.ray_address)
             stack.callback(ray.shutdown)
         else:
-            cluster = stack.enter_context(rllib.LocalRayCluster(args.nodes, args.cpus_per_node))
+            cluster = stack.enter_context(ray_cluster.LocalRayCluster(args.nodes, args.cpus_per_node))
             cluster.connect()
         config = rllib.ppo_config(
             "ferrogym/PandaReach-v0", addresses, num_env_runners=args.runners,

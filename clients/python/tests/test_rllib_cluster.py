@@ -12,6 +12,8 @@ pytest.importorskip("ray.rllib")
 
 import ferrogym  # noqa: E402
 from ferrogym import rllib  # noqa: E402
+from ferrogym import ray_cluster  # noqa: E402
+from ferrogym.ray_cluster import LocalRayCluster  # noqa: E402
 
 EPISODE_STEPS = 20  # short episodes: several end in every iteration
 RUNNERS, ENVS = 2, 4
@@ -21,7 +23,7 @@ RUNNERS, ENVS = 2, 4
 def cluster():
     """Two Ray nodes of one CPU each (one runner per node), bound to 127.0.0.1; this process is
     the driver. Torn down, every process of it, whatever the tests did."""
-    c = rllib.LocalRayCluster(num_nodes=2, cpus_per_node=1, object_store_bytes=80 * 1024 * 1024,
+    c = LocalRayCluster(num_nodes=2, cpus_per_node=1, object_store_bytes=80 * 1024 * 1024,
                               env={"OMP_NUM_THREADS": "1"})
     c.start()
     sessions = {p.pid for p in c.procs}
@@ -30,7 +32,7 @@ def cluster():
         yield c
     finally:
         c.stop()
-    assert not rllib._session_members(sessions), "a Ray process of the cluster outlived stop()"
+    assert not ray_cluster._session_members(sessions), "a Ray process of the cluster outlived stop()"
 
 
 def ppo(addresses, **kwargs):
@@ -98,7 +100,7 @@ def test_ppo_trains_over_two_servers_with_token_and_tls_on_a_loopback_cluster(cl
             info = runner_info(algo)
             assert [(w, addr) for w, addr, _ in info] == [(1, a.address), (2, b.address)]
             # Ray's nodes, workers and agents bind and talk to loopback only.
-            pids = rllib._session_members({p.pid for p in cluster.procs}) + [os.getpid()]
+            pids = ray_cluster._session_members({p.pid for p in cluster.procs}) + [os.getpid()]
             socks = tcp_sockets(pids)
             assert socks and all(is_loopback(local) for local, _, _ in socks), socks
             assert all(is_loopback(remote) or remote in ("0.0.0.0", "::") for _, remote, _ in socks), socks

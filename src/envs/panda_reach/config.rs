@@ -2,13 +2,8 @@
 //! (`dynamics`) and how gravity is compensated (`gravity_compensation`); see the module docs of
 //! [`super`] for what each value means and where it comes from.
 
-use std::fmt;
-
-use serde::de::{self, Visitor};
-use serde::{Deserialize, Deserializer, Serialize, Serializer};
-
 use crate::env_config;
-use crate::envs::{ConfigField, ConfigType, EnvConfig};
+use crate::envs::{ConfigField, EnvConfig};
 
 env_config! {
     /// Config of the `panda-reach` env.
@@ -126,75 +121,19 @@ impl Dynamics {
     }
 }
 
-/// How gravity is compensated: the `gravity_compensation` field.
-///
-/// Written as "off", "torque" or "zero-gravity"; the booleans `true` and `false` that earlier
-/// configs used still read as "torque" and "off".
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum GravityCompensationMode {
-    /// Plain torque control, τ = a·τ_max (eq. 6).
-    Off,
-    /// τ = Ĝ(q) + a·τ_max, clipped to the motor limits (eq. 5); Ĝ from the model each substep.
-    Torque,
-    /// Gravity switched off in the model (`opt.gravity` = 0), τ = a·τ_max.
-    ZeroGravity,
-}
-
-impl GravityCompensationMode {
-    /// Every value, in declaration order.
-    pub const ALL: &'static [GravityCompensationMode] =
-        &[GravityCompensationMode::Off, GravityCompensationMode::Torque, GravityCompensationMode::ZeroGravity];
-    const SPELLINGS: &'static [&'static str] = &["off", "torque", "zero-gravity"];
-
-    /// The value's spelling in configs.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            GravityCompensationMode::Off => "off",
-            GravityCompensationMode::Torque => "torque",
-            GravityCompensationMode::ZeroGravity => "zero-gravity",
-        }
+crate::config_enum! {
+    /// How gravity is compensated: the `gravity_compensation` field. Written as "off", "torque"
+    /// or "zero-gravity"; the booleans `true` and `false` that earlier configs used still read as
+    /// "torque" and "off".
+    pub enum GravityCompensationMode {
+        /// Plain torque control, τ = a·τ_max (eq. 6).
+        Off = "off",
+        /// τ = Ĝ(q) + a·τ_max, clipped to the motor limits (eq. 5); Ĝ from the model each substep.
+        Torque = "torque",
+        /// Gravity switched off in the model (`opt.gravity` = 0), τ = a·τ_max.
+        ZeroGravity = "zero-gravity",
     }
-}
-
-impl fmt::Display for GravityCompensationMode {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl ConfigType for GravityCompensationMode {
-    fn choices() -> Vec<&'static str> {
-        Self::SPELLINGS.to_vec()
-    }
-}
-
-impl Serialize for GravityCompensationMode {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(self.as_str())
-    }
-}
-
-impl<'de> Deserialize<'de> for GravityCompensationMode {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct Mode;
-        impl Visitor<'_> for Mode {
-            type Value = GravityCompensationMode;
-            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                f.write_str("one of \"off\", \"torque\", \"zero-gravity\" (or true/false for \"torque\"/\"off\")")
-            }
-            fn visit_bool<E: de::Error>(self, v: bool) -> Result<Self::Value, E> {
-                Ok(if v { GravityCompensationMode::Torque } else { GravityCompensationMode::Off })
-            }
-            fn visit_str<E: de::Error>(self, v: &str) -> Result<Self::Value, E> {
-                GravityCompensationMode::ALL
-                    .iter()
-                    .copied()
-                    .find(|m| m.as_str() == v)
-                    .ok_or_else(|| E::unknown_variant(v, GravityCompensationMode::SPELLINGS))
-            }
-        }
-        d.deserialize_any(Mode)
-    }
+    aliases { true => Torque, false => Off }
 }
 
 #[cfg(test)]

@@ -319,7 +319,7 @@ pub fn analyse(args: &BehaviourRequest, say: &mut dyn FnMut(String)) -> anyhow::
     let (k, reached, ev) = match args.select {
         Selection::Training => {
             let (k, reached) = select(&all, args.threshold);
-            let ev = evaluate(&all[k], &args)?;
+            let ev = evaluate(&all[k], args)?;
             trained[k] = Some(ev.mean_return());
             (k, reached, ev)
         }
@@ -327,7 +327,7 @@ pub fn analyse(args: &BehaviourRequest, say: &mut dyn FnMut(String)) -> anyhow::
             let mut best: Option<(usize, Evaluated)> = None;
             let mut found = None;
             for (k, s) in all.iter().enumerate() {
-                let ev = evaluate(s, &args)?;
+                let ev = evaluate(s, args)?;
                 let m = ev.mean_return();
                 trained[k] = Some(m);
                 say(format!("{}: trained policy {m:.1} over {} episodes", s.path.display(), args.episodes));
