@@ -325,7 +325,7 @@ fn a_sac_run_learns_off_policy_evaluates_its_mean_action_and_resumes() {
     assert_eq!(m.len(), 4, "256 steps / (4 envs × 16 steps) = 4 iterations");
     assert_eq!(m[3][1], "256");
     let (q_loss, alpha): (f64, f64) =
-        (m[3][col("value_loss")].parse().unwrap(), m[3][col("clip_fraction")].parse().unwrap());
+        (m[3][col("losses/qf_loss")].parse().unwrap(), m[3][col("losses/alpha")].parse().unwrap());
     assert!(q_loss.is_finite() && q_loss >= 0.0, "critic loss {q_loss}");
     assert!(alpha > 0.0 && alpha < 1.0, "α tuned down from 1 by the temperature loss: {alpha}");
     let episodes = rows(&run.join("episodes.csv"));
@@ -359,7 +359,7 @@ fn a_sac_run_learns_off_policy_evaluates_its_mean_action_and_resumes() {
     let m = rows(&run.join("metrics.csv"));
     assert_eq!(m.len(), 6);
     assert_eq!(m[5][1], "384");
-    assert!(m[5][col("value_loss")].parse::<f64>().unwrap().is_finite(), "the refilled buffer trains again");
+    assert!(m[5][col("losses/qf_loss")].parse::<f64>().unwrap().is_finite(), "the refilled buffer trains again");
     for part in ["critic", "target", "alpha"] {
         assert!(run.join(format!("sac-6-{part}.safetensors")).is_file(), "{part}");
         assert!(!run.join(format!("sac-4-{part}.safetensors")).exists(), "older {part} removed");
@@ -396,12 +396,13 @@ fn td3_and_ddpg_runs_learn_off_policy_evaluate_their_deterministic_actor_and_res
     let policy: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("policy.json")).unwrap()).unwrap();
     assert_eq!(policy["kind"], "deterministic");
-    let m = rows(&run.join("metrics.csv"));
+    let m = ferrogym::agent::RunDir::new(&run).read_metrics().unwrap();
     assert_eq!(m.len(), 4, "256 steps / (4 envs × 16 steps) = 4 iterations");
-    // Columns 8, 9, 10: policy_loss (the delayed actor steps), value_loss, entropy (NaN).
-    let (actor_loss, q_loss) = (m[3][8].parse::<f64>().unwrap(), m[3][9].parse::<f64>().unwrap());
+    // The delayed actor steps' loss and the critics'; DDPG and TD3 have no entropy or α.
+    let (actor_loss, q_loss) = (m[3].scalar("losses/actor_loss").unwrap(), m[3].scalar("losses/qf_loss").unwrap());
     assert!(actor_loss.is_finite() && q_loss.is_finite() && q_loss >= 0.0, "{:?}", m[3]);
-    assert_eq!(m[3][10], "NaN");
+    assert!(m[3].scalar("losses/qf1_values").is_some_and(f64::is_finite));
+    assert!(m[3].scalar("losses/entropy").is_none() && m[3].scalar("losses/alpha").is_none());
 
     // The deterministic actor evaluates reproducibly and replays.
     let eval_dir = tmp.path().join("eval");
@@ -506,7 +507,7 @@ fn acktr_with_the_002_preset_takes_cold_then_trust_region_steps_over_sessions_an
         .split(',')
         .map(str::to_string)
         .collect();
-    let col = header.iter().position(|h| h == "clip_fraction").unwrap();
+    let col = header.iter().position(|h| h == "losses/trust_region_scale").unwrap();
     let m = rows(&run.join("metrics.csv"));
     assert_eq!(m.len(), 14);
     for (i, row) in m.iter().enumerate() {
@@ -591,16 +592,17 @@ fn a_trpo_run_keeps_its_kl_bound_checkpoints_resumes_and_evaluates() {
     let check = |m: &[Vec<String>]| {
         for row in m {
             let value = |name: &str| row[col(name)].parse::<f64>().unwrap();
-            let (kl, trials) = (value("approx_kl"), value("clip_fraction"));
+            let (kl, trials) = (value("losses/kl"), value("losses/line_search_failed_fraction"));
             assert!((0.0..=0.01).contains(&kl), "the accepted step's KL within target_kl: {row:?}");
             assert!((0.0..=1.0).contains(&trials) && (kl > 0.0 || trials == 1.0), "{row:?}");
-            assert!(value("value_loss").is_finite() && value("value_loss") >= 0.0 && value("policy_loss").is_finite());
+            let (v, p) = (value("losses/value_loss"), value("losses/policy_loss"));
+            assert!(v.is_finite() && v >= 0.0 && p.is_finite());
         }
     };
     let m = rows(&run.join("metrics.csv"));
     assert_eq!(m.len(), 3, "384 steps / (4 envs × 32) = 3 rollouts");
     check(&m);
-    assert!(m.iter().any(|row| row[col("approx_kl")].parse::<f64>().unwrap() > 0.0), "some step was accepted");
+    assert!(m.iter().any(|row| row[col("losses/kl")].parse::<f64>().unwrap() > 0.0), "some step was accepted");
 
     let mut resume = vec!["train", "panda-reach", "--out", r, "--total-steps", "640", "--resume"];
     resume.extend_from_slice(TRPO);
@@ -893,7 +895,7 @@ fn an_off_policy_run_that_continues_a_saved_one_keeps_its_replay_buffer_and_warm
         ok(&args);
         let text = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
         let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
-        let col = header.iter().position(|h| *h == "value_loss").unwrap();
+        let col = header.iter().position(|h| *h == "losses/qf_loss").unwrap();
         let m = rows(&out.join("metrics.csv"));
         let checkpoint = serde_json::from_str(&std::fs::read_to_string(out.join("checkpoint.json")).unwrap()).unwrap();
         (m[0][col].parse().unwrap_or(f64::NAN), checkpoint)

@@ -23,6 +23,22 @@ pub struct UpdateStats {
     pub action_std: f64,
 }
 
+impl UpdateStats {
+    /// The seven values in the order of [`crate::agent::run_dir::metrics::LEGACY_COLUMNS`], which
+    /// [`crate::agent::run_dir::metrics::from_legacy`] names per learner.
+    pub fn columns(&self) -> [f64; 7] {
+        [
+            self.policy_loss,
+            self.value_loss,
+            self.entropy,
+            self.approx_kl,
+            self.clip_fraction,
+            self.explained_variance,
+            self.action_std,
+        ]
+    }
+}
+
 /// One minibatch's inputs: the rollout's stored quantities and the current networks' outputs.
 pub struct LossInput<'a> {
     /// log π_θ(a|s) under the current parameters [B].

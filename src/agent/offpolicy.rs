@@ -43,6 +43,7 @@ use super::net::{copy_into, tensor2};
 use super::normalize::{RewardScaler, RunningMeanStd};
 use super::offpolicy_learner::{LossSums, OffPolicyLearner};
 use super::replay::{BatchStep, ReplayBuffer, ReplaySample, REPLAY_FILE};
+use super::run_dir::metrics::from_legacy;
 use super::run_dir::{CheckpointState, EpisodeRow, IterationMetrics, PolicyFile, RunDir, RunInfo};
 use super::timings::Timings;
 use super::trainer::EpisodeStats;
@@ -293,16 +294,13 @@ impl OffPolicyTrainer {
             mean_return: self.episodes.mean_return(),
             mean_length: self.episodes.mean_length(),
             learning_rate: cfg.policy_lr,
-            policy_loss: s.policy_loss,
-            value_loss: s.value_loss,
-            entropy: s.entropy,
-            approx_kl: s.approx_kl,
-            clip_fraction: s.clip_fraction,
-            explained_variance: s.explained_variance,
-            action_std: f64::NAN,
             sim_s: self.timings.sim,
             act_s: self.timings.act,
             learn_s: self.timings.learn,
+            learner: from_legacy(
+                cfg.algo,
+                [s.policy_loss, s.value_loss, s.entropy, s.approx_kl, s.clip_fraction, s.explained_variance, f64::NAN],
+            ),
         };
         self.run.append_episodes(&self.finished)?;
         self.run.append_metrics(&metrics)?;

@@ -10,6 +10,7 @@ use std::time::Instant;
 use super::learner::Learner;
 use super::normalize::Normalizers;
 use super::rollout::Rollout;
+use super::run_dir::metrics::from_legacy;
 use super::run_dir::{CheckpointState, EpisodeRow, IterationMetrics, PolicyFile, PolicyKind, RunDir, RunInfo};
 use super::timings::Timings;
 use crate::batch::{AutoresetMode, Batch};
@@ -216,16 +217,10 @@ impl Trainer {
             mean_return: self.episodes.mean_return(),
             mean_length: self.episodes.mean_length(),
             learning_rate: lr,
-            policy_loss: stats.policy_loss,
-            value_loss: stats.value_loss,
-            entropy: stats.entropy,
-            approx_kl: stats.approx_kl,
-            clip_fraction: stats.clip_fraction,
-            explained_variance: stats.explained_variance,
-            action_std: stats.action_std,
             sim_s: self.timings.sim,
             act_s: self.timings.act,
             learn_s: self.timings.learn,
+            learner: from_legacy(self.info.train.algo, stats.columns()),
         };
         self.run.append_episodes(self.rollout.episodes())?;
         self.run.append_metrics(&metrics)?;

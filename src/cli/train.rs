@@ -35,7 +35,7 @@ pub struct TrainArgs {
     #[arg(long, value_name = "NAME", value_parser = preset_names())]
     pub preset: Option<String>,
     /// Trainer config file (TOML) over the algorithm's defaults and the preset; see
-    /// src/agent/config.rs or the README for every field.
+    /// src/agent/config/mod.rs or the README for every field.
     #[arg(long, value_name = "FILE")]
     pub train_config: Option<PathBuf>,
     /// A trainer config field as KEY=VALUE (VALUE a TOML value, else taken as a string), applied
@@ -169,12 +169,13 @@ fn printer(quiet: bool) -> impl FnMut(TrainEvent<'_>) {
         }
         TrainEvent::Iteration(m) => {
             bar.set_position(m.global_step);
-            // SAC's clip_fraction column holds α; DDPG's/TD3's explained_variance the mean Q.
-            let (key, value) = match algo {
-                Algo::Sac => ("α", m.clip_fraction),
-                Algo::Ddpg | Algo::Td3 => ("Q", m.explained_variance),
-                _ => ("kl", m.approx_kl),
+            let (key, name) = match algo {
+                Algo::Sac => ("α", "losses/alpha"),
+                Algo::Ddpg | Algo::Td3 => ("Q", "losses/qf1_values"),
+                Algo::Trpo => ("kl", "losses/kl"),
+                _ => ("kl", "losses/approx_kl"),
             };
+            let value = m.scalar(name).unwrap_or(f64::NAN);
             bar.set_message(format!("{:>6.0} steps/s  return {:>9.1}  {key} {value:.4}", m.steps_per_s, m.mean_return));
         }
         TrainEvent::Finished => bar.finish_and_clear(),
@@ -250,7 +251,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     }
     if args.sessions == 1 && !args.out.join("session-0").exists() {
         let Trained { info, last: m, .. } = train_one(&args, &args.out, args.seed, args.resume)?;
-        print_final(&format!("{} {} seed {}", info.env, info.train.algo.name(), args.seed), &m);
+        print_final(&format!("{} {} seed {}", info.env, info.train.algo.name(), info.seed), &m);
         println!("wrote {} (metrics.csv, episodes.csv, learning_curve.png, policy.json)", args.out.display());
         return Ok(());
     }

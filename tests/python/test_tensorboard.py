@@ -42,12 +42,15 @@ def assert_event_file_equals_metrics_csv(run: Path, rollouts: int):
         rows = list(csv.DictReader(f))
     assert len(rows) == rollouts
     columns = [c for c in rows[0] if c != "global_step"]
+    # The common columns are tagged train/<column>; the learner's own carry their names (losses/…).
+    tag = {c: c if "/" in c else f"train/{c}" for c in columns}
+    assert "losses/approx_kl" in tag and "train/time_s" in tag.values()
     scalars = tensorboard_scalars(run)
-    assert sorted(scalars) == sorted(f"train/{c}" for c in columns)
+    assert sorted(scalars) == sorted(tag.values())
     steps = [int(r["global_step"]) for r in rows]
     assert steps == [32 * (i + 1) for i in range(rollouts)], "4 envs × 8 steps per rollout"
     for c in columns:
-        events = scalars[f"train/{c}"]
+        events = scalars[tag[c]]
         assert [e.step for e in events] == steps, c
         for e, r in zip(events, rows):
             want = float(r[c])

@@ -70,14 +70,16 @@ mod tests {
             steps_per_s: 1000.04,
             mean_return: f64::NAN,
             learning_rate: 3e-4,
-            policy_loss: -0.0123456789,
-            entropy: 9.9312345,
+            learner: crate::agent::run_dir::metrics::from_legacy(
+                crate::agent::config::Algo::Ppo,
+                [-0.0123456789, 0.0, 9.9312345, 0.0, 0.0, 0.0, 0.0],
+            ),
             ..IterationMetrics::default()
         }
     }
 
     #[test]
-    fn metrics_csv_has_the_18_columns_and_the_fixed_number_formats() {
+    fn metrics_csv_has_the_common_then_the_learners_columns_and_the_fixed_number_formats() {
         let dir = tempfile::tempdir().unwrap();
         let run = RunDir::new(dir.path());
         run.append_metrics(&metrics(1)).unwrap();
@@ -86,9 +88,14 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(
             lines[0],
-            "iteration,global_step,time_s,steps_per_s,episodes,mean_return,mean_length,learning_rate,policy_loss,value_loss,entropy,approx_kl,clip_fraction,explained_variance,action_std,sim_s,act_s,learn_s"
+            "iteration,global_step,time_s,steps_per_s,episodes,mean_return,mean_length,learning_rate,sim_s,act_s,learn_s,\
+             losses/policy_loss,losses/value_loss,losses/entropy,losses/approx_kl,losses/clipfrac,\
+             losses/explained_variance,charts/action_std"
         );
-        assert_eq!(lines[1], "1,128,1.235,1000.0,0,NaN,0.0,3e-4,-0.012346,0.000000,9.93123,0.000000,0.0000,0.0000,0.0000,0.000,0.000,0.000");
+        assert_eq!(
+            lines[1],
+            "1,128,1.235,1000.0,0,NaN,0.0,3e-4,0.000,0.000,0.000,-0.012346,0.000000,9.93123,0.000000,0.0000,0.0000,0.0000"
+        );
         assert_eq!(lines.len(), 3, "one header");
         let back = run.read_metrics().unwrap();
         assert_eq!(back[1].iteration, 2);

@@ -3,8 +3,8 @@
 //! | file | written | holds |
 //! |---|---|---|
 //! | run.json | at the start (and by a resume that extends the run) | [`RunInfo`]: env, env config, trainer config, seed, network shape |
-//! | metrics.csv | after each rollout | one [`IterationMetrics`] row per rollout |
-//! | events.out.tfevents.*.ferrogym | after each rollout | the same rows for TensorBoard: every column a scalar `train/<column>` at step `global_step` |
+//! | metrics.csv | after each rollout | one [`IterationMetrics`] row per rollout: the common columns, then the learner's own (metrics.rs) |
+//! | events.out.tfevents.*.ferrogym | after each rollout | the same rows for TensorBoard: the common columns as `train/<column>`, the learner's by their names (`losses/…`), at step `global_step` |
 //! | episodes.csv | after each rollout | one [`EpisodeRow`] per finished episode |
 //! | checkpoint.json + weights-NNNNNN.safetensors | every `checkpoint_every` rollouts | [`CheckpointState`] and the latest weights |
 //! | summary.json | at the end | [`Summary`]: time split, steps/s, when a target return was reached |
@@ -22,6 +22,7 @@
 
 mod csv_rows;
 mod io;
+pub mod metrics;
 mod records;
 mod tensorboard;
 mod tfrecord;
@@ -31,7 +32,8 @@ use std::path::{Path, PathBuf};
 use crate::{Error, Result};
 use csv_rows::{append_rows, keep_rows_upto, read_rows};
 use io::{io_at, read_json, write_json};
-pub use records::{CheckpointState, EpisodeRow, IterationMetrics, ReachedTarget, RunInfo, Summary, TimeSplit};
+pub use metrics::{IterationMetrics, Scalar};
+pub use records::{CheckpointState, EpisodeRow, ReachedTarget, RunInfo, Summary, TimeSplit};
 #[cfg(feature = "torch")]
 pub use records::{PolicyFile, PolicyKind};
 
@@ -122,6 +124,8 @@ impl RunDir {
     /// Missing or malformed checkpoint or CSV files; I/O errors.
     pub fn resume_point(&self) -> Result<CheckpointState> {
         let state = self.read_checkpoint()?;
+        // A run of an older version continues in today's columns.
+        metrics::upgrade(&self.file("metrics.csv"), self.read_info()?.train.algo)?;
         keep_rows_upto(&self.file("metrics.csv"), state.iteration)?;
         keep_rows_upto(&self.file("episodes.csv"), state.global_step)?;
         tensorboard::keep_events_upto(&self.path, state.global_step)?;
@@ -134,7 +138,7 @@ impl RunDir {
     /// # Errors
     /// I/O errors.
     pub fn append_metrics(&self, row: &IterationMetrics) -> Result<()> {
-        append_rows(&self.file("metrics.csv"), std::slice::from_ref(row))?;
+        metrics::append(&self.file("metrics.csv"), row)?;
         tensorboard::append_metrics(&self.path, row)
     }
 
@@ -151,7 +155,8 @@ impl RunDir {
     /// # Errors
     /// Missing or malformed file.
     pub fn read_metrics(&self) -> Result<Vec<IterationMetrics>> {
-        read_rows(&self.file("metrics.csv"))
+        let algo = self.read_info().ok().map(|i| i.train.algo);
+        metrics::read(&self.file("metrics.csv"), algo)
     }
 
     /// Reads episodes.csv.

@@ -4,6 +4,7 @@
 
 use serde::{Deserialize, Serialize, Serializer};
 
+use super::metrics::IterationMetrics;
 use crate::agent::config::{Algo, TrainConfig};
 #[cfg(feature = "torch")]
 use crate::agent::net::NetSpec;
@@ -61,108 +62,6 @@ impl RunInfo {
 /// Writes an f64 with `P` decimals (`{:.P}`): the fixed formats metrics.csv has always used.
 fn fixed<const P: usize, S: Serializer>(v: &f64, s: S) -> std::result::Result<S::Ok, S::Error> {
     s.collect_str(&format_args!("{v:.prec$}", prec = P))
-}
-
-/// Writes an f64 in scientific notation (`{:e}`, e.g. 3e-4).
-fn scientific<S: Serializer>(v: &f64, s: S) -> std::result::Result<S::Ok, S::Error> {
-    s.collect_str(&format_args!("{v:e}"))
-}
-
-/// What one rollout + update reports: one row of metrics.csv. For the off-policy learners (SAC,
-/// DDPG, TD3) an iteration is `n_steps` batch steps with their updates, and the loss columns are
-/// means over its updates (NaN when it made none, e.g. before `learning_starts`), with the
-/// meanings given as "SAC:" and "DDPG/TD3:" below.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct IterationMetrics {
-    /// Rollouts done, counting this one.
-    pub iteration: u64,
-    /// Env steps so far (all envs).
-    pub global_step: u64,
-    /// Wall time of the run so far (s), over all resumes.
-    #[serde(serialize_with = "fixed::<3, _>")]
-    pub time_s: f64,
-    /// Env steps per second of this iteration (rollout + update).
-    #[serde(serialize_with = "fixed::<1, _>")]
-    pub steps_per_s: f64,
-    /// Episodes finished so far.
-    pub episodes: u64,
-    /// Mean return of the last `return_window` finished episodes (NaN before the first).
-    #[serde(serialize_with = "fixed::<3, _>")]
-    pub mean_return: f64,
-    /// Mean length of those episodes.
-    #[serde(serialize_with = "fixed::<1, _>")]
-    pub mean_length: f64,
-    /// Learning rate used (SAC, DDPG/TD3: `policy_lr`; TRPO: the critic's Adam; ACKTR: K-FAC's).
-    #[serde(serialize_with = "scientific")]
-    pub learning_rate: f64,
-    /// Mean policy loss over the gradient steps (SAC: the actor loss; DDPG/TD3: the actor loss
-    /// −mean Q1(s, μ(s)) over the delayed actor steps; TRPO: −L(θ), the negated surrogate
-    /// mean(r·Â) of the policy kept, −L(θ_old) when the step was rejected; ACKTR: A2C's policy
-    /// loss before the step).
-    #[serde(serialize_with = "fixed::<6, _>")]
-    pub policy_loss: f64,
-    /// Mean value loss (SAC: the twin critics' loss; DDPG/TD3: the critics' mean squared TD
-    /// error, averaged over TD3's two; TRPO: mean squared error to the returns over the critic's
-    /// minibatches, without PPO's ½; ACKTR: mean squared error to the n-step returns).
-    #[serde(serialize_with = "fixed::<6, _>")]
-    pub value_loss: f64,
-    /// Mean policy entropy (SAC: −mean log π of the squashed actions; DDPG/TD3: NaN; TRPO: after
-    /// the update).
-    #[serde(serialize_with = "fixed::<5, _>")]
-    pub entropy: f64,
-    /// Mean approximate KL between the rollout policy and the updated one (SAC: the
-    /// temperature loss; DDPG/TD3: NaN; TRPO: the exact mean KL(π_old ‖ π_θ) of the accepted
-    /// step, 0 when the line search rejected it; ACKTR: mean((r − 1) − log r) after the step).
-    #[serde(serialize_with = "fixed::<6, _>")]
-    pub approx_kl: f64,
-    /// Mean fraction of clipped ratios (PPO; SAC: the temperature α; DDPG/TD3: NaN; TRPO: the
-    /// line search's failed trials / `line_search_max_iter`, 0 when the full step was accepted,
-    /// 1 when every trial failed and the policy stayed as it was; ACKTR: the trust-region scale
-    /// s ∈ (0, 1] of the natural-gradient step, NaN for the cold-start steps).
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub clip_fraction: f64,
-    /// Explained variance of the value targets by the rollout's values (SAC, DDPG/TD3: mean
-    /// Q1(s, a) of the minibatches).
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub explained_variance: f64,
-    /// Mean σ of the policy (SAC: NaN, σ depends on the state; DDPG/TD3: NaN).
-    #[serde(serialize_with = "fixed::<4, _>")]
-    pub action_std: f64,
-    /// Cumulative seconds in batch.step (physics).
-    #[serde(serialize_with = "fixed::<3, _>")]
-    pub sim_s: f64,
-    /// Cumulative seconds choosing actions and recording steps during rollouts.
-    #[serde(serialize_with = "fixed::<3, _>")]
-    pub act_s: f64,
-    /// Cumulative seconds in GAE and gradient updates.
-    #[serde(serialize_with = "fixed::<3, _>")]
-    pub learn_s: f64,
-}
-
-impl IterationMetrics {
-    /// Every column but `global_step` (the x axis), in the CSV's order, by its column name: the
-    /// scalars of the run's TensorBoard event file.
-    pub fn scalars(&self) -> [(&'static str, f64); 17] {
-        [
-            ("iteration", self.iteration as f64),
-            ("time_s", self.time_s),
-            ("steps_per_s", self.steps_per_s),
-            ("episodes", self.episodes as f64),
-            ("mean_return", self.mean_return),
-            ("mean_length", self.mean_length),
-            ("learning_rate", self.learning_rate),
-            ("policy_loss", self.policy_loss),
-            ("value_loss", self.value_loss),
-            ("entropy", self.entropy),
-            ("approx_kl", self.approx_kl),
-            ("clip_fraction", self.clip_fraction),
-            ("explained_variance", self.explained_variance),
-            ("action_std", self.action_std),
-            ("sim_s", self.sim_s),
-            ("act_s", self.act_s),
-            ("learn_s", self.learn_s),
-        ]
-    }
 }
 
 /// One finished training episode: one row of episodes.csv.

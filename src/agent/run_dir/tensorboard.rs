@@ -1,7 +1,8 @@
 //! The run folder's TensorBoard event file, `events.out.tfevents.<unix seconds>.<host>.ferrogym`:
 //! a TFRecord stream ([`super::tfrecord`]) of `tensorflow.Event` protobufs, first one with
 //! `file_version = "brain.Event:2"`, then one per metrics.csv row holding every column but
-//! `global_step` as a scalar `train/<column>` at step `global_step`.
+//! `global_step` as a scalar at step `global_step`: the common columns as `train/<column>`, the
+//! learner's own by their names (`losses/alpha`, …; see [`super::metrics`]).
 //!
 //! One file per run folder: created with the first row, continued by every later session of the
 //! run. A resume first drops the events past the checkpoint it restarts from (as it drops the
@@ -18,7 +19,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use prost::Message;
 
 use super::io::{io_at, write_atomic};
-use super::records::IterationMetrics;
+use super::metrics::IterationMetrics;
 use super::tfrecord::{push_record, read_records};
 use crate::Result;
 
@@ -28,8 +29,6 @@ const PREFIX: &str = "events.out.tfevents.";
 const SUFFIX: &str = ".ferrogym";
 /// The event format version TensorBoard expects in a file's first event.
 const FILE_VERSION: &str = "brain.Event:2";
-/// The tag prefix of metrics.csv's columns.
-const TAG_PREFIX: &str = "train/";
 
 /// `tensorflow.Event`.
 #[derive(Clone, PartialEq, Message)]
@@ -125,9 +124,9 @@ pub(super) fn append_metrics(dir: &Path, row: &IterationMetrics) -> Result<()> {
         }
     };
     let value = row
-        .scalars()
-        .iter()
-        .map(|&(name, v)| Value { tag: format!("{TAG_PREFIX}{name}"), kind: Some(Kind::SimpleValue(v as f32)) })
+        .tagged_scalars()
+        .into_iter()
+        .map(|(tag, v)| Value { tag, kind: Some(Kind::SimpleValue(v as f32)) })
         .collect();
     let event = Event { wall_time: now, step: row.global_step as i64, what: Some(What::Summary(Summary { value })) };
     push_record(&mut bytes, &event.encode_to_vec());
@@ -158,8 +157,9 @@ pub(super) fn keep_events_upto(dir: &Path, upto: u64) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::csv_rows::header;
+    use super::super::metrics::{from_legacy, COMMON_COLUMNS};
     use super::*;
+    use crate::agent::config::Algo;
 
     /// The folder's events as (step, [(tag, value)]), the file-version event as (0, [("", 2.0)]).
     fn events(dir: &Path) -> Vec<(i64, Vec<(String, f32)>)> {
@@ -191,15 +191,27 @@ mod tests {
     }
 
     fn row(iteration: u64) -> IterationMetrics {
-        IterationMetrics { iteration, global_step: iteration * 32, mean_return: -1.5, ..Default::default() }
+        IterationMetrics {
+            iteration,
+            global_step: iteration * 32,
+            mean_return: -1.5,
+            learner: from_legacy(Algo::Sac, [0.0; 7]),
+            ..Default::default()
+        }
     }
 
     #[test]
     fn the_scalars_are_the_csv_columns_but_global_step() {
-        let names: Vec<&str> = row(1).scalars().iter().map(|s| s.0).collect();
-        let columns = header::<IterationMetrics>().unwrap();
-        let want: Vec<&str> = columns.iter().filter(|c| *c != "global_step").collect();
-        assert_eq!(names, want);
+        let r = row(1);
+        let tags: Vec<String> = r.tagged_scalars().into_iter().map(|s| s.0).collect();
+        let want: Vec<String> = r
+            .header()
+            .into_iter()
+            .filter(|c| c != "global_step")
+            .map(|c| if COMMON_COLUMNS.contains(&c.as_str()) { format!("train/{c}") } else { c })
+            .collect();
+        assert_eq!(tags, want);
+        assert!(tags.contains(&"losses/alpha".to_string()) && tags.contains(&"train/time_s".to_string()));
     }
 
     #[test]
@@ -215,11 +227,11 @@ mod tests {
         let ev = events(dir.path());
         assert_eq!(ev.iter().map(|e| e.0).collect::<Vec<_>>(), vec![0, 32, 64]);
         let second: std::collections::HashMap<_, _> = ev[2].1.iter().cloned().collect();
-        assert_eq!(second.len(), 17);
+        assert_eq!(second.len(), 10 + 6);
         assert_eq!(second["train/iteration"], 2.0);
         assert_eq!(second["train/time_s"], 0.25);
         assert_eq!(second["train/mean_return"], -1.5);
-        assert_eq!(second["train/approx_kl"], 0.0, "zeros are written (a oneof)");
+        assert_eq!(second["losses/alpha"], 0.0, "zeros are written (a oneof)");
         assert!(!second.contains_key("train/global_step"));
     }
 
