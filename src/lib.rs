@@ -11,7 +11,8 @@
 //! - [`eval`] (Monte Carlo evaluation), [`agent`] (the libtorch trainer), [`server`] (gRPC):
 //!   clients of the batch engine. [`npz`] and [`plot`] write rollouts and figures; [`frames`]
 //!   renders a batch's envs (through [`mujoco::render`]) and [`video`] writes MP4 files;
-//!   [`json_f64`] reads back the NaNs JSON writes as null.
+//!   [`json_f64`] reads back the NaNs JSON writes as null; [`figure`] describes figures as data
+//!   (what envs' metrics ask [`plot`] to draw).
 //! - [`experiment`]: training sessions, schedules, evaluations, curves and their record files —
 //!   the commands' work as a library, on top of everything else.
 //!
@@ -28,6 +29,7 @@ pub mod envs;
 mod error;
 pub mod eval;
 pub mod experiment;
+pub mod figure;
 pub mod frames;
 pub mod json_f64;
 pub mod mujoco;

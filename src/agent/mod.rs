@@ -21,7 +21,10 @@
 //! - `trpo`: trust region policy optimisation's update (SB3-contrib's): conjugate gradient on
 //!   Fisher-vector products, a backtracking line search under the KL bound, the value function
 //!   fitted apart by its own Adam.
-//! - `trainer`: the training loop over a run folder, with atomic checkpoints.
+//! - `lifecycle`: what both trainers share ([`lifecycle::RunLife`]): the run folder, batch,
+//!   counters, episode statistics and time split; seeding, resuming, closing an iteration, the
+//!   common part of a checkpoint.
+//! - `trainer`: the on-policy training loop over a run folder, with atomic checkpoints.
 //! - `policy`: a trained policy loaded from a run folder, for evaluation and replay.
 //! - `sac_net`: soft actor-critic's networks (tanh-squashed Gaussian actor, twin Q critics) and
 //!   the soft update of target networks.
@@ -38,7 +41,7 @@
 //! Imports go one way: trainer → learner → (acktr → kfac, trpo, rollout) → (net, normalize, gae,
 //! run_dir) → config; policy → (net, sac_net, td3_net, run_dir); sac → (sac_net, replay, net);
 //! td3 → (td3_net → sac_net, sac's minibatch, net); offpolicy → (offpolicy_learner → (sac, td3),
-//! replay, run_dir, trainer's episode statistics).
+//! replay, run_dir, lifecycle); trainer → lifecycle.
 
 #[cfg(feature = "torch")]
 pub mod acktr;
@@ -48,6 +51,8 @@ pub mod gae;
 pub mod kfac;
 #[cfg(feature = "torch")]
 pub mod learner;
+#[cfg(feature = "torch")]
+pub mod lifecycle;
 #[cfg(feature = "torch")]
 pub mod loss;
 #[cfg(feature = "torch")]

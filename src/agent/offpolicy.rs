@@ -39,28 +39,22 @@ use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
 
+use super::lifecycle::RunLife;
 use super::net::{copy_into, tensor2};
 use super::normalize::{RewardScaler, RunningMeanStd};
 use super::offpolicy_learner::{LossSums, OffPolicyLearner};
 use super::replay::{BatchStep, ReplayBuffer, ReplaySample, REPLAY_FILE};
 use super::run_dir::metrics::from_legacy;
 use super::run_dir::{CheckpointState, EpisodeRow, IterationMetrics, PolicyFile, RunDir, RunInfo};
-use super::timings::Timings;
-use super::trainer::EpisodeStats;
-use crate::batch::{AutoresetMode, Batch};
+use crate::batch::Batch;
 use crate::rng::EnvRng;
 use crate::{Error, Result};
 
 /// An off-policy (DDPG, TD3 or SAC) run in progress.
 pub struct OffPolicyTrainer {
-    /// The run's description.
-    pub info: RunInfo,
-    /// Iterations (`n_steps` batch steps each) done.
-    pub iteration: u64,
-    /// Env steps done.
-    pub global_step: u64,
-    run: RunDir,
-    batch: Batch,
+    /// The run's lifecycle: description, folder, batch, counters (an iteration is `n_steps`
+    /// batch steps), episodes, time split.
+    pub life: RunLife,
     learner: OffPolicyLearner,
     replay: ReplayBuffer,
     sample: ReplaySample,
@@ -72,8 +66,6 @@ pub struct OffPolicyTrainer {
     actions: Vec<f32>,
     /// Episodes finished in the current iteration.
     finished: Vec<EpisodeRow>,
-    episodes: EpisodeStats,
-    timings: Timings,
     /// Updates owed (the fraction of `updates_per_step × num_envs` carried over).
     update_credit: f64,
     /// Env steps the learner took in the runs this one continues (see the module docs).
@@ -88,36 +80,25 @@ impl OffPolicyTrainer {
     /// # Errors
     /// A batch in another autoreset mode or with unbounded actions, an on-policy `algo`; batch
     /// errors on reset.
-    pub fn new(run: RunDir, info: RunInfo, mut batch: Batch) -> Result<OffPolicyTrainer> {
-        let cfg = &info.train;
-        if batch.autoreset() != AutoresetMode::SameStep {
-            return Err(Error::InvalidArgument("the trainer needs a same-step autoreset batch".into()));
-        }
-        tch::manual_seed(info.seed as i64);
-        let threads = if cfg.torch_threads == 0 { crate::sysinfo::available_cores() } else { cfg.torch_threads };
-        tch::set_num_threads(threads as i32);
+    pub fn new(run: RunDir, info: RunInfo, batch: Batch) -> Result<OffPolicyTrainer> {
+        let mut life = RunLife::start(run, info, batch)?;
+        let (cfg, batch) = (&life.info.train, &mut life.batch);
         let (n, spec) = (batch.num_envs(), batch.spec());
         let (o, a) = (spec.observation.size(), spec.action.size());
         let learner = OffPolicyLearner::new(cfg, o, &spec.action.low, &spec.action.high)?;
         let capacity = cfg.buffer_size.min(usize::try_from(cfg.total_steps).unwrap_or(usize::MAX)).max(1);
         let replay = ReplayBuffer::new(capacity, o, a);
         let sample = ReplaySample::new(cfg.batch_size, o, a);
-        let obs = batch.reset(None, Some(info.seed))?.obs[..n * o].to_vec();
+        let obs = batch.reset(None, Some(life.info.seed))?.obs[..n * o].to_vec();
         Ok(OffPolicyTrainer {
-            episodes: EpisodeStats::new(cfg.return_window, 0, &[]),
-            rng: EnvRng::seed_from_u64(info.seed),
-            info,
-            iteration: 0,
-            global_step: 0,
-            run,
-            batch,
+            rng: EnvRng::seed_from_u64(life.info.seed),
+            life,
             learner,
             replay,
             sample,
             obs,
             actions: vec![0.0; n * a],
             finished: Vec::with_capacity(n),
-            timings: Timings::default(),
             update_credit: 0.0,
             prior_steps: 0,
         })
@@ -132,19 +113,13 @@ impl OffPolicyTrainer {
     pub fn resume(run: RunDir, info: RunInfo, batch: Batch) -> Result<OffPolicyTrainer> {
         let state = run.resume_point()?;
         let mut t = OffPolicyTrainer::new(run, info, batch)?;
-        let own = t.run.clone();
+        let own = t.life.run.clone();
         t.load_networks(&own, &state)?;
-        t.iteration = state.iteration;
-        t.global_step = state.global_step;
-        t.episodes = EpisodeStats::new(t.info.train.return_window, state.episodes, &state.recent);
-        t.timings = state.timings;
         t.prior_steps = state.prior_steps;
-        let seed = t.info.seed ^ (state.iteration << 20);
-        tch::manual_seed(seed as i64);
-        t.rng = EnvRng::seed_from_u64(seed);
         let n = t.obs.len();
-        let reset_seed = t.info.seed.wrapping_add(state.iteration * 1_000_003);
-        t.obs.copy_from_slice(&t.batch.reset(None, Some(reset_seed))?.obs[..n]);
+        let (seed, obs) = t.life.restore(&state, n)?;
+        t.obs.copy_from_slice(obs);
+        t.rng = EnvRng::seed_from_u64(seed);
         Ok(t)
     }
 
@@ -159,7 +134,7 @@ impl OffPolicyTrainer {
     pub fn init_from(&mut self, run: &std::path::Path) -> Result<()> {
         let source = RunDir::new(run);
         let info = source.read_info()?;
-        let (theirs, ours) = (info.train.algo, self.info.train.algo);
+        let (theirs, ours) = (info.train.algo, self.life.info.train.algo);
         if theirs != ours {
             return Err(Error::InvalidArgument(format!(
                 "{} is a {} run; a {} run starts only from another {} run",
@@ -169,12 +144,12 @@ impl OffPolicyTrainer {
                 ours.name()
             )));
         }
-        if info.net != self.info.net {
+        if info.net != self.life.info.net {
             return Err(Error::InvalidArgument(format!(
                 "{} has networks of shape {:?}, this run needs {:?}",
                 run.display(),
                 info.net,
-                self.info.net
+                self.life.info.net
             )));
         }
         let state = source.read_checkpoint()?;
@@ -182,7 +157,7 @@ impl OffPolicyTrainer {
         let file = run.join(REPLAY_FILE);
         self.prior_steps = state.prior_steps + state.global_step;
         if file.is_file() {
-            let cfg = &self.info.train;
+            let cfg = &self.life.info.train;
             let own = usize::try_from(cfg.total_steps).unwrap_or(usize::MAX);
             let (o, a) = (self.replay.obs_dim(), self.replay.act_dim());
             let (replay, steps) = ReplayBuffer::load(&file, cfg.buffer_size, own, o, a)?;
@@ -199,13 +174,13 @@ impl OffPolicyTrainer {
     /// # Errors
     /// I/O.
     pub fn save_replay(&self) -> Result<()> {
-        self.replay.save(&self.run.path().join(REPLAY_FILE), self.prior_steps + self.global_step)
+        self.replay.save(&self.life.run.path().join(REPLAY_FILE), self.prior_steps + self.life.global_step)
     }
 
     /// Loads the actor and the learner's other networks of checkpoint `state` in `from`.
     fn load_networks(&mut self, from: &RunDir, state: &CheckpointState) -> Result<()> {
         from.load_weights(self.learner.actor_vs_mut(), &state.weights)?;
-        let algo = self.info.train.algo.name();
+        let algo = self.life.info.train.algo.name();
         for (part, vs) in self.learner.parts_mut() {
             from.load_weights(vs, &part_file(algo, state.iteration, part))?;
         }
@@ -214,7 +189,7 @@ impl OffPolicyTrainer {
 
     /// Iterations the run will do in total.
     pub fn total_iterations(&self) -> u64 {
-        self.info.train.iterations()
+        self.life.info.train.iterations()
     }
 
     /// `n_steps` batch steps with their updates (see the module docs); appends the finished
@@ -223,10 +198,9 @@ impl OffPolicyTrainer {
     /// # Errors
     /// Batch errors, non-finite rewards or losses, I/O.
     pub fn iterate(&mut self) -> Result<IterationMetrics> {
-        let start = Instant::now();
-        let before = self.timings;
-        let cfg = self.info.train.clone();
-        let n = self.batch.num_envs();
+        let start = self.life.begin();
+        let cfg = self.life.info.train.clone();
+        let n = self.life.batch.num_envs();
         let obs_dim = self.obs.len() / n;
         let act_dim = self.actions.len() / n;
         let mut stats = LossSums::default();
@@ -234,8 +208,8 @@ impl OffPolicyTrainer {
         let mut steps = 0usize;
         for _ in 0..cfg.n_steps {
             let t0 = Instant::now();
-            if self.prior_steps + self.global_step < cfg.learning_starts {
-                let (low, high) = (&self.info.action_low, &self.info.action_high);
+            if self.prior_steps + self.life.global_step < cfg.learning_starts {
+                let (low, high) = (&self.life.info.action_low, &self.life.info.action_high);
                 for (j, dst) in self.actions.iter_mut().enumerate() {
                     *dst = self.rng.gen_range(low[j % act_dim]..high[j % act_dim]);
                 }
@@ -243,22 +217,22 @@ impl OffPolicyTrainer {
                 let actions = self.learner.act(&tensor2(&self.obs, n, obs_dim));
                 copy_into(&actions, &mut self.actions);
             }
-            self.timings.act += t0.elapsed().as_secs_f64();
+            self.life.timings.act += t0.elapsed().as_secs_f64();
             let t1 = Instant::now();
-            let out = self.batch.step(&self.actions)?;
-            self.timings.sim += t1.elapsed().as_secs_f64();
+            let out = self.life.batch.step(&self.actions)?;
+            self.life.timings.sim += t1.elapsed().as_secs_f64();
             let t2 = Instant::now();
             if out.reward[..n].iter().any(|r| !r.is_finite()) {
-                let env = &self.info.env;
-                return Err(Error::Internal(format!("non-finite reward from {env} at step {}", self.global_step)));
+                let env = &self.life.info.env;
+                return Err(Error::Internal(format!("non-finite reward from {env} at step {}", self.life.global_step)));
             }
             self.replay.push(&BatchStep::from_output(&self.obs, &self.actions, out))?;
-            self.global_step += n as u64;
+            self.life.global_step += n as u64;
             steps += n;
             for i in 0..n {
                 if out.terminated[i] || out.truncated[i] {
                     self.finished.push(EpisodeRow {
-                        global_step: self.global_step,
+                        global_step: self.life.global_step,
                         env: i as u32,
                         episode_return: out.episode_return[i],
                         length: out.episode_length[i],
@@ -266,7 +240,7 @@ impl OffPolicyTrainer {
                 }
             }
             self.obs.copy_from_slice(&out.obs[..n * obs_dim]);
-            self.timings.act += t2.elapsed().as_secs_f64();
+            self.life.timings.act += t2.elapsed().as_secs_f64();
             if self.replay.len() as u64 >= cfg.learning_starts.max(cfg.batch_size as u64) {
                 let t3 = Instant::now();
                 self.update_credit += cfg.updates_per_step * n as f64;
@@ -275,36 +249,16 @@ impl OffPolicyTrainer {
                     self.replay.sample(&mut self.sample, &mut self.rng)?;
                     stats.add(&self.learner.update(&self.sample)?);
                 }
-                self.timings.learn += t3.elapsed().as_secs_f64();
+                self.life.timings.learn += t3.elapsed().as_secs_f64();
             }
         }
-        self.episodes.record(&self.finished);
-        let elapsed = start.elapsed().as_secs_f64();
-        let parts =
-            (self.timings.sim - before.sim) + (self.timings.act - before.act) + (self.timings.learn - before.learn);
-        self.timings.other += (elapsed - parts).max(0.0);
-        self.iteration += 1;
+        self.life.episodes.record(&self.finished);
         let s = stats.mean();
-        let metrics = IterationMetrics {
-            iteration: self.iteration,
-            global_step: self.global_step,
-            time_s: self.timings.total(),
-            steps_per_s: steps as f64 / elapsed,
-            episodes: self.episodes.finished,
-            mean_return: self.episodes.mean_return(),
-            mean_length: self.episodes.mean_length(),
-            learning_rate: cfg.policy_lr,
-            sim_s: self.timings.sim,
-            act_s: self.timings.act,
-            learn_s: self.timings.learn,
-            learner: from_legacy(
-                cfg.algo,
-                [s.policy_loss, s.value_loss, s.entropy, s.approx_kl, s.clip_fraction, s.explained_variance, f64::NAN],
-            ),
-        };
-        self.run.append_episodes(&self.finished)?;
-        self.run.append_metrics(&metrics)?;
-        Ok(metrics)
+        let scalars = from_legacy(
+            cfg.algo,
+            [s.policy_loss, s.value_loss, s.entropy, s.approx_kl, s.clip_fraction, s.explained_variance, f64::NAN],
+        );
+        self.life.finish(start, steps, cfg.policy_lr, scalars, &self.finished)
     }
 
     /// Writes the learner's networks besides the actor, then the actor and checkpoint.json (see
@@ -313,26 +267,16 @@ impl OffPolicyTrainer {
     /// # Errors
     /// I/O and libtorch errors.
     pub fn save_checkpoint(&self) -> Result<()> {
-        let algo = self.info.train.algo.name();
+        let algo = self.life.info.train.algo.name();
         for (part, vs) in self.learner.parts() {
-            self.run.save_weights(vs, &part_file(algo, self.iteration, part))?;
+            self.life.run.save_weights(vs, &part_file(algo, self.life.iteration, part))?;
         }
-        let cfg = &self.info.train;
-        let (n, o) = (self.batch.num_envs(), self.obs.len() / self.batch.num_envs());
-        let state = CheckpointState {
-            iteration: self.iteration,
-            global_step: self.global_step,
-            weights: RunDir::checkpoint_weights(self.iteration),
-            obs_rms: RunningMeanStd::new(o),
-            reward_scaler: RewardScaler::new(n, cfg.gamma),
-            episodes: self.episodes.finished,
-            recent: self.episodes.recent.iter().copied().collect(),
-            timings: self.timings,
-            prior_steps: self.prior_steps,
-        };
-        self.run.save_checkpoint(self.learner.actor_vs(), &state)?;
-        let (prefix, keep) = (format!("{algo}-"), format!("{algo}-{}-", self.iteration));
-        let dir = self.run.path();
+        let cfg = &self.life.info.train;
+        let (n, o) = (self.life.batch.num_envs(), self.obs.len() / self.life.batch.num_envs());
+        let state = self.life.checkpoint(RunningMeanStd::new(o), RewardScaler::new(n, cfg.gamma), self.prior_steps);
+        self.life.run.save_checkpoint(self.learner.actor_vs(), &state)?;
+        let (prefix, keep) = (format!("{algo}-"), format!("{algo}-{}-", self.life.iteration));
+        let dir = self.life.run.path();
         for entry in std::fs::read_dir(dir)
             .map_err(|source| Error::Io { context: format!("listing {}", dir.display()), source })?
             .flatten()
@@ -353,13 +297,13 @@ impl OffPolicyTrainer {
     pub fn save_policy(&self) -> Result<()> {
         let meta = PolicyFile {
             kind: self.learner.policy_kind(),
-            net: self.info.net.clone(),
+            net: self.life.info.net.clone(),
             obs_rms: None,
-            obs_clip: self.info.train.obs_clip,
+            obs_clip: self.life.info.train.obs_clip,
             weights: "policy.safetensors".into(),
-            global_step: self.global_step,
+            global_step: self.life.global_step,
         };
-        self.run.save_policy(self.learner.actor_vs(), &meta)
+        self.life.run.save_policy(self.learner.actor_vs(), &meta)
     }
 }
 

@@ -10,9 +10,8 @@
 //!
 //! So the evaluation code never names an env, and an env's evaluation lives in its own folder.
 
-use std::path::Path;
-
 use super::EnvSpec;
+use crate::figure::Figure;
 use crate::Result;
 
 /// A named config patch for evaluation.
@@ -70,6 +69,9 @@ pub struct MetricsReport {
     pub json: serde_json::Value,
     /// A per-episode quantity to histogram across scenarios.
     pub histogram: Option<EpisodeHistogram>,
+    /// Figures of this scenario, by file name (their names carry the scenario); the evaluation
+    /// draws them into its folder.
+    pub figures: Vec<(String, Figure)>,
 }
 
 /// Env-specific statistics over one scenario's evaluation.
@@ -77,11 +79,12 @@ pub trait Metrics {
     /// Folds in one row of a batch step.
     fn observe(&mut self, step: &StepView<'_>);
 
-    /// Reports what was observed; may write figures into `out` (their names carry `scenario`).
+    /// Reports what was observed, with the figures to draw (their names carry `scenario`;
+    /// `policy` names the policy in their titles).
     ///
     /// # Errors
-    /// Writing a figure failed.
-    fn report(&self, scenario: &str, out: &Path, policy: &str) -> Result<MetricsReport>;
+    /// None for the shipped envs (kept for metrics that can fail).
+    fn report(&self, scenario: &str, policy: &str) -> Result<MetricsReport>;
 }
 
 /// Makes an env's metrics for a batch of `num_envs` envs with `spec`.

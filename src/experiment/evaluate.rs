@@ -198,12 +198,24 @@ impl Evaluator<'_> {
         Ok(Evaluation { records, metrics, spec, ends })
     }
 
-    /// The env's metrics report for a finished evaluation (empty when the env has none).
-    fn metrics_report(&self, e: &Evaluation, name: &str) -> anyhow::Result<MetricsReport> {
-        Ok(match &e.metrics {
-            Some(m) => m.report(name, &self.req.out, &self.policy_name)?,
+    /// The env's metrics report for a finished evaluation (empty when the env has none), its
+    /// figures drawn into the request's folder.
+    fn metrics_report(
+        &self,
+        e: &Evaluation,
+        name: &str,
+        events: &mut dyn FnMut(EvalEvent<'_>),
+    ) -> anyhow::Result<MetricsReport> {
+        let report = match &e.metrics {
+            Some(m) => m.report(name, &self.policy_name)?,
             None => MetricsReport::default(),
-        })
+        };
+        for (file, figure) in &report.figures {
+            let path = self.req.out.join(file);
+            crate::plot::draw(&path, figure)?;
+            events(EvalEvent::Wrote(&path));
+        }
+        Ok(report)
     }
 }
 
@@ -282,7 +294,7 @@ pub fn evaluate(req: &EvalRequest, events: &mut dyn FnMut(EvalEvent<'_>)) -> any
         let config = patched(&req.config, &patch);
         let e = ev.evaluate(&config, &name, events)?;
         let summary = summarize(&e.records);
-        let m = ev.metrics_report(&e, &name)?;
+        let m = ev.metrics_report(&e, &name, events)?;
         if let Some(h) = m.histogram.clone() {
             hists.push((name.clone(), h));
         }
@@ -302,7 +314,7 @@ pub fn evaluate(req: &EvalRequest, events: &mut dyn FnMut(EvalEvent<'_>)) -> any
             let pts: Vec<(f64, f64, f64)> = e.ends.iter().map(|&(s, r)| (t0 + s as f64 * dt, r, 0.0)).collect();
             t0 = pts.last().map_or(t0, |p| p.0);
             let summary = summarize(&e.records);
-            let m = ev.metrics_report(&e, &format!("{key}-{label}"))?;
+            let m = ev.metrics_report(&e, &format!("{key}-{label}"), events)?;
             events(EvalEvent::SweepValue { label: &label, summary: &summary, lines: &m.lines });
             rows.push(SweepRecord { key: key.clone(), value: value.clone(), summary, metrics: m.json });
             series.push((label, pts));

@@ -57,13 +57,13 @@ pub trait Session {
 
 impl Session for Trainer {
     fn info(&self) -> &RunInfo {
-        &self.info
+        &self.life.info
     }
     fn iteration(&self) -> u64 {
-        self.iteration
+        self.life.iteration
     }
     fn global_step(&self) -> u64 {
-        self.global_step
+        self.life.global_step
     }
     fn total_iterations(&self) -> u64 {
         Trainer::total_iterations(self)
@@ -81,13 +81,13 @@ impl Session for Trainer {
 
 impl Session for OffPolicyTrainer {
     fn info(&self) -> &RunInfo {
-        &self.info
+        &self.life.info
     }
     fn iteration(&self) -> u64 {
-        self.iteration
+        self.life.iteration
     }
     fn global_step(&self) -> u64 {
-        self.global_step
+        self.life.global_step
     }
     fn total_iterations(&self) -> u64 {
         OffPolicyTrainer::total_iterations(self)

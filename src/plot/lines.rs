@@ -8,38 +8,8 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::{draw_legend, new_chart, plot_err, register_font, COLORS};
+use crate::figure::{NamedLine, Panel, SeriesStyle};
 use crate::{Error, Result};
-
-/// A named line for [`lines_png`]: (x, y, ± band half-width) points.
-pub type NamedLine = (String, Vec<(f64, f64, f64)>);
-
-/// How a [`Panel`]'s series are drawn.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SeriesStyle {
-    /// A line through the points, each point's ± half-width as a translucent band.
-    Lines,
-    /// A dot per point with a vertical bar from y − half-width to y + half-width; series k of m
-    /// is shifted right by 0.15·(k − (m−1)/2) x units so that bars at the same x stay visible
-    /// (a ranking, as paper 002's Fig. 3).
-    ErrorBars,
-}
-
-/// One chart: a title, axis labels, the series, an optional labelled horizontal line.
-#[derive(Clone, Debug)]
-pub struct Panel {
-    /// Chart title.
-    pub title: String,
-    /// x axis label.
-    pub x_label: String,
-    /// y axis label.
-    pub y_label: String,
-    /// The series, coloured in order (tab10).
-    pub series: Vec<NamedLine>,
-    /// A horizontal reference line (y, legend label), e.g. the maximum reward.
-    pub hline: Option<(f64, String)>,
-    /// How the series are drawn.
-    pub style: SeriesStyle,
-}
 
 /// The x shift of series `k` of `m` in [`SeriesStyle::ErrorBars`].
 fn bar_shift(style: SeriesStyle, k: usize, m: usize) -> f64 {

@@ -2,7 +2,7 @@
 //! from Debian's fonts-dejavu-core (installed by scripts/setup.sh).
 //!
 //! Files: `mod.rs` (the font, the chart frame, tick labels, colours and legend every figure
-//! shares), `lines.rs` (lines with ± bands or error bars: [`lines_png`], grids of [`Panel`]s with
+//! shares, and [`draw`] for the figures envs describe as data, [`crate::figure`]), `lines.rs` (lines with ± bands or error bars: [`lines_png`], grids of [`Panel`]s with
 //! [`panels_png`]), `distributions.rs` (histograms: [`histogram_png`], [`histogram_panels_png`];
 //! the [`heatmap_png`] of values over a grid; the [`scatter_png`] of point groups).
 
@@ -15,10 +15,12 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::figure::Figure;
 use crate::{Error, Result};
 
+pub use crate::figure::{NamedLine, Panel, SeriesStyle};
 pub use distributions::{heatmap_png, histogram_panels_png, histogram_png, scatter_png, HistogramPanel};
-pub use lines::{lines_png, panels_png, NamedLine, Panel, SeriesStyle};
+pub use lines::{lines_png, panels_png};
 
 const FONT_PATHS: &[&str] =
     &["/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", "/usr/share/fonts/dejavu/DejaVuSans.ttf"];
@@ -114,4 +116,20 @@ fn draw_legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, position: Option<SeriesLab
         labels.position(p);
     }
     labels.background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 15)).draw().map_err(plot_err)
+}
+
+/// Draws `figure` into the PNG file `path`.
+///
+/// # Errors
+/// Drawing or writing failed; a figure without panels.
+pub fn draw(path: &std::path::Path, figure: &Figure) -> Result<()> {
+    match figure {
+        Figure::Panels { title, cols, panels } => panels_png(path, title, *cols, panels),
+        Figure::Heatmap { title, labels, cells, ranges, values, bar } => {
+            heatmap_png(path, title, (&labels.0, &labels.1), *cells, *ranges, values, *bar)
+        }
+        Figure::Scatter { title, labels, groups, half_range, outline } => {
+            scatter_png(path, title, (&labels.0, &labels.1), groups, *half_range, *outline)
+        }
+    }
 }

@@ -9,6 +9,7 @@ use std::path::Path;
 
 use crate::envs::evaluation::{Metrics, MetricsReport, StepView};
 use crate::envs::EnvSpec;
+use crate::figure::Figure;
 use crate::Result;
 
 /// Heatmap columns (x, 1 cm each over −15…15 cm).
@@ -167,21 +168,20 @@ impl Metrics for TrackingMetrics {
         }
     }
 
-    fn report(&self, scenario: &str, out: &Path, policy: &str) -> Result<MetricsReport> {
+    fn report(&self, scenario: &str, policy: &str) -> Result<MetricsReport> {
         let (et, eo, n) = self.last_motions(CRITERION_MOTIONS);
         let met = et <= CRITERION_TRANSLATION_MM && eo <= CRITERION_ORIENTATION_RAD;
-        let png = out.join(format!("reward_heatmap_{scenario}.png"));
         // A run folder's own name says which policy; its whole path would not fit the title.
         let who = Path::new(policy).file_name().map_or(policy.into(), |n| n.to_string_lossy());
-        crate::plot::heatmap_png(
-            &png,
-            &format!("{scenario}: reward per step over 600 cells ({who} policy)"),
-            ("x (cm)", "y (cm)"),
-            (HEAT_NX, HEAT_NY),
-            ((-15.0, 15.0), (-10.0, 10.0)),
-            &self.scaled_heatmap(),
-            HEAT_SCALE,
-        )?;
+        let file = format!("reward_heatmap_{scenario}.png");
+        let heatmap = Figure::Heatmap {
+            title: format!("{scenario}: reward per step over 600 cells ({who} policy)"),
+            labels: ("x (cm)".into(), "y (cm)".into()),
+            cells: (HEAT_NX, HEAT_NY),
+            ranges: ((-15.0, 15.0), (-10.0, 10.0)),
+            values: self.scaled_heatmap(),
+            bar: HEAT_SCALE,
+        };
         Ok(MetricsReport {
             lines: vec![
                 format!(
@@ -197,17 +197,17 @@ impl Metrics for TrackingMetrics {
                     self.angular_speed.mean(),
                     self.angular_speed.std()
                 ),
-                format!("wrote {}", png.display()),
             ],
             json: serde_json::json!({
                 "motions": self.motions.len(), "last_motions": n, "translational_error_mm": et,
                 "orientational_error_rad": eo, "criterion_met": met,
-                "heatmap": png.file_name().map(|f| f.to_string_lossy().to_string()),
+                "heatmap": file,
                 "heatmap_scale_reward_per_step": HEAT_SCALE,
                 "linear_speed_cm_s": self.linear_speed.json(),
                 "angular_speed_rad_s": self.angular_speed.json(),
             }),
             histogram: None,
+            figures: vec![(file, heatmap)],
         })
     }
 }

@@ -6,11 +6,9 @@
 //! `grasp_<scenario>.png`); plus the robustness scenarios of section 7 (with a target-radius
 //! sweep and the noise levels by kind).
 
-use std::path::Path;
-
 use crate::envs::evaluation::{EpisodeHistogram, Metrics, MetricsReport, Scenario, StepView, BASELINE};
 use crate::envs::EnvSpec;
-use crate::plot::{Panel, SeriesStyle};
+use crate::figure::{Figure, NamedLine, Panel, SeriesStyle};
 use crate::Result;
 
 /// Tolerance pairs (m, deg) reported, as in paper 001 sections 6–7 (the first is the env's
@@ -139,14 +137,14 @@ impl ToleranceMetrics {
             .flatten()
     }
 
-    /// Writes the error evolution of the first episodes (Figs 6/8) and, when the spec reports
-    /// grasp points, success over the face (Fig. 5); returns the files' names.
-    fn figures(&self, scenario: &str, out: &Path, policy: &str) -> Result<Vec<String>> {
+    /// The error evolution of the first episodes (Figs 6/8) and, when the spec reports grasp
+    /// points, success over the face (Fig. 5), by file name.
+    fn figures(&self, scenario: &str, policy: &str) -> Vec<(String, Figure)> {
         let mut files = Vec::new();
         // A policy folder's last component is name enough for a title.
         let policy = policy.trim_end_matches('/').rsplit('/').next().unwrap_or(policy);
         if !self.examples.is_empty() {
-            let series = |which: usize, scale: f64| -> Vec<crate::plot::NamedLine> {
+            let series = |which: usize, scale: f64| -> Vec<NamedLine> {
                 self.examples
                     .iter()
                     .enumerate()
@@ -160,7 +158,7 @@ impl ToleranceMetrics {
             };
             // The full range, then the same traces shown up to 3× the tolerance (the thesis' figures
             // zoom onto the tolerance band).
-            let clip = |series: Vec<crate::plot::NamedLine>, top: f64| -> Vec<crate::plot::NamedLine> {
+            let clip = |series: Vec<NamedLine>, top: f64| -> Vec<NamedLine> {
                 series
                     .into_iter()
                     .map(|(n, v)| (n, v.into_iter().map(|(x, y, b)| (x, y.min(top), b)).collect()))
@@ -176,14 +174,13 @@ impl ToleranceMetrics {
             };
             let (tol_cm, tol_deg) = (TOLERANCES[0].0 * 100.0, TOLERANCES[0].1);
             let name = format!("errors_{scenario}.png");
-            crate::plot::panels_png(
-                &out.join(&name),
-                &format!(
+            let figure = Figure::Panels {
+                title: format!(
                     "{scenario}: end-effector errors of the first {} episodes ({policy}; cf. paper 001 Figs 6, 8)",
                     self.examples.len()
                 ),
-                2,
-                &[
+                cols: 2,
+                panels: vec![
                     panel("position error".into(), "‖r̃‖ (cm)", series(0, 100.0), tol_cm, "cm"),
                     panel("attitude error".into(), "θ̃ (deg)", series(1, 1.0), tol_deg, "deg"),
                     panel(
@@ -201,8 +198,8 @@ impl ToleranceMetrics {
                         "deg",
                     ),
                 ],
-            )?;
-            files.push(name);
+            };
+            files.push((name, figure));
         }
         if self.grasp.is_some() && !self.grasps.is_empty() {
             let (mut ok, mut failed) = (Vec::new(), Vec::new());
@@ -215,17 +212,16 @@ impl ToleranceMetrics {
             }
             let reach = self.grasps.iter().map(|(x, y)| x.hypot(*y)).fold(0.0f64, f64::max);
             let name = format!("grasp_{scenario}.png");
-            crate::plot::scatter_png(
-                &out.join(&name),
-                &format!("{scenario}: {{5 cm, 5°}} held ≥ 30 s, by grasp point"),
-                ("x on the face (m)", "y on the face (m)"),
-                &[("held".to_string(), ok), ("not held".to_string(), failed)],
-                (reach * 1.1).max(0.1),
-                None,
-            )?;
-            files.push(name);
+            let figure = Figure::Scatter {
+                title: format!("{scenario}: {{5 cm, 5°}} held ≥ 30 s, by grasp point"),
+                labels: ("x on the face (m)".into(), "y on the face (m)".into()),
+                groups: vec![("held".to_string(), ok), ("not held".to_string(), failed)],
+                half_range: (reach * 1.1).max(0.1),
+                outline: None,
+            };
+            files.push((name, figure));
         }
-        Ok(files)
+        files
     }
 }
 
@@ -262,11 +258,12 @@ impl Metrics for ToleranceMetrics {
         }
     }
 
-    fn report(&self, scenario: &str, out: &Path, policy: &str) -> Result<MetricsReport> {
+    fn report(&self, scenario: &str, policy: &str) -> Result<MetricsReport> {
         let rates = self.success_rates();
         let sweep = self.sweep_rates();
         let tightest = self.tightest();
-        let files = self.figures(scenario, out, policy)?;
+        let figures = self.figures(scenario, policy);
+        let files: Vec<&str> = figures.iter().map(|(name, _)| name.as_str()).collect();
         let line = TOLERANCES
             .iter()
             .zip(&rates)
@@ -286,7 +283,6 @@ impl Metrics for ToleranceMetrics {
                         SWEEP_SUCCESS * 100.0
                     ),
                 },
-                format!("wrote {}", files.join(", ")),
             ],
             json: serde_json::json!({
                 "success_hold_s": SUCCESS_HOLD_S,
@@ -306,6 +302,7 @@ impl Metrics for ToleranceMetrics {
                 x_min_range: SUCCESS_HOLD_S * 2.0,
                 values: self.stretches.iter().map(|s| s[0]).collect(),
             }),
+            figures,
         })
     }
 }
