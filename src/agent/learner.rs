@@ -31,13 +31,21 @@ pub struct Learner {
     /// The Gaussian actor-critic (its `vs` holds the weights checkpoints save).
     pub net: ActorCritic,
     opt: tch::nn::Optimizer,
-    /// ACKTR's K-FAC state (ACKTR steps with it instead of Adam).
-    acktr: Option<Acktr>,
+    /// The update rule, with the state of its own (ACKTR's K-FAC, TRPO's critic optimiser).
+    rule: Rule,
     /// The learning rate of the next update.
     lr: f64,
-    /// TRPO's state (its critic's Adam), for `Algo::Trpo` only.
-    trpo: Option<Trpo>,
     cfg: TrainConfig,
+}
+
+/// How a [`Learner`] updates.
+enum Rule {
+    /// PPO's clipped epochs or A2C's single full-batch step, on the shared Adam.
+    Gradient,
+    /// ACKTR: a K-FAC natural-gradient step instead of Adam's.
+    Acktr(Acktr),
+    /// TRPO: a trust-region step of the policy, the critic fitted by its own Adam.
+    Trpo(Trpo),
 }
 
 impl Learner {
@@ -46,20 +54,28 @@ impl Learner {
     /// with its own state instead, the critic's Adam: see [`Trpo::new`]).
     ///
     /// # Errors
-    /// libtorch errors building the optimiser; TRPO with a shared trunk.
+    /// libtorch errors building the optimiser; TRPO with a shared trunk; an off-policy `algo`
+    /// (agent::offpolicy trains those).
     pub fn new(cfg: &TrainConfig, obs_dim: usize, act_dim: usize) -> Result<Learner> {
+        if cfg.algo.is_off_policy() {
+            let algo = cfg.algo.name();
+            return Err(Error::InvalidArgument(format!("{algo} is off-policy: agent::offpolicy trains it")));
+        }
         let net = ActorCritic::new(NetSpec::new(cfg, obs_dim, act_dim));
         let opt = tch::nn::Adam::default().eps(1e-5).build(&net.vs, cfg.learning_rate).map_err(torch_err)?;
-        let acktr = (cfg.algo == Algo::Acktr).then(|| Acktr::new(cfg, &net));
-        let trpo = if cfg.algo == Algo::Trpo { Some(Trpo::new(cfg, &net)?) } else { None };
-        Ok(Learner { net, opt, acktr, trpo, lr: cfg.learning_rate, cfg: cfg.clone() })
+        let rule = match cfg.algo {
+            Algo::Acktr => Rule::Acktr(Acktr::new(cfg, &net)),
+            Algo::Trpo => Rule::Trpo(Trpo::new(cfg, &net)?),
+            _ => Rule::Gradient,
+        };
+        Ok(Learner { net, opt, rule, lr: cfg.learning_rate, cfg: cfg.clone() })
     }
 
     /// Sets the optimiser's learning rate (TRPO: the critic's).
     pub fn set_learning_rate(&mut self, lr: f64) {
         self.opt.set_lr(lr);
         self.lr = lr;
-        if let Some(trpo) = &mut self.trpo {
+        if let Rule::Trpo(trpo) = &mut self.rule {
             trpo.set_learning_rate(lr);
         }
     }
@@ -72,16 +88,12 @@ impl Learner {
     /// # Errors
     /// A non-finite loss.
     pub fn update(&mut self, rollout: &Rollout) -> Result<UpdateStats> {
-        let cfg = &self.cfg;
-        match cfg.algo {
-            Algo::Ppo | Algo::A2c => {}
-            Algo::Acktr => {
-                let acktr = self.acktr.as_mut().expect("built for ACKTR");
-                return acktr.update(&self.net, rollout, self.lr);
-            }
-            Algo::Trpo => return self.update_trpo(rollout),
-            other => return Err(Error::InvalidArgument(format!("{} is not implemented yet", other.name()))),
+        match &mut self.rule {
+            Rule::Gradient => {}
+            Rule::Acktr(acktr) => return acktr.update(&self.net, rollout, self.lr),
+            Rule::Trpo(trpo) => return update_trpo(trpo, &self.net, rollout),
         }
+        let cfg = &self.cfg;
         let len = rollout.len();
         let explained_variance = explained_variance(rollout.values(), rollout.returns());
         let obs_t = rollout.obs_tensor();
@@ -175,36 +187,36 @@ impl Learner {
             action_std,
         })
     }
+}
 
-    /// TRPO's update from `rollout`, its statistics in PPO's columns: `policy_loss` is −L of the
-    /// parameters kept, `approx_kl` the accepted step's mean KL (0 when rejected),
-    /// `clip_fraction` the line search's failed trials / `line_search_max_iter` (1: rejected).
-    fn update_trpo(&mut self, rollout: &Rollout) -> Result<UpdateStats> {
-        let trpo = self.trpo.as_mut().ok_or_else(|| Error::Internal("TRPO learner without its state".into()))?;
-        let len = rollout.len();
-        let obs = rollout.obs_tensor();
-        let actions = tensor2(rollout.actions(), len, rollout.act_dim());
-        let (old_log_prob, advantages, returns) = (
-            Tensor::from_slice(rollout.log_probs()),
-            Tensor::from_slice(rollout.advantages()),
-            Tensor::from_slice(rollout.returns()),
-        );
-        let batch = TrpoBatch {
-            obs: &obs,
-            actions: &actions,
-            old_log_prob: &old_log_prob,
-            advantages: &advantages,
-            returns: &returns,
-        };
-        let s = trpo.update(&self.net, &batch)?;
-        Ok(UpdateStats {
-            policy_loss: -s.policy.surrogate_after,
-            value_loss: s.value_loss,
-            entropy: s.entropy,
-            approx_kl: s.policy.kl,
-            clip_fraction: s.policy.failed_trials as f64 / trpo.region().max_trials as f64,
-            explained_variance: explained_variance(rollout.values(), rollout.returns()),
-            action_std: s.action_std,
-        })
-    }
+/// TRPO's update from `rollout`, its statistics in [`UpdateStats`]' fields (metrics.csv names
+/// them per learner): `policy_loss` is −L of the parameters kept, `approx_kl` the accepted step's
+/// mean KL (0 when rejected), `clip_fraction` the line search's failed trials /
+/// `line_search_max_iter` (1: rejected).
+fn update_trpo(trpo: &mut Trpo, net: &ActorCritic, rollout: &Rollout) -> Result<UpdateStats> {
+    let len = rollout.len();
+    let obs = rollout.obs_tensor();
+    let actions = tensor2(rollout.actions(), len, rollout.act_dim());
+    let (old_log_prob, advantages, returns) = (
+        Tensor::from_slice(rollout.log_probs()),
+        Tensor::from_slice(rollout.advantages()),
+        Tensor::from_slice(rollout.returns()),
+    );
+    let batch = TrpoBatch {
+        obs: &obs,
+        actions: &actions,
+        old_log_prob: &old_log_prob,
+        advantages: &advantages,
+        returns: &returns,
+    };
+    let s = trpo.update(net, &batch)?;
+    Ok(UpdateStats {
+        policy_loss: -s.policy.surrogate_after,
+        value_loss: s.value_loss,
+        entropy: s.entropy,
+        approx_kl: s.policy.kl,
+        clip_fraction: s.policy.failed_trials as f64 / trpo.region().max_trials as f64,
+        explained_variance: explained_variance(rollout.values(), rollout.returns()),
+        action_std: s.action_std,
+    })
 }
