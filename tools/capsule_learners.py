@@ -20,6 +20,7 @@ import shutil
 import sys
 
 import matplotlib
+from ferrogym.analysis import records
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -31,18 +32,16 @@ COLOURS = {name: f"C{k}" for k, name in enumerate(("ppo", "a2c", "acktr", "trpo"
 
 def phase_ends(session_dir: pathlib.Path):
     """The simulated hours at which each phase of a session's schedule ends, but the last."""
-    stages = json.loads((session_dir / "schedule.json").read_text())["stages"]
-    return [a["end_hours"] for a, b in zip(stages, stages[1:])
-            if a.get("phase") != b.get("phase") and "end_hours" in a]
+    stages = records.load_schedule(session_dir / "schedule.json").stages
+    return [a.end_hours for a, b in zip(stages, stages[1:]) if a.phase != b.phase]
 
 
 def last_milestone(session_dir: pathlib.Path):
     """The last milestone's (stage name, mean return, mm, rad) of one session, or None."""
-    schedule = json.loads((session_dir / "schedule.json").read_text())
-    for stage in reversed(schedule["stages"]):
-        if stage.get("eval"):
-            m = stage["eval"]["metrics"]
-            return stage["name"], stage["eval"]["summary"]["mean_return"], m["translational_error_mm"], \
+    for stage in reversed(records.load_schedule(session_dir / "schedule.json").stages):
+        if stage.eval is not None:
+            m = stage.eval.metrics  # capsule-track's own metrics (a plain dict)
+            return stage.name, stage.eval.summary.mean_return, m["translational_error_mm"], \
                 m["orientational_error_rad"]
     return None
 

@@ -12,6 +12,7 @@ import pathlib
 import sys
 
 import matplotlib
+from ferrogym.analysis import records
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -26,9 +27,9 @@ def order(name: str):
 
 
 def figures(path: pathlib.Path) -> dict:
-    s = json.loads(path.read_text())["scenarios"][0]
-    m = s["metrics"]
-    return {"episodes": s["summary"]["episodes"], "return_60s": s["summary"]["mean_return"],
+    s = records.load_eval(path).scenarios[0]
+    m = s.metrics  # capsule-track's own metrics (a plain dict: env-specific)
+    return {"episodes": s.summary.episodes, "return_60s": s.summary.mean_return,
             "translational_error_mm": m["translational_error_mm"],
             "orientational_error_rad": m["orientational_error_rad"], "criterion_met": m["criterion_met"],
             "linear_speed_cm_s": m["linear_speed_cm_s"]["mean"], "angular_speed_rad_s": m["angular_speed_rad_s"]["mean"]}

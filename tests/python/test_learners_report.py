@@ -14,9 +14,15 @@ def _cell(runs: Path, name: str, sessions: int, mm: float) -> None:
     """A finished PROTOCOL-LEARNER cell as `train --schedule --sessions K` leaves it (only the
     files capsule_learners.py reads), recorded under a path that no longer exists."""
     cell = runs / name
-    schedule = {"stages": [{"name": "stomach-5-extra", "eval": {
-        "metrics": {"translational_error_mm": mm, "orientational_error_rad": 0.5},
-        "summary": {"mean_return": -3000.0}}}]}
+    summary = {"episodes": 4, "mean_return": -3000.0, "std_return": 1.0, "mean_length": 300.0,
+               "final_info_mean": []}
+    stage = {"name": "stomach-5-extra", "phase": "stomachs", "dir": "/gone", "hours": 1.0, "end_hours": 36.4,
+             "steps": 18000, "episodes": 60, "milestone": True, "level_reached_after_h": None,
+             "eval": {"metrics": {"translational_error_mm": mm, "orientational_error_rad": 0.5},
+                      "summary": summary}}
+    # schedule.json as ferrogym writes it (ferrogym.analysis.records reads it strictly).
+    schedule = {"format_version": 1, "env": "capsule-track", "description": "", "hours": 36.4, "level": None,
+                "criterion_met_at_h": None, "stages": [stage]}
     dirs = [cell] if sessions == 1 else [cell / f"session-{k}" for k in range(sessions)]
     for d in dirs:
         d.mkdir(parents=True, exist_ok=True)
