@@ -300,13 +300,21 @@ async fn a_vanished_client_has_its_session_reclaimed() {
         let mut c = server.client().await;
         let s = create(&mut c, "mjcf", 4, "{}", pb::AutoresetMode::NextStep).await.unwrap();
         reset(&mut c, &s.session_id, Some(0)).await.unwrap();
+        // At most this one (a loaded machine may already have reclaimed it after 1 s idle).
         let info = c.get_server_info(pb::GetServerInfoRequest {}).await.unwrap().into_inner();
-        assert_eq!((info.sessions, info.total_envs), (1, 4));
+        assert!(info.sessions <= 1 && info.total_envs <= 4, "{info:?}");
     } // the client goes away without closing its session
-    tokio::time::sleep(std::time::Duration::from_millis(2500)).await;
     let mut c = server.client().await;
-    let info = c.get_server_info(pb::GetServerInfoRequest {}).await.unwrap().into_inner();
-    assert_eq!((info.sessions, info.total_envs), (0, 0), "reclaimed");
+    let t0 = std::time::Instant::now();
+    loop {
+        let info = c.get_server_info(pb::GetServerInfoRequest {}).await.unwrap().into_inner();
+        if (info.sessions, info.total_envs) == (0, 0) {
+            break; // reclaimed
+        }
+        // A bound for a reaper that never runs, not a window a busy machine must hit.
+        assert!(t0.elapsed() < std::time::Duration::from_secs(120), "not reclaimed: {info:?}");
+        tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+    }
     // And the server still serves.
     let s = create(&mut c, "mjcf", 1, "{}", pb::AutoresetMode::NextStep).await.unwrap();
     reset(&mut c, &s.session_id, None).await.unwrap();

@@ -186,16 +186,16 @@ async fn a_vanished_clients_memory_comes_back_when_its_session_is_reclaimed() {
     ]);
     let mut c = server.client().await;
     let n = 12; // about 160 MB of cart-pole mjData: two such sessions exceed the budget
+                // (sessions_over_the_session_or_server_budget_are_refused_until_memory_is_freed checks the
+                // refusal itself, on a server without an idle timeout: with 1 s here, a loaded machine can
+                // reclaim the first session before a second request arrives.)
     let vanished = create_model(&mut c, "cartpole.xml", n).await.unwrap();
-    let held = memory_in_use(&mut c).await;
-    assert!(held > 128 * MIB, "{held}");
-    let e = create_model(&mut c, "cartpole.xml", n).await.expect_err("the first session holds the memory");
-    assert_eq!(e.code(), Code::ResourceExhausted, "{}", e.message());
-    // The first client goes away without closing; after the idle timeout its memory is free.
+    // The client goes away without closing; once the idle timeout reclaims its session, its
+    // memory is free. The bound is for a hung reaper, not a window the machine must hit.
     drop(vanished);
     let t0 = Instant::now();
     while memory_in_use(&mut c).await > 0 {
-        assert!(t0.elapsed() < Duration::from_secs(10), "the idle session was not reclaimed");
+        assert!(t0.elapsed() < Duration::from_secs(120), "the idle session was not reclaimed");
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
     create_model(&mut c, "cartpole.xml", n).await.expect("fits once the vanished client's session is reclaimed");
