@@ -24,21 +24,53 @@ pub fn hostname() -> String {
         .unwrap_or_else(|| "localhost".to_string())
 }
 
-/// Memory this process may use, in bytes: the machine's physical memory (MemTotal in
-/// /proc/meminfo), or the cgroup's memory limit when that is lower (a container); None when
-/// neither can be read.
+/// Memory this process may use, in bytes: the smallest of the machine's physical memory
+/// (MemTotal in /proc/meminfo), the cgroup's memory limit (a container), and what the process's
+/// own limits still leave — its address-space limit (RLIMIT_AS) less the address space it has
+/// mapped (VmSize), and its data limit (RLIMIT_DATA) less its data (VmData), from
+/// /proc/self/limits and /proc/self/status. None when none can be read.
 pub fn memory_bytes() -> Option<u64> {
     let meminfo = std::fs::read_to_string("/proc/meminfo").ok();
-    let total = meminfo.as_deref().and_then(|m| {
-        let line = m.lines().find(|l| l.starts_with("MemTotal:"))?;
-        line.split_whitespace().nth(1)?.parse::<u64>().ok().map(|kb| kb * 1024)
-    });
+    let total = meminfo.as_deref().and_then(|m| kib_field(m, "MemTotal:"));
     // cgroup v2, then v1 ("max" or a huge number means no limit).
     let cgroup = ["/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"]
         .iter()
         .find_map(|p| std::fs::read_to_string(p).ok()?.trim().parse::<u64>().ok());
-    match (total, cgroup) {
-        (Some(t), Some(c)) => Some(t.min(c)),
-        (t, c) => t.or(c),
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let limits = std::fs::read_to_string("/proc/self/limits").unwrap_or_default();
+    let room = |limit: &str, used: &str| -> Option<u64> {
+        Some(soft_limit(&limits, limit)?.saturating_sub(kib_field(&status, used).unwrap_or(0)))
+    };
+    [total, cgroup, room("Max address space", "VmSize:"), room("Max data size", "VmData:")].into_iter().flatten().min()
+}
+
+/// A `KEY:  N kB` field of /proc/meminfo or /proc/PID/status, in bytes.
+fn kib_field(text: &str, key: &str) -> Option<u64> {
+    let line = text.lines().find(|l| l.starts_with(key))?;
+    line[key.len()..].split_whitespace().next()?.parse::<u64>().ok().map(|kb| kb * 1024)
+}
+
+/// The soft limit on the line of /proc/self/limits that starts with `name` (None: unlimited or
+/// absent). The lines read "Max address space   unlimited   unlimited   bytes".
+fn soft_limit(limits: &str, name: &str) -> Option<u64> {
+    let line = limits.lines().find(|l| l.starts_with(name))?;
+    line[name.len()..].split_whitespace().next()?.parse::<u64>().ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn limits_and_status_fields_parse() {
+        let limits = "Limit                     Soft Limit           Hard Limit           Units\n\
+                      Max data size             unlimited            unlimited            bytes\n\
+                      Max address space         4294967296           unlimited            bytes\n";
+        assert_eq!(soft_limit(limits, "Max address space"), Some(4 << 30));
+        assert_eq!(soft_limit(limits, "Max data size"), None);
+        let status = "Name:\tferrogym\nVmSize:\t  1048576 kB\nVmData:\t    2048 kB\n";
+        assert_eq!(kib_field(status, "VmSize:"), Some(1 << 30));
+        assert_eq!(kib_field(status, "VmData:"), Some(2 << 20));
+        assert!(memory_bytes().is_some_and(|m| m > 0));
     }
 }

@@ -317,3 +317,17 @@ fn track_runs_a_path_file_and_writes_the_desired_path_beside_the_achieved_one() 
     let out = ferrogym(&["track", "panda-reach", "--path", p, "--out", o]);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("capsule-track"));
 }
+
+#[test]
+fn a_path_that_is_no_run_folder_is_named_as_such_not_as_an_unknown_env() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (arg, want) in
+        [("models/policies/nope".to_string(), "no such folder"), (tmp.path().display().to_string(), "has no run.json")]
+    {
+        let out = ferrogym(&["eval", &arg, "--episodes", "1", "--out", tmp.path().join("e").to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success());
+        assert!(err.contains("is not a training run folder") && err.contains(want), "{arg}: {err}");
+        assert!(!err.contains("unknown env"), "{err}");
+    }
+}

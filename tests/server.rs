@@ -593,3 +593,32 @@ async fn snapshots_restore_across_sessions_and_server_restarts_and_bad_ones_are_
     set_state(&mut c, &s3, vec![], got.snapshots.clone()).await.unwrap();
     assert_eq!(snapshot_trace(&mut c, &s3, 6).await, expected, "restores after a server restart");
 }
+
+#[tokio::test]
+async fn create_sessions_seed_seeds_the_first_reset_only() {
+    let server = ServerProcess::start(&[]);
+    let mut c = server.client().await;
+    let seeded = |seed: Option<u64>| pb::CreateSessionRequest {
+        env_id: "panda-reach".into(),
+        num_envs: 2,
+        seed,
+        config_json: "{}".into(),
+        autoreset: pb::AutoresetMode::NextStep as i32,
+        threads: 0,
+    };
+    let first_obs = |r: &pb::StepResult| decode_f32(&r.obs);
+    // The rule's reference: CreateSession's seed 5 taken by an unseeded first reset equals a reset
+    // that names seed 5 itself.
+    let a = c.create_session(seeded(Some(5))).await.unwrap().into_inner();
+    let b = c.create_session(seeded(None)).await.unwrap().into_inner();
+    let from_create = first_obs(&reset(&mut c, &a.session_id, None).await.unwrap());
+    assert_eq!(from_create, first_obs(&reset(&mut c, &b.session_id, Some(5)).await.unwrap()));
+    // A first reset with its own seed replaces CreateSession's, and a later unseeded reset does
+    // not fall back to it: it continues the envs' streams.
+    let late = c.create_session(seeded(Some(5))).await.unwrap().into_inner();
+    let own = first_obs(&reset(&mut c, &late.session_id, Some(9)).await.unwrap());
+    assert_ne!(own, from_create);
+    let later = first_obs(&reset(&mut c, &late.session_id, None).await.unwrap());
+    assert_ne!(later, from_create, "a late unseeded reset used CreateSession's seed");
+    assert_ne!(later, own);
+}

@@ -202,6 +202,29 @@ async fn a_vanished_clients_memory_comes_back_when_its_session_is_reclaimed() {
 }
 
 #[tokio::test]
+async fn the_default_budget_keeps_within_the_processs_address_space_limit() {
+    // 4 GiB of address space: four envs of a model with 1.6 GB of user data each would have been
+    // admitted by a budget of ¾ of the machine's memory, and MuJoCo would have aborted the server.
+    const LIMIT: u64 = 4 << 30;
+    let nuserdata = r#"<mujoco><size nuserdata="200000000"/><worldbody><body><joint name="j"/>
+        <geom size="0.1"/></body></worldbody><actuator><motor joint="j"/></actuator></mujoco>"#;
+    let models = models_dir(&[("nuserdata.xml", nuserdata.to_string())]);
+    let dir = models.path().to_str().unwrap().to_string();
+    let limit = format!("--as={LIMIT}");
+    let server = ServerProcess::start_under(&["prlimit", &limit, "--"], &["--models-dir", &dir], &[]);
+    let mut c = server.client().await;
+    let info = c.get_server_info(pb::GetServerInfoRequest {}).await.unwrap().into_inner();
+    let budget = info.limits.unwrap().max_memory_bytes;
+    assert!(budget > 0 && budget < LIMIT / 4 * 3, "the budget {budget} ignores RLIMIT_AS {LIMIT}");
+    let e = create_model(&mut c, "nuserdata.xml", 4).await.expect_err("past what the process can get");
+    assert_eq!(e.code(), Code::ResourceExhausted, "{}", e.message());
+    // The server is alive and serves another client.
+    let s = create_model(&mut c, "cartpole.xml", 2).await.expect("a small session fits");
+    reset(&mut c, &s.session_id, Some(0)).await.unwrap();
+    steps(&mut c, &s.session_id, 2).await;
+}
+
+#[tokio::test]
 async fn a_slow_compile_does_not_hold_up_another_clients_session() {
     let models = models_dir(&[("slow.xml", slow_model(30_000))]);
     let dir = models.path().to_str().unwrap().to_string();

@@ -178,6 +178,13 @@ impl EnvArgs {
     pub fn resolve_name(&self, name: &str) -> anyhow::Result<EnvChoice> {
         let path = Path::new(name);
         if !is_run_dir(path) {
+            // Env ids never hold a '/': a path that is no run folder is a mistyped run, not an env.
+            anyhow::ensure!(
+                !name.contains('/') && !path.is_dir(),
+                "{name} is not a training run folder (it has no run.json{}); name a registered env id \
+                 (see `ferrogym envs`) or a folder written by `ferrogym train --out`",
+                if path.exists() { "" } else { ": no such folder" }
+            );
             return Ok(EnvChoice { id: name.to_string(), config: self.config.value()?, run: None });
         }
         let info = RunDir::new(path).read_info()?;

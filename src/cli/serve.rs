@@ -70,7 +70,8 @@ pub struct ServeArgs {
     /// MuJoCo reserves for them, as `ferrogym check` reports per mjData) of every live session
     /// together. A CreateSession that would exceed it is refused with RESOURCE_EXHAUSTED naming
     /// the bytes asked and held; a session's bytes come back when it closes or is reclaimed.
-    /// Default: three quarters of this machine's memory (or of its container's limit).
+    /// Default: three quarters of the memory this process may use — the machine's, its
+    /// container's limit, or what its own RLIMIT_AS/RLIMIT_DATA still leave, whichever is least.
     #[arg(long, default_value_t = default_max_memory_bytes(), value_name = "BYTES")]
     pub max_memory_bytes: u64,
     /// Memory budget of one session, in bytes (models and mjData arenas, checked before they are

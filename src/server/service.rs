@@ -305,9 +305,11 @@ impl FerroGym for Service {
             let mut batch = session.batch.lock().unwrap_or_else(|e| e.into_inner());
             let env_ids = ids(&req.env_ids);
             let env_ids = if env_ids.is_empty() { None } else { Some(&env_ids[..]) };
+            // CreateSession's seed belongs to the session's first reset, whatever that reset
+            // names: a first reset with its own seed(s) replaces it, and it never seeds a later one.
+            let initial = session.initial_seed.lock().unwrap_or_else(|e| e.into_inner()).take();
             let out = if req.seeds.is_empty() {
-                let seed = req.seed.or_else(|| session.initial_seed.lock().unwrap_or_else(|e| e.into_inner()).take());
-                batch.reset(env_ids, seed)?
+                batch.reset(env_ids, req.seed.or(initial))?
             } else {
                 batch.reset_with_seeds(env_ids, &req.seeds)?
             };

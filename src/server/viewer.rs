@@ -208,26 +208,48 @@ async fn stream(
         Ok(x) => x,
         Err(r) => return r,
     };
+    // The first frame is rendered before answering, so that a bad request (an unknown camera, a
+    // size past the cap) is a 4xx with the reason, not a 200 with an empty stream.
+    let first = {
+        let (s, r) = (Arc::clone(&session), req.clone());
+        tokio::task::spawn_blocking(move || {
+            let mut frames = Frames::default();
+            let jpg = jpeg(&s, env, &r, &mut frames);
+            (jpg, frames)
+        })
+        .await
+    };
+    let (first, frames) = match first {
+        Ok((Ok(jpg), frames)) => (jpg, frames),
+        Ok((Err(e), _)) => return error_response(&e),
+        Err(e) => return error_response(&Error::Internal(format!("render task failed: {e}"))),
+    };
     let (tx, rx) = tokio::sync::mpsc::channel::<Result<Bytes, Infallible>>(2);
     let period = Duration::from_secs_f64(1.0 / v.max_fps);
     let sessions = Arc::clone(&v.sessions);
     tokio::spawn(async move {
-        let mut frames = Frames::default();
+        let (mut frames, mut pending) = (frames, Some(first));
         let mut next = Instant::now();
         // Ends when the viewer goes away (the send fails) or the session is closed or reclaimed.
         while sessions.get(&id).is_ok() {
-            let s = Arc::clone(&session);
-            let r = req.clone();
-            let Ok((result, back)) = tokio::task::spawn_blocking(move || {
-                let jpg = jpeg(&s, env, &r, &mut frames);
-                (jpg, frames)
-            })
-            .await
-            else {
-                break;
+            let jpg = match pending.take() {
+                Some(jpg) => jpg,
+                None => {
+                    let s = Arc::clone(&session);
+                    let r = req.clone();
+                    let Ok((result, back)) = tokio::task::spawn_blocking(move || {
+                        let jpg = jpeg(&s, env, &r, &mut frames);
+                        (jpg, frames)
+                    })
+                    .await
+                    else {
+                        break;
+                    };
+                    frames = back;
+                    let Ok(jpg) = result else { break };
+                    jpg
+                }
             };
-            frames = back;
-            let Ok(jpg) = result else { break };
             let mut part =
                 format!("--frame\r\nContent-Type: image/jpeg\r\nContent-Length: {}\r\n\r\n", jpg.len()).into_bytes();
             part.extend_from_slice(&jpg);

@@ -20,7 +20,22 @@ impl ServerProcess {
 
     /// Starts the server with extra environment variables.
     pub fn start_with_env(extra: &[&str], env: &[(&str, &str)]) -> ServerProcess {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_ferrogym"))
+        Self::start_under(&[], extra, env)
+    }
+
+    /// Starts the server through a command that runs it (`prefix` then the binary), e.g.
+    /// `["prlimit", "--as=4294967296", "--"]` to serve under an address-space limit.
+    pub fn start_under(prefix: &[&str], extra: &[&str], env: &[(&str, &str)]) -> ServerProcess {
+        let bin = env!("CARGO_BIN_EXE_ferrogym");
+        let mut command = match prefix.split_first() {
+            Some((first, rest)) => {
+                let mut c = Command::new(first);
+                c.args(rest).arg(bin);
+                c
+            }
+            None => Command::new(bin),
+        };
+        let mut child = command
             .args(["serve", "--addr", "127.0.0.1:0"])
             .args(extra)
             .env_remove("FERROGYM_TOKEN")

@@ -4,6 +4,8 @@
 from __future__ import annotations
 
 import json
+import re
+import weakref
 from typing import Optional, Sequence, Union
 
 import grpc
@@ -15,6 +17,37 @@ from ._proto import ferrogym_pb2_grpc as pb_grpc
 from .records import EnvInfo, ServerInfo, Spec, StepResult
 
 DEFAULT_ADDRESS = "127.0.0.1:50051"
+#: The port `ferrogym serve` listens on unless told otherwise, added to an address without one.
+DEFAULT_PORT = 50051
+# Seconds a session's close may take when the interpreter exits or the session is collected: a
+# server that is gone must not hold the exit up.
+_QUIET_CLOSE_TIMEOUT_S = 2.0
+
+
+def with_port(address: str) -> str:
+    """`address` with ferrogym's default port when it names none: "localhost" →
+    "localhost:50051", "[::1]" and "::1" → "[::1]:50051" (gRPC would otherwise dial port 443).
+    Addresses with a port, and gRPC target URIs ("unix:…", "dns:///…"), are kept as given."""
+    a = address.strip()
+    if not a or "://" in a or a.startswith(("unix:", "dns:", "ipv4:", "ipv6:")):
+        return a
+    if a.startswith("["):
+        return a if re.fullmatch(r"\[[^\]]*\]:\d+", a) else f"{a}:{DEFAULT_PORT}"
+    if a.count(":") > 1:  # a bare IPv6 address
+        return f"[{a}]:{DEFAULT_PORT}"
+    return a if ":" in a else f"{a}:{DEFAULT_PORT}"
+
+
+def _close_quietly(client: "Client", session_id: str) -> None:
+    """Closes a session left open (interpreter exit, garbage collection, `Client.close`),
+    ignoring every error: the server may be gone, and it reclaims idle sessions anyway."""
+    if client._closed:
+        return
+    try:
+        client._stub.CloseSession(pb.CloseSessionRequest(session_id=session_id), metadata=client._metadata,
+                                  timeout=_QUIET_CLOSE_TIMEOUT_S)
+    except Exception:  # noqa: BLE001 - best effort by design
+        pass
 
 AUTORESET_MODES = {
     "next-step": pb.AUTORESET_MODE_NEXT_STEP,
@@ -33,7 +66,9 @@ class ServerError(Exception):
 
 
 class Session:
-    """N envs on the server. Use as a context manager, or call close()."""
+    """N envs on the server. Use as a context manager, or call close(); a session left open is
+    closed when it is garbage-collected, when its Client is closed, and when the interpreter
+    exits (so a script that forgets does not hold a server slot until the idle timeout)."""
 
     def __init__(self, client: "Client", resp: "pb.CreateSessionResponse"):
         self._client = client
@@ -48,6 +83,9 @@ class Session:
         # `step_all_raw`).
         self._step_request = pb.StepRequest(session_id=self.id)
         self._step_shape: tuple = ()
+        # Runs at most once: on close(), garbage collection or interpreter exit.
+        self._finalizer = weakref.finalize(self, _close_quietly, client, self.id)
+        client._sessions.add(self)
 
     def reset(self, env_ids: Optional[Sequence[int]] = None,
               seed: Union[None, int, Sequence[int]] = None) -> StepResult:
@@ -147,6 +185,7 @@ class Session:
         """Frees the session on the server (idempotent)."""
         if not self.closed:
             self.closed = True
+            self._finalizer.detach()
             try:
                 self._client._rpc("CloseSession", pb.CloseSessionRequest(session_id=self.id))
             except ServerError as e:
@@ -163,14 +202,18 @@ class Session:
 class Client:
     """A connection to a ferrogym server.
 
-    `address` is host:port (default 127.0.0.1:50051); `token` is sent as
-    `authorization: Bearer TOKEN`; `root_certificates` (PEM bytes) switches to TLS.
+    `address` is host:port (default 127.0.0.1:50051; a host without a port gets 50051); `token`
+    is sent as `authorization: Bearer TOKEN`; `root_certificates` (PEM bytes) switches to TLS.
+    A server that cannot be reached answers every call with `ServerError` UNAVAILABLE, whose
+    message asks whether `ferrogym serve` runs there.
     """
 
     def __init__(self, address: str = DEFAULT_ADDRESS, token: Optional[str] = None,
                  root_certificates: Optional[bytes] = None, timeout: Optional[float] = None):
-        self.address = address
+        self.address = address = with_port(address)
         self.timeout = timeout
+        self._closed = False
+        self._sessions: "weakref.WeakSet[Session]" = weakref.WeakSet()
         options = [("grpc.max_receive_message_length", 256 << 20), ("grpc.max_send_message_length", 256 << 20)]
         if root_certificates is not None:
             creds = grpc.ssl_channel_credentials(root_certificates=root_certificates)
@@ -185,7 +228,11 @@ class Client:
         try:
             return fn(request, metadata=self._metadata, timeout=self.timeout)
         except grpc.RpcError as e:
-            raise ServerError(e.code(), e.details() or "") from None
+            details = e.details() or ""
+            if e.code() == grpc.StatusCode.UNAVAILABLE and "connect" in details.lower():
+                details += (f" — is a ferrogym server running at {self.address}? Start one with "
+                            f"`ferrogym serve` (or `bash scripts/run.sh`), or pass its address.")
+            raise ServerError(e.code(), details) from None
 
     def server_info(self) -> ServerInfo:
         """Versions, capabilities, limits and current usage."""
@@ -207,7 +254,15 @@ class Client:
         return Session(self, self._rpc("CreateSession", req))
 
     def close(self) -> None:
-        """Closes the channel (sessions stay until closed or reclaimed by the idle timeout)."""
+        """Closes the sessions of this client still open (without waiting long for a server that
+        is gone), then the channel (idempotent)."""
+        if self._closed:
+            return
+        for session in list(self._sessions):
+            if not session.closed:
+                session.closed = True
+                session._finalizer()
+        self._closed = True
         self._channel.close()
 
     def __enter__(self) -> "Client":

@@ -72,7 +72,12 @@ class RemoteEnv(gym.Env):
         return r.obs[0].copy(), info_dict(self.info_names, r.info[0])
 
     def step(self, action):
-        action = np.asarray(action, dtype=np.float32).reshape((1,) + self.action_space.shape)
+        action = np.asarray(action, dtype=np.float32)
+        if action.shape != self.action_space.shape:
+            n = int(np.prod(self.action_space.shape, dtype=np.int64))
+            raise ValueError(f"invalid action: expected 1 × {n} = {n} action values of shape "
+                             f"{self.action_space.shape}, got an array of shape {action.shape}")
+        action = action.reshape((1,) + self.action_space.shape)
         r = self.session.step(action)
         return (
             r.obs[0].copy(),

@@ -29,6 +29,19 @@ def _mode_name(mode) -> str:
     return name
 
 
+def checked_actions(actions, shape: tuple, rows: int) -> np.ndarray:
+    """`actions` as float32 of exactly `shape` ([rows, *action_shape]); any other shape is a
+    ValueError in the server's words, never a silent reshape (a (7, 4) or flat (28,) array for 4
+    envs of 7-dim actions would scramble the envs' actions). Values are sent as they are: the
+    server refuses NaN/Inf and clips to the action bounds."""
+    a = np.asarray(actions, dtype=np.float32)
+    if a.shape != tuple(shape):
+        per = int(np.prod(shape[1:], dtype=np.int64)) if len(shape) > 1 else 1
+        raise ValueError(f"invalid action: expected {rows} × {per} = {rows * per} action values of shape "
+                         f"{tuple(shape)}, got an array of shape {a.shape}")
+    return a
+
+
 class RemoteVectorEnv(gym.vector.VectorEnv):
     """N envs stepped in one batched server session.
 
@@ -100,7 +113,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         return self._obs.copy(), self._infos(info, reset)
 
     def step(self, actions):
-        actions = np.asarray(actions, dtype=np.float32).reshape(self.action_space.shape)
+        actions = checked_actions(actions, self.action_space.shape, self.num_envs)
         # Decode only what is returned, each array once, straight from the reply's bytes: at a
         # few milliseconds per step the client's Python work is a visible share of it.
         r = self.session.step_all_raw(actions)

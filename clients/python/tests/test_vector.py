@@ -78,3 +78,27 @@ def test_seeding_follows_gymnasium(address):
         oc, _ = a.reset(seed=[12, 12, 5])
         np.testing.assert_array_equal(oc[0], ob[0])
         np.testing.assert_array_equal(oc[1], ob[0])
+
+
+def test_wrongly_shaped_actions_are_refused_not_reshaped(address):
+    """A (7, 4) or flat (28,) array for 4 envs of 7-dim actions would scramble the envs' actions
+    if reshaped: it is a ValueError in the server's words, and the session steps on after it."""
+    v = gym.make_vec("ferrogym/PandaReach-v0", num_envs=4, address=address)
+    try:
+        v.reset(seed=0)
+        for bad in [np.zeros((7, 4)), np.zeros(28), np.zeros((4, 7, 1)), np.zeros((1, 7))]:
+            with pytest.raises(ValueError, match=r"invalid action: expected 4 × 7 = 28 action values of shape \(4, 7\)"):
+                v.step(bad)
+        obs, *_ = v.step(np.zeros((4, 7)))
+        assert obs.shape == (4, 14)
+    finally:
+        v.close()
+    env = gym.make("ferrogym/PandaReach-v0", address=address)
+    try:
+        env.reset(seed=0)
+        for bad in [np.zeros((1, 7)), np.zeros((7, 1)), np.zeros(8)]:
+            with pytest.raises(ValueError, match=r"expected 1 × 7 = 7 action values of shape \(7,\)"):
+                env.step(bad)
+        env.step(np.zeros(7))
+    finally:
+        env.close()

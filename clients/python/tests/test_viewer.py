@@ -69,13 +69,18 @@ def test_stream_keeps_to_its_rate_cap_and_frames_are_jpeg(viewer_server):
     assert Image.open(io.BytesIO(one)).size == (160, 120)
     r = urllib.request.urlopen(f"{srv.viewer_url}stream/{s.id}?width=64&height=48", timeout=10)
     assert r.headers["Content-Type"].startswith("multipart/x-mixed-replace")
+    # Eight frames, however long a loaded machine takes to render them (the bound is for a stream
+    # that never delivers); at a cap of 5 fps they cannot come faster than 7 intervals of 0.2 s.
     buf, t0 = b"", time.time()
-    while time.time() - t0 < 2.0:
+    while buf.count(b"--frame") < 8 and time.time() - t0 < 120:
         buf += r.read1(65536)
+    elapsed = time.time() - t0
     r.close()
     n = buf.count(b"--frame")
-    assert 6 <= n <= 12, f"{n} frames in 2 s at a cap of 5 fps"
-    for bad in [f"frame/{s.id}?env=2", f"frame/{s.id}?camera=nope", f"frame/{s.id}?width=99999", "frame/nosuch"]:
+    assert n >= 8, f"{n} frames in {elapsed:.1f} s"
+    assert (n - 1) / elapsed <= 5 * 1.2, f"{n} frames in {elapsed:.2f} s at a cap of 5 fps"
+    for bad in [f"frame/{s.id}?env=2", f"frame/{s.id}?camera=nope", f"frame/{s.id}?width=99999", "frame/nosuch",
+                f"stream/{s.id}?camera=nope", f"stream/{s.id}?env=2"]:
         with pytest.raises(urllib.error.HTTPError) as e:
             urllib.request.urlopen(srv.viewer_url + bad)
         assert e.value.code in (400, 404), bad
