@@ -182,15 +182,21 @@ class Session:
         return rgb
 
     def close(self) -> None:
-        """Frees the session on the server (idempotent)."""
+        """Frees the session on the server (idempotent; a server that cannot be reached has
+        nothing to free, and is not an error)."""
         if not self.closed:
             self.closed = True
             self._finalizer.detach()
+            if self._client._closed:
+                return  # Client.close closed its sessions (this one too) before the channel
             try:
                 self._client._rpc("CloseSession", pb.CloseSessionRequest(session_id=self.id))
             except ServerError as e:
-                if e.code != grpc.StatusCode.NOT_FOUND:
+                # Gone already (closed, reclaimed) or a server that is gone: nothing to free.
+                if e.code not in (grpc.StatusCode.NOT_FOUND, grpc.StatusCode.UNAVAILABLE):
                     raise
+            except ValueError:
+                pass  # the channel itself is gone (interpreter teardown): nothing to close over
 
     def __enter__(self) -> "Session":
         return self

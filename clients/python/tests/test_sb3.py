@@ -27,3 +27,39 @@ def test_ppo_learns_for_2000_steps_without_error(address):
     model.learn(total_timesteps=2000)
     assert model.num_timesteps >= 2000
     env.close()
+
+
+def test_a_server_killed_mid_training_is_a_clear_error_and_the_saved_model_trains_on(tmp_path):
+    """SIGKILL of the server under SB3's PPO: the next step raises ServerError UNAVAILABLE naming
+    the address and `ferrogym serve` (within the RPC timeout, not a hang), and the model saved
+    before it trains on against a new server — the resume README's SB3 section describes."""
+    import os
+    import signal
+    import time
+
+    import pytest
+
+    import ferrogym
+    from ferrogym import ServerError
+
+    srv = ferrogym.LocalServer().start()
+    client = ferrogym.Client(srv.address, timeout=30)
+    env = FerroGymVecEnv("panda-reach", num_envs=2, client=client, max_episode_steps=50)
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=32, n_epochs=1, seed=0, device="cpu", verbose=0)
+    model.learn(total_timesteps=64)
+    model.save(tmp_path / "ppo")
+    os.kill(srv.proc.pid, signal.SIGKILL)
+    srv.proc.wait()
+    t0 = time.time()
+    with pytest.raises(ServerError) as e:
+        model.learn(total_timesteps=64, reset_num_timesteps=False)
+    assert time.time() - t0 < 60, "answered within the RPC timeout"
+    assert e.value.code.name == "UNAVAILABLE" and "ferrogym serve" in str(e.value), str(e.value)
+    env.close()  # the server is gone: closing is not an error
+    client.close()
+    with ferrogym.LocalServer() as again:
+        env = FerroGymVecEnv("panda-reach", num_envs=2, address=again.address, max_episode_steps=50)
+        resumed = PPO.load(tmp_path / "ppo", env=env, device="cpu")
+        resumed.learn(total_timesteps=64, reset_num_timesteps=False)
+        assert resumed.num_timesteps >= 128
+        env.close()
