@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 from typing import Any, Optional, Sequence
 
 import gymnasium as gym
@@ -13,6 +14,20 @@ from .client import DEFAULT_ADDRESS, Client
 def default_address() -> str:
     """$FERROGYM_ADDRESS, else 127.0.0.1:50051."""
     return os.environ.get("FERROGYM_ADDRESS", DEFAULT_ADDRESS)
+
+
+class ClipWarning:
+    """Warns once when an action leaves the action space's bounds (the server clips it to them),
+    if asked to (`warn_on_clip=True` on RemoteEnv and RemoteVectorEnv)."""
+
+    def __init__(self, enabled: bool):
+        self.armed = bool(enabled)
+
+    def check(self, actions: np.ndarray, space: gym.spaces.Box) -> None:
+        if self.armed and (np.any(actions < space.low) or np.any(actions > space.high)):
+            self.armed = False
+            warnings.warn(f"an action outside the bounds [{space.low.min()}, {space.high.max()}] was sent; "
+                          "the server clips actions to the action space's bounds (warned once)", stacklevel=3)
 
 
 def info_dict(names: Sequence[str], row: np.ndarray, end_reason: str = "") -> dict[str, Any]:
@@ -43,9 +58,10 @@ class RemoteEnv(gym.Env):
     def __init__(self, env_id: str = "panda-reach", address: Optional[str] = None, token: Optional[str] = None,
                  client: Optional[Client] = None, render_mode: Optional[str] = None, render_camera: str = "",
                  render_width: int = 320, render_height: int = 240, root_certificates: Optional[bytes] = None,
-                 **config):
+                 warn_on_clip: bool = False, **config):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
+        self._clip_warning = ClipWarning(warn_on_clip)
         self._own_client = client is None
         self.client = client or Client(address or default_address(), token=token,
                                        root_certificates=root_certificates)
@@ -77,6 +93,7 @@ class RemoteEnv(gym.Env):
             n = int(np.prod(self.action_space.shape, dtype=np.int64))
             raise ValueError(f"invalid action: expected 1 × {n} = {n} action values of shape "
                              f"{self.action_space.shape}, got an array of shape {action.shape}")
+        self._clip_warning.check(action, self.action_space)
         action = action.reshape((1,) + self.action_space.shape)
         r = self.session.step(action)
         return (

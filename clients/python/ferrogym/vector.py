@@ -11,7 +11,7 @@ from gymnasium.vector.utils import batch_space
 
 from . import tensors
 from .client import Client
-from .env import default_address
+from .env import ClipWarning, default_address
 
 _MODES = {
     "next-step": AutoresetMode.NEXT_STEP,
@@ -60,9 +60,13 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
                  token: Optional[str] = None, client: Optional[Client] = None,
                  autoreset_mode: Union[str, AutoresetMode] = "next-step", threads: int = 0,
                  render_mode: Optional[str] = None, render_camera: str = "", render_width: int = 320,
-                 render_height: int = 240, root_certificates: Optional[bytes] = None, **config):
+                 render_height: int = 240, root_certificates: Optional[bytes] = None, warn_on_clip: bool = False,
+                 **config):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
+        # The server clips actions to the bounds without a word; with warn_on_clip the first
+        # action outside them warns (once per env object).
+        self._clip_warning = ClipWarning(warn_on_clip)
         mode = _mode_name(autoreset_mode)
         self._own_client = client is None
         self.client = client or Client(address or default_address(), token=token,
@@ -114,6 +118,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
 
     def step(self, actions):
         actions = checked_actions(actions, self.action_space.shape, self.num_envs)
+        self._clip_warning.check(actions, self.action_space)
         # Decode only what is returned, each array once, straight from the reply's bytes: at a
         # few milliseconds per step the client's Python work is a visible share of it.
         r = self.session.step_all_raw(actions)

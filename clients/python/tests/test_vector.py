@@ -102,3 +102,21 @@ def test_wrongly_shaped_actions_are_refused_not_reshaped(address):
         env.step(np.zeros(7))
     finally:
         env.close()
+
+
+def test_warn_on_clip_warns_once_for_actions_past_the_bounds(address):
+    import warnings
+
+    with ferrogym.RemoteVectorEnv("panda-reach", num_envs=2, address=address, warn_on_clip=True) as v:
+        v.reset(seed=0)
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            v.step(np.zeros((2, 7)))
+            assert not seen, "inside the bounds: no warning"
+            v.step(np.full((2, 7), 5.0))
+            v.step(np.full((2, 7), 5.0))
+        assert len(seen) == 1 and "clips actions" in str(seen[0].message)
+    with ferrogym.RemoteVectorEnv("panda-reach", num_envs=2, address=address) as v, warnings.catch_warnings():
+        warnings.simplefilter("error")  # off by default: SB3's Gaussian actions leave the bounds all the time
+        v.reset(seed=0)
+        v.step(np.full((2, 7), 5.0))
