@@ -73,6 +73,10 @@ pub const DEFAULT_SHUTDOWN_GRACE_S: f64 = 5.0;
 /// their last frames before the server stops waiting for connections.
 const FLUSH_AFTER_GRACE: Duration = Duration::from_secs(1);
 
+/// After the grace period, the longest the server waits for its open streams to take their
+/// UNAVAILABLE (a client that stopped reading holds its stream's last frames back).
+const STREAMS_END_BOUND: Duration = Duration::from_secs(10);
+
 impl Default for ServerConfig {
     fn default() -> Self {
         ServerConfig {
@@ -155,9 +159,15 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
     let max = config.limits.max_message_bytes;
     // Turned true at the shutdown deadline: open StepStreams end with UNAVAILABLE.
     let (end_streams, streams_end) = tokio::sync::watch::channel(false);
-    let service = pb::ferro_gym_server::FerroGymServer::new(Service::new(Arc::clone(&sessions), &extra, streams_end))
-        .max_decoding_message_size(max)
-        .max_encoding_message_size(max);
+    let open_streams = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let service = pb::ferro_gym_server::FerroGymServer::new(Service::new(
+        Arc::clone(&sessions),
+        &extra,
+        streams_end,
+        Arc::clone(&open_streams),
+    ))
+    .max_decoding_message_size(max)
+    .max_encoding_message_size(max);
 
     let (health_reporter, health_service) = tonic_health::server::health_reporter();
     health_reporter.set_serving::<pb::ferro_gym_server::FerroGymServer<Service>>().await;
@@ -251,6 +261,17 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
         () = async { wait_signal(signalled).await; tokio::time::sleep(grace).await } => {
             tracing::info!("shutdown grace period over: ending open streams");
             let _ = end_streams.send(true);
+            // Every open stream hands its UNAVAILABLE to the transport (its responses are
+            // dropped after their last frame), however long a busy machine takes; the bound is
+            // for a client that never reads. Only then the last frames get their flush.
+            let handed_over = async {
+                while open_streams.load(std::sync::atomic::Ordering::SeqCst) > 0 {
+                    tokio::time::sleep(Duration::from_millis(10)).await;
+                }
+            };
+            if tokio::time::timeout(STREAMS_END_BOUND, handed_over).await.is_err() {
+                tracing::warn!("open streams did not take their end within {STREAMS_END_BOUND:?}");
+            }
             match tokio::time::timeout(FLUSH_AFTER_GRACE, &mut serving).await {
                 Ok(r) => r,
                 Err(_) => {

@@ -2,6 +2,7 @@
 
 use std::future::Future;
 use std::pin::Pin;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, OnceLock};
 use std::task::{Context, Poll};
 
@@ -25,13 +26,20 @@ pub struct Service {
     capabilities: Vec<String>,
     envs: OnceLock<pb::ListEnvsResponse>,
     end_streams: watch::Receiver<bool>,
+    open_streams: Arc<AtomicUsize>,
 }
 
 impl Service {
     /// A service over `sessions`; `extra` adds transport facts (tls, token) to the built-in
     /// capabilities. Open StepStreams end with UNAVAILABLE once `end_streams` turns true (the
-    /// shutdown deadline).
-    pub fn new(sessions: Arc<Sessions>, extra: &[&str], end_streams: watch::Receiver<bool>) -> Self {
+    /// shutdown deadline); `open_streams` counts the StepStreams whose responses the transport
+    /// has not finished with (the shutdown waits for it to reach 0 before its last flush).
+    pub fn new(
+        sessions: Arc<Sessions>,
+        extra: &[&str],
+        end_streams: watch::Receiver<bool>,
+        open_streams: Arc<AtomicUsize>,
+    ) -> Self {
         let mut capabilities: Vec<String> = [
             "sync-step",
             "async-step",
@@ -47,7 +55,7 @@ impl Service {
         .map(|s| s.to_string())
         .collect();
         capabilities.extend(extra.iter().map(|s| s.to_string()));
-        Service { sessions, capabilities, envs: OnceLock::new(), end_streams }
+        Service { sessions, capabilities, envs: OnceLock::new(), end_streams, open_streams }
     }
 }
 
@@ -64,6 +72,24 @@ struct UntilShutdown<S> {
     inner: S,
     end: Pin<Box<dyn Future<Output = ()> + Send>>,
     done: bool,
+    /// Counted open until the transport drops the responses (after their last frame).
+    _open: OpenStream,
+}
+
+/// One count in the server's open StepStreams, for as long as it lives.
+struct OpenStream(Arc<AtomicUsize>);
+
+impl OpenStream {
+    fn new(count: &Arc<AtomicUsize>) -> OpenStream {
+        count.fetch_add(1, Ordering::SeqCst);
+        OpenStream(Arc::clone(count))
+    }
+}
+
+impl Drop for OpenStream {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::SeqCst);
+    }
 }
 
 impl<S: Stream<Item = Result<pb::StepResponse, Status>> + Unpin> Stream for UntilShutdown<S> {
@@ -363,6 +389,7 @@ impl FerroGym for Service {
             inner: tokio_stream::wrappers::ReceiverStream::new(rx),
             end: Box::pin(ended(self.end_streams.clone())),
             done: false,
+            _open: OpenStream::new(&self.open_streams),
         };
         Ok(Response::new(Box::pin(responses)))
     }
