@@ -17,9 +17,16 @@ if ! command -v stress-ng >/dev/null 2>&1; then
 fi
 LOGS="$ROOT/target/test-under-load"
 mkdir -p "$LOGS"
-stress-ng --cpu "$LOADERS" --cpu-method loop --quiet &
+# A time-out as well, so that the loaders end with the runs even if this script is killed hard.
+stress-ng --cpu "$LOADERS" --cpu-method loop --quiet --timeout "$((RUNS * 3600))s" &
 LOAD=$!
-trap 'kill "$LOAD" 2>/dev/null || true; wait "$LOAD" 2>/dev/null || true' EXIT
+# The loaders are stress-ng's child processes: stop them, then their parent.
+stop_load() {
+  pkill -TERM -P "$LOAD" 2>/dev/null || true
+  kill "$LOAD" 2>/dev/null || true
+  wait "$LOAD" 2>/dev/null || true
+}
+trap stop_load EXIT
 failed=0
 for k in $(seq 1 "$RUNS"); do
   t0=$(date +%s)
