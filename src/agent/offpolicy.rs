@@ -253,11 +253,7 @@ impl OffPolicyTrainer {
             }
         }
         self.life.episodes.record(&self.finished);
-        let s = stats.mean();
-        let scalars = from_legacy(
-            cfg.algo,
-            [s.policy_loss, s.value_loss, s.entropy, s.approx_kl, s.clip_fraction, s.explained_variance, f64::NAN],
-        );
+        let scalars = from_legacy(cfg.algo, stats.mean().columns());
         self.life.finish(start, steps, cfg.policy_lr, scalars, &self.finished)
     }
 

@@ -7,6 +7,7 @@
 use tch::{nn, Tensor};
 
 use super::config::{Algo, TrainConfig};
+use super::loss::UpdateStats;
 use super::replay::ReplaySample;
 use super::run_dir::PolicyKind;
 use super::sac::{Sac, SacBatch, SacParams};
@@ -63,35 +64,20 @@ impl LossSums {
         }
     }
 
-    /// The means, NaN where no update measured the column.
-    pub fn mean(&self) -> LossMeans {
+    /// The means as the on-policy learners report theirs, NaN where no update measured the
+    /// column (`action_std` always: an off-policy actor's σ depends on the state).
+    pub fn mean(&self) -> UpdateStats {
         let m = |k: usize| if self.counts[k] == 0 { f64::NAN } else { self.sums[k] / self.counts[k] as f64 };
-        LossMeans {
+        UpdateStats {
             policy_loss: m(0),
             value_loss: m(1),
             entropy: m(2),
             approx_kl: m(3),
             clip_fraction: m(4),
             explained_variance: m(5),
+            action_std: f64::NAN,
         }
     }
-}
-
-/// Means of the loss columns over an iteration (NaN: not measured).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LossMeans {
-    /// `policy_loss`.
-    pub policy_loss: f64,
-    /// `value_loss`.
-    pub value_loss: f64,
-    /// `entropy`.
-    pub entropy: f64,
-    /// `approx_kl`.
-    pub approx_kl: f64,
-    /// `clip_fraction`.
-    pub clip_fraction: f64,
-    /// `explained_variance`.
-    pub explained_variance: f64,
 }
 
 impl OffPolicyLearner {

@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 
 use super::curves::plot_run;
+use crate::agent::lifecycle::RunLife;
 use crate::agent::net::NetSpec;
 use crate::agent::offpolicy::OffPolicyTrainer;
 use crate::agent::run_dir::{IterationMetrics, ReachedTarget, Summary};
@@ -20,16 +21,11 @@ use crate::agent::{RunDir, RunInfo, TrainConfig};
 use crate::batch::{AutoresetMode, Batch, BatchOptions};
 use crate::envs::EnvContext;
 
-/// A run being trained.
+/// A run being trained: its lifecycle ([`RunLife`]: description, counters) and what its learner
+/// does each iteration.
 pub trait Session {
-    /// The run's description.
-    fn info(&self) -> &RunInfo;
-    /// Iterations done.
-    fn iteration(&self) -> u64;
-    /// Env steps done.
-    fn global_step(&self) -> u64;
-    /// Iterations in the run.
-    fn total_iterations(&self) -> u64;
+    /// The run's lifecycle state.
+    fn life(&self) -> &RunLife;
     /// One iteration (a rollout and its updates).
     ///
     /// # Errors
@@ -53,20 +49,27 @@ pub trait Session {
     fn save_replay(&self) -> crate::Result<()> {
         Ok(())
     }
+    /// The run's description.
+    fn info(&self) -> &RunInfo {
+        &self.life().info
+    }
+    /// Iterations done.
+    fn iteration(&self) -> u64 {
+        self.life().iteration
+    }
+    /// Env steps done.
+    fn global_step(&self) -> u64 {
+        self.life().global_step
+    }
+    /// Iterations in the run.
+    fn total_iterations(&self) -> u64 {
+        self.life().total_iterations()
+    }
 }
 
 impl Session for Trainer {
-    fn info(&self) -> &RunInfo {
-        &self.life.info
-    }
-    fn iteration(&self) -> u64 {
-        self.life.iteration
-    }
-    fn global_step(&self) -> u64 {
-        self.life.global_step
-    }
-    fn total_iterations(&self) -> u64 {
-        Trainer::total_iterations(self)
+    fn life(&self) -> &RunLife {
+        &self.life
     }
     fn iterate(&mut self) -> crate::Result<IterationMetrics> {
         Trainer::iterate(self)
@@ -80,17 +83,8 @@ impl Session for Trainer {
 }
 
 impl Session for OffPolicyTrainer {
-    fn info(&self) -> &RunInfo {
-        &self.life.info
-    }
-    fn iteration(&self) -> u64 {
-        self.life.iteration
-    }
-    fn global_step(&self) -> u64 {
-        self.life.global_step
-    }
-    fn total_iterations(&self) -> u64 {
-        OffPolicyTrainer::total_iterations(self)
+    fn life(&self) -> &RunLife {
+        &self.life
     }
     fn iterate(&mut self) -> crate::Result<IterationMetrics> {
         OffPolicyTrainer::iterate(self)
