@@ -182,12 +182,14 @@ fn sessions_and_curves_plot_mean_std_and_regret() {
 fn bad_trainer_configs_are_rejected_with_the_field_named() {
     let tmp = tempfile::tempdir().unwrap();
     let r = tmp.path().join("x");
-    for (hp, needle) in [
-        ("learning_rate=-1", "learning_rate"),
-        ("no_such_field=1", "no_such_field"),
-        ("num_minibatches=0", "num_minibatches"),
+    for (algo, hp, needle) in [
+        ("ppo", "learning_rate=-1", "learning_rate"),
+        ("ppo", "no_such_field=1", "no_such_field"),
+        ("ppo", "num_minibatches=0", "num_minibatches"),
+        ("sac", "clip_coef=0.1", "`clip_coef` is not a field of sac: it belongs to ppo"),
+        ("trpo", "shared_trunk=true", "`shared_trunk` is not a field of trpo: it belongs to ppo, a2c, acktr"),
     ] {
-        let out = ferrogym(&["train", "panda-reach", "--out", r.to_str().unwrap(), "--hp", hp]);
+        let out = ferrogym(&["train", "panda-reach", "--algo", algo, "--out", r.to_str().unwrap(), "--hp", hp]);
         assert!(!out.status.success());
         assert!(
             String::from_utf8_lossy(&out.stderr).contains(needle),

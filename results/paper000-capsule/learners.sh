@@ -28,15 +28,16 @@ shift 2 || shift $# || true
 LEARNERS=("$@")
 [ ${#LEARNERS[@]} -gt 0 ] || LEARNERS=(ppo a2c acktr trpo ddpg td3 sac)
 read -r -a EXTRA_ARGS <<< "${EXTRA:-}"
-read -r -a REPLAY_ARGS <<< "${REPLAY_HP:---hp updates_per_step=0.25 --hp actor_hidden=[64,64] --hp critic_hidden=[64,64]}"
+read -r -a REPLAY_ARGS <<< "${REPLAY_HP:---hp updates_per_step=0.25 --hp actor_hidden=[64,64]}"
 bash scripts/setup.sh
 export VIRTUAL_ENV="$ROOT/.venv" PATH="$ROOT/.venv/bin:$PATH" LIBTORCH_USE_PYTORCH=1 OMP_NUM_THREADS=1
 cargo build --release --quiet
 B="$ROOT/target/release/ferrogym"
 for protocol in ${PROTOCOLS:-guided curriculum}; do
   for algo in "${LEARNERS[@]}"; do
-    case "$algo" in ddpg | td3 | sac) hp=("${REPLAY_ARGS[@]}") ;; *) hp=() ;; esac
-    "$B" train capsule-track --schedule "schedules/000-$protocol.toml" --algo "$algo" --hp anneal_lr=false \
+    # The replay learners' critics take actor_hidden's sizes; anneal_lr is the on-policy learners'.
+    case "$algo" in ddpg | td3 | sac) hp=("${REPLAY_ARGS[@]}") ;; *) hp=(--hp anneal_lr=false) ;; esac
+    "$B" train capsule-track --schedule "schedules/000-$protocol.toml" --algo "$algo" \
       --sessions "$SESSIONS" --seed 0 "${hp[@]}" "${EXTRA_ARGS[@]}" --out "$OUT/$protocol-$algo" --resume --quiet
   done
 done

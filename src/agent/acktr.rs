@@ -19,7 +19,7 @@
 
 use tch::{Kind, Tensor};
 
-use super::config::TrainConfig;
+use super::config::AcktrConfig;
 use super::gae::explained_variance;
 use super::kfac::{gradients, Kfac, KfacParams};
 use super::loss::UpdateStats;
@@ -36,8 +36,8 @@ pub struct Acktr {
     vf_fisher_coef: f64,
 }
 
-/// K-FAC's settings from a trainer config.
-pub fn kfac_params(cfg: &TrainConfig) -> KfacParams {
+/// K-FAC's settings from ACKTR's config.
+pub fn kfac_params(cfg: &AcktrConfig) -> KfacParams {
     KfacParams {
         kl_clip: cfg.kfac_clip,
         damping: cfg.kfac_damping,
@@ -45,13 +45,13 @@ pub fn kfac_params(cfg: &TrainConfig) -> KfacParams {
         stats_decay: cfg.kfac_stats_decay,
         update_every: cfg.kfac_update,
         cold_iter: cfg.kfac_cold_iter,
-        max_grad_norm: cfg.max_grad_norm,
+        max_grad_norm: cfg.loss.max_grad_norm,
     }
 }
 
 impl Acktr {
     /// ACKTR over the variables of `net` (its linear layers factored, log σ not).
-    pub fn new(cfg: &TrainConfig, net: &ActorCritic) -> Acktr {
+    pub fn new(cfg: &AcktrConfig, net: &ActorCritic) -> Acktr {
         let layers: Vec<(Tensor, Tensor)> = net
             .linear_layers()
             .iter()
@@ -62,8 +62,8 @@ impl Acktr {
             .collect();
         Acktr {
             kfac: Kfac::new(kfac_params(cfg), &layers, &[net.log_std().shallow_clone()]),
-            ent_coef: cfg.ent_coef,
-            vf_coef: cfg.vf_coef,
+            ent_coef: cfg.loss.ent_coef,
+            vf_coef: cfg.loss.vf_coef,
             vf_fisher_coef: cfg.vf_fisher_coef,
         }
     }
@@ -135,14 +135,14 @@ impl Acktr {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agent::config::Algo;
+    use crate::agent::config::{Algo, TrainConfig};
     use crate::agent::net::NetSpec;
 
     #[test]
     fn traced_forward_equals_forward_and_traces_every_linear_layer() {
         tch::manual_seed(3);
-        let cfg =
-            TrainConfig { actor_hidden: vec![5, 4], critic_hidden: vec![6], ..TrainConfig::for_algo(Algo::Acktr) };
+        let mut cfg = TrainConfig { actor_hidden: vec![5, 4], ..TrainConfig::for_algo(Algo::Acktr) };
+        cfg.learner.actor_critic_mut().unwrap().critic_hidden = vec![6];
         let net = ActorCritic::new(NetSpec::new(&cfg, 3, 2));
         let obs = Tensor::randn([7, 3], (Kind::Float, tch::Device::Cpu));
         let (m, s, v) = net.forward(&obs);

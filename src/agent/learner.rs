@@ -7,7 +7,7 @@ use tch::nn::OptimizerConfig;
 use tch::{Kind, Tensor};
 
 use super::acktr::Acktr;
-use super::config::{Algo, TrainConfig};
+use super::config::{AlgoConfig, TrainConfig};
 use super::gae::explained_variance;
 use super::loss::{a2c_loss, ppo_loss, LossInput, PpoCoefs, UpdateStats};
 use super::net::{gaussian_entropy, gaussian_log_prob, tensor2, torch_err, ActorCritic, NetSpec};
@@ -57,18 +57,19 @@ impl Learner {
     /// libtorch errors building the optimiser; TRPO with a shared trunk; an off-policy `algo`
     /// (agent::offpolicy trains those).
     pub fn new(cfg: &TrainConfig, obs_dim: usize, act_dim: usize) -> Result<Learner> {
-        if cfg.algo.is_off_policy() {
-            let algo = cfg.algo.name();
+        let Some(ac) = cfg.learner.actor_critic() else {
+            let algo = cfg.algo().name();
             return Err(Error::InvalidArgument(format!("{algo} is off-policy: agent::offpolicy trains it")));
-        }
+        };
+        let lr = ac.learning_rate;
         let net = ActorCritic::new(NetSpec::new(cfg, obs_dim, act_dim));
-        let opt = tch::nn::Adam::default().eps(1e-5).build(&net.vs, cfg.learning_rate).map_err(torch_err)?;
-        let rule = match cfg.algo {
-            Algo::Acktr => Rule::Acktr(Acktr::new(cfg, &net)),
-            Algo::Trpo => Rule::Trpo(Trpo::new(cfg, &net)?),
+        let opt = tch::nn::Adam::default().eps(1e-5).build(&net.vs, lr).map_err(torch_err)?;
+        let rule = match &cfg.learner {
+            AlgoConfig::Acktr(c) => Rule::Acktr(Acktr::new(c, &net)),
+            AlgoConfig::Trpo(_) => Rule::Trpo(Trpo::new(cfg, &net)?),
             _ => Rule::Gradient,
         };
-        Ok(Learner { net, opt, rule, lr: cfg.learning_rate, cfg: cfg.clone() })
+        Ok(Learner { net, opt, rule, lr, cfg: cfg.clone() })
     }
 
     /// Sets the optimiser's learning rate (TRPO: the critic's).
@@ -105,10 +106,15 @@ impl Learner {
             Tensor::from_slice(rollout.returns()),
         );
         let mb = cfg.minibatch_size();
-        let epochs = if cfg.algo == Algo::Ppo { cfg.update_epochs } else { 1 };
+        let ppo = match &cfg.learner {
+            AlgoConfig::Ppo(c) => Some(c),
+            _ => None,
+        };
+        let loss_cfg = cfg.learner.joint_loss().expect("PPO and A2C have a joint loss");
+        let epochs = ppo.map_or(1, |c| c.update_epochs);
         let mut sums = LossSums::default();
         'epochs: for _ in 0..epochs {
-            let perm = if cfg.algo == Algo::Ppo {
+            let perm = if ppo.is_some() {
                 Tensor::randperm(len as i64, (Kind::Int64, tch::Device::Cpu))
             } else {
                 Tensor::arange(len as i64, (Kind::Int64, tch::Device::Cpu))
@@ -133,19 +139,20 @@ impl Learner {
                     advantages: &adv_t.index_select(0, &idx),
                     returns: &ret_t.index_select(0, &idx),
                 };
-                let loss = match cfg.algo {
-                    Algo::Ppo => ppo_loss(
+                let loss = match &cfg.learner {
+                    AlgoConfig::Ppo(c) => ppo_loss(
                         &x,
                         PpoCoefs {
-                            clip: cfg.clip_coef,
-                            clip_vloss: cfg.clip_vloss,
-                            ent: cfg.ent_coef,
-                            vf: cfg.vf_coef,
-                            norm_adv: cfg.norm_adv,
+                            clip: c.clip_coef,
+                            clip_vloss: c.clip_vloss,
+                            ent: c.loss.ent_coef,
+                            vf: c.loss.vf_coef,
+                            norm_adv: c.norm_adv,
                         },
                     ),
-                    // Only PPO and A2C reach this point (checked above).
-                    _ => a2c_loss(&x, cfg.ent_coef, cfg.vf_coef, cfg.norm_adv),
+                    AlgoConfig::A2c(c) => a2c_loss(&x, c.loss.ent_coef, c.loss.vf_coef, c.norm_adv),
+                    // ACKTR and TRPO returned above; the replay learners have no Learner.
+                    _ => unreachable!("only PPO and A2C take gradient steps here"),
                 };
                 if !loss.total.double_value(&[]).is_finite() {
                     return Err(Error::Internal(format!(
@@ -157,7 +164,7 @@ impl Learner {
                 }
                 self.opt.zero_grad();
                 loss.total.backward();
-                self.opt.clip_grad_norm(cfg.max_grad_norm);
+                self.opt.clip_grad_norm(loss_cfg.max_grad_norm);
                 self.opt.step();
                 sums.policy += loss.policy;
                 sums.value += loss.value;
@@ -168,7 +175,7 @@ impl Learner {
                 epoch_kl += loss.approx_kl;
                 epoch_n += 1;
             }
-            if let Some(kl) = cfg.target_kl {
+            if let Some(kl) = ppo.and_then(|c| c.target_kl) {
                 if epoch_n > 0 && epoch_kl / epoch_n as f64 > kl {
                     break 'epochs;
                 }

@@ -35,10 +35,13 @@ impl NetSpec {
             obs_dim,
             act_dim,
             actor_hidden: cfg.actor_hidden.clone(),
-            critic_hidden: cfg.critic_hidden.clone(),
+            critic_hidden: cfg
+                .learner
+                .actor_critic()
+                .map_or_else(|| cfg.actor_hidden.clone(), |ac| ac.critic_hidden.clone()),
             activation: cfg.activation,
-            shared_trunk: cfg.shared_trunk,
-            init_log_std: cfg.init_log_std,
+            shared_trunk: cfg.learner.joint_loss().is_some_and(|l| l.shared_trunk),
+            init_log_std: cfg.learner.actor_critic().map_or(0.0, |ac| ac.init_log_std),
         }
     }
 }

@@ -86,9 +86,10 @@ impl OffPolicyTrainer {
         let (n, spec) = (batch.num_envs(), batch.spec());
         let (o, a) = (spec.observation.size(), spec.action.size());
         let learner = OffPolicyLearner::new(cfg, o, &spec.action.low, &spec.action.high)?;
-        let capacity = cfg.buffer_size.min(usize::try_from(cfg.total_steps).unwrap_or(usize::MAX)).max(1);
+        let r = cfg.learner.replay().expect("OffPolicyLearner::new refuses the on-policy learners");
+        let capacity = r.buffer_size.min(usize::try_from(cfg.total_steps).unwrap_or(usize::MAX)).max(1);
         let replay = ReplayBuffer::new(capacity, o, a);
-        let sample = ReplaySample::new(cfg.batch_size, o, a);
+        let sample = ReplaySample::new(r.batch_size, o, a);
         let obs = batch.reset(None, Some(life.info.seed))?.obs[..n * o].to_vec();
         Ok(OffPolicyTrainer {
             rng: EnvRng::seed_from_u64(life.info.seed),
@@ -134,7 +135,7 @@ impl OffPolicyTrainer {
     pub fn init_from(&mut self, run: &std::path::Path) -> Result<()> {
         let source = RunDir::new(run);
         let info = source.read_info()?;
-        let (theirs, ours) = (info.train.algo, self.life.info.train.algo);
+        let (theirs, ours) = (info.train.algo(), self.life.info.train.algo());
         if theirs != ours {
             return Err(Error::InvalidArgument(format!(
                 "{} is a {} run; a {} run starts only from another {} run",
@@ -160,7 +161,8 @@ impl OffPolicyTrainer {
             let cfg = &self.life.info.train;
             let own = usize::try_from(cfg.total_steps).unwrap_or(usize::MAX);
             let (o, a) = (self.replay.obs_dim(), self.replay.act_dim());
-            let (replay, steps) = ReplayBuffer::load(&file, cfg.buffer_size, own, o, a)?;
+            let buffer_size = cfg.learner.replay().expect("a replay learner").buffer_size;
+            let (replay, steps) = ReplayBuffer::load(&file, buffer_size, own, o, a)?;
             self.replay = replay;
             self.prior_steps = steps;
         }
@@ -180,7 +182,7 @@ impl OffPolicyTrainer {
     /// Loads the actor and the learner's other networks of checkpoint `state` in `from`.
     fn load_networks(&mut self, from: &RunDir, state: &CheckpointState) -> Result<()> {
         from.load_weights(self.learner.actor_vs_mut(), &state.weights)?;
-        let algo = self.life.info.train.algo.name();
+        let algo = self.life.info.train.algo().name();
         for (part, vs) in self.learner.parts_mut() {
             from.load_weights(vs, &part_file(algo, state.iteration, part))?;
         }
@@ -200,6 +202,7 @@ impl OffPolicyTrainer {
     pub fn iterate(&mut self) -> Result<IterationMetrics> {
         let start = self.life.begin();
         let cfg = self.life.info.train.clone();
+        let r = cfg.learner.replay().expect("a replay learner");
         let n = self.life.batch.num_envs();
         let obs_dim = self.obs.len() / n;
         let act_dim = self.actions.len() / n;
@@ -208,7 +211,7 @@ impl OffPolicyTrainer {
         let mut steps = 0usize;
         for _ in 0..cfg.n_steps {
             let t0 = Instant::now();
-            if self.prior_steps + self.life.global_step < cfg.learning_starts {
+            if self.prior_steps + self.life.global_step < r.learning_starts {
                 let (low, high) = (&self.life.info.action_low, &self.life.info.action_high);
                 for (j, dst) in self.actions.iter_mut().enumerate() {
                     *dst = self.rng.gen_range(low[j % act_dim]..high[j % act_dim]);
@@ -241,9 +244,9 @@ impl OffPolicyTrainer {
             }
             self.obs.copy_from_slice(&out.obs[..n * obs_dim]);
             self.life.timings.act += t2.elapsed().as_secs_f64();
-            if self.replay.len() as u64 >= cfg.learning_starts.max(cfg.batch_size as u64) {
+            if self.replay.len() as u64 >= r.learning_starts.max(r.batch_size as u64) {
                 let t3 = Instant::now();
-                self.update_credit += cfg.updates_per_step * n as f64;
+                self.update_credit += r.updates_per_step * n as f64;
                 while self.update_credit >= 1.0 {
                     self.update_credit -= 1.0;
                     self.replay.sample(&mut self.sample, &mut self.rng)?;
@@ -253,8 +256,8 @@ impl OffPolicyTrainer {
             }
         }
         self.life.episodes.record(&self.finished);
-        let scalars = from_legacy(cfg.algo, stats.mean().columns());
-        self.life.finish(start, steps, cfg.policy_lr, scalars, &self.finished)
+        let scalars = from_legacy(cfg.algo(), stats.mean().columns());
+        self.life.finish(start, steps, r.policy_lr, scalars, &self.finished)
     }
 
     /// Writes the learner's networks besides the actor, then the actor and checkpoint.json (see
@@ -263,7 +266,7 @@ impl OffPolicyTrainer {
     /// # Errors
     /// I/O and libtorch errors.
     pub fn save_checkpoint(&self) -> Result<()> {
-        let algo = self.life.info.train.algo.name();
+        let algo = self.life.info.train.algo().name();
         for (part, vs) in self.learner.parts() {
             self.life.run.save_weights(vs, &part_file(algo, self.life.iteration, part))?;
         }

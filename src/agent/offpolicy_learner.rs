@@ -6,7 +6,7 @@
 
 use tch::{nn, Tensor};
 
-use super::config::{Algo, TrainConfig};
+use super::config::{AlgoConfig, TrainConfig};
 use super::loss::UpdateStats;
 use super::replay::ReplaySample;
 use super::run_dir::PolicyKind;
@@ -81,30 +81,31 @@ impl LossSums {
 }
 
 impl OffPolicyLearner {
-    /// Fresh networks for `cfg.algo` (DDPG, TD3 or SAC) with its fields, for observations of
+    /// Fresh networks for `cfg.algo()` (DDPG, TD3 or SAC) with its fields, for observations of
     /// `obs_dim` and actions bounded by `low` and `high`.
     ///
     /// # Errors
     /// [`crate::Error::InvalidArgument`] for an on-policy algorithm and for what the learners'
     /// constructors reject.
     pub fn new(cfg: &TrainConfig, obs_dim: usize, low: &[f32], high: &[f32]) -> Result<OffPolicyLearner> {
-        let variant = match cfg.algo {
-            Algo::Sac => {
+        // DDPG has no target policy smoothing: its noise fields are unused (Td3::update).
+        let (variant, ddpg, smoothing) = match &cfg.learner {
+            AlgoConfig::Sac(c) => {
                 let params = SacParams {
                     hidden: cfg.actor_hidden.clone(),
                     gamma: cfg.gamma,
-                    tau: cfg.tau,
-                    policy_lr: cfg.policy_lr,
-                    q_lr: cfg.q_lr,
-                    autotune: cfg.autotune,
-                    init_alpha: cfg.init_alpha,
+                    tau: c.replay.tau,
+                    policy_lr: c.replay.policy_lr,
+                    q_lr: c.replay.q_lr,
+                    autotune: c.autotune,
+                    init_alpha: c.init_alpha,
                 };
                 return Ok(OffPolicyLearner::Sac(Sac::new(&params, obs_dim, low, high)?));
             }
-            Algo::Ddpg => Variant::Ddpg,
-            Algo::Td3 => Variant::Td3,
+            AlgoConfig::Ddpg(c) => (Variant::Ddpg, c, (0.0, 0.0)),
+            AlgoConfig::Td3(c) => (Variant::Td3, &c.ddpg, (c.target_policy_noise, c.target_noise_clip)),
             other => {
-                let name = other.name();
+                let name = other.algo().name();
                 return Err(crate::Error::InvalidArgument(format!("{name} is not an off-policy learner")));
             }
         };
@@ -112,13 +113,13 @@ impl OffPolicyLearner {
             variant,
             hidden: cfg.actor_hidden.clone(),
             gamma: cfg.gamma,
-            tau: cfg.tau,
-            policy_lr: cfg.policy_lr,
-            q_lr: cfg.q_lr,
-            exploration_noise: cfg.exploration_noise,
-            policy_frequency: cfg.policy_frequency,
-            target_policy_noise: cfg.target_policy_noise,
-            target_noise_clip: cfg.target_noise_clip,
+            tau: ddpg.replay.tau,
+            policy_lr: ddpg.replay.policy_lr,
+            q_lr: ddpg.replay.q_lr,
+            exploration_noise: ddpg.exploration_noise,
+            policy_frequency: ddpg.policy_frequency,
+            target_policy_noise: smoothing.0,
+            target_noise_clip: smoothing.1,
         };
         Ok(OffPolicyLearner::Td3(Td3::new(&params, obs_dim, low, high)?))
     }

@@ -54,7 +54,7 @@ pub fn find(name: &str) -> Result<&'static Preset> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agent::config::{set_field, Activation, Algo, TrainConfig};
+    use crate::agent::config::{set_field, AcktrConfig, Activation, Algo, AlgoConfig, PpoConfig, TrainConfig};
 
     fn config(name: &str) -> TrainConfig {
         TrainConfig::from_table(Algo::A2c, find(name).unwrap().table().unwrap()).unwrap()
@@ -79,18 +79,33 @@ mod tests {
         }
     }
 
+    fn ppo(c: &TrainConfig) -> &PpoConfig {
+        match &c.learner {
+            AlgoConfig::Ppo(p) => p,
+            other => panic!("not PPO: {other:?}"),
+        }
+    }
+
+    fn acktr(c: &TrainConfig) -> &AcktrConfig {
+        match &c.learner {
+            AlgoConfig::Acktr(k) => k,
+            other => panic!("not ACKTR: {other:?}"),
+        }
+    }
+
     #[test]
     fn the_002_ppo2_presets_hold_the_published_numbers() {
         for (name, lr, ent, vf) in [("002-ppo2-gc", 1e-3, 0.0, 0.25), ("002-ppo2-nogc", 7.2e-4, 0.001, 1.0)] {
             let c = config(name);
-            assert_eq!(c.algo, Algo::Ppo, "{name}: the file's algo wins over the caller's");
-            assert_eq!((c.n_steps, c.num_envs, c.batch_size()), (32, 4, 128), "{name}");
-            assert_eq!((c.update_epochs, c.num_minibatches, c.minibatch_size()), (4, 4, 32), "{name}");
-            assert_eq!((c.clip_coef, c.clip_vloss), (0.2, true), "{name}: value clip 0.2 = clip_coef");
-            assert_eq!((c.gamma, c.gae_lambda, c.max_grad_norm), (0.99, 0.95, 0.5), "{name}");
-            assert_eq!((c.learning_rate, c.anneal_lr), (lr, false), "{name}: constant learning rate");
-            assert_eq!((c.ent_coef, c.vf_coef), (ent, vf), "{name}");
-            assert_eq!((c.norm_reward, c.norm_obs, c.norm_adv), (true, false, true), "{name}");
+            assert_eq!(c.algo(), Algo::Ppo, "{name}: the file's algo wins over the caller's");
+            let (p, ac) = (ppo(&c), &ppo(&c).actor_critic);
+            assert_eq!((c.n_steps, c.num_envs, c.rollout_size()), (32, 4, 128), "{name}");
+            assert_eq!((p.update_epochs, p.num_minibatches, c.minibatch_size()), (4, 4, 32), "{name}");
+            assert_eq!((p.clip_coef, p.clip_vloss), (0.2, true), "{name}: value clip 0.2 = clip_coef");
+            assert_eq!((c.gamma, ac.gae_lambda, p.loss.max_grad_norm), (0.99, 0.95, 0.5), "{name}");
+            assert_eq!((ac.learning_rate, ac.anneal_lr), (lr, false), "{name}: constant learning rate");
+            assert_eq!((p.loss.ent_coef, p.loss.vf_coef), (ent, vf), "{name}");
+            assert_eq!((c.norm_reward, c.norm_obs, p.norm_adv), (true, false, true), "{name}");
             assert_eq!((c.actor_hidden.as_slice(), c.activation), (&[64, 64][..], Activation::Tanh), "{name}");
         }
     }
@@ -101,30 +116,32 @@ mod tests {
             [("002-acktr-gc", 0.05, false, 0.001, 1.0), ("002-acktr-nogc", 0.12, true, 0.0, 0.75)]
         {
             let c = config(name);
-            assert_eq!(c.algo, Algo::Acktr, "{name}");
+            assert_eq!(c.algo(), Algo::Acktr, "{name}");
+            let (k, ac) = (acktr(&c), &acktr(&c).actor_critic);
             assert_eq!(c.n_steps, 32, "{name}");
-            assert_eq!((c.learning_rate, c.anneal_lr), (lr, anneal), "{name}: schedule");
-            assert_eq!((c.ent_coef, c.vf_coef), (ent, vf), "{name}");
-            assert_eq!((c.kfac_clip, c.vf_fisher_coef), (0.001, 1.0), "{name}");
-            assert_eq!((c.gamma, c.gae_lambda, c.max_grad_norm, c.norm_adv), (0.99, 1.0, 0.5, false), "{name}");
-            assert_eq!((c.kfac_momentum, c.kfac_damping, c.kfac_stats_decay), (0.9, 0.01, 0.99), "{name}");
-            assert_eq!((c.kfac_update, c.kfac_cold_iter), (1, 10), "{name}");
+            assert_eq!((ac.learning_rate, ac.anneal_lr), (lr, anneal), "{name}: schedule");
+            assert_eq!((k.loss.ent_coef, k.loss.vf_coef), (ent, vf), "{name}");
+            assert_eq!((k.kfac_clip, k.vf_fisher_coef), (0.001, 1.0), "{name}");
+            assert_eq!((c.gamma, ac.gae_lambda, k.loss.max_grad_norm), (0.99, 1.0, 0.5), "{name}");
+            assert_eq!((k.kfac_momentum, k.kfac_damping, k.kfac_stats_decay), (0.9, 0.01, 0.99), "{name}");
+            assert_eq!((k.kfac_update, k.kfac_cold_iter), (1, 10), "{name}");
         }
     }
 
     #[test]
     fn the_001_thesis_preset_has_3x300_tanh_networks_and_lr_1e_5() {
         let c = config("001-thesis");
-        assert_eq!(c.algo, Algo::Ppo);
+        assert_eq!(c.algo(), Algo::Ppo);
+        let (p, ac) = (ppo(&c), &ppo(&c).actor_critic);
         assert_eq!(c.actor_hidden, vec![300, 300, 300]);
-        assert_eq!(c.critic_hidden, vec![300, 300, 300]);
-        assert_eq!((c.activation, c.shared_trunk), (Activation::Tanh, false));
-        assert_eq!(c.learning_rate, 1e-5);
+        assert_eq!(ac.critic_hidden, vec![300, 300, 300]);
+        assert_eq!((c.activation, p.loss.shared_trunk), (Activation::Tanh, false));
+        assert_eq!(ac.learning_rate, 1e-5);
         // The rest: ferrogym's PPO defaults, as the file restates them.
-        assert_eq!((c.num_envs, c.n_steps, c.update_epochs, c.num_minibatches), (8, 256, 10, 32));
-        assert_eq!((c.gamma, c.gae_lambda, c.clip_coef, c.clip_vloss, c.anneal_lr), (0.99, 0.95, 0.2, true, true));
-        assert_eq!((c.ent_coef, c.vf_coef, c.max_grad_norm, c.init_log_std), (0.0, 0.5, 0.5, 0.0));
-        assert_eq!((c.norm_adv, c.norm_obs, c.norm_reward, c.obs_clip, c.reward_clip), (true, true, true, 10.0, 10.0));
+        assert_eq!((c.num_envs, c.n_steps, p.update_epochs, p.num_minibatches), (8, 256, 10, 32));
+        assert_eq!((c.gamma, ac.gae_lambda, p.clip_coef, p.clip_vloss, ac.anneal_lr), (0.99, 0.95, 0.2, true, true));
+        assert_eq!((p.loss.ent_coef, p.loss.vf_coef, p.loss.max_grad_norm, ac.init_log_std), (0.0, 0.5, 0.5, 0.0));
+        assert_eq!((p.norm_adv, c.norm_obs, c.norm_reward, c.obs_clip, c.reward_clip), (true, true, true, 10.0, 10.0));
     }
 
     #[test]
@@ -132,7 +149,7 @@ mod tests {
         let mut table = find("002-ppo2-gc").unwrap().table().unwrap();
         set_field(&mut table, "learning_rate=5e-4").unwrap();
         let c = TrainConfig::from_table(Algo::Ppo, table).unwrap();
-        assert_eq!((c.learning_rate, c.vf_coef), (5e-4, 0.25));
+        assert_eq!((ppo(&c).actor_critic.learning_rate, ppo(&c).loss.vf_coef), (5e-4, 0.25));
         let err = find("nope").unwrap_err().to_string();
         assert!(
             err.contains("\"nope\"")

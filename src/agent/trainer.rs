@@ -6,6 +6,7 @@
 use std::path::Path;
 use std::time::Instant;
 
+use super::config::ActorCriticConfig;
 use super::learner::Learner;
 use super::lifecycle::RunLife;
 use super::normalize::Normalizers;
@@ -32,8 +33,8 @@ impl Trainer {
     /// # Errors
     /// A batch in another autoreset mode; batch errors on reset.
     pub fn new(run: RunDir, info: RunInfo, batch: Batch) -> Result<Trainer> {
-        if info.train.algo.is_off_policy() {
-            let algo = info.train.algo.name();
+        if info.train.learner.actor_critic().is_none() {
+            let algo = info.train.algo().name();
             return Err(Error::InvalidArgument(format!("{algo} trains with agent::offpolicy::OffPolicyTrainer")));
         }
         let mut life = RunLife::start(run, info, batch)?;
@@ -98,12 +99,17 @@ impl Trainer {
 
     /// The learning rate of the next update: annealed linearly to 0 over the run, or constant.
     fn learning_rate(&self) -> f64 {
-        let cfg = &self.life.info.train;
-        if cfg.anneal_lr {
-            cfg.learning_rate * (1.0 - self.life.iteration as f64 / self.total_iterations() as f64).max(0.0)
+        let ac = self.actor_critic();
+        if ac.anneal_lr {
+            ac.learning_rate * (1.0 - self.life.iteration as f64 / self.total_iterations() as f64).max(0.0)
         } else {
-            cfg.learning_rate
+            ac.learning_rate
         }
+    }
+
+    /// The on-policy learner's shared settings (there are some: checked by [`Trainer::new`]).
+    fn actor_critic(&self) -> &ActorCriticConfig {
+        self.life.info.train.learner.actor_critic().expect("an on-policy learner")
     }
 
     /// One rollout of `n_steps` per env and one update; appends the finished episodes to
@@ -127,10 +133,11 @@ impl Trainer {
         life.global_step = self.rollout.end_step();
         let learn_start = Instant::now();
         let cfg = &life.info.train;
-        self.rollout.bootstrap(&self.learner.net, &self.norm, cfg.gamma, cfg.gae_lambda);
+        let gae_lambda = cfg.learner.actor_critic().expect("an on-policy learner").gae_lambda;
+        self.rollout.bootstrap(&self.learner.net, &self.norm, cfg.gamma, gae_lambda);
         let stats = self.learner.update(&self.rollout)?;
         life.timings.learn += learn_start.elapsed().as_secs_f64();
-        let scalars = from_legacy(life.info.train.algo, stats.columns());
+        let scalars = from_legacy(life.info.train.algo(), stats.columns());
         life.finish(start, self.rollout.len(), lr, scalars, self.rollout.episodes())
     }
 

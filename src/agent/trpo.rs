@@ -29,7 +29,7 @@
 
 use tch::{Kind, Tensor};
 
-use super::config::TrainConfig;
+use super::config::{AlgoConfig, TrainConfig};
 use super::net::{gaussian_entropy, gaussian_log_prob, torch_err, ActorCritic};
 use crate::{Error, Result};
 
@@ -330,31 +330,34 @@ impl Trpo {
     /// parameters of `net`.
     ///
     /// # Errors
-    /// [`Error::InvalidConfig`] for a shared trunk or a missing `target_kl`; libtorch errors.
+    /// [`Error::InvalidConfig`] for a config of another learner and for a net with a shared
+    /// trunk; libtorch errors.
     pub fn new(cfg: &TrainConfig, net: &ActorCritic) -> Result<Trpo> {
         let invalid = |message: &str| Error::InvalidConfig { env: "trainer".into(), message: message.into() };
-        if cfg.shared_trunk || net.spec().shared_trunk {
+        let AlgoConfig::Trpo(c) = &cfg.learner else {
+            return Err(invalid(&format!("TRPO was given {}'s config", cfg.algo().name())));
+        };
+        if net.spec().shared_trunk {
             return Err(invalid("shared_trunk must be false for TRPO (the critic is fitted apart from the policy)"));
         }
-        let max_kl = cfg.target_kl.ok_or_else(|| invalid("target_kl (TRPO's KL bound) must be set"))?;
-        let mut critic_opt =
-            tch::COptimizer::adam(cfg.learning_rate, 0.9, 0.999, 0.0, 1e-5, false).map_err(torch_err)?;
+        let learning_rate = c.actor_critic.learning_rate;
+        let mut critic_opt = tch::COptimizer::adam(learning_rate, 0.9, 0.999, 0.0, 1e-5, false).map_err(torch_err)?;
         for p in critic_parameters(net) {
             critic_opt.add_parameters(&p, 0).map_err(torch_err)?;
         }
         Ok(Trpo {
             region: TrustRegion {
-                max_kl,
-                cg_max_steps: cfg.cg_max_steps,
-                cg_damping: cfg.cg_damping,
-                shrink: cfg.line_search_shrinking_factor,
-                max_trials: cfg.line_search_max_iter,
-                norm_adv: cfg.norm_adv,
+                max_kl: c.target_kl,
+                cg_max_steps: c.cg_max_steps,
+                cg_damping: c.cg_damping,
+                shrink: c.line_search_shrinking_factor,
+                max_trials: c.line_search_max_iter,
+                norm_adv: c.norm_adv,
             },
             policy_params: policy_parameters(net),
             critic_opt,
-            learning_rate: cfg.learning_rate,
-            critic_epochs: cfg.update_epochs,
+            learning_rate,
+            critic_epochs: c.update_epochs,
             critic_minibatch: cfg.minibatch_size().max(1),
         })
     }

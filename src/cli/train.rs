@@ -145,7 +145,7 @@ fn printer(quiet: bool) -> impl FnMut(TrainEvent<'_>) {
     let (mut env, mut seed, mut algo) = (String::new(), 0, Algo::Ppo);
     move |event| match event {
         TrainEvent::Started { info, total_steps, global_step } => {
-            (env, seed, algo) = (info.env.clone(), info.seed, info.train.algo);
+            (env, seed, algo) = (info.env.clone(), info.seed, info.train.algo());
             bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(total_steps) };
             bar.set_style(
                 ProgressStyle::with_template(
@@ -251,7 +251,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     }
     if args.sessions == 1 && !args.out.join("session-0").exists() {
         let Trained { info, last: m, .. } = train_one(&args, &args.out, args.seed, args.resume)?;
-        print_final(&format!("{} {} seed {}", info.env, info.train.algo.name(), info.seed), &m);
+        print_final(&format!("{} {} seed {}", info.env, info.train.algo().name(), info.seed), &m);
         println!("wrote {} (metrics.csv, episodes.csv, learning_curve.png, policy.json)", args.out.display());
         return Ok(());
     }
@@ -265,7 +265,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         } else {
             let resume = args.resume && RunDir::new(&dir).has_checkpoint();
             let Trained { info, last: m, .. } = train_one(&args, &dir, seed, resume)?;
-            print_final(&format!("session {k} ({} {} seed {seed})", info.env, info.train.algo.name()), &m);
+            print_final(&format!("session {k} ({} {} seed {seed})", info.env, info.train.algo().name()), &m);
         }
         dirs.push(dir);
     }

@@ -23,7 +23,7 @@ pub fn plot_run(run: &RunDir, info: &RunInfo) -> anyhow::Result<()> {
     let curve: Vec<(f64, f64, f64)> =
         binned_returns(&eps, info.train.total_steps, bins).into_iter().map(|(x, y)| (x, y, 0.0)).collect();
     let raw: Vec<(f64, f64, f64)> = eps.iter().map(|&(s, r)| (s as f64, r, 0.0)).collect();
-    let title = format!("{} {} seed {}: episodic reward", info.env, info.train.algo.name(), info.seed);
+    let title = format!("{} {} seed {}: episodic reward", info.env, info.train.algo().name(), info.seed);
     let mut series = vec![
         ("episodes".to_string(), raw),
         (format!("mean per {} steps", info.train.total_steps / bins as u64), curve),

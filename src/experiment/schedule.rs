@@ -322,7 +322,7 @@ fn run_session(
             }
         }
         let info = run.read_info()?;
-        let done = info.train.iterations() * info.train.batch_size() as u64;
+        let done = info.train.iterations() * info.train.rollout_size() as u64;
         let last = k + 1 == schedule.stage.len();
         let eval = if stage.milestone || last { Some(milestone_eval(req, &dir, events)?) } else { None };
         results.push(StageResult { dir, steps: done, period_s, eval });

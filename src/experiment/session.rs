@@ -201,7 +201,7 @@ pub fn start(dir: &Path, req: &TrainRequest) -> anyhow::Result<Box<dyn Session>>
     info.action_high = spec.action.high.clone();
     info.optimal_episode_return = spec.reward_max_per_step.map(|r| r * f64::from(spec.max_episode_steps));
     let run = RunDir::create(dir, &info).with_context(|| format!("creating {}", dir.display()))?;
-    if info.train.algo.is_off_policy() {
+    if info.train.algo().is_off_policy() {
         let mut t = OffPolicyTrainer::new(run, info, batch)?;
         if let Some(src) = &req.init_from {
             t.init_from(src)?;
@@ -238,7 +238,7 @@ pub fn resume(dir: &Path, models_dir: &Path, total_steps: Option<u64>) -> anyhow
     }
     run.write_info(&info)?;
     let batch = make_batch(&info, models_dir)?;
-    if info.train.algo.is_off_policy() {
+    if info.train.algo().is_off_policy() {
         return Ok(Box::new(OffPolicyTrainer::resume(run, info, batch)?));
     }
     Ok(Box::new(Trainer::resume(run, info, batch)?))
@@ -259,7 +259,7 @@ pub fn train(
     let run = RunDir::new(dir);
     let info = session.info().clone();
     let total = session.total_iterations();
-    let total_steps = total * info.train.batch_size() as u64;
+    let total_steps = total * info.train.rollout_size() as u64;
     events(TrainEvent::Started { info: &info, total_steps, global_step: session.global_step() });
     let mut last = IterationMetrics::default();
     let mut reached: Option<ReachedTarget> = None;

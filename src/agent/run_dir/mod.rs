@@ -125,7 +125,7 @@ impl RunDir {
     pub fn resume_point(&self) -> Result<CheckpointState> {
         let state = self.read_checkpoint()?;
         // A run of an older version continues in today's columns.
-        metrics::upgrade(&self.file("metrics.csv"), self.read_info()?.train.algo)?;
+        metrics::upgrade(&self.file("metrics.csv"), self.read_info()?.train.algo())?;
         keep_rows_upto(&self.file("metrics.csv"), state.iteration)?;
         keep_rows_upto(&self.file("episodes.csv"), state.global_step)?;
         tensorboard::keep_events_upto(&self.path, state.global_step)?;
@@ -155,7 +155,7 @@ impl RunDir {
     /// # Errors
     /// Missing or malformed file.
     pub fn read_metrics(&self) -> Result<Vec<IterationMetrics>> {
-        let algo = self.read_info().ok().map(|i| i.train.algo);
+        let algo = self.read_info().ok().map(|i| i.train.algo());
         metrics::read(&self.file("metrics.csv"), algo)
     }
 
@@ -259,7 +259,7 @@ impl RunDir {
         }
         let state = self.read_checkpoint()?;
         Ok(PolicyFile {
-            kind: PolicyKind::for_algo(info.train.algo),
+            kind: PolicyKind::for_algo(info.train.algo()),
             net: info.net.clone(),
             obs_rms: info.train.norm_obs.then_some(state.obs_rms),
             obs_clip: info.train.obs_clip,

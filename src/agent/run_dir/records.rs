@@ -213,7 +213,7 @@ impl Summary {
     ) -> Summary {
         Summary {
             env: info.env.clone(),
-            algo: info.train.algo,
+            algo: info.train.algo(),
             seed: info.seed,
             global_step: last.global_step,
             episodes: last.episodes,

@@ -18,7 +18,8 @@ fn normals(n: usize, seed: u64) -> Vec<f32> {
 
 /// A small Gaussian policy: `obs_dim` inputs, two actions, one tanh layer of `hidden`.
 fn small_net(obs_dim: usize, hidden: usize) -> ActorCritic {
-    let cfg = TrainConfig { actor_hidden: vec![hidden], critic_hidden: vec![hidden], ..TrainConfig::default() };
+    let mut cfg = TrainConfig { actor_hidden: vec![hidden], ..TrainConfig::default() };
+    cfg.learner.actor_critic_mut().unwrap().critic_hidden = vec![hidden];
     ActorCritic::new(NetSpec::new(&cfg, obs_dim, 2))
 }
 
@@ -256,7 +257,9 @@ fn a_rejected_line_search_restores_the_parameters_bit_for_bit() {
 
 #[test]
 fn the_critic_fit_lowers_the_value_loss_and_leaves_the_policy_alone() {
-    let cfg = TrainConfig { n_steps: 16, num_envs: 4, num_minibatches: 4, ..TrainConfig::for_algo(Algo::Trpo) };
+    let mut cfg = TrainConfig { n_steps: 16, num_envs: 4, ..TrainConfig::for_algo(Algo::Trpo) };
+    let AlgoConfig::Trpo(trpo) = &mut cfg.learner else { unreachable!() };
+    trpo.num_minibatches = 4;
     let net = ActorCritic::new(NetSpec::new(&cfg, 3, 2));
     let mut trpo = Trpo::new(&cfg, &net).unwrap();
     let data = fixed_batch(&net);
@@ -275,9 +278,9 @@ fn the_critic_fit_lowers_the_value_loss_and_leaves_the_policy_alone() {
 #[test]
 fn a_shared_trunk_is_refused_naming_the_field() {
     let err = TrainConfig::from_toml(Algo::Trpo, "shared_trunk = true").unwrap_err().to_string();
-    assert!(err.contains("shared_trunk"), "{err}");
-    let cfg = TrainConfig { shared_trunk: true, ..TrainConfig::for_algo(Algo::Trpo) };
-    let net = ActorCritic::new(NetSpec::new(&cfg, 3, 2));
+    assert!(err.contains("`shared_trunk` is not a field of trpo"), "{err}");
+    let cfg = TrainConfig::for_algo(Algo::Trpo);
+    let net = ActorCritic::new(NetSpec { shared_trunk: true, ..NetSpec::new(&cfg, 3, 2) });
     let err = Trpo::new(&cfg, &net).err().unwrap();
     assert!(matches!(&err, Error::InvalidConfig { message, .. } if message.contains("shared_trunk")), "{err}");
 }
