@@ -1,11 +1,13 @@
 """How far the two MuJoCo 2.2.2 libraries drift apart, and that each is deterministic on its own.
 
     .venv/bin/python tools/mujoco_libraries_compare_rollouts.py [--steps 200] [--envs 4] [--json F]
+        [--against debian|FOLDER]
 
 For every registered env (default config) and Gymnasium's Ant, HalfCheetah, Hopper and Humanoid
 (through the mjcf env), runs `ferrogym rollout ENV --steps S --num-envs N --seed 0` with random
 actions three times: on the official build with 1 worker thread, on the official build with 2,
-and on Debian's build with 2 (FERROGYM_MUJOCO). The first two must be bit-identical (determinism
+and on Debian's build (or `--against`'s library: a folder holding a libmujoco.so.2.2.2) with 2
+and 1 (FERROGYM_MUJOCO). The first two must be bit-identical (determinism
 does not depend on threads or layout); the table gives, per env, whether the two libraries agree
 byte for byte (every array of the rollout archive, with the envs' physics snapshots — qpos, qvel,
 act, warmstart... as f64 — every --save-every steps), the largest absolute and relative
@@ -89,6 +91,9 @@ def main() -> None:
     p.add_argument("--save-every", type=int, default=10,
                    help="steps between the physics snapshots compared byte for byte (default 10)")
     p.add_argument("--json", help="also write the table to this file")
+    p.add_argument("--against", default="debian",
+                   help="the library compared with the official build: debian (default) or a folder holding a "
+                        "libmujoco.so.2.2.2, e.g. one built by tools/mujoco_build_from_source.sh")
     args = p.parse_args()
     listed = json.loads(subprocess.run([find_binary(), "envs", "--json"], check=True, capture_output=True, cwd=ROOT,
                                        text=True).stdout)
@@ -106,8 +111,8 @@ def main() -> None:
         for name, env_args in cases:
             one = rollout(env_args, "official", 1, tmp / "a.npz", args)
             two = rollout(env_args, "official", 2, tmp / "b.npz", args)
-            deb = rollout(env_args, "debian", 2, tmp / "c.npz", args)
-            deb1 = rollout(env_args, "debian", 1, tmp / "d.npz", args)
+            deb = rollout(env_args, args.against, 2, tmp / "c.npz", args)
+            deb1 = rollout(env_args, args.against, 1, tmp / "d.npz", args)
             abs_max, rel_max = differences(two, deb)
             row = {"env": name, "official_threads_bit_identical": identical(one, two),
                    "debian_threads_bit_identical": identical(deb, deb1), "libraries_bit_identical": identical(two, deb),
@@ -115,7 +120,7 @@ def main() -> None:
                    "first_differing_step": first_step_differing(two, deb)}
             rows.append(row)
             print(f"{name}: {row}", file=sys.stderr, flush=True)
-    print(f"{args.envs} envs × {args.steps} steps, random actions, seed 0: official (AVX) against debian")
+    print(f"{args.envs} envs × {args.steps} steps, random actions, seed 0: official (AVX) against {args.against}")
     print(f"{'env':<14} {'same lib, 1 vs 2 threads':>25} {'across libraries':>17} {'max abs diff':>13} "
           f"{'max rel diff':>13} {'first diff step':>16}")
     for r in rows:
