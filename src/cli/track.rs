@@ -87,7 +87,11 @@ fn mean_max(v: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
 /// Runs `ferrogym track`.
 pub fn run(args: TrackArgs) -> anyhow::Result<()> {
     let env = args.env.resolve()?;
-    anyhow::ensure!(env.id == "capsule-track", "ferrogym track steers capsule-track along a path; got {}", env.id);
+    anyhow::ensure!(
+        env.id == "capsule-track" || env.id == "capsule-track-v1",
+        "ferrogym track steers capsule-track or capsule-track-v1 along a path; got {}",
+        env.id
+    );
     anyhow::ensure!(args.hold_s.is_finite() && args.hold_s >= 0.0, "--hold-s must be >= 0, got {}", args.hold_s);
     let text = std::fs::read_to_string(&args.path).with_context(|| format!("reading {}", args.path.display()))?;
     let half = [0.13, 0.08]; // The env checks the path against its own bounds; this only times it.

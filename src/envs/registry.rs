@@ -28,8 +28,13 @@ pub struct EnvEntry {
     pub metrics: Option<MakeMetrics>,
 }
 
-static REGISTRY: &[EnvEntry] =
-    &[super::mjcf::ENTRY, super::panda_reach::ENTRY, super::servicer::ENTRY, super::capsule_track::ENTRY];
+static REGISTRY: &[EnvEntry] = &[
+    super::mjcf::ENTRY,
+    super::panda_reach::ENTRY,
+    super::servicer::ENTRY,
+    super::capsule_track::ENTRY,
+    super::capsule_track::ENTRY_V1,
+];
 
 /// All registered envs.
 pub fn registry() -> &'static [EnvEntry] {

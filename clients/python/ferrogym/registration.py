@@ -13,13 +13,20 @@ ENV_NAMES = {
     "panda-reach": "ferrogym/PandaReach-v0",
     "mjcf": "ferrogym/Mjcf-v0",
     "capsule-track": "ferrogym/CapsuleTrack-v0",
+    "capsule-track-v1": "ferrogym/CapsuleTrack-v1",
     "servicer-sync": "ferrogym/ServicerSync-v0",
 }
 
 
 def gym_name(env_id: str) -> str:
-    """The Gymnasium name of a server env id (CamelCase of the id, namespace ferrogym)."""
-    return ENV_NAMES.get(env_id) or "ferrogym/" + "".join(p.capitalize() for p in env_id.split("-")) + "-v0"
+    """The Gymnasium name of a server env id (CamelCase of the id, namespace ferrogym; an id
+    ending in -vN keeps its version, others are -v0)."""
+    if env_id in ENV_NAMES:
+        return ENV_NAMES[env_id]
+    stem, dash, version = env_id.rpartition("-")
+    if dash and version[:1] == "v" and version[1:].isdigit():
+        return "ferrogym/" + "".join(p.capitalize() for p in stem.split("-")) + "-" + version
+    return "ferrogym/" + "".join(p.capitalize() for p in env_id.split("-")) + "-v0"
 
 
 def register(env_id: str) -> str:

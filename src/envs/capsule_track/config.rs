@@ -36,12 +36,19 @@ crate::config_enum! {
 env_config! {
     /// Config of the `capsule-track` env.
     pub struct CapsuleTrackConfig {
+        /// Which mechanics run: 0 (`capsule-track`, v0) or 1 (`capsule-track-v1`, whose
+        /// defaults set it: gentle floors, rolling as cheap as sliding, motions drawn as speed
+        /// and heading and re-anchored at the capsule; see the module docs' version table).
+        pub version: u32 = 0, unit = "none";
         /// Floor: "train-0"…"train-4", "test-0"…"test-11" or "glass-box".
         pub stomach: StomachName = StomachName::Train(0), unit = "none";
         /// Sliding friction of the stomach floors: "wet" (μ in [0.005, 0.05], as measured on
         /// wet porcine mucosa; see [`TissueFriction`]) or "dry" (v0's [0.2, 0.5]). The glass
         /// box is 0.15 under both.
         pub tissue_friction: TissueFriction = TissueFriction::Wet, unit = "none";
+        /// Sliding friction of the glass box's floor and walls (v0: 0.15; v1: 0.02, a low guess
+        /// for wetted glass under a soft capsule).
+        pub glass_friction: f64 = 0.15, unit = "none";
         /// Position of the glass box, 0…5 (3 × 2 grid over the workspace; with "glass-box").
         pub box_position: u32 = 0, unit = "none";
         /// Curriculum stage: "rotation", "translation" or "combined".
@@ -57,21 +64,41 @@ env_config! {
         /// What an action means: "currents" (commanded currents, the paper's) or "slew" (each
         /// current's change over the step, ±1 the slew limit's full swing).
         pub action_mode: ActionMode = ActionMode::Currents, unit = "none";
-        /// Dipole moment of the capsule magnet.
+        /// Dipole moment of the capsule magnet (v0: 0.2; v1: 0.30, an axially magnetised N45
+        /// NdFeB cylinder Ø6 × 10 mm).
         pub magnet_moment_am2: f64 = 0.2, unit = "A·m²";
+        /// Mass of the capsule's magnet, part of the capsule's 4 g (v0: 1.27, a Ø6 × 6 mm
+        /// cylinder at NdFeB's 7.5 g/cm³; v1: 2.12, Ø6 × 10 mm). v1 refuses a moment above
+        /// 0.15 A·m² per gram of it (N52's remanence, the strongest sintered grade) or a magnet
+        /// over 3 g (the shell, camera and battery need 1 g).
+        pub magnet_mass_g: f64 = 1.27, unit = "g";
         /// Episode length.
         pub episode_s: f64 = 60.0, unit = "s";
-        /// Trajectory limit on |v_x| and |v_y| (the paper: 2.30 cm/s).
+        /// Trajectory speed limit (the paper: 2.30 cm/s): v0 on |v_x| and |v_y| each, v1 on the
+        /// speed.
         pub max_speed_cm_s: f64 = 2.3, unit = "cm/s";
-        /// Trajectory limit on each drawn component of the axis rate (the paper: 0.52 rad/s).
+        /// Trajectory rate limit (the paper: 0.52 rad/s): v0 on each drawn component of the axis
+        /// rate, v1 on the rate.
         pub max_rate_rad_s: f64 = 0.52, unit = "rad/s";
+        /// v1: mean of the desired speeds, drawn from a normal distribution truncated to
+        /// (0, max_speed_cm_s] (the paper's executed motions: 0.72 ± 0.28 cm/s guided, 0.81 ±
+        /// 0.26 curriculum). v0 draws each velocity component uniformly.
+        pub speed_mean_cm_s: f64 = 0.75, unit = "cm/s";
+        /// v1: standard deviation of that normal distribution.
+        pub speed_sd_cm_s: f64 = 0.27, unit = "cm/s";
+        /// v1: mean of the normal distribution the desired axis rates are drawn from,
+        /// truncated to (0, max_rate_rad_s] (mean 0.32 rad/s after truncation at 0.52; the
+        /// paper: 0.42 ± 0.29 rad/s guided, 0.31 ± 0.18 curriculum).
+        pub rate_mean_rad_s: f64 = 0.4, unit = "rad/s";
+        /// v1: standard deviation of the axis rates.
+        pub rate_sd_rad_s: f64 = 0.2, unit = "rad/s";
         /// About which world axes desired rotations turn: "tilt" (x and y: the axis tilts and
         /// swings), "heading" (z: heading changes in the horizontal plane, the paper's
         /// "rotations in the xy-plane") or "all".
         pub rotation_axes: RotationAxes = RotationAxes::Tilt, unit = "none";
-        /// Shortest motion.
+        /// Shortest motion (v1: 5).
         pub motion_min_s: f64 = 2.0, unit = "s";
-        /// Longest motion.
+        /// Longest motion (v1: 10).
         pub motion_max_s: f64 = 5.0, unit = "s";
         /// Largest tilt of the desired axis out of the horizontal plane.
         pub max_tilt_rad: f64 = 0.5, unit = "rad";
@@ -102,6 +129,9 @@ impl EnvConfig for CapsuleTrackConfig {
     }
     fn validate(&self) -> std::result::Result<(), String> {
         self.stomach.at(self.box_position)?;
+        if self.version > 1 {
+            return Err(format!("version must be 0 or 1, got {}", self.version));
+        }
         let sub = 1.0 / (self.control_hz * PHYSICS_DT);
         if !(self.control_hz >= 1.0 && self.control_hz <= 20.0 && (sub - sub.round()).abs() < 1e-6) {
             return Err(format!(
@@ -123,14 +153,55 @@ impl EnvConfig for CapsuleTrackConfig {
             ("theta", self.theta, 0.0, 1e3),
             ("v_safe_cm_s", self.v_safe_cm_s, 0.0, 100.0),
             ("hall_noise_t", self.hall_noise_t, 0.0, 1e-3),
+            ("glass_friction", self.glass_friction, 0.0, 2.0),
+            ("magnet_mass_g", self.magnet_mass_g, 0.0, 4.0),
+            ("speed_mean_cm_s", self.speed_mean_cm_s, 0.0, 10.0),
+            ("speed_sd_cm_s", self.speed_sd_cm_s, 0.0, 10.0),
+            ("rate_mean_rad_s", self.rate_mean_rad_s, 0.0, 5.0),
+            ("rate_sd_rad_s", self.rate_sd_rad_s, 0.0, 5.0),
         ];
         crate::envs::config::check_ranges(&ranges)?;
         if !(self.motion_max_s >= self.motion_min_s && self.motion_max_s <= 60.0) {
             return Err(format!("motion_max_s must be in [motion_min_s, 60], got {}", self.motion_max_s));
         }
+        if self.version == 1 {
+            let per_gram = MAX_MOMENT_PER_GRAM_AM2 * self.magnet_mass_g;
+            if self.magnet_moment_am2 > per_gram + 1e-12 {
+                return Err(format!(
+                    "magnet_moment_am2 {} exceeds what {} g of NdFeB can carry ({per_gram:.3} A·m² at {MAX_MOMENT_PER_GRAM_AM2} A·m²/g)",
+                    self.magnet_moment_am2, self.magnet_mass_g
+                ));
+            }
+            if self.magnet_mass_g > MAX_MAGNET_G {
+                return Err(format!(
+                    "magnet_mass_g must be at most {MAX_MAGNET_G} g of the capsule's 4 g, got {}",
+                    self.magnet_mass_g
+                ));
+            }
+        }
         self.user_path()?;
         Ok(())
     }
+}
+
+/// The strongest moment per gram of sintered NdFeB: M = Br/μ0 over a density of 7.5 g/cm³;
+/// N52's Br of 1.44–1.48 T gives 0.153–0.157, N45's 1.32–1.38 T 0.140–0.146 (A·m²/g).
+pub const MAX_MOMENT_PER_GRAM_AM2: f64 = 0.15;
+/// The heaviest magnet the 4 g capsule may carry (g): the rest holds shell, camera and battery.
+pub const MAX_MAGNET_G: f64 = 3.0;
+
+/// What `capsule-track-v1` changes from the v0 defaults (its registry entry merges a client's
+/// config over these): the fields of [`CapsuleTrackConfig`] by name.
+pub fn v1_defaults() -> serde_json::Value {
+    serde_json::json!({
+        "version": 1,
+        "glass_friction": 0.02,
+        "magnet_moment_am2": 0.30,
+        "magnet_mass_g": 2.12,
+        "motion_min_s": 5.0,
+        "motion_max_s": 10.0,
+        "rotation_axes": "heading",
+    })
 }
 
 /// How far a user-defined path may go from the workspace centre (m): 2 cm inside the walls, so
@@ -138,6 +209,11 @@ impl EnvConfig for CapsuleTrackConfig {
 const PATH_HALF_M: [f64; 2] = [WORKSPACE_HALF_M[0] - 0.02, WORKSPACE_HALF_M[1] - 0.02];
 
 impl CapsuleTrackConfig {
+    /// `capsule-track-v1`'s defaults.
+    pub fn v1() -> CapsuleTrackConfig {
+        serde_json::from_value(v1_defaults()).expect("v1's defaults are a valid config")
+    }
+
     /// The `path` parsed (None when empty).
     pub(super) fn user_path(&self) -> std::result::Result<Option<UserPath>, String> {
         if self.path.trim().is_empty() {
@@ -145,4 +221,31 @@ impl CapsuleTrackConfig {
         }
         UserPath::parse(&self.path, PATH_HALF_M, self.max_tilt_rad).map(Some).map_err(|e| format!("path: {e}"))
     }
+}
+
+/// `config` (a map, or null for none) over v1's defaults; anything else is passed on for
+/// [`parse_config`](crate::envs::parse_config) to refuse.
+pub(super) fn over_v1_defaults(config: &serde_json::Value) -> serde_json::Value {
+    let mut merged = v1_defaults();
+    match config {
+        serde_json::Value::Null => merged,
+        serde_json::Value::Object(fields) => {
+            let map = merged.as_object_mut().expect("v1's defaults are a map");
+            map.extend(fields.iter().map(|(k, v)| (k.clone(), v.clone())));
+            merged
+        }
+        other => other.clone(),
+    }
+}
+
+/// v1's schema: v0's fields with v1's defaults.
+pub(super) fn schema_v1() -> Vec<crate::envs::ConfigField> {
+    let defaults = v1_defaults();
+    let mut fields = CapsuleTrackConfig::schema();
+    for f in &mut fields {
+        if let Some(v) = defaults.get(f.name) {
+            f.default = v.clone();
+        }
+    }
+    fields
 }

@@ -1,6 +1,8 @@
 //! How `ferrogym eval` judges capsule tracking (paper 000): the mean translational and
 //! orientational errors over the last 100 motions (the training criterion: 3.0 mm and
-//! 0.05 rad), the mean reward over the workspace in 600 cells of 1 cm² (Fig. 5), and the speed
+//! 0.05 rad), each motion's error read two ways — the mean over every step of the motion (what
+//! the criterion uses: the strictest reading of the paper's "executed motions") and the error
+//! at its last step (where it ended against where it should have) — the mean reward over the workspace in 600 cells of 1 cm² (Fig. 5), and the speed
 //! statistics of the executed motions (max and mean ± std of the capsule's linear and angular
 //! speed over every step, as section III.C reports them: 2.75 cm/s max, 0.72 ± 0.28 cm/s and
 //! 0.86 rad/s max, 0.42 ± 0.29 rad/s in guided training).
@@ -28,13 +30,35 @@ pub const CRITERION_TRANSLATION_MM: f64 = 3.0;
 /// The paper's criterion: mean orientational error (rad) over the last 100 motions.
 pub const CRITERION_ORIENTATION_RAD: f64 = 0.05;
 
+/// One finished motion's errors.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MotionErrors {
+    /// Mean translational error over its steps (mm).
+    pub mean_mm: f64,
+    /// Mean orientational error over its steps (rad).
+    pub mean_rad: f64,
+    /// Translational error at its last step (mm).
+    pub end_mm: f64,
+    /// Orientational error at its last step (rad).
+    pub end_rad: f64,
+}
+
+/// A motion in progress: its id, summed errors (mm, rad), steps, and the last step's errors.
+#[derive(Clone, Copy, Debug)]
+struct OpenMotion {
+    id: f32,
+    sum: (f64, f64),
+    steps: u32,
+    last: (f64, f64),
+}
+
 /// Per-motion tracking errors and the reward map over the workspace.
 pub struct TrackingMetrics {
     idx: [usize; 5],
-    /// Per env, the motion in progress: (motion id, summed errors mm and rad, steps).
-    current: Vec<Option<(f32, f64, f64, u32)>>,
-    /// Finished motions in order: (mean translational error mm, mean orientational error rad).
-    pub motions: Vec<(f64, f64)>,
+    /// Per env, the motion in progress.
+    current: Vec<Option<OpenMotion>>,
+    /// Finished motions in order.
+    pub motions: Vec<MotionErrors>,
     /// Reward sum and step count per cell, row-major [`HEAT_NY`] rows (y) × [`HEAT_NX`] columns (x).
     pub cells: Vec<(f64, u64)>,
     /// The capsule's linear speed (cm/s) over every step.
@@ -103,12 +127,19 @@ impl TrackingMetrics {
         }
     }
 
-    /// Mean (translational mm, orientational rad) error over the last `n` motions, and how many
-    /// motions that was.
-    pub fn last_motions(&self, n: usize) -> (f64, f64, usize) {
+    /// The means over the last `n` motions of each of their errors, and how many motions that
+    /// was.
+    pub fn last_motions(&self, n: usize) -> (MotionErrors, usize) {
         let tail = &self.motions[self.motions.len().saturating_sub(n)..];
         let c = tail.len().max(1) as f64;
-        (tail.iter().map(|m| m.0).sum::<f64>() / c, tail.iter().map(|m| m.1).sum::<f64>() / c, tail.len())
+        let mean = |f: fn(&MotionErrors) -> f64| tail.iter().map(f).sum::<f64>() / c;
+        let errors = MotionErrors {
+            mean_mm: mean(|m| m.mean_mm),
+            mean_rad: mean(|m| m.mean_rad),
+            end_mm: mean(|m| m.end_mm),
+            end_rad: mean(|m| m.end_rad),
+        };
+        (errors, tail.len())
     }
 
     /// Mean reward per visited cell on the shared [`HEAT_SCALE`], mapped to [0, 1] (clamped;
@@ -122,8 +153,14 @@ impl TrackingMetrics {
     }
 
     fn close_motion(&mut self, env: usize) {
-        if let Some((_, st, so, n)) = self.current[env].take() {
-            self.motions.push((st / f64::from(n), so / f64::from(n)));
+        if let Some(m) = self.current[env].take() {
+            let n = f64::from(m.steps);
+            self.motions.push(MotionErrors {
+                mean_mm: m.sum.0 / n,
+                mean_rad: m.sum.1 / n,
+                end_mm: m.last.0,
+                end_rad: m.last.1,
+            });
         }
     }
 }
@@ -153,14 +190,15 @@ impl Metrics for TrackingMetrics {
             self.angular_speed.add(f64::from(info[ang]));
         }
         match &mut self.current[env] {
-            Some(cur) if cur.0 == motion => {
-                cur.1 += et;
-                cur.2 += eo;
-                cur.3 += 1;
+            Some(cur) if cur.id == motion => {
+                cur.sum.0 += et;
+                cur.sum.1 += eo;
+                cur.steps += 1;
+                cur.last = (et, eo);
             }
             _ => {
                 self.close_motion(env);
-                self.current[env] = Some((motion, et, eo, 1));
+                self.current[env] = Some(OpenMotion { id: motion, sum: (et, eo), steps: 1, last: (et, eo) });
             }
         }
         if step.ended {
@@ -169,7 +207,8 @@ impl Metrics for TrackingMetrics {
     }
 
     fn report(&self, scenario: &str, policy: &str) -> Result<MetricsReport> {
-        let (et, eo, n) = self.last_motions(CRITERION_MOTIONS);
+        let (e, n) = self.last_motions(CRITERION_MOTIONS);
+        let (et, eo) = (e.mean_mm, e.mean_rad);
         let met = et <= CRITERION_TRANSLATION_MM && eo <= CRITERION_ORIENTATION_RAD;
         // A run folder's own name says which policy; its whole path would not fit the title.
         let who = Path::new(policy).file_name().map_or(policy.into(), |n| n.to_string_lossy());
@@ -189,6 +228,10 @@ impl Metrics for TrackingMetrics {
                     if met { "met" } else { "not met" }
                 ),
                 format!(
+                    "  at the motions' ends: translational error {:.2} mm, orientational error {:.3} rad (the criterion uses the means along the motions above)",
+                    e.end_mm, e.end_rad
+                ),
+                format!(
                     "executed motions: linear speed max {:.2} cm/s, {:.2} ± {:.2} cm/s; angular speed max {:.2} rad/s, {:.2} ± {:.2} rad/s",
                     self.linear_speed.max,
                     self.linear_speed.mean(),
@@ -201,6 +244,7 @@ impl Metrics for TrackingMetrics {
             json: serde_json::json!({
                 "motions": self.motions.len(), "last_motions": n, "translational_error_mm": et,
                 "orientational_error_rad": eo, "criterion_met": met,
+                "end_translational_error_mm": e.end_mm, "end_orientational_error_rad": e.end_rad,
                 "heatmap": file,
                 "heatmap_scale_reward_per_step": HEAT_SCALE,
                 "linear_speed_cm_s": self.linear_speed.json(),

@@ -36,7 +36,14 @@ pub const I_ANG: usize = 14;
 
 /// The spec: observation fields, action, info in the order of the indices above, episode
 /// timing.
-pub fn spec(max_current_a: f64, control_hz: f64, substeps: u32, max_steps: u32, slew_step_a: Option<f64>) -> EnvSpec {
+pub fn spec(
+    id: &str,
+    max_current_a: f64,
+    control_hz: f64,
+    substeps: u32,
+    max_steps: u32,
+    slew_step_a: Option<f64>,
+) -> EnvSpec {
     let inf = (f32::NEG_INFINITY, f32::INFINITY);
     let pos_b = vec![(-25.0, 25.0), (-25.0, 25.0), (-10.0, 20.0)];
     let unit = vec![(-1.0, 1.0); 3];
@@ -75,7 +82,7 @@ pub fn spec(max_current_a: f64, control_hz: f64, substeps: u32, max_steps: u32, 
         }],
     );
     EnvSpec {
-        id: "capsule-track".into(),
+        id: id.into(),
         observation,
         action,
         info: vec![

@@ -83,11 +83,41 @@
 //! **User-defined paths** (`path`, paper 000 Figs 8–9): timed poses instead of random motions;
 //! `ferrogym track` runs a policy along a path file and plots it against the desired path.
 //!
+//! **v1** (`capsule-track-v1`, issue 33: the task as the paper describes it). The same env with
+//! `version = 1` and these defaults (a client's fields still replace them; the v0 id keeps every
+//! v0 default, so results trained on it reproduce):
+//!
+//! | | v0 (`capsule-track`) | v1 (`capsule-track-v1`) | source |
+//! |---|---|---|---|
+//! | floors | bowl 10–25 mm deep, 4–8 folds 1–3 mm high every 15–35 mm: slope median 0.27–0.41, 90th percentile 0.52–0.81, max 0.87–1.58 over the trajectory region | bowl 3–8 mm deep, 3–6 folds 0.3–1.0 mm every 25–50 mm: median 0.067–0.108 (training stomachs 0.081–0.108), 90th percentile 0.13–0.21, max 0.23–0.35 | ferrogym's choice (below) |
+//! | rotation drag about the capsule's own axis | the angular drag, 10–100× what rolling costs | what rolling costs: linear drag × r² | ferrogym's choice: the paper's one-magnet capsule rolls easily |
+//! | glass friction | 0.15 | 0.02 (`glass_friction`) | ferrogym's low guess for wetted glass under a soft capsule (no measurement at hand) |
+//! | magnet | 0.2 A·m² (Ø6 × 6 mm N45 rounded up: 0.157 A·m²/g) | 0.30 A·m² on 2.12 g: an axially magnetised N45 cylinder Ø6 × 10 mm (Br 1.35 T, 0.283 cm³, m = Br·V/μ0 = 0.304 A·m²); refused above 0.15 A·m²/g or 3 g | ferrogym's choice within NdFeB's limit |
+//! | desired motions | each component of v and ω uniform within ±2.3 cm/s, ±0.52 rad/s (mean speed 1.5–1.7 cm/s), 2–5 s, chained from the previous desired pose | speed and rate from N(0.75, 0.27) cm/s and N(0.40, 0.20) rad/s truncated to (0, 2.3] and (0, 0.52] (means 0.75 cm/s, 0.32 rad/s), heading uniform, 5–10 s, each starting from the capsule's pose | [000]: executed 0.72 ± 0.28 / 0.81 ± 0.26 cm/s and 0.42 ± 0.29 / 0.31 ± 0.18 rad/s (guided / curriculum), limits 2.30 cm/s and 0.52 rad/s; lengths ferrogym's |
+//! | rotations | about x and y (`tilt`) | about z (`heading`: the axis turns in the horizontal plane) | [000]'s curriculum: "rotational motions in xy-plane" |
+//! | errors | per step; the criterion's mean along each motion | the same, and each motion's error at its end (`ferrogym eval` prints both; the criterion uses the mean along the motion, the strictest reading of "executed motions") | [000]: 3.0 mm / 0.05 rad over the last 100 motions |
+//!
+//! Kept: 5 A, 0.5 A/s, 5 Hz (the paper's), the coil model, the capsule's 27 × 11 mm and 4.0 g,
+//! the wet tissue friction, eq. 2. Why the gentler floors: the real stomachs lay open in a glass
+//! bowl, where the paper reports millimetre tracking at the speeds above; on v0's median slope
+//! gravity pulls 12–16 mN along the floor, while the coils change their horizontal force by only
+//! 0.4–2.4 mN/s under the slew limit, so the capsule sat in valleys. At v1's median slope of
+//! about 0.09 the pull is 3.5 mN, which the coils can take up within a motion. The fold heights
+//! (a mucosa spread and slightly stretched in a bowl; rugae flatten as the stomach distends)
+//! and the bowl depths are ours; `Stomach::slopes` computes the statistics above (tested in
+//! tests/capsule_v1.rs, which prints them per stomach). v1's floors come from the same draws as
+//! v0's, mapped onto its ranges, so each keeps its friction, contact and drag.
+//!
+//! On a motion's last step v1's info scores the motion that ended (its id, and the errors and
+//! reward against its end pose); the observation already shows the next motion, drawn from the
+//! capsule's pose.
+//!
 //! Version history: v0 — first version; `rotation_axes` added (default "tilt", the v0 motions;
 //! snapshots from before it restore with no rotation about z); `path` added (default empty: the
 //! random motions as before); `tissue_friction` added (default "wet", μ ∈ [0.005, 0.05] on the
 //! stomachs; "dry" is v0's floors, which runs from before it trained on — set it to reproduce
-//! them); `action_mode` added (default "currents", as before).
+//! them); `action_mode` added (default "currents", as before); `version`, `glass_friction`,
+//! `magnet_mass_g` and the v1 motion statistics added (defaults: v0 as before). v1 — see above.
 
 pub mod coils;
 mod config;
@@ -117,11 +147,11 @@ use crate::{Error, Result};
 use coils::{CoilArray, Currents};
 pub use config::{ActionMode, CapsuleTrackConfig, Localization};
 use hall::{HallArray, PoseEstimate};
-use scene::{CapsuleBody, MagneticLoad};
+use scene::{CapsuleBody, Drag, MagneticLoad};
 pub use scene::{CAPSULE_HALF_CYL_M, CAPSULE_MASS_KG, CAPSULE_RADIUS_M, PHYSICS_DT};
 pub use stomach::TissueFriction;
-use stomach::{Stomach, WORKSPACE_Z_M};
-use trajectory::{Motion, MotionLimits};
+use stomach::{FloorDesign, Stomach, WORKSPACE_Z_M};
+use trajectory::{Motion, MotionLimits, RateDraw};
 pub use trajectory::{MotionKind, PathPose, RotationAxes, UserPath};
 
 /// Registry entry.
@@ -134,6 +164,24 @@ pub const ENTRY: EnvEntry = EnvEntry {
     scenarios: &[BASELINE],
     metrics: Some(evaluation::make_metrics),
 };
+
+/// Registry entry of v1: the same env over [`config::v1_defaults`] (a client's fields replace
+/// them).
+pub const ENTRY_V1: EnvEntry = EnvEntry {
+    id: "capsule-track-v1",
+    summary:
+        "capsule-track v1: gentle floors, rolling as cheap as sliding, paper-speed motions from the capsule's pose",
+    config_schema: config::schema_v1,
+    make: |ctx, config| {
+        let config = config::over_v1_defaults(config);
+        Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config("capsule-track-v1", &config)?)?))
+    },
+    scenarios: &[BASELINE],
+    metrics: Some(evaluation::make_metrics),
+};
+
+/// A position (m) and unit axis.
+type Pose = (Vector3<f64>, Vector3<f64>);
 
 /// The env.
 pub struct CapsuleTrackEnv {
@@ -152,6 +200,10 @@ pub struct CapsuleTrackEnv {
     path: Option<UserPath>,
     motion: Motion,
     motion_id: u32,
+    /// v1, on the step a motion ended: the desired pose at its end and its id, which this
+    /// step's reward and errors score (the next motion starts from the capsule's pose, so its
+    /// start says nothing of how the ended one went).
+    scored: Option<(Pose, u32)>,
     prev_p: Vector3<f64>,
     estimate: PoseEstimate,
     last_load: MagneticLoad,
@@ -169,14 +221,28 @@ impl CapsuleTrackEnv {
             .stomach
             .at(config.box_position)
             .map_err(|message| Error::InvalidConfig { env: "capsule-track".into(), message })?;
-        let stomach = Arc::new(Stomach::generate(id, config.tissue_friction));
+        let design = FloorDesign {
+            version: config.version,
+            tissue: config.tissue_friction,
+            glass_friction: config.glass_friction,
+        };
+        let stomach = Arc::new(Stomach::generate_as(id, design));
         let model = scene::load_model(ctx, &stomach)?;
         let capsule = CapsuleBody::find(&model)?;
         let substeps = (1.0 / (config.control_hz * PHYSICS_DT)).round() as u32;
         let max_steps = (config.episode_s * config.control_hz).round().max(1.0) as u32;
         let slew_step = (config.action_mode == ActionMode::Slew).then(|| config.slew_rate_a_s / config.control_hz);
-        let spec = layout::spec(config.max_current_a, config.control_hz, substeps, max_steps, slew_step);
+        let id_name = if config.version == 0 { ENTRY.id } else { ENTRY_V1.id };
+        let spec = layout::spec(id_name, config.max_current_a, config.control_hz, substeps, max_steps, slew_step);
+        let draw = match config.version {
+            0 => RateDraw::Uniform,
+            _ => RateDraw::Paper {
+                speed_m_s: (config.speed_mean_cm_s * 0.01, config.speed_sd_cm_s * 0.01),
+                rate_rad_s: (config.rate_mean_rad_s, config.rate_sd_rad_s),
+            },
+        };
         let limits = MotionLimits {
+            draw,
             kind: config.motion,
             max_speed_m_s: config.max_speed_cm_s * 0.01,
             max_rate_rad_s: config.max_rate_rad_s,
@@ -205,6 +271,7 @@ impl CapsuleTrackEnv {
             limits,
             motion: Motion::default(),
             motion_id: 0,
+            scored: None,
             prev_p: Vector3::zeros(),
             estimate: PoseEstimate::default(),
             last_load: MagneticLoad::default(),
@@ -233,9 +300,19 @@ impl CapsuleTrackEnv {
 
     /// The desired position (m) and axis now.
     pub fn desired(&self) -> (Vector3<f64>, Vector3<f64>) {
-        let t = self.motion.elapsed;
-        let xy = self.motion.position(t);
-        (Vector3::new(xy[0], xy[1], self.floor_z(&xy) + CAPSULE_RADIUS_M), self.motion.axis(t))
+        self.desired_on(&self.motion)
+    }
+
+    /// The desired position (m) and axis of `motion` at its elapsed time.
+    fn desired_on(&self, motion: &Motion) -> (Vector3<f64>, Vector3<f64>) {
+        let t = motion.elapsed;
+        let xy = motion.position(t);
+        (Vector3::new(xy[0], xy[1], self.floor_z(&xy) + CAPSULE_RADIUS_M), motion.axis(t))
+    }
+
+    /// Time since the desired motion in progress started (s): 0 right after a new one is drawn.
+    pub fn motion_elapsed_s(&self) -> f64 {
+        self.motion.elapsed
     }
 
     /// The coil array.
@@ -249,9 +326,14 @@ impl CapsuleTrackEnv {
         self.prev_p = p;
     }
 
-    /// The stomach's viscous drag on translation (N·s/m) and rotation (N·m·s/rad).
-    fn drag(&self) -> (f64, f64) {
-        (self.stomach.params.linear_damping, self.stomach.params.angular_damping)
+    /// The stomach's viscous drag on translation (N·s/m) and rotation (N·m·s/rad); v1's
+    /// rolling about the capsule's axis as cheap as sliding.
+    fn drag(&self) -> Drag {
+        let (linear, angular) = (self.stomach.params.linear_damping, self.stomach.params.angular_damping);
+        match self.config.version {
+            0 => Drag { linear, angular, roll: None },
+            _ => Drag::rolling(linear, angular),
+        }
     }
 
     fn floor_z(&self, xy: &Vector2<f64>) -> f64 {
@@ -321,8 +403,13 @@ impl Env for CapsuleTrackEnv {
         let (p, w) = self.pose();
         self.prev_p = p;
         self.motion_id = 0;
+        self.scored = None;
         self.motion = match &self.path {
             Some(path) => path.segment(0),
+            None if self.config.version >= 1 => {
+                let (p, w) = Motion::anchor(&self.limits, p.xy(), w);
+                Motion::draw(rng, &self.limits, p, w)
+            }
             None => Motion::draw(rng, &self.limits, p.xy(), w),
         };
         self.clock.restart();
@@ -378,8 +465,16 @@ impl Env for CapsuleTrackEnv {
                 }
             }
             None => {
-                if self.motion.advance(dt, rng, &self.limits) {
+                // v1 starts each motion from the capsule's pose, v0 from the desired pose.
+                let (p, w) = self.pose();
+                let anchor = (self.config.version >= 1).then(|| (p.xy(), w));
+                let mut end = self.motion;
+                end.elapsed = (end.elapsed + dt).min(end.duration);
+                let ended = (self.desired_on(&end), self.motion_id);
+                self.scored = None;
+                if self.motion.advance(dt, rng, &self.limits, anchor) {
                     self.motion_id += 1;
+                    self.scored = anchor.map(|_| ended);
                 }
             }
         }

@@ -70,7 +70,7 @@ impl CapsuleTrackEnv {
         let c = &self.config;
         let (p, w) = self.pose();
         let (v, omega) = self.velocity();
-        let (dp, dw) = self.desired();
+        let ((dp, dw), motion_id) = self.scored.unwrap_or_else(|| (self.desired(), self.motion_id));
         let e_p = (p - dp).norm() * 100.0;
         let e_w = (w - dw).norm();
         let step = (p - self.prev_p).norm() * 100.0;
@@ -88,7 +88,7 @@ impl CapsuleTrackEnv {
         info[I_FIELD] = self.last_load.field.norm() as f32;
         info[I_FORCE] = self.last_load.force.norm() as f32;
         info[I_TORQUE] = self.last_load.torque.norm() as f32;
-        info[I_MOTION] = self.motion_id as f32;
+        info[I_MOTION] = motion_id as f32;
         info[I_LOC] = ((self.estimate.position - p).norm() * 1000.0) as f32;
         info[I_X] = (p[0] * 100.0) as f32;
         info[I_Y] = (p[1] * 100.0) as f32;

@@ -83,7 +83,9 @@ pub fn scene_xml(stomach: &Stomach) -> String {
 /// # Errors
 /// MuJoCo's compile error.
 pub fn load_model(ctx: &EnvContext, stomach: &Stomach) -> Result<Arc<Model>> {
-    ctx.cached(&format!("capsule-track:{}:{}", stomach.id.name(), stomach.tissue), || {
+    let d = &stomach.design;
+    let key = format!("capsule-track:{}:{}:v{}:{}", stomach.id.name(), stomach.tissue, d.version, d.glass_friction);
+    ctx.cached(&key, || {
         let mut m = Model::from_xml_string(&scene_xml(stomach), ctx.load_options())?;
         if !stomach.is_glass_box() {
             let top = stomach.max_height().max(1e-4);
@@ -111,6 +113,37 @@ pub struct MagneticLoad {
     pub force: Vector3<f64>,
     /// m × B.
     pub torque: Vector3<f64>,
+}
+
+/// Viscous drag on the capsule.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Drag {
+    /// On translation (N·s/m).
+    pub linear: f64,
+    /// On rotation (N·m·s/rad): v0 about every axis, v1 about the axes across the capsule.
+    pub angular: f64,
+    /// v1: on rotation about the capsule's own axis (N·m·s/rad), what rolling costs: the
+    /// linear drag times r², so that rolling sideways at v = ω r pays the linear drag of
+    /// sliding at v. None (v0): `angular`, about that axis too.
+    pub roll: Option<f64>,
+}
+
+impl Drag {
+    /// v1's drag from the floor's linear and angular coefficients.
+    pub fn rolling(linear: f64, angular: f64) -> Drag {
+        Drag { linear, angular, roll: Some(linear * CAPSULE_RADIUS_M * CAPSULE_RADIUS_M) }
+    }
+
+    /// The drag torque at angular velocity `w` (world) on a capsule of unit `axis`.
+    pub fn torque(&self, w: &Vector3<f64>, axis: &Vector3<f64>) -> Vector3<f64> {
+        match self.roll {
+            None => w * -self.angular,
+            Some(roll) => {
+                let about_axis = axis * w.dot(axis);
+                (w - about_axis) * -self.angular + about_axis * -roll
+            }
+        }
+    }
 }
 
 impl CapsuleBody {
@@ -150,23 +183,48 @@ impl CapsuleBody {
     }
 
     /// Writes the coils' wrench on a magnet of `moment` (A·m²) along the capsule axis plus the
-    /// viscous drag (`drag`: N·s/m, N·m·s/rad) into the capsule's xfrc_applied, from the current
-    /// pose and velocity; returns the magnetic part.
+    /// viscous drag into the capsule's xfrc_applied, from the current pose and velocity;
+    /// returns the magnetic part.
     pub fn apply_wrench(
         self,
         d: &mut Data,
         coils: &CoilArray,
         currents: &Currents,
         moment: f64,
-        drag: (f64, f64),
+        drag: Drag,
     ) -> MagneticLoad {
         let (p, axis) = self.pose(d);
         let (v, w) = self.velocity(d);
         let (field, force, torque) = coils.field_and_wrench(&p, &(axis * moment), currents);
         let b = self.0.index();
         let x = &mut d.xfrc_applied_mut()[6 * b..6 * b + 6];
-        x[..3].copy_from_slice((force + v * -drag.0).as_slice());
-        x[3..].copy_from_slice((torque + w * -drag.1).as_slice());
+        x[..3].copy_from_slice((force + v * -drag.linear).as_slice());
+        x[3..].copy_from_slice((torque + drag.torque(&w, &axis)).as_slice());
         MagneticLoad { field, force, torque }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn v1_drag_charges_rolling_what_sliding_costs_and_v0_drag_is_isotropic() {
+        let axis = Vector3::new(0.6, 0.8, 0.0);
+        let (linear, angular) = (0.04, 3e-5);
+        let v1 = Drag::rolling(linear, angular);
+        // Rolling sideways at ω about the axis moves the capsule at v = ω r: the drag torque
+        // ω·linear·r² is the sliding drag linear·v at the lever arm r.
+        let roll = v1.torque(&(axis * 2.0), &axis);
+        let v = 2.0 * CAPSULE_RADIUS_M;
+        assert!((roll + axis * (linear * v * CAPSULE_RADIUS_M)).norm() < 1e-18, "{roll:?}");
+        // Turning across the axis pays the angular drag, as before.
+        let across = Vector3::new(-0.8, 0.6, 0.0) * 0.5 + Vector3::z() * 0.3;
+        assert!((v1.torque(&across, &axis) + across * angular).norm() < 1e-18);
+        // v0: −c ω about every axis, bit for bit.
+        let v0 = Drag { linear, angular, roll: None };
+        let w = Vector3::new(0.3, -1.2, 0.7);
+        assert_eq!(v0.torque(&w, &axis), w * -angular);
+        assert!(linear * CAPSULE_RADIUS_M * CAPSULE_RADIUS_M < angular / 10.0, "rolling is far cheaper in v1");
     }
 }

@@ -206,6 +206,38 @@ crate::config_enum! {
     }
 }
 
+/// How a floor is generated: v0's relief and glass, or v1's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FloorDesign {
+    /// The env version (0 or 1) whose relief is drawn: v0's bowl 10–25 mm deep with 4–8 folds
+    /// 1–3 mm high every 15–35 mm, or v1's bowl 3–8 mm deep with 3–6 folds 0.3–1.0 mm high
+    /// every 25–50 mm (the same draws mapped onto v1's ranges; see [`Stomach::slopes`]).
+    pub version: u32,
+    /// The tissue's sliding friction.
+    pub tissue: TissueFriction,
+    /// The glass box's sliding friction.
+    pub glass_friction: f64,
+}
+
+impl FloorDesign {
+    /// v0's floors with `tissue`: its relief and the glass box at 0.15.
+    pub fn v0(tissue: TissueFriction) -> FloorDesign {
+        FloorDesign { version: 0, tissue, glass_friction: 0.15 }
+    }
+}
+
+/// Statistics of a floor's slope |∇h| over the region the desired trajectories stay in, on the
+/// grid's 5 mm cells (central differences of the heightfield; 0 on the glass box).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SlopeStats {
+    /// Median.
+    pub median: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// Largest.
+    pub max: f64,
+}
+
 /// A generated floor.
 #[derive(Clone, Debug)]
 pub struct Stomach {
@@ -213,6 +245,8 @@ pub struct Stomach {
     pub id: StomachId,
     /// Its tissue's friction setting.
     pub tissue: TissueFriction,
+    /// How it was generated.
+    pub design: FloorDesign,
     /// Its parameters.
     pub params: StomachParams,
     /// Rows (y) of the height grid.
@@ -229,8 +263,14 @@ pub struct Stomach {
 }
 
 impl Stomach {
-    /// Generates the floor `id` with `tissue`'s friction (deterministic per id and tissue).
+    /// Generates v0's floor `id` with `tissue`'s friction (deterministic per id and tissue).
     pub fn generate(id: StomachId, tissue: TissueFriction) -> Stomach {
+        Stomach::generate_as(id, FloorDesign::v0(tissue))
+    }
+
+    /// Generates the floor `id` as `design` says (deterministic per id and design).
+    pub fn generate_as(id: StomachId, design: FloorDesign) -> Stomach {
+        let tissue = design.tissue;
         let mut rng = seeded_rng(id.seed());
         let half_m = [WORKSPACE_HALF_M[0] + MARGIN_M, WORKSPACE_HALF_M[1] + MARGIN_M];
         if let StomachId::GlassBox(k) = id {
@@ -242,12 +282,13 @@ impl Stomach {
                     depth_m: 0.0,
                     folds: Vec::new(),
                     centre_m: c,
-                    friction: 0.15,
+                    friction: design.glass_friction,
                     contact_timeconst_s: 0.004,
                     linear_damping: 0.01,
                     angular_damping: 1e-5,
                 },
                 tissue,
+                design,
                 nrow: 0,
                 ncol: 0,
                 half_m,
@@ -255,18 +296,26 @@ impl Stomach {
                 region: (c, inner),
             };
         }
-        let nfolds = rng.gen_range(4..=8);
+        // v1 maps v0's draws (in the same order, so the other parameters stay) onto its ranges:
+        // depth [10, 25] → [3, 8] mm, folds 4–8 → 3–6 of [1, 3] → [0.3, 1.0] mm every
+        // [15, 35] → [25, 50] mm.
+        let v1 = design.version >= 1;
+        // i32, as v0 drew it (an integer type of another width samples other bits).
+        let nfolds: i32 = rng.gen_range(4..=8);
+        let kept = if v1 { 3 + (nfolds - 4) * 3 / 4 } else { nfolds } as usize;
+        let depth: f64 = rng.gen_range(0.010..0.025);
         let params = StomachParams {
-            depth_m: rng.gen_range(0.010..0.025),
+            depth_m: if v1 { 0.003 + (depth - 0.010) / 3.0 } else { depth },
             folds: (0..nfolds)
                 .map(|_| {
-                    (
-                        rng.gen_range(0.001..0.003),
-                        rng.gen_range(0.015..0.035),
-                        rng.gen_range(-0.5..0.5),
-                        rng.gen_range(0.0..std::f64::consts::TAU),
-                    )
+                    let (a, lambda): (f64, f64) = (rng.gen_range(0.001..0.003), rng.gen_range(0.015..0.035));
+                    let (a, lambda) =
+                        if v1 { (0.0003 + (a - 0.001) * 0.35, 0.025 + (lambda - 0.015) * 1.25) } else { (a, lambda) };
+                    (a, lambda, rng.gen_range(-0.5..0.5), rng.gen_range(0.0..std::f64::consts::TAU))
                 })
+                .collect::<Vec<_>>()
+                .into_iter()
+                .take(kept)
                 .collect(),
             centre_m: [rng.gen_range(-0.02..0.02), rng.gen_range(-0.01..0.01)],
             friction: {
@@ -292,7 +341,34 @@ impl Stomach {
             }
         }
         let region = ([0.0, 0.0], [WORKSPACE_HALF_M[0] - 0.03, WORKSPACE_HALF_M[1] - 0.025]);
-        Stomach { id, tissue, params, nrow, ncol, half_m, heights, region }
+        Stomach { id, tissue, design, params, nrow, ncol, half_m, heights, region }
+    }
+
+    /// The slope statistics over [`Stomach::region`].
+    pub fn slopes(&self) -> SlopeStats {
+        if self.heights.is_empty() {
+            return SlopeStats { median: 0.0, p90: 0.0, max: 0.0 };
+        }
+        let (centre, half) = self.region;
+        let dx = 2.0 * self.half_m[0] / (self.ncol - 1) as f64;
+        let dy = 2.0 * self.half_m[1] / (self.nrow - 1) as f64;
+        let h = |r: usize, c: usize| self.heights[r * self.ncol + c];
+        let mut slopes = Vec::new();
+        for r in 1..self.nrow - 1 {
+            let y = -self.half_m[1] + r as f64 * dy;
+            for c in 1..self.ncol - 1 {
+                let x = -self.half_m[0] + c as f64 * dx;
+                if (x - centre[0]).abs() > half[0] || (y - centre[1]).abs() > half[1] {
+                    continue;
+                }
+                let gx = (h(r, c + 1) - h(r, c - 1)) / (2.0 * dx);
+                let gy = (h(r + 1, c) - h(r - 1, c)) / (2.0 * dy);
+                slopes.push(gx.hypot(gy));
+            }
+        }
+        slopes.sort_by(f64::total_cmp);
+        let at = |q: f64| slopes[((slopes.len() - 1) as f64 * q).round() as usize];
+        SlopeStats { median: at(0.5), p90: at(0.9), max: at(1.0) }
     }
 
     /// True for the glass container.

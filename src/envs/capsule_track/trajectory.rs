@@ -9,6 +9,8 @@
 //! most, and a rotation that would tilt the axis more than `max_tilt_rad` out of the horizontal
 //! is reversed or cut short.
 
+use std::f64::consts::PI;
+
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 use rand::Rng;
 
@@ -48,14 +50,48 @@ impl MotionKind {
     }
 }
 
+/// How a motion's rates are drawn.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RateDraw {
+    /// v0: each component of the velocity, and each named component of the axis rate,
+    /// uniform within ±its limit.
+    Uniform,
+    /// v1: the speed and the rate each from a normal distribution truncated to (0, limit]
+    /// (redrawn until inside), the heading of the velocity uniform, the rate's axis uniform
+    /// among those [`RotationAxes`] names (±z; horizontal; any direction).
+    Paper {
+        /// Mean and standard deviation of the speed (m/s).
+        speed_m_s: (f64, f64),
+        /// Mean and standard deviation of the rate (rad/s).
+        rate_rad_s: (f64, f64),
+    },
+}
+
+/// A draw from N(mean, sd) truncated to (0, max] (the mean, clamped, when sd is 0 or 200 draws
+/// miss).
+fn truncated_normal(rng: &mut impl Rng, (mean, sd): (f64, f64), max: f64) -> f64 {
+    if sd > 0.0 && max > 0.0 {
+        let n = rand_distr::Normal::new(mean, sd).expect("a finite sd ≥ 0");
+        for _ in 0..200 {
+            let x: f64 = rand_distr::Distribution::sample(&n, rng);
+            if x > 0.0 && x <= max {
+                return x;
+            }
+        }
+    }
+    mean.clamp(0.0, max)
+}
+
 /// What the drawn motions respect.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MotionLimits {
+    /// How the rates are drawn.
+    pub draw: RateDraw,
     /// Curriculum stage.
     pub kind: MotionKind,
-    /// Largest |v_x| and |v_y| (m/s).
+    /// Largest |v_x| and |v_y| (m/s; [`RateDraw::Paper`]: the largest speed).
     pub max_speed_m_s: f64,
-    /// Largest |ω| of each drawn component (rad/s).
+    /// Largest |ω| of each drawn component (rad/s; [`RateDraw::Paper`]: the largest rate).
     pub max_rate_rad_s: f64,
     /// Which components of ω are drawn (the others are 0).
     pub axes: RotationAxes,
@@ -89,13 +125,11 @@ pub struct Motion {
 }
 
 impl Motion {
-    /// Draws a motion from `start_p`, `start_w` within `limits`.
-    pub fn draw(rng: &mut impl Rng, limits: &MotionLimits, start_p: Vector2<f64>, start_w: Vector3<f64>) -> Motion {
-        let l = limits;
-        let (centre, half) = l.region;
-        let mut duration = rng.gen_range(l.min_s..=l.max_s);
+    /// v0's rates ([`RateDraw::Uniform`]): the velocity's components, then the axis rate's that
+    /// the axes name, in a fixed order (x, y, then z).
+    fn uniform_rates(rng: &mut impl Rng, l: &MotionLimits) -> (Vector2<f64>, Vector3<f64>) {
         let s = l.max_speed_m_s;
-        let mut v = if l.kind.translates() {
+        let v = if l.kind.translates() {
             Vector2::new(rng.gen_range(-s..=s), rng.gen_range(-s..=s))
         } else {
             Vector2::zeros()
@@ -103,7 +137,6 @@ impl Motion {
         let w = l.max_rate_rad_s;
         let mut omega = Vector3::zeros();
         if l.kind.rotates() {
-            // Drawn in a fixed order (x, y, then z), only those the axes name.
             let (tilt, heading) = match l.axes {
                 RotationAxes::Tilt => (true, false),
                 RotationAxes::Heading => (false, true),
@@ -117,6 +150,44 @@ impl Motion {
                 omega[2] = rng.gen_range(-w..=w);
             }
         }
+        (v, omega)
+    }
+
+    /// Draws a motion from `start_p`, `start_w` within `limits`.
+    pub fn draw(rng: &mut impl Rng, limits: &MotionLimits, start_p: Vector2<f64>, start_w: Vector3<f64>) -> Motion {
+        let l = limits;
+        let (centre, half) = l.region;
+        let mut duration = rng.gen_range(l.min_s..=l.max_s);
+        let (mut v, mut omega) = match l.draw {
+            RateDraw::Uniform => Motion::uniform_rates(rng, l),
+            RateDraw::Paper { speed_m_s, rate_rad_s } => {
+                let v = if l.kind.translates() {
+                    let (s, heading) = (truncated_normal(rng, speed_m_s, l.max_speed_m_s), rng.gen_range(-PI..PI));
+                    Vector2::new(s * heading.cos(), s * heading.sin())
+                } else {
+                    Vector2::zeros()
+                };
+                let omega = if l.kind.rotates() {
+                    let rate = truncated_normal(rng, rate_rad_s, l.max_rate_rad_s);
+                    let axis = match l.axes {
+                        RotationAxes::Heading => Vector3::new(0.0, 0.0, if rng.gen::<bool>() { 1.0 } else { -1.0 }),
+                        RotationAxes::Tilt => {
+                            let a: f64 = rng.gen_range(-PI..PI);
+                            Vector3::new(a.cos(), a.sin(), 0.0)
+                        }
+                        RotationAxes::All => {
+                            let (z, a): (f64, f64) = (rng.gen_range(-1.0..=1.0), rng.gen_range(-PI..PI));
+                            let r = (1.0 - z * z).sqrt();
+                            Vector3::new(r * a.cos(), r * a.sin(), z)
+                        }
+                    };
+                    axis * rate
+                } else {
+                    Vector3::zeros()
+                };
+                (v, omega)
+            }
+        };
         // Stay inside the region: reverse a velocity component that would leave it soon, then
         // shorten the motion to the time it takes to reach the border.
         for k in 0..2 {
@@ -159,16 +230,45 @@ impl Motion {
         UnitQuaternion::from_scaled_axis(self.omega * t) * self.start_w
     }
 
-    /// Advances by `dt`; when the motion is over, draws the next from where it ended and returns
-    /// true.
-    pub fn advance(&mut self, dt: f64, rng: &mut impl Rng, limits: &MotionLimits) -> bool {
+    /// Advances by `dt`; when the motion is over, draws the next — from `anchor` (v1: the
+    /// capsule's position and axis, see [`Motion::anchor`]) or else from where it ended — and
+    /// returns true.
+    pub fn advance(
+        &mut self,
+        dt: f64,
+        rng: &mut impl Rng,
+        limits: &MotionLimits,
+        anchor: Option<(Vector2<f64>, Vector3<f64>)>,
+    ) -> bool {
         self.elapsed += dt;
         if self.elapsed < self.duration - 1e-9 {
             return false;
         }
         let t = self.duration;
-        *self = Motion::draw(rng, limits, self.position(t), self.axis(t));
+        let (p, w) = anchor.map_or_else(|| (self.position(t), self.axis(t)), |(p, w)| Motion::anchor(limits, p, w));
+        *self = Motion::draw(rng, limits, p, w);
         true
+    }
+
+    /// Where a motion anchored at a capsule at `p` with axis `w` starts: `p` clamped into the
+    /// region, `w` tilted back to within ±max_tilt of the horizontal (its heading kept).
+    pub fn anchor(limits: &MotionLimits, p: Vector2<f64>, w: Vector3<f64>) -> (Vector2<f64>, Vector3<f64>) {
+        let (centre, half) = limits.region;
+        let p = Vector2::new(
+            p[0].clamp(centre[0] - half[0], centre[0] + half[0]),
+            p[1].clamp(centre[1] - half[1], centre[1] + half[1]),
+        );
+        let max_z = limits.max_tilt_rad.sin();
+        let w = if w[2].abs() <= max_z {
+            w
+        } else {
+            let horizontal = w.xy();
+            let h = if horizontal.norm() > 1e-9 { horizontal.normalize() } else { Vector2::x() };
+            let z = max_z.copysign(w[2]);
+            let r = (1.0 - z * z).sqrt();
+            Vector3::new(h[0] * r, h[1] * r, z)
+        };
+        (p, w)
     }
 }
 
@@ -305,6 +405,7 @@ mod tests {
 
     fn limits(kind: MotionKind) -> MotionLimits {
         MotionLimits {
+            draw: RateDraw::Uniform,
             kind,
             max_speed_m_s: 0.023,
             max_rate_rad_s: 0.52,
@@ -315,6 +416,44 @@ mod tests {
             shortest_s: 0.2,
             region: ([0.01, -0.02], [0.12, 0.075]),
         }
+    }
+
+    #[test]
+    fn paper_draws_have_the_executed_speed_statistics_and_respect_the_limits() {
+        let mut rng = seeded_rng(11);
+        let draw = RateDraw::Paper { speed_m_s: (0.0075, 0.0027), rate_rad_s: (0.4, 0.2) };
+        for axes in RotationAxes::ALL.iter().copied() {
+            let l = MotionLimits { draw, axes, min_s: 5.0, max_s: 10.0, ..limits(MotionKind::Combined) };
+            let (mut speeds, mut rates) = (Vec::new(), Vec::new());
+            for k in 0..4000 {
+                let yaw = k as f64 * 0.41;
+                let m = Motion::draw(&mut rng, &l, Vector2::zeros(), Vector3::new(yaw.cos(), yaw.sin(), 0.0));
+                assert!(m.v.norm() <= l.max_speed_m_s + 1e-15 && m.omega.norm() <= l.max_rate_rad_s + 1e-15, "{m:?}");
+                assert!(m.v.norm() > 0.0 && m.omega.norm() > 0.0, "{m:?}");
+                match axes {
+                    RotationAxes::Heading => assert_eq!((m.omega[0], m.omega[1]), (0.0, 0.0)),
+                    RotationAxes::Tilt => assert_eq!(m.omega[2], 0.0),
+                    RotationAxes::All => {}
+                }
+                speeds.push(m.v.norm());
+                rates.push(m.omega.norm());
+            }
+            let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+            // N(0.75, 0.27) cm/s truncated to (0, 2.3]: mean 0.752; N(0.4, 0.2) rad/s on (0, 0.52]: 0.321.
+            assert!((mean(&speeds) - 0.00752).abs() < 0.0002, "{axes}: mean speed {}", mean(&speeds));
+            assert!((mean(&rates) - 0.321).abs() < 0.01, "{axes}: mean rate {}", mean(&rates));
+        }
+    }
+
+    #[test]
+    fn an_anchor_is_clamped_into_the_region_and_the_tilt_band() {
+        let l = limits(MotionKind::Combined);
+        let (c, h) = l.region;
+        let (p, w) = Motion::anchor(&l, Vector2::new(1.0, -1.0), Vector3::new(0.6, 0.0, 0.8));
+        assert_eq!(p, Vector2::new(c[0] + h[0], c[1] - h[1]));
+        assert!((w.norm() - 1.0).abs() < 1e-12 && (w[2] - 0.5f64.sin()).abs() < 1e-12 && w[1] == 0.0, "{w:?}");
+        let inside = (Vector2::new(c[0], c[1]), Vector3::new(0.0, 1.0, 0.1).normalize());
+        assert_eq!(Motion::anchor(&l, inside.0, inside.1), inside);
     }
 
     #[test]
@@ -345,7 +484,7 @@ mod tests {
                 for k in 0..2 {
                     assert!((end[k] - c[k]).abs() <= h[k] + 1e-12, "{kind}: left the region at {end:?}");
                 }
-                while !m.advance(0.2, &mut rng, &l) {}
+                while !m.advance(0.2, &mut rng, &l, None) {}
             }
         }
     }
