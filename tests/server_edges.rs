@@ -208,7 +208,10 @@ async fn huge_client_strings_are_cut_so_the_real_status_arrives() {
     let err = create(&mut c, &long, 1, "", pb::AutoresetMode::NextStep).await.unwrap_err();
     assert_eq!(err.code(), Code::NotFound, "{}", &err.message()[..200.min(err.message().len())]);
     assert!(err.message().contains("… (15000 characters)") && err.message().len() < 1000, "{}", err.message());
-    assert!(err.message().ends_with("registered envs: mjcf, panda-reach, servicer-sync, capsule-track"));
+    let ids: Vec<&str> = ferrogym::envs::registry().iter().map(|e| e.id).collect();
+    let listed = format!("registered envs: {}", ids.join(", "));
+    assert!(err.message().ends_with(&listed), "{} does not end with {listed}", err.message());
+    assert!(listed.ends_with("capsule-track, capsule-track-v1"), "{listed}");
     let err = create(&mut c, &long_multibyte, 1, "", pb::AutoresetMode::NextStep).await.unwrap_err();
     assert_eq!(err.code(), Code::NotFound);
     assert!(err.message().len() <= 1024, "{}", err.message().len());

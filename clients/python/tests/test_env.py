@@ -37,6 +37,21 @@ def test_gymnasium_make_with_config_kwargs(address):
     env.close()
 
 
+def test_capsule_track_v1_is_gymnasiums_capsuletrack_v1_with_its_own_defaults(address):
+    assert ferrogym.gym_name("capsule-track-v1") == "ferrogym/CapsuleTrack-v1"
+    assert ferrogym.gym_name("capsule-track") == "ferrogym/CapsuleTrack-v0"
+    with ferrogym.Client(address) as c:
+        schema = {e.id: {f.name: f.default for f in e.config} for e in c.list_envs()}
+    assert (schema["capsule-track-v1"]["version"], schema["capsule-track"]["version"]) == (1, 0)
+    assert schema["capsule-track-v1"]["magnet_moment_am2"] == pytest.approx(0.3)
+    env = gym.make("ferrogym/CapsuleTrack-v1", address=address, stomach="glass-box")
+    obs, info = env.reset(seed=1)
+    assert obs.shape == (36,)
+    obs, r, term, trunc, info = env.step(env.action_space.sample())
+    assert info["translational_error_mm"] >= 0.0 and np.isfinite(r)
+    env.close()
+
+
 def test_seeding_is_deterministic(address):
     a = ferrogym.RemoteEnv("mjcf", address=address)
     b = ferrogym.RemoteEnv("mjcf", address=address)
