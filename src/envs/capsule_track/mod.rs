@@ -108,6 +108,11 @@
 //! tests/capsule_v1.rs, which prints them per stomach). v1's floors come from the same draws as
 //! v0's, mapped onto its ranges, so each keeps its friction, contact and drag.
 //!
+//! The magnet stays axially magnetised (along the capsule's long axis), as v0's: the pose
+//! tracked is that axis, and an axial magnet turns the capsule, camera and all, to the field's
+//! direction, the way the paper's capsule with "one cylindrical permanent magnet" is pointed; a
+//! diametral one would roll under a rotating field but leave the axis's heading to friction.
+//!
 //! On a motion's last step v1's info scores the motion that ended (its id, and the errors and
 //! reward against its end pose); the observation already shows the next motion, drawn from the
 //! capsule's pose.
