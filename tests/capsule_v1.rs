@@ -72,6 +72,11 @@ fn v1_is_registered_with_its_defaults_and_its_own_id() {
     assert_eq!(e.spec().id, "capsule-track-v1");
     let err = (entry.make)(&ctx, &serde_json::json!({"nope": 1})).err().unwrap().to_string();
     assert!(err.contains("capsule-track-v1") && err.contains("nope"), "{err}");
+    // Each id runs its own version: the other is refused, naming the id that runs it.
+    let err = (entry.make)(&ctx, &serde_json::json!({"version": 0})).err().unwrap().to_string();
+    assert!(err.contains("capsule-track-v1 runs version 1; version 0 is capsule-track"), "{err}");
+    let err = (v0.make)(&ctx, &serde_json::json!({"version": 1})).err().unwrap().to_string();
+    assert!(err.contains("capsule-track runs version 0; version 1 is capsule-track-v1"), "{err}");
 }
 
 #[test]

@@ -36,9 +36,10 @@ crate::config_enum! {
 env_config! {
     /// Config of the `capsule-track` env.
     pub struct CapsuleTrackConfig {
-        /// Which mechanics run: 0 (`capsule-track`, v0) or 1 (`capsule-track-v1`, whose
-        /// defaults set it: gentle floors, rolling as cheap as sliding, motions drawn as speed
-        /// and heading and re-anchored at the capsule; see the module docs' version table).
+        /// Which mechanics run: 0 (`capsule-track`, v0) or 1 (`capsule-track-v1`: gentle
+        /// floors, rolling as cheap as sliding, motions drawn as speed and heading and
+        /// re-anchored at the capsule; see the module docs' version table). Each id runs its
+        /// own and refuses the other's, naming the id that runs it.
         pub version: u32 = 0, unit = "none";
         /// Floor: "train-0"…"train-4", "test-0"…"test-11" or "glass-box".
         pub stomach: StomachName = StomachName::Train(0), unit = "none";

@@ -165,7 +165,10 @@ pub const ENTRY: EnvEntry = EnvEntry {
     summary:
         "magnetic capsule endoscope steered by 9 coils over seeded stomach floors, tracking random poses (paper 000)",
     config_schema: CapsuleTrackConfig::schema,
-    make: |ctx, config| Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config("capsule-track", config)?)?)),
+    make: |ctx, config| {
+        pin(0, config)?;
+        Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config("capsule-track", config)?)?))
+    },
     scenarios: &[BASELINE],
     metrics: Some(evaluation::make_metrics),
 };
@@ -179,11 +182,31 @@ pub const ENTRY_V1: EnvEntry = EnvEntry {
     config_schema: config::schema_v1,
     make: |ctx, config| {
         let config = config::over_v1_defaults(config);
+        pin(1, &config)?;
         Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config("capsule-track-v1", &config)?)?))
     },
     scenarios: &[BASELINE],
     metrics: Some(evaluation::make_metrics),
 };
+
+/// The registry ids by version.
+const IDS: [&str; 2] = ["capsule-track", "capsule-track-v1"];
+
+/// Ok when the client's config (JSON, before parsing) leaves `version` out or asks for the
+/// one its registry id runs; else the error naming the id that runs the other.
+fn pin(version: u32, config: &serde_json::Value) -> Result<()> {
+    let Some(asked) = config.get("version").and_then(serde_json::Value::as_u64) else {
+        return Ok(()); // absent, or not a number: parse_config names that
+    };
+    if asked == u64::from(version) {
+        return Ok(());
+    }
+    let (id, other) = (IDS[version as usize], IDS.get(asked as usize).copied().unwrap_or("no env"));
+    Err(Error::InvalidConfig {
+        env: id.into(),
+        message: format!("{id} runs version {version}; version {asked} is {other}"),
+    })
+}
 
 /// A position (m) and unit axis.
 type Pose = (Vector3<f64>, Vector3<f64>);
@@ -237,7 +260,7 @@ impl CapsuleTrackEnv {
         let substeps = (1.0 / (config.control_hz * PHYSICS_DT)).round() as u32;
         let max_steps = (config.episode_s * config.control_hz).round().max(1.0) as u32;
         let slew_step = (config.action_mode == ActionMode::Slew).then(|| config.slew_rate_a_s / config.control_hz);
-        let id_name = if config.version == 0 { ENTRY.id } else { ENTRY_V1.id };
+        let id_name = IDS[config.version.min(1) as usize];
         let spec = layout::spec(id_name, config.max_current_a, config.control_hz, substeps, max_steps, slew_step);
         let draw = match config.version {
             0 => RateDraw::Uniform,
