@@ -421,7 +421,11 @@ mod tests {
     /// The critic learns that parabola and the deterministic action moves 0.9 up to its top.
     /// The tolerance is wider than SAC's test's: the actor follows the gradient of a piecewise
     /// linear (ReLU) critic at one point, where SAC's averages it over its Gaussian (within 0.08
-    /// in 32 runs here; the test allows 0.15).
+    /// in 32 runs here; the test allows 0.15). The networks' initial weights come from
+    /// libtorch's global generator, which the tests running beside this one draw from too, so
+    /// the draws it gets depend on their timing: on a loaded machine one training in a few dozen
+    /// ended at 0.59. So each learner trains three times from fresh networks and the median of
+    /// the three actions is judged; a broken update misses with all three.
     #[test]
     fn ddpg_and_td3_from_replay_find_the_best_action_of_a_one_step_bandit() {
         let n = 2048;
@@ -432,14 +436,19 @@ mod tests {
         for variant in [Variant::Ddpg, Variant::Td3] {
             let params =
                 Td3Params { variant, hidden: vec![32, 32], policy_lr: 3e-3, q_lr: 3e-3, ..Td3Params::default() };
-            let mut td3 = Td3::new(&params, 1, &[-2.0], &[1.0]).unwrap();
-            let mut sample = ReplaySample::new(256, 1, 1);
-            for _ in 0..800 {
-                replay.sample(&mut sample, &mut rng).unwrap();
-                td3.update(&SacBatch::from_sample(&sample)).unwrap();
-            }
-            let best = td3.act(&Tensor::zeros([1, 1], (Kind::Float, Device::Cpu)), false).double_value(&[0, 0]);
-            assert!((best - 0.4).abs() < 0.15, "{variant:?}: action {best}");
+            let mut best: Vec<f64> = (0..3)
+                .map(|_| {
+                    let mut td3 = Td3::new(&params, 1, &[-2.0], &[1.0]).unwrap();
+                    let mut sample = ReplaySample::new(256, 1, 1);
+                    for _ in 0..800 {
+                        replay.sample(&mut sample, &mut rng).unwrap();
+                        td3.update(&SacBatch::from_sample(&sample)).unwrap();
+                    }
+                    td3.act(&Tensor::zeros([1, 1], (Kind::Float, Device::Cpu)), false).double_value(&[0, 0])
+                })
+                .collect();
+            best.sort_by(f64::total_cmp);
+            assert!((best[1] - 0.4).abs() < 0.15, "{variant:?}: actions {best:?}, median {}", best[1]);
         }
     }
 }
