@@ -235,7 +235,9 @@ class Client:
             return fn(request, metadata=self._metadata, timeout=self.timeout)
         except grpc.RpcError as e:
             details = e.details() or ""
-            if e.code() == grpc.StatusCode.UNAVAILABLE and "connect" in details.lower():
+            # Whatever gRPC's words ("failed to connect", or "Socket closed" for a call that
+            # started on a connection its server just dropped): the server is not there.
+            if e.code() == grpc.StatusCode.UNAVAILABLE:
                 details += (f" — is a ferrogym server running at {self.address}? Start one with "
                             f"`ferrogym serve` (or `bash scripts/run.sh`), or pass its address.")
             raise ServerError(e.code(), details) from None
