@@ -126,6 +126,7 @@
 
 pub mod coils;
 mod config;
+mod entries;
 pub mod evaluation;
 pub mod hall;
 mod layout;
@@ -140,17 +141,15 @@ use std::sync::Arc;
 use nalgebra::{Vector2, Vector3};
 use rand::Rng;
 
-use super::evaluation::BASELINE;
-use super::{
-    parse_config, run_controlled_substeps, run_substeps, EndReason, Env, EnvConfig, EnvContext, EnvEntry, EnvSpec,
-    EpisodeClock, StepOutcome,
-};
+use super::{run_controlled_substeps, run_substeps, EndReason, Env, EnvContext, EnvSpec, EpisodeClock, StepOutcome};
 use crate::mujoco::render::{CameraView, Marker, NamedCamera};
 use crate::mujoco::Data;
 use crate::rng::EnvRng;
 use crate::{Error, Result};
 use coils::{CoilArray, Currents};
 pub use config::{ActionMode, CapsuleTrackConfig, Localization};
+use entries::IDS;
+pub use entries::{ENTRY, ENTRY_V1};
 use hall::{HallArray, PoseEstimate};
 use scene::{CapsuleBody, Drag, MagneticLoad};
 pub use scene::{CAPSULE_HALF_CYL_M, CAPSULE_MASS_KG, CAPSULE_RADIUS_M, PHYSICS_DT};
@@ -158,55 +157,6 @@ pub use stomach::TissueFriction;
 use stomach::{FloorDesign, Stomach, WORKSPACE_Z_M};
 use trajectory::{Motion, MotionLimits, RateDraw};
 pub use trajectory::{MotionKind, PathPose, RotationAxes, UserPath};
-
-/// Registry entry.
-pub const ENTRY: EnvEntry = EnvEntry {
-    id: "capsule-track",
-    summary:
-        "magnetic capsule endoscope steered by 9 coils over seeded stomach floors, tracking random poses (paper 000)",
-    config_schema: CapsuleTrackConfig::schema,
-    make: |ctx, config| {
-        pin(0, config)?;
-        Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config("capsule-track", config)?)?))
-    },
-    scenarios: &[BASELINE],
-    metrics: Some(evaluation::make_metrics),
-};
-
-/// Registry entry of v1: the same env over [`config::v1_defaults`] (a client's fields replace
-/// them).
-pub const ENTRY_V1: EnvEntry = EnvEntry {
-    id: "capsule-track-v1",
-    summary:
-        "capsule-track v1: gentle floors, rolling as cheap as sliding, paper-speed motions from the capsule's pose",
-    config_schema: config::schema_v1,
-    make: |ctx, config| {
-        let config = config::over_v1_defaults(config);
-        pin(1, &config)?;
-        Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config("capsule-track-v1", &config)?)?))
-    },
-    scenarios: &[BASELINE],
-    metrics: Some(evaluation::make_metrics),
-};
-
-/// The registry ids by version.
-const IDS: [&str; 2] = ["capsule-track", "capsule-track-v1"];
-
-/// Ok when the client's config (JSON, before parsing) leaves `version` out or asks for the
-/// one its registry id runs; else the error naming the id that runs the other.
-fn pin(version: u32, config: &serde_json::Value) -> Result<()> {
-    let Some(asked) = config.get("version").and_then(serde_json::Value::as_u64) else {
-        return Ok(()); // absent, or not a number: parse_config names that
-    };
-    if asked == u64::from(version) {
-        return Ok(());
-    }
-    let (id, other) = (IDS[version as usize], IDS.get(asked as usize).copied().unwrap_or("no env"));
-    Err(Error::InvalidConfig {
-        env: id.into(),
-        message: format!("{id} runs version {version}; version {asked} is {other}"),
-    })
-}
 
 /// A position (m) and unit axis.
 type Pose = (Vector3<f64>, Vector3<f64>);

@@ -1,0 +1,57 @@
+//! The two registry entries of the capsule env: `capsule-track` (v0) and `capsule-track-v1`,
+//! each running its own version of [`CapsuleTrackEnv`].
+
+use super::{config, evaluation, CapsuleTrackConfig, CapsuleTrackEnv};
+use crate::envs::evaluation::BASELINE;
+use crate::envs::EnvConfig;
+use crate::envs::{parse_config, EnvEntry};
+use crate::{Error, Result};
+
+/// Registry entry.
+pub const ENTRY: EnvEntry = EnvEntry {
+    id: "capsule-track",
+    summary:
+        "magnetic capsule endoscope steered by 9 coils over seeded stomach floors, tracking random poses (paper 000)",
+    config_schema: CapsuleTrackConfig::schema,
+    make: |ctx, config| {
+        pin(0, config)?;
+        Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config("capsule-track", config)?)?))
+    },
+    scenarios: &[BASELINE],
+    metrics: Some(evaluation::make_metrics),
+};
+
+/// Registry entry of v1: the same env over [`config::v1_defaults`] (a client's fields replace
+/// them).
+pub const ENTRY_V1: EnvEntry = EnvEntry {
+    id: "capsule-track-v1",
+    summary:
+        "capsule-track v1: gentle floors, rolling as cheap as sliding, paper-speed motions from the capsule's pose",
+    config_schema: config::schema_v1,
+    make: |ctx, config| {
+        let config = config::over_v1_defaults(config);
+        pin(1, &config)?;
+        Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config("capsule-track-v1", &config)?)?))
+    },
+    scenarios: &[BASELINE],
+    metrics: Some(evaluation::make_metrics),
+};
+
+/// The registry ids by version.
+pub(super) const IDS: [&str; 2] = ["capsule-track", "capsule-track-v1"];
+
+/// Ok when the client's config (JSON, before parsing) leaves `version` out or asks for the
+/// one its registry id runs; else the error naming the id that runs the other.
+fn pin(version: u32, config: &serde_json::Value) -> Result<()> {
+    let Some(asked) = config.get("version").and_then(serde_json::Value::as_u64) else {
+        return Ok(()); // absent, or not a number: parse_config names that
+    };
+    if asked == u64::from(version) {
+        return Ok(());
+    }
+    let (id, other) = (IDS[version as usize], IDS.get(asked as usize).copied().unwrap_or("no env"));
+    Err(Error::InvalidConfig {
+        env: id.into(),
+        message: format!("{id} runs version {version}; version {asked} is {other}"),
+    })
+}
