@@ -4,7 +4,7 @@
 use super::{config, evaluation, CapsuleTrackConfig, CapsuleTrackEnv};
 use crate::envs::evaluation::BASELINE;
 use crate::envs::EnvConfig;
-use crate::envs::{parse_config, EnvEntry};
+use crate::envs::{parse_config, Env, EnvContext, EnvEntry};
 use crate::{Error, Result};
 
 /// Registry entry.
@@ -13,10 +13,7 @@ pub const ENTRY: EnvEntry = EnvEntry {
     summary:
         "magnetic capsule endoscope steered by 9 coils over seeded stomach floors, tracking random poses (paper 000)",
     config_schema: CapsuleTrackConfig::schema,
-    make: |ctx, config| {
-        pin(0, config)?;
-        Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config("capsule-track", config)?)?))
-    },
+    make: |ctx, config| make(ctx, 0, config),
     scenarios: &[BASELINE],
     metrics: Some(evaluation::make_metrics),
 };
@@ -28,14 +25,17 @@ pub const ENTRY_V1: EnvEntry = EnvEntry {
     summary:
         "capsule-track v1: gentle floors, rolling as cheap as sliding, paper-speed motions from the capsule's pose",
     config_schema: config::schema_v1,
-    make: |ctx, config| {
-        let config = config::over_v1_defaults(config);
-        pin(1, &config)?;
-        Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config("capsule-track-v1", &config)?)?))
-    },
+    make: |ctx, config| make(ctx, 1, config),
     scenarios: &[BASELINE],
     metrics: Some(evaluation::make_metrics),
 };
+
+/// An env of `version` (0 or 1) from a client's config, v1's over its defaults.
+fn make(ctx: &EnvContext, version: u32, config: &serde_json::Value) -> Result<Box<dyn Env>> {
+    let config = if version == 1 { config::over_v1_defaults(config) } else { config.clone() };
+    pin(version, &config)?;
+    Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config(IDS[version as usize], &config)?)?))
+}
 
 /// The registry ids by version.
 pub(super) const IDS: [&str; 2] = ["capsule-track", "capsule-track-v1"];

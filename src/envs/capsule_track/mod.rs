@@ -444,15 +444,17 @@ impl Env for CapsuleTrackEnv {
             }
             None => {
                 // v1 starts each motion from the capsule's pose, v0 from the desired pose.
-                let (p, w) = self.pose();
-                let anchor = (self.config.version >= 1).then(|| (p.xy(), w));
-                let mut end = self.motion;
-                end.elapsed = (end.elapsed + dt).min(end.duration);
-                let ended = (self.desired_on(&end), self.motion_id);
+                // v1 also scores an ending motion against its end pose (taken before the draw).
+                let v1 = (self.config.version >= 1).then(|| {
+                    let (p, w) = self.pose();
+                    let mut end = self.motion;
+                    end.elapsed = (end.elapsed + dt).min(end.duration);
+                    ((p.xy(), w), (self.desired_on(&end), self.motion_id))
+                });
                 self.scored = None;
-                if self.motion.advance(dt, rng, &self.limits, anchor) {
+                if self.motion.advance(dt, rng, &self.limits, v1.map(|(anchor, _)| anchor)) {
                     self.motion_id += 1;
-                    self.scored = anchor.map(|_| ended);
+                    self.scored = v1.map(|(_, ended)| ended);
                 }
             }
         }
