@@ -19,7 +19,6 @@
 //!
 //! Numbers that may be NaN (an empty mean) are written as JSON null and read back as NaN.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
@@ -27,6 +26,9 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::eval::{EpisodeRecord, Summary};
+
+mod study;
+pub use study::{StudyCell, StudyReport};
 
 /// The version of the files' shapes, written into each file as `format_version`.
 pub const FORMAT_VERSION: u32 = 1;
@@ -233,39 +235,6 @@ pub struct GroupRecord {
     pub wall_s_mean: Option<f64>,
     /// Mean env steps/s of the sessions.
     pub steps_per_s_mean: Option<f64>,
-}
-
-/// study.json: every cell of a study and its statistics.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct StudyReport {
-    /// [`FORMAT_VERSION`] when written (0: before versions).
-    #[serde(default)]
-    pub format_version: u32,
-    /// The study file.
-    pub study: String,
-    /// Registered env id.
-    pub env: String,
-    /// The return level of the crossings.
-    pub level: f64,
-    /// The cells, in the study's order.
-    pub cells: Vec<StudyCell>,
-}
-
-/// One cell of a [`StudyReport`].
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct StudyCell {
-    /// Cell name (its folder under the study's output).
-    pub name: String,
-    /// Its label on each axis.
-    pub labels: BTreeMap<String, String>,
-    /// planned, running, partial or done.
-    pub state: String,
-    /// Sessions it plans.
-    pub sessions_planned: usize,
-    /// Sessions finished.
-    pub sessions_finished: usize,
-    /// Statistics over its sessions with episodes (null before any).
-    pub stats: Option<GroupRecord>,
 }
 
 /// behaviour.json: joint angles and forces of a trained policy (paper 002 §5.3).
