@@ -27,6 +27,9 @@ pub struct Panel {
     pub y_label: String,
     /// The series, coloured in order (tab10).
     pub series: Vec<NamedLine>,
+    /// Per series (by index), an inner band (x, low, high) drawn darker over its ± band, e.g. the
+    /// mean's confidence interval inside ± std; empty or shorter than `series` for none.
+    pub bands: Vec<Vec<(f64, f64, f64)>>,
     /// A horizontal reference line (y, legend label), e.g. the maximum reward.
     pub hline: Option<(f64, String)>,
     /// How the series are drawn.

@@ -96,6 +96,36 @@ fn a_study_trains_its_grid_reports_it_and_resumes_without_retraining() {
         assert!(regrets.windows(2).all(|w| w[0] <= w[1]), "{line}");
     }
     assert!(md.contains("| a-gc | done |"), "{md}");
+    // Statistics: each cell's intervals hold their estimate, which is the cell's mean; the pairs
+    // compared are those that differ on one axis, earlier label first.
+    for c in cells {
+        let st = &c["statistics"];
+        for outcome in ["cumulative_regret", "steps_to_level", "final_binned_return", "wall_s"] {
+            let i = &st[outcome];
+            let (lo, est, hi) =
+                (i["low"].as_f64().unwrap(), i["estimate"].as_f64().unwrap(), i["high"].as_f64().unwrap());
+            assert!(lo <= est && est <= hi, "{} {outcome}: {i}", c["name"]);
+        }
+        let regret_mean = c["stats"]["cumulative_regret_mean"].as_f64().unwrap();
+        assert!((st["cumulative_regret"]["estimate"].as_f64().unwrap() - regret_mean).abs() <= 1e-9 * regret_mean);
+    }
+    let pairs: Vec<(String, String, String)> = report["comparisons"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| (c["axis"].as_str().unwrap().into(), c["a"].as_str().unwrap().into(), c["b"].as_str().unwrap().into()))
+        .collect();
+    let want = [("gc", "a-gc", "a-nogc"), ("lr", "a-gc", "b-gc"), ("lr", "a-nogc", "b-nogc"), ("gc", "b-gc", "b-nogc")];
+    assert_eq!(pairs, want.map(|(x, a, b)| (x.to_string(), a.to_string(), b.to_string())));
+    for c in report["comparisons"].as_array().unwrap() {
+        for o in c["outcomes"].as_array().unwrap() {
+            // Two sessions a cell: 6 relabellings, enumerated, so p is a multiple of 1/6.
+            if let Some(p) = o["p_value"].as_f64() {
+                assert!((p * 6.0 - (p * 6.0).round()).abs() < 1e-9 && p > 0.0 && p <= 1.0, "{o}");
+            }
+        }
+    }
+    assert!(md.contains("## Comparisons") && md.contains("| a-gc | a-nogc | cumulative regret"), "{md}");
     for png in ["curves.png", "rank.png"] {
         assert!(std::fs::metadata(out.join(png)).unwrap().len() > 10_000, "{png}");
     }
@@ -154,6 +184,15 @@ fn the_committed_002_study_is_redrawn_from_its_committed_sessions() {
     assert!(status.success());
     ok(&["study", "studies/002-fig4-paper.toml", "--out", copy.to_str().unwrap(), "--report-only"]);
     let (was, now) = (json(&kept.join("study.json")), json(&copy.join("study.json")));
+    // Written again from the same sessions, the report is the same file (fixed resampling seed).
+    let first = std::fs::read(copy.join("study.json")).unwrap();
+    ok(&["study", "studies/002-fig4-paper.toml", "--out", copy.to_str().unwrap(), "--report-only"]);
+    assert_eq!(first, std::fs::read(copy.join("study.json")).unwrap());
+    // 12 cells on 3 axes (3 tasks × 2 learners × 2 gc): 12 task pairs, 6 learner and 6 gc pairs.
+    let axes: Vec<&str> = now["comparisons"].as_array().unwrap().iter().map(|c| c["axis"].as_str().unwrap()).collect();
+    for (axis, n) in [("task", 12), ("learner", 6), ("gc", 6)] {
+        assert_eq!(axes.iter().filter(|a| **a == axis).count(), n, "{axis}");
+    }
     let (was, now) = (was["cells"].as_array().unwrap(), now["cells"].as_array().unwrap());
     assert_eq!(was.len(), 12);
     assert!(was.iter().any(|c| c["state"] == "done"), "at least one finished cell is kept");

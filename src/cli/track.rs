@@ -147,6 +147,7 @@ pub fn run(args: TrackArgs) -> anyhow::Result<()> {
         x_label: "time (s)".into(),
         y_label: y.into(),
         series: vec![(name.to_string(), v)],
+        bands: Vec::new(),
         hline: None,
         style: SeriesStyle::Lines,
     };

@@ -8,6 +8,7 @@ use anyhow::Context;
 
 use super::records::{self, GroupRecord};
 use super::report::{binned_returns, cumulative_regret, first_reaching, mean, mean_std};
+use super::stats::mean_interval;
 use crate::agent::{RunDir, RunInfo};
 use crate::plot;
 
@@ -88,6 +89,9 @@ pub struct GroupStats {
     pub sessions: usize,
     /// Mean ± std over sessions of the binned episodic reward, against env steps.
     pub reward: Vec<(f64, f64, f64)>,
+    /// The mean binned reward's bootstrap confidence band (x, low, high), at `reward`'s x
+    /// ([`super::stats::mean_interval`]).
+    pub reward_band: Vec<(f64, f64, f64)>,
     /// Mean ± std over sessions of the cumulative regret (empty when the env has no optimum).
     pub regret: Vec<(f64, f64, f64)>,
     /// Each session's last binned return.
@@ -96,6 +100,8 @@ pub struct GroupStats {
     pub regret_finals: Vec<f64>,
     /// Each session's first step where its own binned curve reaches the level.
     pub session_reach: Vec<Option<f64>>,
+    /// Each session's span: the env steps (or episodes) its bins cover.
+    pub session_spans: Vec<f64>,
     /// Each session's wall time (s).
     pub wall_s: Vec<f64>,
     /// Each session's env steps/s.
@@ -111,7 +117,7 @@ pub fn group_stats(label: &str, dirs: &[PathBuf], options: CurveOptions) -> anyh
     let bins = 50usize;
     let (mut curves, mut regrets, mut finals, mut regret_finals, mut session_reach) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut wall_s, mut steps_per_s, mut optimal) = (Vec::new(), Vec::new(), None);
+    let (mut wall_s, mut steps_per_s, mut optimal, mut session_spans) = (Vec::new(), Vec::new(), None, Vec::new());
     for d in dirs {
         let run = RunDir::new(d);
         let info = run.read_info().with_context(|| format!("reading the run in {}", d.display()))?;
@@ -126,6 +132,7 @@ pub fn group_stats(label: &str, dirs: &[PathBuf], options: CurveOptions) -> anyh
             XAxis::Episodes => eps.len() as u64,
         };
         let span = options.steps.unwrap_or(own_span).max(1);
+        session_spans.push(span as f64);
         eps.retain(|&(step, _)| step <= span);
         // A finished run's summary has its time; an unfinished one's last metrics row (a copy of
         // a finished run kept without its metrics.csv, as results/ keeps them, still reports).
@@ -147,14 +154,25 @@ pub fn group_stats(label: &str, dirs: &[PathBuf], options: CurveOptions) -> anyh
             regrets.push(r);
         }
     }
+    let reward = mean_std(&curves);
+    let reward_band = reward
+        .iter()
+        .filter_map(|&(x, _, _)| {
+            let ys: Vec<f64> =
+                curves.iter().filter_map(|c| c.iter().find(|p| (p.0 - x).abs() < 1e-9).map(|p| p.1)).collect();
+            mean_interval(&ys).map(|i| (x, i.low, i.high))
+        })
+        .collect();
     Ok(GroupStats {
         label: label.to_string(),
         sessions: dirs.len(),
-        reward: mean_std(&curves),
+        reward,
+        reward_band,
         regret: mean_std(&regrets),
         finals,
         regret_finals,
         session_reach,
+        session_spans,
         wall_s,
         steps_per_s,
         optimal,
@@ -167,6 +185,11 @@ impl GroupStats {
     pub fn mean_reaches_level(&self) -> Option<f64> {
         let mean_curve: Vec<(f64, f64)> = self.reward.iter().map(|p| (p.0, p.1)).collect();
         first_reaching(&mean_curve, self.level)
+    }
+
+    /// Each session's env steps to the level, its span when it never reaches it (censored).
+    pub fn steps_to_level(&self) -> Vec<f64> {
+        self.session_reach.iter().zip(&self.session_spans).map(|(r, span)| r.unwrap_or(*span)).collect()
     }
 
     /// The group's entry of sessions.json / curves.json / study.json.

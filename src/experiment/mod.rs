@@ -13,6 +13,9 @@
 //! - [`records`]: the serde structs of every file these write (eval.json, schedule.json,
 //!   sessions.json, curves.json, study.json, behaviour.json), with a format version.
 //! - [`report`]: the one binning and mean ± std every report uses.
+//! - [`stats`]: bootstrap intervals, permutation tests and sessions-to-decide, with which a
+//!   study decides a difference between cells; [`compare`]: those statistics per cell and per
+//!   pair of cells.
 //!
 //! It sits on top of the library: it uses [`crate::agent`], [`crate::batch`], [`crate::eval`]
 //! and [`crate::plot`], and nothing below imports it. Its functions return `anyhow::Result`:
@@ -21,6 +24,7 @@
 
 #[cfg(feature = "torch")]
 pub mod behaviour;
+pub mod compare;
 pub mod curves;
 pub mod evaluate;
 pub mod policy;
@@ -30,3 +34,4 @@ pub mod report;
 pub mod schedule;
 #[cfg(feature = "torch")]
 pub mod session;
+pub mod stats;

@@ -1,4 +1,4 @@
-//! Line figures: one chart of lines with ± bands ([`lines_png`]) and grids of [`Panel`]s, each
+//! Line figures: one chart of lines with ± bands (and inner bands, e.g. a confidence band) ([`lines_png`]) and grids of [`Panel`]s, each
 //! drawn as lines or as dots with error bars ([`panels_png`]).
 
 use std::path::Path;
@@ -31,6 +31,10 @@ fn draw_panel(area: &DrawingArea<BitMapBackend<'_>, Shift>, panel: &Panel) -> Re
             y0 = y0.min(y - b);
             y1 = y1.max(y + b);
         }
+    }
+    for &(_, lo, hi) in panel.bands.iter().flatten().filter(|p| p.1.is_finite() && p.2.is_finite()) {
+        y0 = y0.min(lo);
+        y1 = y1.max(hi);
     }
     if let Some((h, _)) = &panel.hline {
         y0 = y0.min(*h);
@@ -74,6 +78,16 @@ fn draw_panel(area: &DrawingArea<BitMapBackend<'_>, Shift>, panel: &Panel) -> Re
                     band.extend(v.iter().rev().map(|&(x, y, b)| (x, y - b)));
                     chart
                         .draw_series(std::iter::once(Polygon::new(band, color.mix(0.2).filled())))
+                        .map_err(plot_err)?;
+                }
+                let inner: Vec<(f64, f64, f64)> = panel.bands.get(k).map_or(Vec::new(), |b| {
+                    b.iter().filter(|p| p.0.is_finite() && p.1.is_finite() && p.2.is_finite()).copied().collect()
+                });
+                if inner.len() > 1 {
+                    let mut band: Vec<(f64, f64)> = inner.iter().map(|&(x, _, hi)| (x + dx, hi)).collect();
+                    band.extend(inner.iter().rev().map(|&(x, lo, _)| (x + dx, lo)));
+                    chart
+                        .draw_series(std::iter::once(Polygon::new(band, color.mix(0.45).filled())))
                         .map_err(plot_err)?;
                 }
                 chart
@@ -135,6 +149,7 @@ pub fn lines_png(
         x_label: x_label.to_string(),
         y_label: y_label.to_string(),
         series: series.to_vec(),
+        bands: Vec::new(),
         hline: hline.map(|(h, l)| (h, l.to_string())),
         style: SeriesStyle::Lines,
     };

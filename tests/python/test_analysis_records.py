@@ -67,3 +67,25 @@ def test_another_shape_is_refused_naming_the_field(tmp_path):
     p.write_text(json.dumps({k: v for k, v in good.items() if k != "env"}))
     with pytest.raises(records.RecordError, match="env is missing"):
         records.load_schedule_sessions(p)
+
+
+def test_a_fresh_study_report_reads_with_its_statistics(tmp_path):
+    import shutil
+
+    out = tmp_path / "fig4-paper"
+    shutil.copytree(ROOT / "results" / "paper002-panda" / "fig4-paper", out)
+    done = subprocess.run(
+        [BIN, "study", "studies/002-fig4-paper.toml", "--out", str(out), "--report-only"],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    report = records.load_study(out / "study.json")
+    cell = report.cells[0]
+    assert cell.statistics.confidence == 0.95
+    regret = cell.statistics.cumulative_regret
+    assert regret.low <= regret.estimate <= regret.high
+    assert math.isclose(regret.estimate, cell.stats.cumulative_regret_mean, rel_tol=1e-12)
+    assert len(report.comparisons) == 24
+    first = report.comparisons[0]
+    assert [o.outcome for o in first.outcomes] == ["cumulative_regret", "steps_to_level", "final_binned_return", "wall_s"]
+    assert 0 < first.outcomes[0].p_value <= 1

@@ -9,6 +9,7 @@
 
 mod report;
 mod spec;
+mod statistics;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};

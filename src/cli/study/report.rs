@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 use ferrogym::plot::{panels_png, NamedLine, Panel, SeriesStyle};
 
 use super::spec::{matches, Cell, Study};
+use super::statistics::{comparisons, comparisons_md, statistics_md};
+use ferrogym::experiment::compare::cell_statistics;
 use ferrogym::experiment::curves::{group_stats, CurveOptions, GroupStats};
 use ferrogym::experiment::records::{self, StudyCell, StudyReport};
 use ferrogym::experiment::report::mean;
@@ -113,13 +115,18 @@ pub fn write(study: &Study, file: &Path, results: &[CellResult<'_>], out: &Path)
             sessions_planned: r.runs.len(),
             sessions_finished: r.finished,
             stats: r.stats.as_ref().map(GroupStats::record),
+            statistics: r.stats.as_ref().map(cell_statistics),
         });
     }
+    statistics_md(&mut md, study, &cells_json)?;
+    let comparisons = comparisons(results);
+    comparisons_md(&mut md, &comparisons)?;
     for f in &study.figures {
         let panels = figure_panels(study, results, f.rows.as_deref(), f.cols.as_deref(), &f.series, &f.filter)?;
         let cols = f.cols.as_ref().map_or(1, |c| study.axis(c).map_or(1, |a| a.values.len()));
-        let title =
-            f.title.clone().unwrap_or_else(|| format!("{}: episodic reward, mean ± std over sessions", study.env));
+        let title = f.title.clone().unwrap_or_else(|| {
+            format!("{}: episodic reward over sessions: mean, its 95 % band (dark), ± std (light)", study.env)
+        });
         if panels.iter().any(|p| p.series.iter().any(|s| !s.1.is_empty())) {
             panels_png(&out.join(format!("{}.png", f.name)), &title, cols, &panels)?;
             writeln!(md, "\n![{}]({}.png)", f.name, f.name)?;
@@ -146,6 +153,7 @@ pub fn write(study: &Study, file: &Path, results: &[CellResult<'_>], out: &Path)
         env: study.env.clone(),
         level: study.level,
         cells: cells_json,
+        comparisons,
     };
     records::write(&out.join("study.json"), &report)?;
     Ok(())
@@ -189,7 +197,7 @@ fn figure_panels(
     let mut panels = Vec::new();
     for row in labels_of(study, rows)? {
         for col in labels_of(study, cols)? {
-            let mut lines: Vec<NamedLine> = Vec::new();
+            let (mut lines, mut bands): (Vec<NamedLine>, Vec<_>) = (Vec::new(), Vec::new());
             let mut optimal = None;
             // One slot per series label, empty when its cell has no finished session, so that a
             // label keeps its colour across panels.
@@ -200,8 +208,12 @@ fn figure_panels(
                     Some(g) => {
                         optimal = optimal.or(g.optimal);
                         lines.push((format!("{label} ({} sessions)", g.sessions), g.reward.clone()));
+                        bands.push(g.reward_band.clone());
                     }
-                    None => lines.push((label, Vec::new())),
+                    None => {
+                        lines.push((label, Vec::new()));
+                        bands.push(Vec::new());
+                    }
                 }
             }
             let title = [row.clone(), col.clone()].into_iter().flatten().collect::<Vec<_>>().join(" · ");
@@ -210,6 +222,7 @@ fn figure_panels(
                 x_label: "env steps".into(),
                 y_label: "episodic reward".into(),
                 series: lines,
+                bands,
                 hline: optimal.map(|o| (o, "maximum".to_string())),
                 style: SeriesStyle::Lines,
             });
@@ -263,6 +276,7 @@ fn ranking_panels(
                 x_label: "rank".into(),
                 y_label: "cumulative regret".into(),
                 series: lines,
+                bands: Vec::new(),
                 hline: None,
                 style: SeriesStyle::ErrorBars,
             });

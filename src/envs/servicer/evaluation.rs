@@ -169,6 +169,7 @@ impl ToleranceMetrics {
                 x_label: "time (s)".into(),
                 y_label: y.into(),
                 series,
+                bands: Vec::new(),
                 hline: Some((tol, format!("{tol} {unit} tolerance"))),
                 style: SeriesStyle::Lines,
             };

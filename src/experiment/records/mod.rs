@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 use crate::eval::{EpisodeRecord, Summary};
 
 mod study;
-pub use study::{StudyCell, StudyReport};
+pub use study::{CellStatistics, Comparison, OutcomeComparison, StudyCell, StudyReport};
 
 /// The version of the files' shapes, written into each file as `format_version`.
 pub const FORMAT_VERSION: u32 = 1;

@@ -171,6 +171,49 @@ class GroupRecord:
 
 
 @dataclass(frozen=True, kw_only=True)
+class Interval:
+    """An estimate with its bootstrap confidence interval (src/experiment/stats.rs)."""
+
+    estimate: float
+    low: float
+    high: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class CellStatistics:
+    confidence: float
+    resamples: int
+    cumulative_regret: Optional[Interval]
+    steps_to_level: Optional[Interval]
+    sessions_never_reaching: int
+    final_binned_return: Optional[Interval]
+    wall_s: Optional[Interval]
+
+
+@dataclass(frozen=True, kw_only=True)
+class OutcomeComparison:
+    outcome: str
+    difference: Optional[Interval]
+    ratio: Optional[Interval]
+    p_value: Optional[float]
+    sd_ratio: Optional[Interval]
+    spread_p_value: Optional[float]
+    sessions_to_decide: Optional[float]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Comparison:
+    """Two cells of a study that differ on one axis."""
+
+    axis: str
+    a: str
+    a_label: str
+    b: str
+    b_label: str
+    outcomes: list[OutcomeComparison]
+
+
+@dataclass(frozen=True, kw_only=True)
 class StudyCell:
     name: str
     labels: dict
@@ -178,6 +221,8 @@ class StudyCell:
     sessions_planned: int
     sessions_finished: int
     stats: Optional[GroupRecord]
+    #: Absent in files written before statistics.
+    statistics: Optional[CellStatistics] = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -188,6 +233,8 @@ class StudyReport:
     env: str
     level: float
     cells: list[StudyCell]
+    #: Absent in files written before statistics.
+    comparisons: list[Comparison] = dataclasses.field(default_factory=list)
     format_version: int = 0
 
 
