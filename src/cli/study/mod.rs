@@ -1,12 +1,14 @@
 //! `ferrogym study FILE.toml --out DIR`: a grid of env settings × trainer settings × seeds, each
 //! cell a `ferrogym train --sessions K` process (DIR/CELL, its log DIR/CELL.log), resumable, one
-//! cell at a time or `--jobs K` at once; then study.md, study.json and the file's figures.
+//! cell at a time or `--jobs K` at once, or each session a task on a Ray cluster (`--ray`,
+//! [`ray`]); then study.md, study.json and the file's figures.
 //!
 //! Resuming is the default: a finished session is kept, a started one continues from its latest
 //! checkpoint (a session stopped before its first checkpoint starts again), the rest start. A
 //! cell remembers the train command it was started with (DIR/CELL/study-cell.json) and refuses
 //! to continue under different settings, except more steps or sessions.
 
+mod ray;
 mod report;
 mod spec;
 mod statistics;
@@ -45,6 +47,22 @@ pub struct StudyArgs {
     /// Train nothing: write the report from the sessions already finished.
     #[arg(long)]
     pub report_only: bool,
+    /// Train on the Ray cluster at this address (HOST:PORT of its head): each unfinished session
+    /// is a task of one CPU on whichever node has one free; a session whose node is lost runs
+    /// again elsewhere from its latest checkpoint. --out must be on storage every node sees at
+    /// the same path (see the README's Ray section). Replaces --jobs.
+    #[arg(long, value_name = "ADDRESS", conflicts_with = "jobs")]
+    pub ray: Option<String>,
+    /// With --ray: the Python that runs the driver (it needs ray and the ferrogym package).
+    #[arg(long, env = "FERROGYM_PYTHON", default_value = "python3", value_name = "PYTHON")]
+    pub ray_python: String,
+    /// With --ray: the ferrogym binary the nodes run (default: this one's path, which must then
+    /// exist on every node).
+    #[arg(long, value_name = "PATH")]
+    pub ray_binary: Option<PathBuf>,
+    /// With --ray: times a session's task runs again when its node is lost.
+    #[arg(long, default_value_t = 3)]
+    pub ray_retries: u32,
 }
 
 /// The run folders a cell's sessions use: OUT/CELL/session-k, or OUT/CELL itself for a
@@ -156,7 +174,10 @@ pub fn run(args: StudyArgs) -> anyhow::Result<()> {
     }
     let mut failed = Vec::new();
     if !args.report_only {
-        failed = train_cells(&study, &cells, &args, &command)?;
+        failed = match &args.ray {
+            Some(address) => ray::train_cells(&cells, &args, address, study.seed, &command)?,
+            None => train_cells(&study, &cells, &args, &command)?,
+        };
     }
     let results = report::collect(&study, &all, &args.out)?;
     report::write(&study, &args.file, &results, &args.out)?;
