@@ -12,7 +12,16 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 OUT="${1:-$ROOT/runs/paper002-panda}"
 KEEP="$ROOT/results/paper002-panda"
-for study in fig4-paper fig4-robosuite; do
+STUDIES="fig4-paper fig4-robosuite task1-power fig3-grid"
+# The study file behind each folder.
+study_file() {
+  case "$1" in
+    task1-power) echo studies/036-task1-power.toml ;;
+    fig3-grid) echo studies/036-fig3-ppo2-grid.toml ;;
+    *) echo "studies/002-$1.toml" ;;
+  esac
+}
+for study in $STUDIES; do
   [ -d "$OUT/$study" ] || continue
   mkdir -p "$KEEP/$study"
   for s in "$OUT/$study"/*/session-*/; do
@@ -32,9 +41,9 @@ done
 # predate the sessions that finished since), so that `study --report-only` on this folder gives
 # them again.
 B="${FERROGYM_BIN:-$ROOT/target/release/ferrogym}"
-for study in fig4-paper fig4-robosuite; do
+for study in $STUDIES; do
   [ -d "$KEEP/$study" ] || continue
-  (cd "$ROOT" && "$B" study "studies/002-$study.toml" --out "$KEEP/$study" --report-only)
+  (cd "$ROOT" && "$B" study "$(study_file "$study")" --out "$KEEP/$study" --report-only)
   "$ROOT/.venv/bin/python" "$ROOT/scripts/shrink_png.py" "$KEEP/$study"/*.png
 done
 if [ -d "$OUT/behaviour" ]; then

@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Reproduces issue 36's decisions of paper 002's claims with statistics:
+# - task1-power (studies/036-task1-power.toml): Task 1, PPO2 and ACKTR, GC and no GC, 30
+#   sessions per cell on the paper's dynamics. Its first sessions are fig4-paper's Task 1
+#   sessions (the same cells and seeds), copied from this folder, so only the rest train;
+# - fig3-grid (studies/036-fig3-ppo2-grid.toml): Fig. 3b reduced, PPO2's 16 permutations × 5
+#   sessions × 10^5 steps, GC and no GC.
+#
+#   bash results/paper002-panda/statistics.sh [RUNS_DIR]     (default runs/paper002-panda)
+#
+# One training at a time (2 cores): about 6 h for task1-power and 2.5 h for fig3-grid on the
+# 2-core VM (budgets in the two study files). Resumable: run it again and it continues. The last
+# step keeps the finished sessions' small files here and redraws both reports (keep.sh).
+set -euo pipefail
+shopt -s nullglob
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+cd "$ROOT"
+OUT="${1:-runs/paper002-panda}"
+KEEP="$ROOT/results/paper002-panda"
+bash scripts/setup.sh
+export VIRTUAL_ENV="$ROOT/.venv" PATH="$ROOT/.venv/bin:$PATH" LIBTORCH_USE_PYTORCH=1 OMP_NUM_THREADS=1
+cargo build --release --quiet
+B="$ROOT/target/release/ferrogym"
+mkdir -p "$OUT/task1-power"
+for cell in task1-ppo2-nogc task1-ppo2-gc task1-acktr-nogc task1-acktr-gc; do
+  # Sessions kept in this folder (task1-power's own, or fig4-paper's for a fresh start) are
+  # finished: copy those the runs folder lacks.
+  for from in "$KEEP/task1-power/$cell" "$KEEP/fig4-paper/$cell"; do
+    [ -d "$from" ] || continue
+    for s in "$from"/session-*/; do
+      dest="$OUT/task1-power/$cell/$(basename "$s")"
+      [ -e "$dest" ] || { mkdir -p "$dest" && cp "$s"/* "$dest/"; }
+    done
+  done
+done
+"$B" study studies/036-task1-power.toml --out "$OUT/task1-power" --only ppo2
+"$B" study studies/036-task1-power.toml --out "$OUT/task1-power"
+"$B" study studies/036-fig3-ppo2-grid.toml --out "$OUT/fig3-grid"
+bash "$KEEP/keep.sh" "$OUT"
