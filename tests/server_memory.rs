@@ -14,11 +14,17 @@ type Client = pb::ferro_gym_client::FerroGymClient<tonic::transport::Channel>;
 
 const MIB: u64 = 1 << 20;
 
-/// A models directory with the example cart-pole and `extra` (file name, XML) models.
+/// A models directory with the example cart-pole, `big.xml` (the same cart-pole without its
+/// `<size>`: MuJoCo 2.2.2's default arena, ~12.6 MiB of mjData per env, so that budgets of a few
+/// hundred MiB are crossed by tens of envs) and `extra` (file name, XML) models.
 fn models_dir(extra: &[(&str, String)]) -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
     let cartpole = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/examples/cartpole.xml");
-    std::fs::copy(cartpole, dir.path().join("cartpole.xml")).unwrap();
+    let xml = std::fs::read_to_string(cartpole).unwrap();
+    std::fs::write(dir.path().join("cartpole.xml"), &xml).unwrap();
+    let big: String = xml.lines().filter(|l| !l.trim_start().starts_with("<size")).map(|l| format!("{l}\n")).collect();
+    assert_ne!(big, xml, "the example cart-pole sizes its arena");
+    std::fs::write(dir.path().join("big.xml"), big).unwrap();
     for (name, xml) in extra {
         std::fs::write(dir.path().join(name), xml).unwrap();
     }
@@ -123,9 +129,9 @@ async fn sessions_over_the_session_or_server_budget_are_refused_until_memory_is_
     ]);
     let mut c = server.client().await;
     // What one model and one mjData cost, from the server's own accounting: linear in the envs.
-    let one = create_model(&mut c, "cartpole.xml", 1).await.unwrap();
+    let one = create_model(&mut c, "big.xml", 1).await.unwrap();
     let bytes_1 = memory_in_use(&mut c).await;
-    let two = create_model(&mut c, "cartpole.xml", 2).await.unwrap();
+    let two = create_model(&mut c, "big.xml", 2).await.unwrap();
     let bytes_2 = memory_in_use(&mut c).await - bytes_1;
     let data = bytes_2 - bytes_1;
     let model = bytes_1 - data;
@@ -137,21 +143,22 @@ async fn sessions_over_the_session_or_server_budget_are_refused_until_memory_is_
 
     // Over the per-session budget.
     let fits = (per_session - model) / data;
-    let e = create_model(&mut c, "cartpole.xml", fits as u32 + 1).await.expect_err("over the session budget");
+    let e = create_model(&mut c, "big.xml", fits as u32 + 1).await.expect_err("over the session budget");
     assert_eq!(e.code(), Code::ResourceExhausted, "{}", e.message());
     assert!(
         e.message().contains(&format!("({} bytes)", cost(fits + 1)))
             && e.message().contains(&format!("({per_session} bytes)"))
-            && e.message().contains("--max-session-memory-bytes"),
-        "names the bytes asked and allowed: {}",
+            && e.message().contains("--max-session-memory-bytes")
+            && e.message().contains(&format!("; {fits} env(s) of it would fit")),
+        "names the bytes asked and allowed, and the envs that fit: {}",
         e.message()
     );
-    let big = create_model(&mut c, "cartpole.xml", fits as u32).await.expect("just within the session budget");
+    let big = create_model(&mut c, "big.xml", fits as u32).await.expect("just within the session budget");
     assert_eq!(memory_in_use(&mut c).await, cost(fits));
 
     // Over the server's budget together with the first session.
     let second = (total - cost(fits) - model) / data + 1;
-    let e = create_model(&mut c, "cartpole.xml", second as u32).await.expect_err("over the server budget");
+    let e = create_model(&mut c, "big.xml", second as u32).await.expect_err("over the server budget");
     assert_eq!(e.code(), Code::ResourceExhausted, "{}", e.message());
     assert!(
         e.message().contains(&format!("({} bytes)", cost(second)))
@@ -163,7 +170,7 @@ async fn sessions_over_the_session_or_server_budget_are_refused_until_memory_is_
     reset(&mut c, &big.session_id, Some(0)).await.unwrap();
     steps(&mut c, &big.session_id, fits as u32).await;
     close(&mut c, &big.session_id).await;
-    let s = create_model(&mut c, "cartpole.xml", second as u32).await.expect("fits once the first session closed");
+    let s = create_model(&mut c, "big.xml", second as u32).await.expect("fits once the first session closed");
     assert_eq!(memory_in_use(&mut c).await, cost(second));
     close(&mut c, &s.session_id).await;
     assert_eq!(memory_in_use(&mut c).await, 0);
@@ -189,7 +196,7 @@ async fn a_vanished_clients_memory_comes_back_when_its_session_is_reclaimed() {
                 // (sessions_over_the_session_or_server_budget_are_refused_until_memory_is_freed checks the
                 // refusal itself, on a server without an idle timeout: with 1 s here, a loaded machine can
                 // reclaim the first session before a second request arrives.)
-    let vanished = create_model(&mut c, "cartpole.xml", n).await.unwrap();
+    let vanished = create_model(&mut c, "big.xml", n).await.unwrap();
     // The client goes away without closing; once the idle timeout reclaims its session, its
     // memory is free. The bound is for a hung reaper, not a window the machine must hit.
     drop(vanished);
@@ -198,7 +205,7 @@ async fn a_vanished_clients_memory_comes_back_when_its_session_is_reclaimed() {
         assert!(t0.elapsed() < Duration::from_secs(120), "the idle session was not reclaimed");
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
-    create_model(&mut c, "cartpole.xml", n).await.expect("fits once the vanished client's session is reclaimed");
+    create_model(&mut c, "big.xml", n).await.expect("fits once the vanished client's session is reclaimed");
 }
 
 #[tokio::test]

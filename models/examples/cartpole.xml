@@ -3,6 +3,10 @@
 <mujoco model="cartpole">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.01" integrator="RK4"/>
+  <!-- No geom of the cart or pole collides (contype/conaffinity 0) and one joint is limited: at
+       most a few constraint rows. MuJoCo 2.2.2's defaults (100 contacts, 500 rows) would reserve
+       12.6 MiB of mjData per env, mostly a stack of 5·njmax²; these keep it under 0.2 MiB. -->
+  <size nconmax="10" njmax="50"/>
   <worldbody>
     <geom name="floor" type="plane" size="5 5 0.1" pos="0 0 -0.5"/>
     <geom name="rail" type="capsule" fromto="-2.5 0 0 2.5 0 0" size="0.02" contype="0" conaffinity="0"/>

@@ -91,6 +91,12 @@ impl SessionMemory {
         self.budget.session_limit.saturating_sub(self.charged())
     }
 
+    /// Bytes this session could take now: the least of its own room and what the server's budget
+    /// has free.
+    pub fn room(&self) -> u64 {
+        self.session_room().min(self.budget.limit.saturating_sub(self.budget.used()))
+    }
+
     /// Takes `bytes` for `what` (e.g. "model x.xml: 0.1 MiB + 40 envs × 13.2 MiB of mjData").
     ///
     /// # Errors

@@ -220,8 +220,10 @@ impl EnvContext {
         let Some((memory, envs)) = &self.memory else { return Ok(()) };
         let envs = *envs as u64;
         let bytes = data_bytes.saturating_mul(envs).saturating_add(model_bytes);
+        // How many envs of this model the budget has room for now, for the refusal to say.
+        let fit = memory.room().saturating_sub(model_bytes) / data_bytes.max(1);
         let what = format!(
-            "model {}: {} + {envs} env(s) × {} of mjData",
+            "model {}: {} + {envs} env(s) × {} of mjData; {fit} env(s) of it would fit",
             crate::error::quoted(name),
             describe_bytes(model_bytes),
             describe_bytes(data_bytes)

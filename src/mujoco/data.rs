@@ -8,6 +8,28 @@ use std::time::Instant;
 use super::ids::{BodyId, GeomId, SiteId};
 use super::{raw_slice, raw_slice_mut, sys, thread_warning_messages, MjError, Model, Warning, Warnings};
 
+/// How much of its arena an `mjData` has used at most ([`Data::peak_use`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ArenaUse {
+    /// Stack, in mjtNums (of the model's `nstack`).
+    pub stack: usize,
+    /// Contacts (of `nconmax`).
+    pub contacts: usize,
+    /// Scalar constraint rows (of `njmax`).
+    pub constraint_rows: usize,
+}
+
+impl ArenaUse {
+    /// The larger of each count.
+    pub fn max(self, other: ArenaUse) -> ArenaUse {
+        ArenaUse {
+            stack: self.stack.max(other.stack),
+            contacts: self.contacts.max(other.contacts),
+            constraint_rows: self.constraint_rows.max(other.constraint_rows),
+        }
+    }
+}
+
 /// One detected contact, copied out of MuJoCo's contact list.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Contact {
@@ -305,6 +327,18 @@ impl Data {
     pub fn reserved_bytes(&self) -> usize {
         let d = self.raw();
         d.nbuffer as usize + d.nstack as usize * super::MJTNUM_BYTES
+    }
+
+    /// The most of its arena this data has used since it was made: MuJoCo's `maxuse_stack`
+    /// (mjtNums), `maxuse_con` (contacts) and `maxuse_efc` (constraint rows), to set against the
+    /// model's `nstack`, `nconmax` and `njmax`.
+    pub fn peak_use(&self) -> ArenaUse {
+        let d = self.raw();
+        ArenaUse {
+            stack: d.maxuse_stack.max(0) as usize,
+            contacts: d.maxuse_con.max(0) as usize,
+            constraint_rows: d.maxuse_efc.max(0) as usize,
+        }
     }
 
     /// Number of contacts found by the last step/forward.

@@ -44,6 +44,15 @@ impl Default for LoadOptions {
     }
 }
 
+impl LoadOptions {
+    /// These caps, lowered to `nconmax` and `njmax` where those are smaller: an env that knows
+    /// its scene's contacts and constraint rows sizes its arena to them (a cap ≤ 0 is no cap).
+    pub fn tightened(&self, nconmax: i32, njmax: i32) -> LoadOptions {
+        let low = |cap: i32, own: i32| if cap > 0 { cap.min(own) } else { own };
+        LoadOptions { max_nconmax: low(self.max_nconmax, nconmax), max_njmax: low(self.max_njmax, njmax) }
+    }
+}
+
 impl Model {
     /// Loads and compiles an MJCF (or URDF) file.
     ///

@@ -36,7 +36,7 @@ use std::ffi::{c_char, CStr};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::OnceLock;
 
-pub use data::{set_step_timing, Contact, Data};
+pub use data::{set_step_timing, ArenaUse, Contact, Data};
 pub use error::MjError;
 pub use ids::{ActuatorId, BodyId, GeomId, JointId, ObjKind, SensorId, SiteId};
 pub use load::LoadOptions;

@@ -15,6 +15,15 @@ use crate::Result;
 
 /// Physics time step (s).
 pub const PHYSICS_DT: f64 = 0.002;
+/// The capsule scene's arena: contacts its mjData reserve room for. The capsule's one shell geom
+/// meets the heightfield in at most MuJoCo's 50 contacts per geom pair (mjMAXCONPAIR), each of
+/// 4 pyramidal rows (condim 3); random coil currents over 3000 steps peak at 27 contacts and 108
+/// rows on the stomachs and 4 and 16 in the glass box (tests/arena.rs prints them). MuJoCo 2.2.2's
+/// defaults (100 contacts, 500 rows) reserve 12.8 MiB per env; these 3.0 MiB.
+pub const ARENA_NCONMAX: i32 = 60;
+/// Constraint rows of the capsule scene's arena (see [`ARENA_NCONMAX`]): the 50-contact bound
+/// × 4 rows, and margin.
+pub const ARENA_NJMAX: i32 = 240;
 /// Capsule radius (m): 11 mm diameter.
 pub const CAPSULE_RADIUS_M: f64 = 0.0055;
 /// Half-length of the capsule's cylindrical part (m): (27 − 11)/2 mm.
@@ -86,7 +95,8 @@ pub fn load_model(ctx: &EnvContext, stomach: &Stomach) -> Result<Arc<Model>> {
     let d = &stomach.design;
     let key = format!("capsule-track:{}:{}:v{}:{}", stomach.id.name(), stomach.tissue, d.version, d.glass_friction);
     ctx.cached(&key, || {
-        let mut m = Model::from_xml_string(&scene_xml(stomach), ctx.load_options())?;
+        let options = ctx.load_options().tightened(ARENA_NCONMAX, ARENA_NJMAX);
+        let mut m = Model::from_xml_string(&scene_xml(stomach), &options)?;
         if !stomach.is_glass_box() {
             let top = stomach.max_height().max(1e-4);
             let data = m.hfield_data_mut(0);

@@ -13,6 +13,15 @@ use crate::{assets, Error, Result};
 
 /// Collision geoms of robosuite 1.5.2's `bases/rethink_mount.xml` (the Panda's default mount),
 /// in the arm's base frame: robosuite puts the mount's root at base − top_offset = (0, 0, 0.01).
+/// The Panda scene's arena: contacts and constraint rows its mjData reserve room for (MuJoCo
+/// 2.2.2's defaults, 100 and 500, reserve 12.9 MiB per env, most of it a stack of 5·njmax²).
+/// Random torques over 3000 steps of each task and dynamics peak at 10 contacts and 44 rows
+/// (tests/arena.rs prints them); these leave 5× and 4.5× of margin, at 2.4 MiB per env. Past
+/// them MuJoCo drops contacts with a ContactFull/ConstraintFull warning, which the step reports.
+pub const ARENA_NCONMAX: i32 = 50;
+/// Constraint rows of the Panda scene's arena (see [`ARENA_NCONMAX`]).
+pub const ARENA_NJMAX: i32 = 200;
+
 const MOUNT_GEOMS: &str = r#"
       <geom name="mount_controller_box" type="box" pos="-0.325 0 -0.37" size="0.11 0.2 0.265"/>
       <geom name="mount_pedestal_feet" type="box" pos="-0.1225 0 -0.748" size="0.385 0.35 0.155"/>
@@ -155,7 +164,8 @@ pub(super) fn load_model(ctx: &EnvContext, dynamics: Dynamics, gravity: bool) ->
             }
         };
         let xml = scene_xml(&read(&path)?, dir, gripper.as_ref(), gravity)?;
-        let mut model = Model::from_xml_string(&xml, ctx.load_options())?;
+        let options = ctx.load_options().tightened(ARENA_NCONMAX, ARENA_NJMAX);
+        let mut model = Model::from_xml_string(&xml, &options)?;
         if (model.nq(), model.nv(), model.nu()) != (7, 7, 7) {
             return Err(Error::AssetMissing(format!(
                 "expected a 7-joint, 7-motor Panda, got nq {} nu {}",
