@@ -140,10 +140,11 @@ fn same_step_autoreset_keeps_the_final_observation() {
     for t in 0..3 {
         let o = b.step(&actions(1, 1, t)).unwrap();
         if t < 2 {
-            assert!(!o.has_final[0]);
+            assert!(!o.has_final[0] && !o.is_first[0]);
             assert_eq!(o.obs[..4], reference[t + 1][..]);
         } else {
             assert!(o.truncated[0] && o.has_final[0]);
+            assert!(o.is_first[0], "the row's obs starts the next episode");
             assert_eq!(o.final_obs[..4], reference[3][..], "final obs = the episode's last");
             assert_eq!(o.obs[..4], after_reset[..], "obs = the next episode's first");
             assert_eq!(o.episode_length[0], 3, "the finished episode's length");

@@ -174,6 +174,8 @@ impl Slot {
                 // final_obs and final_info the finished episode's last.
                 self.reset_env(Reseed::Continue);
                 self.has_final = true;
+                // The row's obs starts the next episode.
+                self.is_first = true;
             }
         }
     }

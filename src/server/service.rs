@@ -126,6 +126,14 @@ fn ids(v: &[u32]) -> Vec<usize> {
     v.iter().map(|&i| i as usize).collect()
 }
 
+/// `v` as usize ids in `buf` (cleared first; its capacity is the session's env count, so this
+/// does not allocate).
+fn ids_into<'b>(v: &[u32], buf: &'b mut Vec<usize>) -> &'b [usize] {
+    buf.clear();
+    buf.extend(v.iter().map(|&i| i as usize));
+    buf
+}
+
 /// One Step request against a session (blocking). Its forms (see `StepRequest` in the proto):
 /// * no `env_ids`, no `batch_size`: a sync step of every env;
 /// * `env_ids`: send them (EnvPool's `send`), then receive the first `batch_size` to finish
@@ -165,12 +173,13 @@ fn step_session(session: &Arc<Session>, req: &pb::StepRequest) -> Result<pb::Ste
             batch.recv(k as usize)?
         }
         (false, batch_size) => {
-            let env_ids = ids(&req.env_ids);
+            let mut buf = session.env_ids.lock().unwrap_or_else(|e| e.into_inner());
+            let env_ids = ids_into(&req.env_ids, &mut buf);
             decode_actions(tensor()?, env_ids.len(), shape, &mut actions)?;
             let batch_size = batch_size.map_or(env_ids.len(), |k| k as usize);
             // Check the receive before sending, so a bad request starts nothing.
             check_receivable(batch_size, batch.in_flight() + env_ids.len())?;
-            batch.send(&env_ids, &actions)?;
+            batch.send(env_ids, &actions)?;
             if batch_size == 0 {
                 return Ok(pb::StepResponse { result: Some(pb::StepResult::default()) });
             }
@@ -329,8 +338,9 @@ impl FerroGym for Service {
         let result = blocking(move || {
             let _busy = session.enter();
             let mut batch = session.batch.lock().unwrap_or_else(|e| e.into_inner());
-            let env_ids = ids(&req.env_ids);
-            let env_ids = if env_ids.is_empty() { None } else { Some(&env_ids[..]) };
+            let mut buf = session.env_ids.lock().unwrap_or_else(|e| e.into_inner());
+            let env_ids = ids_into(&req.env_ids, &mut buf);
+            let env_ids = if env_ids.is_empty() { None } else { Some(env_ids) };
             // CreateSession's seed belongs to the session's first reset, whatever that reset
             // names: a first reset with its own seed(s) replaces it, and it never seeds a later one.
             let initial = session.initial_seed.lock().unwrap_or_else(|e| e.into_inner()).take();

@@ -134,6 +134,9 @@ pub struct Session {
     pub batch: Mutex<Batch>,
     /// Scratch for decoded actions.
     pub actions: Mutex<Vec<f32>>,
+    /// The env ids of the request being served, decoded into this one buffer (allocated once per
+    /// session, not per step or reset).
+    pub env_ids: Mutex<Vec<usize>>,
     /// What the session holds of the server's memory budget (returned when it is dropped).
     pub memory: Arc<SessionMemory>,
     /// The cameras a Render call can name, the default first.
@@ -301,6 +304,7 @@ impl Sessions {
             num_envs,
             initial_seed: Mutex::new(seed),
             actions: Mutex::new(Vec::with_capacity(num_envs * batch.spec().action.size())),
+            env_ids: Mutex::new(Vec::with_capacity(num_envs)),
             batch: Mutex::new(batch),
             memory,
             last_used: Mutex::new(Instant::now()),
