@@ -338,3 +338,35 @@ async fn the_token_comes_from_a_file_or_the_environment_and_health_needs_none() 
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("is empty"), "{}", String::from_utf8_lossy(&out.stderr));
 }
+
+#[tokio::test]
+async fn a_session_is_reclaimed_once_its_clients_connection_is_gone_and_kept_while_it_lives() {
+    let server = ServerProcess::start(&["--max-sessions", "1", "--orphan-grace-s", "1", "--idle-timeout-s", "3600"]);
+    let mut owner = server.client().await;
+    let s = create(&mut owner, "mjcf", 2, "{}", pb::AutoresetMode::NextStep).await.unwrap();
+    // Longer than the grace with the connection open: the session keeps its slot (how slow the
+    // machine is can only lengthen this wait, never make it wrong).
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    let mut other = server.client().await;
+    let e = create(&mut other, "mjcf", 1, "{}", pb::AutoresetMode::NextStep).await.expect_err("the slot is held");
+    assert_eq!(e.code(), tonic::Code::ResourceExhausted, "{}", e.message());
+    reset(&mut owner, &s.session_id, Some(0)).await.expect("a live connection's session stays");
+    // A second connection that uses the session takes it over: the first going away is harmless.
+    let mut heir = server.client().await;
+    reset(&mut heir, &s.session_id, Some(1)).await.unwrap();
+    drop(owner);
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    reset(&mut heir, &s.session_id, Some(2)).await.expect("the session followed the connection that used it last");
+    // Its last user's connection closes: the slot comes back after the grace, not the idle
+    // timeout. The bound is for a reaper that never runs, not a window the machine must hit.
+    drop(heir);
+    let t0 = Instant::now();
+    loop {
+        match create(&mut other, "mjcf", 1, "{}", pb::AutoresetMode::NextStep).await {
+            Ok(_) => break,
+            Err(e) => assert_eq!(e.code(), tonic::Code::ResourceExhausted, "{}", e.message()),
+        }
+        assert!(t0.elapsed() < Duration::from_secs(120), "the orphaned session was never reclaimed");
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+}

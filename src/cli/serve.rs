@@ -60,6 +60,11 @@ pub struct ServeArgs {
     /// Seconds after which an untouched session is closed (its client vanished).
     #[arg(long, default_value_t = Limits::default().idle_timeout.as_secs_f64())]
     pub idle_timeout_s: f64,
+    /// Seconds after its client's connection closed (the script exited or was killed without
+    /// closing it) that a session is closed, unless a request on another connection used it
+    /// meanwhile (a client that reconnected). 0: only the idle timeout closes sessions.
+    #[arg(long, default_value_t = Limits::default().orphan_grace.as_secs_f64())]
+    pub orphan_grace_s: f64,
     /// Async runtime threads that handle requests (simulation runs on separate threads).
     #[arg(long, default_value_t = 1)]
     pub runtime_threads: usize,
@@ -98,6 +103,10 @@ pub struct ServeArgs {
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.idle_timeout_s.is_finite() && args.idle_timeout_s > 0.0, "--idle-timeout-s must be positive");
     anyhow::ensure!(
+        args.orphan_grace_s.is_finite() && args.orphan_grace_s >= 0.0,
+        "--orphan-grace-s must be 0 (off) or positive"
+    );
+    anyhow::ensure!(
         args.shutdown_grace_s.is_finite() && args.shutdown_grace_s >= 0.0,
         "--shutdown-grace-s must be a number of seconds >= 0, got {}",
         args.shutdown_grace_s
@@ -130,6 +139,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             max_total_envs: args.max_total_envs,
             max_message_bytes: args.max_message_bytes,
             idle_timeout: Duration::from_secs_f64(args.idle_timeout_s),
+            orphan_grace: Duration::from_secs_f64(args.orphan_grace_s),
             max_threads_per_session: args.max_threads_per_session.max(1),
             max_memory_bytes: args.max_memory_bytes,
             max_session_memory_bytes,

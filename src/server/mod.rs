@@ -16,6 +16,7 @@
 //! calls in flight finish; open StepStreams get `shutdown_grace` to finish, then end with
 //! UNAVAILABLE; every session is freed.
 
+pub mod connection;
 mod convert;
 pub mod error;
 mod service;
@@ -203,15 +204,17 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
 
     // Idle reclamation.
     let reaper_sessions = Arc::clone(&sessions);
-    let period = (config.limits.idle_timeout / 4).clamp(Duration::from_millis(100), Duration::from_secs(5));
+    let l = &config.limits;
+    let soonest = if l.orphan_grace.is_zero() { l.idle_timeout } else { l.idle_timeout.min(l.orphan_grace) };
+    let period = (soonest / 4).clamp(Duration::from_millis(100), Duration::from_secs(5));
     let reaper = tokio::spawn(async move {
         let mut tick = tokio::time::interval(period);
         loop {
             tick.tick().await;
             let expired = reaper_sessions.reap_idle();
             if !expired.is_empty() {
-                for s in &expired {
-                    tracing::info!(session = %s.id, "session reclaimed after the idle timeout");
+                for (s, why) in &expired {
+                    tracing::info!(session = %s.id, "session reclaimed {why}");
                 }
                 let _ = tokio::task::spawn_blocking(move || {
                     drop(expired);
@@ -251,7 +254,7 @@ pub async fn serve(config: ServerConfig, shutdown: impl Future<Output = ()> + Se
         .serve_with_incoming_shutdown(
             // TCP_NODELAY: without it Nagle's algorithm and delayed ACKs add ~40 ms to every
             // multi-segment request (measured: a 16-env Step took 43 ms instead of 1).
-            tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
+            connection::tracked(tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true))),
             wait_signal(signalled.clone()),
         );
     tokio::pin!(serving);

@@ -10,6 +10,7 @@ use tokio::sync::watch;
 use tokio_stream::{Stream, StreamExt};
 use tonic::{Request, Response, Status, Streaming};
 
+use super::connection;
 use super::convert::{autoreset_from, autoreset_to, decode_actions, env_list, env_spec, step_result};
 use super::session::{Session, Sessions};
 use crate::envs::registry::listing;
@@ -297,6 +298,7 @@ impl FerroGym for Service {
         &self,
         request: Request<pb::CreateSessionRequest>,
     ) -> Result<Response<pb::CreateSessionResponse>, Status> {
+        let connection = connection::of(&request);
         let req = request.into_inner();
         let config: serde_json::Value = if req.config_json.trim().is_empty() {
             serde_json::json!({})
@@ -314,6 +316,7 @@ impl FerroGym for Service {
             sessions.create(&req.env_id, req.num_envs as usize, &config, autoreset, req.threads as usize, req.seed)
         })
         .await?;
+        session.used_on(connection);
         let threads = session.batch.lock().unwrap_or_else(|e| e.into_inner()).threads();
         tracing::info!(session = %session.id, env = %session.spec.id, num_envs = session.num_envs, "session created");
         Ok(Response::new(pb::CreateSessionResponse {
@@ -327,8 +330,10 @@ impl FerroGym for Service {
     }
 
     async fn reset(&self, request: Request<pb::ResetRequest>) -> Result<Response<pb::ResetResponse>, Status> {
+        let connection = connection::of(&request);
         let req = request.into_inner();
         let session = self.sessions.get(&req.session_id)?;
+        session.used_on(connection);
         if req.seed.is_some() && !req.seeds.is_empty() {
             return Err(Error::InvalidArgument(
                 "a reset takes seed (env i gets seed + i) or seeds (one per env reset), not both".into(),
@@ -356,8 +361,10 @@ impl FerroGym for Service {
     }
 
     async fn step(&self, request: Request<pb::StepRequest>) -> Result<Response<pb::StepResponse>, Status> {
+        let connection = connection::of(&request);
         let req = request.into_inner();
         let session = self.sessions.get(&req.session_id)?;
+        session.used_on(connection);
         let resp = blocking(move || step_session(&session, &req)).await?;
         Ok(Response::new(resp))
     }
@@ -368,6 +375,7 @@ impl FerroGym for Service {
         &self,
         request: Request<Streaming<pb::StepRequest>>,
     ) -> Result<Response<Self::StepStreamStream>, Status> {
+        let connection = connection::of(&request);
         let mut inbound = request.into_inner();
         let sessions = Arc::clone(&self.sessions);
         let (tx, rx) = tokio::sync::mpsc::channel(16);
@@ -384,7 +392,10 @@ impl FerroGym for Service {
                 let Some(msg) = msg else { break };
                 let result = match msg {
                     Ok(req) => match sessions.get(&req.session_id) {
-                        Ok(session) => blocking(move || step_session(&session, &req)).await,
+                        Ok(session) => {
+                            session.used_on(connection.clone());
+                            blocking(move || step_session(&session, &req)).await
+                        }
                         Err(e) => Err(Status::from(e)),
                     },
                     Err(status) => Err(status),
@@ -405,8 +416,10 @@ impl FerroGym for Service {
     }
 
     async fn get_state(&self, request: Request<pb::GetStateRequest>) -> Result<Response<pb::GetStateResponse>, Status> {
+        let connection = connection::of(&request);
         let req = request.into_inner();
         let session = self.sessions.get(&req.session_id)?;
+        session.used_on(connection);
         let resp = blocking(move || {
             let _busy = session.enter();
             let mut batch = session.batch.lock().unwrap_or_else(|e| e.into_inner());
@@ -421,8 +434,10 @@ impl FerroGym for Service {
     }
 
     async fn set_state(&self, request: Request<pb::SetStateRequest>) -> Result<Response<pb::SetStateResponse>, Status> {
+        let connection = connection::of(&request);
         let req = request.into_inner();
         let session = self.sessions.get(&req.session_id)?;
+        session.used_on(connection);
         let result = blocking(move || {
             let _busy = session.enter();
             let mut batch = session.batch.lock().unwrap_or_else(|e| e.into_inner());
@@ -437,8 +452,10 @@ impl FerroGym for Service {
     }
 
     async fn render(&self, request: Request<pb::RenderRequest>) -> Result<Response<pb::RenderResponse>, Status> {
+        let connection = connection::of(&request);
         let req = request.into_inner();
         let session = self.sessions.get(&req.session_id)?;
+        session.used_on(connection);
         let max_bytes = self.sessions.limits().max_message_bytes;
         let resp = blocking(move || render_session(&session, &req, max_bytes)).await?;
         Ok(Response::new(resp))

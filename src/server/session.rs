@@ -8,6 +8,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use super::connection::Connection;
+
 use crate::batch::{AutoresetMode, Batch, BatchOptions};
 use crate::envs::memory::{MemoryBudget, SessionMemory};
 use crate::envs::{EnvContext, EnvSpec};
@@ -28,6 +30,9 @@ pub struct Limits {
     pub max_message_bytes: usize,
     /// A session untouched for this long is closed and its memory freed (s). Default 600.
     pub idle_timeout: Duration,
+    /// A session whose client connection closed this long ago, unused since, is closed and its
+    /// memory freed (s; zero: never, only the idle timeout applies). Default 30.
+    pub orphan_grace: Duration,
     /// Most simulation threads one session may ask for. Default: the machine's cores.
     pub max_threads_per_session: usize,
     /// Most bytes of MuJoCo models and mjData arenas over all sessions (what MuJoCo reserves, an
@@ -60,6 +65,7 @@ impl Default for Limits {
             max_total_envs: 4096,
             max_message_bytes: 64 << 20,
             idle_timeout: Duration::from_secs(600),
+            orphan_grace: Duration::from_secs(30),
             max_threads_per_session: crate::sysinfo::available_cores(),
             max_memory_bytes: default_max_memory_bytes(),
             max_session_memory_bytes: default_max_memory_bytes() / 2,
@@ -146,6 +152,8 @@ pub struct Session {
     /// Steps and episodes, for the viewer.
     pub stats: Mutex<SessionStats>,
     last_used: Mutex<Instant>,
+    /// The client connection the session was last used on (None: made in this process).
+    owner: Mutex<Option<Arc<Connection>>>,
     busy: AtomicUsize,
 }
 
@@ -167,6 +175,22 @@ impl Session {
             *renderer = Some(BatchRenderer::new()?);
         }
         renderer.as_mut().expect("made above").render_into(&batch, ids, req, out)
+    }
+
+    /// Records that a request on `connection` uses the session: it belongs to that connection
+    /// now (a client that reconnected keeps its session).
+    pub fn used_on(&self, connection: Option<Arc<Connection>>) {
+        if let Some(c) = connection {
+            *self.owner.lock().unwrap_or_else(|e| e.into_inner()) = Some(c);
+        }
+    }
+
+    /// True when the connection the session was last used on closed longer than `grace` ago (a
+    /// request on another connection since would have made that one its owner).
+    fn orphaned(&self, now: Instant, grace: Duration) -> bool {
+        let owner = self.owner.lock().unwrap_or_else(|e| e.into_inner());
+        let Some(closed) = owner.as_ref().and_then(|c| c.closed_at()) else { return false };
+        !grace.is_zero() && now.duration_since(closed) > grace
     }
 
     /// Marks the session used now; the guard keeps it from being reclaimed while a call runs.
@@ -308,6 +332,7 @@ impl Sessions {
             batch: Mutex::new(batch),
             memory,
             last_used: Mutex::new(Instant::now()),
+            owner: Mutex::new(None),
             busy: AtomicUsize::new(0),
         });
         let mut map = self.map.lock().unwrap_or_else(|e| e.into_inner());
@@ -356,22 +381,29 @@ impl Sessions {
         v
     }
 
-    /// Removes sessions idle for longer than the idle timeout (not those inside a call).
-    pub fn reap_idle(&self) -> Vec<Arc<Session>> {
+    /// Removes the sessions (not those inside a call) idle for longer than the idle timeout, or
+    /// whose client connection closed longer than the orphan grace ago; returns them with the
+    /// reason.
+    pub fn reap_idle(&self) -> Vec<(Arc<Session>, &'static str)> {
         let now = Instant::now();
-        let expired: Vec<String> = self
+        let expired: Vec<(String, &'static str)> = self
             .map
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .values()
-            .filter(|s| {
-                s.busy.load(Ordering::SeqCst) == 0
-                    && now.duration_since(*s.last_used.lock().unwrap_or_else(|e| e.into_inner()))
-                        > self.limits.idle_timeout
+            .filter(|s| s.busy.load(Ordering::SeqCst) == 0)
+            .filter_map(|s| {
+                let idle = now.duration_since(*s.last_used.lock().unwrap_or_else(|e| e.into_inner()));
+                if idle > self.limits.idle_timeout {
+                    Some((s.id.clone(), "after the idle timeout"))
+                } else if s.orphaned(now, self.limits.orphan_grace) {
+                    Some((s.id.clone(), "after its client's connection closed"))
+                } else {
+                    None
+                }
             })
-            .map(|s| s.id.clone())
             .collect();
-        expired.iter().filter_map(|id| self.remove(id).ok()).collect()
+        expired.iter().filter_map(|(id, why)| self.remove(id).ok().map(|s| (s, *why))).collect()
     }
 
     /// Removes every session (shutdown).

@@ -1,5 +1,6 @@
-"""Sessions do not outlive what made them: closed on garbage collection, on Client.close and at
-interpreter exit (a forgetful script must not hold a server slot for the idle timeout); an
+"""Sessions do not outlive what made them: closed on garbage collection, on Client.close, at
+interpreter exit, and by the server once a killed client's connection is gone (a forgetful or
+crashed script must not hold a server slot for the idle timeout); an
 address without a port gets ferrogym's; an unreachable server says what to check."""
 import gc
 import subprocess
@@ -67,6 +68,26 @@ def test_a_script_that_exits_without_closing_frees_its_sessions(server):
                          timeout=120)
     assert out.returncode == 0 and "created" in out.stdout, out.stderr
     assert sessions(server.address) == 0, "closed at interpreter exit, not after the 600 s idle timeout"
+
+
+def test_a_killed_scripts_session_is_reclaimed_once_its_connection_closes():
+    # SIGKILL: no finalizer runs, nothing closes the session; the server sees the connection go.
+    with ferrogym.LocalServer("--max-sessions", "1", "--orphan-grace-s", "1") as server:
+        script = (
+            "import ferrogym, os, sys\n"
+            "c = ferrogym.Client(sys.argv[1])\n"
+            "s = c.create_session('mjcf', 4)\n"
+            "s.reset(seed=0)\n"
+            "print('created', flush=True)\n"
+            "os.kill(os.getpid(), 9)\n"
+        )
+        out = subprocess.run([sys.executable, "-c", script, server.address], capture_output=True, text=True,
+                             timeout=120)
+        assert out.returncode == -9 and "created" in out.stdout, out.stderr
+        # The slot comes back after the 1 s grace, not the 600 s idle timeout.
+        assert wait_for_sessions(server.address, 0) == 0
+        with ferrogym.Client(server.address) as c:
+            c.create_session("mjcf", 1).close()
 
 
 def test_an_address_without_a_port_gets_ferrogyms():
