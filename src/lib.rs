@@ -30,6 +30,7 @@ mod error;
 pub mod eval;
 pub mod experiment;
 pub mod figure;
+pub mod files;
 pub mod frames;
 pub mod json_f64;
 pub mod mujoco;

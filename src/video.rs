@@ -20,9 +20,13 @@ use crate::{Error, Result};
 /// Track timescale: ticks per second (the MPEG convention).
 const TIMESCALE: u32 = 90_000;
 
-/// Writes one MP4 file frame by frame.
+/// Writes one MP4 file frame by frame, into a temporary file beside it that [`Self::finish`]
+/// renames into place: a full disk or an error midway leaves no half video under the name.
 pub struct VideoWriter {
     path: PathBuf,
+    /// The file being written (.NAME.partial.mp4 in the same folder), removed unless finished.
+    partial: PathBuf,
+    finished: bool,
     width: usize,
     height: usize,
     frame_ticks: u32,
@@ -35,7 +39,7 @@ pub struct VideoWriter {
 }
 
 fn io_err(path: &Path, e: impl std::fmt::Display) -> Error {
-    Error::Internal(format!("writing video {}: {e}", path.display()))
+    Error::Io { context: format!("writing video {}", path.display()), source: std::io::Error::other(e.to_string()) }
 }
 
 impl VideoWriter {
@@ -63,8 +67,10 @@ impl VideoWriter {
             .skip_frames(false);
         let encoder = Encoder::with_api_config(OpenH264API::from_source(), config)
             .map_err(|e| Error::Internal(format!("OpenH264 encoder: {e}")))?;
-        let file =
-            File::create(path).map_err(|e| Error::Io { context: format!("creating {}", path.display()), source: e })?;
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("video");
+        let partial = path.with_file_name(format!(".{name}.partial.mp4"));
+        let file = File::create(&partial)
+            .map_err(|e| Error::Io { context: format!("creating {}", partial.display()), source: e })?;
         let mp4_config = mp4::Mp4Config {
             major_brand: "isom".parse().expect("a FourCC"),
             minor_version: 512,
@@ -74,6 +80,8 @@ impl VideoWriter {
         let mp4 = mp4::Mp4Writer::write_start(BufWriter::new(file), &mp4_config).map_err(|e| io_err(path, e))?;
         Ok(VideoWriter {
             path: path.to_path_buf(),
+            partial,
+            finished: false,
             width,
             height,
             frame_ticks: (f64::from(TIMESCALE) / fps).round().max(1.0) as u32,
@@ -167,9 +175,19 @@ impl VideoWriter {
             return Err(Error::InvalidArgument(format!("video {} has no frame", self.path.display())));
         }
         mp4.write_end().map_err(|e| io_err(&self.path, e))?;
-        use std::io::Write;
-        mp4.into_writer().flush().map_err(|e| io_err(&self.path, e))?;
-        Ok(self.path)
+        let file = mp4.into_writer().into_inner().map_err(|e| io_err(&self.path, e.error()))?;
+        file.sync_all().map_err(|e| io_err(&self.path, e))?;
+        std::fs::rename(&self.partial, &self.path).map_err(|e| io_err(&self.path, e))?;
+        self.finished = true;
+        Ok(self.path.clone())
+    }
+}
+
+impl Drop for VideoWriter {
+    fn drop(&mut self) {
+        if !self.finished {
+            let _ = std::fs::remove_file(&self.partial);
+        }
     }
 }
 

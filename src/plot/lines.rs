@@ -7,7 +7,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::{draw_legend, new_chart, plot_err, register_font, COLORS};
+use super::{draw_legend, new_chart, plot_err, register_font, save_png, COLORS};
 use crate::figure::{NamedLine, Panel, SeriesStyle};
 use crate::{Error, Result};
 
@@ -153,10 +153,10 @@ pub fn lines_png(
         hline: hline.map(|(h, l)| (h, l.to_string())),
         style: SeriesStyle::Lines,
     };
-    let root = BitMapBackend::new(path, (900, 520)).into_drawing_area();
-    draw_panel(&root, &panel)?;
-    root.present().map_err(plot_err)?;
-    Ok(())
+    save_png(path, (900, 520), |root| {
+        draw_panel(root, &panel)?;
+        Ok(())
+    })
 }
 
 /// A figure of `panels` in a grid of `cols` columns (rows as needed, 640×420 px each) under one
@@ -172,12 +172,12 @@ pub fn panels_png(path: &Path, title: &str, cols: usize, panels: &[Panel]) -> Re
     let cols = cols.clamp(1, panels.len());
     let rows = panels.len().div_ceil(cols);
     let size = (640 * cols as u32, 420 * rows as u32 + 50);
-    let root = BitMapBackend::new(path, size).into_drawing_area();
-    root.fill(&WHITE).map_err(plot_err)?;
-    let body = root.titled(title, ("sans-serif", 26)).map_err(plot_err)?;
-    for (area, panel) in body.split_evenly((rows, cols)).iter().zip(panels) {
-        draw_panel(area, panel)?;
-    }
-    root.present().map_err(plot_err)?;
-    Ok(())
+    save_png(path, size, |root| {
+        root.fill(&WHITE).map_err(plot_err)?;
+        let body = root.titled(title, ("sans-serif", 26)).map_err(plot_err)?;
+        for (area, panel) in body.split_evenly((rows, cols)).iter().zip(panels) {
+            draw_panel(area, panel)?;
+        }
+        Ok(())
+    })
 }

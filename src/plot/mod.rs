@@ -44,6 +44,28 @@ fn register_font() -> Result<()> {
     result
 }
 
+/// Draws a figure of `size` pixels with `draw` in memory, then writes it to `path` as a PNG
+/// atomically ([`crate::files::write_atomic`]): a full disk leaves the previous figure whole,
+/// never half a PNG, and the error names the file it could not write.
+fn save_png(
+    path: &std::path::Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<()>,
+) -> Result<()> {
+    use image::ImageEncoder;
+    let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+        draw(&root)?;
+        root.present().map_err(plot_err)?;
+    }
+    let mut png = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut png)
+        .write_image(&rgb, size.0, size.1, image::ColorType::Rgb8)
+        .map_err(plot_err)?;
+    crate::files::write_atomic(path, &png)
+}
+
 fn plot_err(e: impl std::fmt::Display) -> Error {
     Error::Internal(format!("plotting failed: {e}"))
 }

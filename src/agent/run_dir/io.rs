@@ -1,29 +1,12 @@
 //! Reading and writing a run folder's files: atomic replacement, JSON, I/O errors.
 
-use std::io::Write;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
 use crate::{Error, Result};
 
-/// Maps an I/O error on `path` to the crate's error.
-pub(super) fn io_at(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
-    move |source| Error::Io { context: format!("writing {}", path.display()), source }
-}
-
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, fsync, rename.
-pub(super) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let tmp = dir.join(format!(".{}.tmp", path.file_name().and_then(|n| n.to_str()).unwrap_or("file")));
-    {
-        let mut f = std::fs::File::create(&tmp).map_err(io_at(&tmp))?;
-        f.write_all(bytes).map_err(io_at(&tmp))?;
-        f.sync_all().map_err(io_at(&tmp))?;
-    }
-    std::fs::rename(&tmp, path).map_err(io_at(path))?;
-    Ok(())
-}
+pub(super) use crate::files::{io_at, write_atomic};
 
 /// Writes `value` as pretty JSON to `path`, atomically.
 pub(super) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
