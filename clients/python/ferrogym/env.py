@@ -77,6 +77,12 @@ class RemoteEnv(gym.Env):
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / spec.control_period_s))}
         self._first_reset = True
 
+    def _open_session(self):
+        """The session, or a clear error once the env is closed."""
+        if getattr(self, "session", None) is None:
+            raise RuntimeError("this RemoteEnv is closed; make a new one to step again")
+        return self.session
+
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
         if seed is None and self._first_reset:
@@ -84,7 +90,7 @@ class RemoteEnv(gym.Env):
             # the freshly, randomly seeded np_random); later unseeded resets continue the stream.
             seed = int(self.np_random.integers(0, 2**63 - 1))
         self._first_reset = False
-        r = self.session.reset(seed=seed)
+        r = self._open_session().reset(seed=seed)
         return r.obs[0].copy(), info_dict(self.info_names, r.info[0])
 
     def step(self, action):
@@ -95,7 +101,7 @@ class RemoteEnv(gym.Env):
                              f"{self.action_space.shape}, got an array of shape {action.shape}")
         self._clip_warning.check(action, self.action_space)
         action = action.reshape((1,) + self.action_space.shape)
-        r = self.session.step(action)
+        r = self._open_session().step(action)
         return (
             r.obs[0].copy(),
             float(r.reward[0]),
@@ -108,13 +114,13 @@ class RemoteEnv(gym.Env):
         """The env's current frame, uint8 [H, W, 3] (render_mode "rgb_array"); None otherwise."""
         if self.render_mode != "rgb_array":
             return None
-        return self.session.render(camera=self.render_camera, width=self.render_width,
+        return self._open_session().render(camera=self.render_camera, width=self.render_width,
                                    height=self.render_height)[0]
 
     def get_state(self) -> bytes:
         """A snapshot of this env: opaque bytes that `set_state` restores into this or any other
         `RemoteEnv` of the same env id and config (also on another server)."""
-        return self.session.get_state()[0]
+        return self._open_session().get_state()[0]
 
     def set_state(self, snapshot: bytes):
         """Restores the env from `snapshot` and returns `(obs, info)` as they were when it was
@@ -125,7 +131,7 @@ class RemoteEnv(gym.Env):
         A bad snapshot (truncated, corrupted, of another env id or config) raises `ServerError`
         with code INVALID_ARGUMENT and leaves the env as it was.
         """
-        r = self.session.set_state([snapshot])
+        r = self._open_session().set_state([snapshot])
         # The snapshot holds the env's random stream position: a later unseeded reset continues
         # it rather than drawing a fresh seed as a first reset does.
         self._first_reset = False

@@ -94,6 +94,12 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             infos["_" + name] = mask.copy()
         return infos
 
+    def _open_session(self):
+        """The session, or a clear error once the env is closed."""
+        if getattr(self, "session", None) is None:
+            raise RuntimeError("this RemoteVectorEnv is closed; make a new one to step again")
+        return self.session
+
     def reset(self, *, seed: Optional[Union[int, Sequence[int]]] = None, options: Optional[dict] = None):
         mask = None if options is None else options.get("reset_mask")
         ids = None if mask is None else [int(i) for i in np.flatnonzero(mask)]
@@ -107,7 +113,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             seed = list(seed) if ids is None else [seed[i] for i in ids]
         elif seed is not None:
             self._np_random_seed = seed
-        r = self.session.reset(env_ids=ids, seed=seed)
+        r = self._open_session().reset(env_ids=ids, seed=seed)
         info = np.zeros((self.num_envs, len(self.info_names)), dtype=np.float32)
         self._obs = self._obs.copy()
         self._obs[r.env_ids] = r.obs
@@ -121,7 +127,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self._clip_warning.check(actions, self.action_space)
         # Decode only what is returned, each array once, straight from the reply's bytes: at a
         # few milliseconds per step the client's Python work is a visible share of it.
-        r = self.session.step_all_raw(actions)
+        r = self._open_session().step_all_raw(actions)
         n = self.num_envs
         obs = tensors.decode(r.obs)  # read-only view: kept as the envs' current rows, copied out
         reward = tensors.decode(r.reward).copy()
@@ -156,12 +162,12 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         otherwise."""
         if self.render_mode != "rgb_array":
             return None
-        return self.session.render(camera=self.render_camera, width=self.render_width,
+        return self._open_session().render(camera=self.render_camera, width=self.render_width,
                                    height=self.render_height)
 
     def get_state(self, env_ids: Optional[Sequence[int]] = None) -> list[bytes]:
         """Snapshots of all envs, or of `env_ids`: one opaque byte string per env, in that order."""
-        return self.session.get_state(env_ids=None if env_ids is None else [int(i) for i in env_ids])
+        return self._open_session().get_state(env_ids=None if env_ids is None else [int(i) for i in env_ids])
 
     def set_state(self, snapshots: Sequence[bytes], env_ids: Optional[Sequence[int]] = None):
         """Restores all envs, or `env_ids`, from `snapshots` (one per env, in that order) and
@@ -180,7 +186,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
                 raise ValueError(f"env_ids is empty but {len(snapshots)} snapshots were given")
             return self._obs.copy(), self._infos(np.zeros((self.num_envs, len(self.info_names)), np.float32),
                                                  np.zeros(self.num_envs, dtype=bool))
-        r = self.session.set_state(snapshots, env_ids=ids)
+        r = self._open_session().set_state(snapshots, env_ids=ids)
         info = np.zeros((self.num_envs, len(self.info_names)), dtype=np.float32)
         self._obs = self._obs.copy()
         self._obs[r.env_ids] = r.obs
