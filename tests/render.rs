@@ -282,3 +282,24 @@ fn eval_video_records_the_first_episode_of_each_env_frame_by_frame_and_frame_wri
         assert!(std::fs::metadata(&p).map(|m| m.len() > 100).unwrap_or(false), "{} written", p.display());
     }
 }
+
+/// A model that says nothing of how to look (the example cart-pole: no light, every geom at
+/// MuJoCo's default grey) is drawn lit, on a floor of its own colour: before, the headlight alone
+/// left it nearly black, the cart grey on a grey floor (mean luminance 40, 99.5th percentile 49).
+#[test]
+fn a_model_without_lights_or_colours_is_drawn_lit_on_a_contrasting_floor() {
+    let ctx = EnvContext::new(common::models_dir());
+    let mut batch =
+        Batch::new(&ctx, "mjcf", &json!({}), 1, BatchOptions { threads: 1, autoreset: AutoresetMode::NextStep })
+            .unwrap();
+    batch.reset(None, Some(0)).unwrap();
+    let mut r = BatchRenderer::new().unwrap();
+    let f = r.render(&batch, &[0], &FrameRequest { width: 320, height: 240, ..FrameRequest::default() }).unwrap();
+    let px: Vec<[i32; 3]> = f.rgb.chunks_exact(3).map(|p| [p[0].into(), p[1].into(), p[2].into()]).collect();
+    let floor = px.iter().filter(|p| p[2] - p[0] > 15).count() as f64 / px.len() as f64;
+    let mut lum: Vec<i32> = px.iter().map(|p| (p[0] + p[1] + p[2]) / 3).collect();
+    lum.sort_unstable();
+    let bright = lum[lum.len() * 995 / 1000];
+    assert!(floor > 0.3, "the floor is drawn in its contrasting blue-grey: {floor:.2} of the frame");
+    assert!(bright > 80, "the lit bodies are bright: 99.5th percentile luminance {bright}");
+}

@@ -125,6 +125,48 @@ pub(super) fn free_gl(mut gl: Gl) {
     }
 }
 
+/// MuJoCo's default geom colour, which a plane keeps when its model gives it none.
+const DEFAULT_RGBA: [f32; 4] = [0.5, 0.5, 0.5, 1.0];
+/// What such a plane is drawn in: a darker blue-grey, so that default-grey bodies stand out.
+const FLOOR_RGBA: [f32; 4] = [0.2, 0.25, 0.32, 1.0];
+
+/// Makes a scene worth looking at when its model says little about how to look: a model without
+/// lights gets a key light from above and in front (beside the headlight, which alone leaves such
+/// scenes nearly black), and a plane left at MuJoCo's default grey without a texture is drawn
+/// darker than the default-grey bodies on it. This frame's scene changes, never the model.
+fn scene_defaults(model_lights: i32, scn: &mut sys::mjvScene) {
+    if model_lights == 0 && (scn.nlight as usize) < scn.lights.len() {
+        let down = {
+            let d = [-0.3f32, 0.4, -1.0];
+            let n = d.iter().map(|x| x * x).sum::<f32>().sqrt();
+            d.map(|x| x / n)
+        };
+        scn.lights[scn.nlight as usize] = sys::mjvLight {
+            pos: [0.0, 0.0, 10.0],
+            dir: down,
+            attenuation: [1.0, 0.0, 0.0],
+            cutoff: 45.0,
+            exponent: 10.0,
+            ambient: [0.15; 3],
+            diffuse: [0.6; 3],
+            specular: [0.3; 3],
+            headlight: 0,
+            directional: 1,
+            castshadow: 1,
+        };
+        scn.nlight += 1;
+    }
+    let n = scn.ngeom.max(0) as usize;
+    // SAFETY: `scn.geoms` holds `maxgeom` geoms of which mjv_updateScene just filled the first
+    // `ngeom` (≤ maxgeom); nothing else refers to them during this call.
+    let geoms = unsafe { std::slice::from_raw_parts_mut(scn.geoms, n) };
+    for g in geoms {
+        if g.type_ == sys::mjtGeom__mjGEOM_PLANE as i32 && g.texid < 0 && g.rgba == DEFAULT_RGBA {
+            g.rgba = FLOOR_RGBA;
+        }
+    }
+}
+
 pub(super) fn draw(
     gl: &mut Gl,
     data: &Data,
@@ -162,6 +204,7 @@ pub(super) fn draw(
             sys::mjtCatBit__mjCAT_ALL as i32,
             gl.scn.as_mut(),
         );
+        scene_defaults(data.model().raw().nlight, gl.scn.as_mut());
         for m in shot.markers {
             let scn = gl.scn.as_mut();
             if scn.ngeom >= scn.maxgeom {
