@@ -94,8 +94,22 @@ fn frames_follow_the_state_and_markers_and_sizes_are_checked() {
     assert_ne!(a, b, "moving the ball changes the frame");
     assert!(red(&b, w, w / 2 - 14, h / 2) && !red(&a, w, w / 2 - 14, h / 2));
     let green = |rgb: &[u8]| rgb.chunks(3).filter(|p| p[1] > 150 && p[0] < 80).count();
-    let m = frame(&mut r, &d, &[Marker { pos: [0.3, 0.3, 0.1], radius: 0.1, rgba: [0.0, 1.0, 0.0, 1.0] }]);
+    let m = frame(&mut r, &d, &[Marker { pos: [0.3, 0.3, 0.1], radius: 0.1, axis: None, rgba: [0.0, 1.0, 0.0, 1.0] }]);
     assert!(green(&m) > 20 && green(&b) == 0, "a marker draws a green disc: {} px", green(&m));
+    // A marker with an axis is a capsule along it: wide along x, then tall along y.
+    let extent = |rgb: &[u8]| {
+        let px: Vec<(usize, usize)> =
+            (0..w * h).filter(|i| rgb[i * 3 + 1] > 150 && rgb[i * 3] < 80).map(|i| (i % w, i / w)).collect();
+        let span = |f: fn(&(usize, usize)) -> usize| px.iter().map(f).max().unwrap() - px.iter().map(f).min().unwrap();
+        (span(|p| p.0), span(|p| p.1))
+    };
+    let capsule =
+        |axis| Marker { pos: [0.2, -0.3, 0.1], radius: 0.05, axis: Some((axis, 0.25)), rgba: [0.0, 1.0, 0.0, 1.0] };
+    let (along_x, along_y) = (
+        extent(&frame(&mut r, &d, &[capsule([1.0, 0.0, 0.0])])),
+        extent(&frame(&mut r, &d, &[capsule([0.0, 1.0, 0.0])])),
+    );
+    assert!(along_x.0 > 2 * along_x.1 && along_y.1 > 2 * along_y.0, "{along_x:?} {along_y:?}");
     // A bigger frame grows the framebuffer; the small size still renders after it.
     let mut big = vec![0u8; 640 * 480 * 3];
     r.render(&d, &Shot::new(&cam, 640, 480), &mut big, None).unwrap();

@@ -343,8 +343,25 @@ impl Env for CapsuleTrackEnv {
 
     /// The desired capsule position now, a translucent green sphere of the capsule's radius.
     fn markers(&self) -> Vec<Marker> {
-        let (p, _) = self.desired();
-        vec![Marker { pos: [p.x, p.y, p.z], radius: CAPSULE_RADIUS_M, rgba: [0.1, 0.9, 0.2, 0.6] }]
+        // The desired pose as a ghost of the capsule along its desired axis, and a dot at the end
+        // the magnet's north points to, so that heading shows as well as position.
+        let (p, axis) = self.desired();
+        let a = axis.try_normalize(1e-12).unwrap_or(Vector3::x());
+        let nose = p + a * (CAPSULE_HALF_CYL_M + CAPSULE_RADIUS_M);
+        vec![
+            Marker {
+                pos: [p.x, p.y, p.z],
+                radius: CAPSULE_RADIUS_M,
+                axis: Some(([a.x, a.y, a.z], CAPSULE_HALF_CYL_M)),
+                rgba: [0.1, 0.9, 0.2, 0.5],
+            },
+            Marker {
+                pos: [nose.x, nose.y, nose.z],
+                radius: 0.4 * CAPSULE_RADIUS_M,
+                axis: None,
+                rgba: [0.95, 0.2, 0.1, 0.9],
+            },
+        ]
     }
 
     fn reset(&mut self, rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<()> {

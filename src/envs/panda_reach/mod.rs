@@ -310,7 +310,7 @@ impl Env for PandaReachEnv {
     /// The goal, a green 3 cm sphere (the 5 cm success radius of eq. 13 would hide the hand).
     fn markers(&self) -> Vec<Marker> {
         let g = self.goal;
-        vec![Marker { pos: [g[0], g[1], g[2] + ORIGIN_HEIGHT_M], radius: 0.03, rgba: [0.1, 0.9, 0.2, 0.8] }]
+        vec![Marker { pos: [g[0], g[1], g[2] + ORIGIN_HEIGHT_M], radius: 0.03, axis: None, rgba: [0.1, 0.9, 0.2, 0.8] }]
     }
 
     fn reset(&mut self, rng: &mut EnvRng, obs: &mut [f32], info: &mut [f32]) -> Result<()> {

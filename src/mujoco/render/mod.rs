@@ -111,6 +111,9 @@ pub struct Marker {
     pub pos: [f64; 3],
     /// Radius, m.
     pub radius: f64,
+    /// None: a sphere. Some((axis, half_length)): a capsule of `radius` along the unit `axis`
+    /// (world frame), its cylinder `half_length` m each side of `pos` — a pose's orientation.
+    pub axis: Option<([f64; 3], f64)>,
     /// Colour and opacity, each 0 to 1.
     pub rgba: [f32; 4],
 }

@@ -125,6 +125,21 @@ pub(super) fn free_gl(mut gl: Gl) {
     }
 }
 
+/// A rotation matrix (row-major, the frame's axes as columns, as MuJoCo's) whose z axis is the
+/// unit vector `z`: a capsule's axis.
+fn frame_along(z: [f64; 3]) -> [f64; 9] {
+    let n = (z[0] * z[0] + z[1] * z[1] + z[2] * z[2]).sqrt().max(1e-12);
+    let z = z.map(|v| v / n);
+    // x: the world axis least aligned with z, made orthogonal to it; y = z × x.
+    let seed = if z[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+    let d = seed[0] * z[0] + seed[1] * z[1] + seed[2] * z[2];
+    let x = [seed[0] - d * z[0], seed[1] - d * z[1], seed[2] - d * z[2]];
+    let nx = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+    let x = x.map(|v| v / nx);
+    let y = [z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]];
+    [x[0], y[0], z[0], x[1], y[1], z[1], x[2], y[2], z[2]]
+}
+
 /// MuJoCo's default geom colour, which a plane keeps when its model gives it none.
 const DEFAULT_RGBA: [f32; 4] = [0.5, 0.5, 0.5, 1.0];
 /// What such a plane is drawn in: a darker blue-grey, so that default-grey bodies stand out.
@@ -211,16 +226,11 @@ pub(super) fn draw(
                 break; // the scene is full: MuJoCo itself drops geoms past maxgeom
             }
             let geom = scn.geoms.add(scn.ngeom as usize);
-            let size = [m.radius; 3];
-            let eye = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
-            sys::mjv_initGeom(
-                geom,
-                sys::mjtGeom__mjGEOM_SPHERE as i32,
-                size.as_ptr(),
-                m.pos.as_ptr(),
-                eye.as_ptr(),
-                m.rgba.as_ptr(),
-            );
+            let (kind, size, mat) = match m.axis {
+                None => (sys::mjtGeom__mjGEOM_SPHERE, [m.radius; 3], [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]),
+                Some((axis, half)) => (sys::mjtGeom__mjGEOM_CAPSULE, [m.radius, half, 0.0], frame_along(axis)),
+            };
+            sys::mjv_initGeom(geom, kind as i32, size.as_ptr(), m.pos.as_ptr(), mat.as_ptr(), m.rgba.as_ptr());
             (*geom).category = sys::mjtCatBit__mjCAT_DECOR as i32;
             scn.ngeom += 1;
         }
