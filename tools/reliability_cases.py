@@ -1,5 +1,6 @@
 """Issue 34's report: ferrogym tried as a hostile or careless client would, case by case, against a
-real server (and the Python client and the CLI), with what each case returns now.
+real server (and a second one with a token and the live viewer, the Python client and the CLI),
+with what each case returns now.
 
     .venv/bin/python tools/reliability_cases.py [--out results/reliability] [--binary PATH]
 
@@ -215,6 +216,25 @@ def run(b: Battery) -> None:
            lambda: [S.CloseSession(pb.CloseSessionRequest(session_id=pid)) for _ in range(2)])
     b.grpc(g, "Close an unknown session", C.NOT_FOUND, lambda: S.CloseSession(pb.CloseSessionRequest(session_id="nope")))
 
+    # --- Config ranges of the shipped envs ---------------------------------------------------------
+    g = "Env configs"
+    bad = [
+        ("panda-reach", '{"dynamics": "mujoco-3"}', "panda-reach dynamics 'mujoco-3'"),
+        ("panda-reach", '{"max_episode_steps": 0}', "panda-reach max_episode_steps 0"),
+        ("panda-reach", '{"gravity_compensation": 7}', "panda-reach gravity_compensation 7"),
+        ("servicer-sync", '{"nope": true}', "servicer-sync unknown key"),
+        ("servicer-sync", '{"target_radius_m": -1}', "servicer-sync negative target radius"),
+        ("capsule-track", '{"motion": "teleport"}', "capsule-track motion 'teleport'"),
+        ("capsule-track", '{"localization": "gps"}', "capsule-track localization 'gps'"),
+        ("capsule-track", '{"glass_friction": -0.1}', "capsule-track negative glass friction"),
+        ("capsule-track-v1", '{"magnet_mass_g": 10}', "capsule-track-v1 magnet of 10 g"),
+        ("mjcf", '{"frame_skip": 4294967296}', "mjcf frame_skip 2^32 (over u32)"),
+        ("mjcf", '{"max_episode_steps": -1}', "mjcf max_episode_steps −1"),
+        ("mjcf", '{"forward_body": "nope"}', "mjcf forward_body not in the model"),
+    ]
+    for env, config, case in bad:
+        b.grpc(g, case, C.INVALID_ARGUMENT, lambda env=env, config=config: cs(env_id=env, num_envs=1, config_json=config))
+
     # --- The Python client ---------------------------------------------------------------------
     g = "Python client"
     c = ferrogym.Client(b.address)
@@ -249,6 +269,14 @@ def run(b: Battery) -> None:
     b.cli(g, "check of a malformed model", ["check", str(b.models / "hostile/malformed.xml")], "malformed.xml")
 
 
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as so:
+        so.bind(("127.0.0.1", 0))
+        return so.getsockname()[1]
+
+
 HOSTILE = {
     "malformed.xml": "<mujoco><worldbody><body><geom type='sphere' size='0.1'/></worldbody></mujoco>",
     "include_escape.xml": "<mujoco><include file='../../etc/passwd'/></mujoco>",
@@ -257,6 +285,44 @@ HOSTILE = {
                      "</worldbody></mujoco>",
     "no_actuator.xml": "<mujoco><worldbody><body><joint/><geom size='0.1'/></body></worldbody></mujoco>",
 }
+
+
+def run_guarded(b: Battery, address: str, viewer: str, token: str) -> None:
+    """A server with a token and the live viewer: who may call, and what the viewer answers."""
+    import urllib.error
+    import urllib.request
+
+    g = "Token and viewer"
+    ch = grpc.insecure_channel(address)
+    S = rpc.FerroGymStub(ch)
+    req = pb.CreateSessionRequest(env_id="mjcf", num_envs=1)
+    b.grpc(g, "no token", C.UNAUTHENTICATED, lambda: S.CreateSession(req))
+    b.grpc(g, "wrong token", C.UNAUTHENTICATED, lambda: S.CreateSession(req, metadata=[("authorization", "Bearer x")]))
+    b.grpc(g, "token without 'Bearer'", C.UNAUTHENTICATED, lambda: S.CreateSession(req, metadata=[("authorization", token)]))
+    good = [("authorization", f"Bearer {token}")]
+    sid = S.CreateSession(req, metadata=good).session_id
+    S.Reset(pb.ResetRequest(session_id=sid, seed=0), metadata=good)
+    b.grpc(g, "the right token", None, lambda: S.Step(pb.StepRequest(session_id=sid, actions=f32([[0.0]])), metadata=good))
+
+    def http(path: str) -> str:
+        try:
+            with urllib.request.urlopen(f"http://{viewer}{path}", timeout=30) as r:
+                r.read(64)
+                return f"HTTP {r.status}"
+        except urllib.error.HTTPError as e:
+            return f"HTTP {e.code}"
+
+    def view(case, path, expect):
+        got = http(path)
+        b.record(g, case, expect, got, path.split("token=")[0])
+
+    view("viewer without the token", "/api/sessions", "HTTP 401")
+    view("viewer with the token", f"/api/sessions?token={token}", "HTTP 200")
+    view("stream of an unknown session", f"/stream/nope?token={token}", "HTTP 404")
+    view("stream of env 9 of a 1-env session", f"/stream/{sid}?env=9&token={token}", "HTTP 400")
+    view("stream with an unknown camera", f"/stream/{sid}?camera=nope&token={token}", "HTTP 400")
+    view("stream 100000 px wide", f"/stream/{sid}?width=100000&token={token}", "HTTP 400")
+    ch.close()
 
 
 def write_table(rows: list[dict], out: pathlib.Path) -> None:
@@ -301,6 +367,11 @@ def main() -> int:
         with ferrogym.LocalServer("--models-dir", str(models)) as server:
             b = Battery(server.address, models)
             run(b)
+            token = "reliability-cases-token"
+            port = _free_port()
+            with ferrogym.LocalServer("--models-dir", str(models), "--viewer", f"127.0.0.1:{port}",
+                                      token=token) as guarded:
+                run_guarded(b, guarded.address, f"127.0.0.1:{port}", token)
             alive = b.bystander_ok()
     write_table(b.rows, pathlib.Path(args.out))
     bad = [r for r in b.rows if not (r["ok"] and r["server_alive"])]
