@@ -126,6 +126,13 @@ fn a_study_trains_its_grid_reports_it_and_resumes_without_retraining() {
         }
     }
     assert!(md.contains("## Comparisons") && md.contains("| a-gc | a-nogc | cumulative regret"), "{md}");
+    // The ranking's verdict: setting by setting (lr a, lr b), how often nogc's regret is lower.
+    let regret = |name: &str| {
+        cells.iter().find(|c| c["name"] == name).unwrap()["stats"]["cumulative_regret_mean"].as_f64().unwrap()
+    };
+    let lower = ["a", "b"].iter().filter(|lr| regret(&format!("{lr}-nogc")) < regret(&format!("{lr}-gc"))).count();
+    assert!(md.contains(&format!("setting by setting, lower in {lower} of 2,")), "{md}");
+    assert!(md.contains("nogc against gc: lower mean regret at "), "{md}");
     for png in ["curves.png", "rank.png"] {
         assert!(std::fs::metadata(out.join(png)).unwrap().len() > 10_000, "{png}");
     }

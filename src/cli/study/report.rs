@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use ferrogym::plot::{panels_png, NamedLine, Panel, SeriesStyle};
 
 use super::spec::{matches, Cell, Study};
-use super::statistics::{comparisons, comparisons_md, statistics_md};
+use super::statistics::{comparisons, comparisons_md, ranking_verdict, statistics_md};
 use ferrogym::experiment::compare::cell_statistics;
 use ferrogym::experiment::curves::{group_stats, CurveOptions, GroupStats};
 use ferrogym::experiment::records::{self, StudyCell, StudyReport};
@@ -139,9 +139,10 @@ pub fn write(study: &Study, file: &Path, results: &[CellResult<'_>], out: &Path)
                 format!("{}: cumulative regret per cell, ascending (dot: mean, bar: ± std / 2)", study.env)
             });
             panels_png(&out.join(format!("{}.png", rk.name)), &title, panels.len().min(2), &panels)?;
+            let verdict = ranking_verdict(study, results, rk)?;
             writeln!(
                 md,
-                "\n## Ranking {} (by mean cumulative regret, ×10⁶)\n\n{tables}\n![{}]({}.png)",
+                "\n## Ranking {} (by mean cumulative regret, ×10⁶)\n\n{tables}\n{verdict}\n![{}]({}.png)",
                 rk.name, rk.name, rk.name
             )?;
         }

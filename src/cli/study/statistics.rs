@@ -4,10 +4,10 @@
 use std::fmt::Write as _;
 
 use super::report::CellResult;
-use super::spec::Study;
+use super::spec::{matches, Ranking, Study};
 use ferrogym::experiment::compare::{compare, OUTCOMES};
 use ferrogym::experiment::records::{CellStatistics, Comparison, StudyCell};
-use ferrogym::experiment::stats::{Interval, CONFIDENCE, RESAMPLES};
+use ferrogym::experiment::stats::{permutation_p, Interval, CONFIDENCE, RESAMPLES};
 
 /// `estimate [low, high]` of an interval divided by `scale`, "–" when missing.
 fn ci(i: Option<&Interval>, scale: f64, digits: usize) -> String {
@@ -135,4 +135,52 @@ pub fn comparisons_md(md: &mut String, comparisons: &[Comparison]) -> std::fmt::
         }
     }
     Ok(())
+}
+
+/// For a ranking of two series (paper 002's Fig. 3: GC against no GC): rank for rank (the i-th
+/// lowest mean regret of one series against the other's i-th) and setting by setting (the cells
+/// equal but for the series axis), how often the second series' regret is the lower, and how
+/// often significantly so (two-sided permutation test of the sessions' regrets, p < 0.05).
+/// Empty unless the series axis has exactly two values.
+pub fn ranking_verdict(study: &Study, results: &[CellResult<'_>], rk: &Ranking) -> anyhow::Result<String> {
+    let axis = study.axis(&rk.series)?;
+    let [a, b] = &axis.values[..] else { return Ok(String::new()) };
+    let (a, b) = (&a.label, &b.label);
+    let cells: Vec<(&CellResult<'_>, Vec<f64>)> = results
+        .iter()
+        .filter(|r| matches(&r.cell.labels, &rk.filter))
+        .filter_map(|r| r.stats.as_ref().map(|g| (r, g.regret_finals.clone())))
+        .filter(|(_, v)| !v.is_empty())
+        .collect();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let ranked = |label: &String| {
+        let mut m: Vec<f64> =
+            cells.iter().filter(|(r, _)| r.cell.labels.get(&rk.series) == Some(label)).map(|(_, v)| mean(v)).collect();
+        m.sort_by(f64::total_cmp);
+        m
+    };
+    let (ra, rb) = (ranked(a), ranked(b));
+    let n = ra.len().min(rb.len());
+    if n == 0 {
+        return Ok(String::new());
+    }
+    let by_rank = (0..n).filter(|&i| rb[i] < ra[i]).count();
+    let (mut settings, mut lower, mut sig_lower, mut sig_higher) = (0, 0, 0, 0);
+    for (ca, va) in cells.iter().filter(|(r, _)| r.cell.labels.get(&rk.series) == Some(a)) {
+        let twin = cells.iter().find(|(r, _)| {
+            r.cell.labels.iter().all(|(k, v)| if *k == rk.series { v == b } else { ca.cell.labels.get(k) == Some(v) })
+        });
+        let Some((_, vb)) = twin else { continue };
+        settings += 1;
+        let (mb, ma) = (mean(vb), mean(va));
+        let significant = permutation_p(vb, va).is_some_and(|p| p < 0.05);
+        lower += usize::from(mb < ma);
+        sig_lower += usize::from(mb < ma && significant);
+        sig_higher += usize::from(mb > ma && significant);
+    }
+    Ok(format!(
+        "{b} against {a}: lower mean regret at {by_rank} of {n} ranks (rank for rank); setting by setting, lower in \
+         {lower} of {settings}, significantly (two-sided permutation test, p < 0.05) in {sig_lower}, and \
+         significantly higher in {sig_higher}.\n"
+    ))
 }
