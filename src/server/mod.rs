@@ -70,9 +70,12 @@ pub struct ServerConfig {
 /// Default of [`ServerConfig::shutdown_grace`] (and of `serve --shutdown-grace-s`), in seconds.
 pub const DEFAULT_SHUTDOWN_GRACE_S: f64 = 5.0;
 
-/// After the grace period and the end of the open streams, how long the transport gets to send
-/// their last frames before the server stops waiting for connections.
-const FLUSH_AFTER_GRACE: Duration = Duration::from_secs(1);
+/// After the grace period and the end of the open streams, the longest the transport gets to
+/// send their last frames (each stream's UNAVAILABLE) before the server stops waiting for its
+/// connections. It ends as soon as they are sent; the bound is for a connection that never
+/// drains. (It was 1 s: on a loaded machine the last frames of a stream could miss it, and the
+/// client saw the stream end without its status.)
+const FLUSH_AFTER_GRACE: Duration = Duration::from_secs(10);
 
 /// After the grace period, the longest the server waits for its open streams to take their
 /// UNAVAILABLE (a client that stopped reading holds its stream's last frames back).
