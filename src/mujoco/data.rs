@@ -5,30 +5,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
+use super::arena::ArenaUse;
 use super::ids::{BodyId, GeomId, SiteId};
 use super::{raw_slice, raw_slice_mut, sys, thread_warning_messages, MjError, Model, Warning, Warnings};
-
-/// How much of its arena an `mjData` has used at most ([`Data::peak_use`]).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct ArenaUse {
-    /// Stack, in mjtNums (of the model's `nstack`).
-    pub stack: usize,
-    /// Contacts (of `nconmax`).
-    pub contacts: usize,
-    /// Scalar constraint rows (of `njmax`).
-    pub constraint_rows: usize,
-}
-
-impl ArenaUse {
-    /// The larger of each count.
-    pub fn max(self, other: ArenaUse) -> ArenaUse {
-        ArenaUse {
-            stack: self.stack.max(other.stack),
-            contacts: self.contacts.max(other.contacts),
-            constraint_rows: self.constraint_rows.max(other.constraint_rows),
-        }
-    }
-}
 
 /// One detected contact, copied out of MuJoCo's contact list.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -21,6 +21,7 @@
 #![allow(unsafe_code)]
 
 pub mod allocator;
+mod arena;
 mod data;
 mod error;
 mod ids;
@@ -36,7 +37,8 @@ use std::ffi::{c_char, CStr};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::OnceLock;
 
-pub use data::{set_step_timing, ArenaUse, Contact, Data};
+pub use arena::ArenaUse;
+pub use data::{set_step_timing, Contact, Data};
 pub use error::MjError;
 pub use ids::{ActuatorId, BodyId, GeomId, JointId, ObjKind, SensorId, SiteId};
 pub use load::LoadOptions;
