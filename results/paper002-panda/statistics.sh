@@ -20,8 +20,11 @@ KEEP="$ROOT/results/paper002-panda"
 bash scripts/setup.sh
 export VIRTUAL_ENV="$ROOT/.venv" PATH="$ROOT/.venv/bin:$PATH" LIBTORCH_USE_PYTORCH=1 OMP_NUM_THREADS=1
 cargo build --release --quiet
-B="$ROOT/target/release/ferrogym"
 mkdir -p "$OUT/task1-power"
+# The studies run from a copy of the binary, so a rebuild while they run (hours) does not change
+# the program that trains their later sessions.
+cp "$ROOT/target/release/ferrogym" "$OUT/ferrogym"
+B="$OUT/ferrogym"
 for cell in task1-ppo2-nogc task1-ppo2-gc task1-acktr-nogc task1-acktr-gc; do
   # Sessions kept in this folder (task1-power's own, or fig4-paper's for a fresh start) are
   # finished: copy those the runs folder lacks.
@@ -34,6 +37,7 @@ for cell in task1-ppo2-nogc task1-ppo2-gc task1-acktr-nogc task1-acktr-gc; do
   done
 done
 "$B" study studies/036-task1-power.toml --out "$OUT/task1-power" --only ppo2
-"$B" study studies/036-task1-power.toml --out "$OUT/task1-power"
+# The grid (2.5 h) before ACKTR's sessions (4–5 h): it completes part 4 sooner.
 "$B" study studies/036-fig3-ppo2-grid.toml --out "$OUT/fig3-grid"
+"$B" study studies/036-task1-power.toml --out "$OUT/task1-power"
 bash "$KEEP/keep.sh" "$OUT"
