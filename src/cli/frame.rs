@@ -55,7 +55,7 @@ pub fn run(args: FrameArgs) -> anyhow::Result<()> {
     let mut batch = args.env.batch(&env.id, &env.config, AutoresetMode::NextStep)?;
     let spec = batch.spec().clone();
     let mut obs = batch.reset(None, Some(args.seed))?.obs.clone();
-    let mut actor = make_actor(&PolicyChoice::Random, &spec, args.seed ^ 0xF4A3)?;
+    let mut actor = make_actor(&PolicyChoice::Random, &spec, &env.config, args.seed ^ 0xF4A3)?;
     let mut actions = vec![0.0f32; batch.num_envs() * spec.action.size()];
     for _ in 0..args.steps {
         actor.act(&obs, &mut actions);

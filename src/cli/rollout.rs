@@ -19,7 +19,8 @@ pub struct RolloutArgs {
     /// Env steps per env.
     #[arg(long, default_value_t = 500)]
     pub steps: usize,
-    /// Policy: zero, random (uniform within the bounds, seeded), or a training run folder
+    /// Policy: zero, random (uniform within the bounds, seeded), mpc (the env's model-based
+    /// controller, capsule-track's), or a training run folder
     /// (its deterministic policy; the env defaults to the run's env and config). Default: the
     /// run given as the env, else random.
     #[arg(long)]
@@ -175,7 +176,7 @@ pub fn run(args: RolloutArgs) -> anyhow::Result<()> {
     if args.save_states {
         states.take(&mut batch, 0)?;
     }
-    let mut actor = make_actor(&choice, &spec, args.seed ^ 0x5EED_AC71_0000_0001)?;
+    let mut actor = make_actor(&choice, &spec, &env.config, args.seed ^ 0x5EED_AC71_0000_0001)?;
     let mut video = match &args.video {
         Some(path) => Some(Video::open(&batch, path, args.video_env, &args.look)?),
         None => None,

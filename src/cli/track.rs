@@ -27,8 +27,9 @@ pub struct TrackArgs {
     /// towards +y and of its tilt); `#` starts a comment, a first line of names is a header.
     #[arg(long, value_name = "FILE")]
     pub path: PathBuf,
-    /// Policy: zero, random, or a training run folder (default: the run given as the env, else
-    /// zero); trained policies act deterministically.
+    /// Policy: zero, random, mpc (capsule-track's model-predictive yardstick), or a training
+    /// run folder (default: the run given as the env, else zero); trained policies act
+    /// deterministically.
     #[arg(long)]
     pub policy: Option<PolicyChoice>,
     /// Seconds to keep going after the path's last pose (the desired pose held there).
@@ -106,7 +107,7 @@ pub fn run(args: TrackArgs) -> anyhow::Result<()> {
     let mut one = args.env.clone();
     one.num_envs = 1;
     let mut batch = one.batch(&env.id, &config, AutoresetMode::NextStep)?;
-    let mut actor = make_actor(&choice, batch.spec(), args.seed ^ 0x7A6C)?;
+    let mut actor = make_actor(&choice, batch.spec(), &config, args.seed ^ 0x7A6C)?;
     let (rows, end_reason) = record(&mut batch, actor.as_mut(), args.seed)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
 

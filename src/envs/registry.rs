@@ -26,7 +26,12 @@ pub struct EnvEntry {
     pub scenarios: &'static [Scenario],
     /// The env's own evaluation metrics (what its paper judges by), if any.
     pub metrics: Option<MakeMetrics>,
+    /// Its model-based controller (`--policy mpc`), if it has one.
+    pub controller: Option<MakeController>,
 }
+
+/// Makes an env's model-based controller for envs of a JSON config.
+pub type MakeController = fn(&serde_json::Value) -> Result<Box<dyn crate::eval::Actor>>;
 
 static REGISTRY: &[EnvEntry] = &[
     super::mjcf::ENTRY,

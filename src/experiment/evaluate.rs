@@ -148,7 +148,7 @@ impl Evaluator<'_> {
         let spec = batch.spec().clone();
         let mut metrics = self.entry.metrics.map(|make| make(&spec, batch.num_envs()));
         events(EvalEvent::Started { label, episodes: req.episodes });
-        let mut actor = make_actor(&req.policy, &spec, req.seed ^ 0xE7A1)?;
+        let mut actor = make_actor(&req.policy, &spec, config, req.seed ^ 0xE7A1)?;
         let mut steps = 0u64;
         let mut ends = Vec::new();
         let mut videos = match &req.video {

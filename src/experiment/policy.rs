@@ -1,5 +1,5 @@
-//! Which policy acts in an evaluation, a rollout or a recording: zero, random, or a trained
-//! run's, and the [`Actor`] it becomes.
+//! Which policy acts in an evaluation, a rollout or a recording: zero, random, the env's
+//! model-based controller, or a trained run's, and the [`Actor`] it becomes.
 
 use std::path::{Path, PathBuf};
 
@@ -7,13 +7,16 @@ use crate::envs::EnvSpec;
 use crate::eval::{Actor, RandomActor, ZeroActor};
 use crate::{Error, Result};
 
-/// A policy by name: `zero`, `random`, or a training run folder.
+/// A policy by name: `zero`, `random`, `mpc`, or a training run folder (`./mpc` for a folder
+/// of that name).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum PolicyChoice {
     /// All zeros.
     Zero,
     /// Uniform within the action bounds.
     Random,
+    /// The env's model-based controller (capsule-track's model-predictive yardstick).
+    Mpc,
     /// The trained policy of a run folder (`ferrogym train --out RUN`).
     Run(PathBuf),
 }
@@ -24,6 +27,7 @@ impl std::str::FromStr for PolicyChoice {
         Ok(match s {
             "zero" => PolicyChoice::Zero,
             "random" => PolicyChoice::Random,
+            "mpc" => PolicyChoice::Mpc,
             path => PolicyChoice::Run(PathBuf::from(path)),
         })
     }
@@ -41,20 +45,41 @@ impl PolicyChoice {
         match self {
             PolicyChoice::Zero => "zero".to_string(),
             PolicyChoice::Random => "random".to_string(),
+            PolicyChoice::Mpc => "mpc".to_string(),
             PolicyChoice::Run(p) => p.display().to_string(),
         }
     }
 }
 
-/// Builds the actor for a policy choice on an env with `spec` (`seed` seeds the random one).
+/// Builds the actor for a policy choice on envs with `spec` and JSON `config` (`seed` seeds the
+/// random one).
 ///
 /// # Errors
-/// The run's policy files cannot be read, or it was trained on another env or observation size;
-/// a run named in a build without the `torch` feature.
-pub fn make_actor(choice: &PolicyChoice, spec: &EnvSpec, seed: u64) -> Result<Box<dyn Actor>> {
+/// `mpc` on an env without a model-based controller, or with a config it refuses; the run's
+/// policy files cannot be read, or it was trained on another env or observation size; a run
+/// named in a build without the `torch` feature.
+pub fn make_actor(
+    choice: &PolicyChoice,
+    spec: &EnvSpec,
+    config: &serde_json::Value,
+    seed: u64,
+) -> Result<Box<dyn Actor>> {
     match choice {
         PolicyChoice::Zero => Ok(Box::new(ZeroActor)),
         PolicyChoice::Random => Ok(Box::new(RandomActor::new(spec, seed))),
+        PolicyChoice::Mpc => {
+            let entry = crate::envs::lookup(&spec.id)?;
+            let make = entry.controller.ok_or_else(|| {
+                let with: Vec<&str> =
+                    crate::envs::registry().iter().filter(|e| e.controller.is_some()).map(|e| e.id).collect();
+                Error::InvalidArgument(format!(
+                    "{} has no model-based controller; `--policy mpc` is offered by {}",
+                    spec.id,
+                    with.join(", ")
+                ))
+            })?;
+            make(config)
+        }
         #[cfg(feature = "torch")]
         PolicyChoice::Run(dir) => {
             let (policy, info) = crate::agent::policy::TrainedPolicy::load(dir)?;

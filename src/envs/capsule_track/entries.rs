@@ -1,10 +1,13 @@
 //! The two registry entries of the capsule env: `capsule-track` (v0) and `capsule-track-v1`,
 //! each running its own version of [`CapsuleTrackEnv`].
 
+use super::stomach::{FloorDesign, Stomach};
 use super::{config, evaluation, CapsuleTrackConfig, CapsuleTrackEnv};
+use crate::control::capsule_mpc::{MpcPolicy, MpcSettings};
 use crate::envs::evaluation::BASELINE;
 use crate::envs::EnvConfig;
 use crate::envs::{parse_config, Env, EnvContext, EnvEntry};
+use crate::eval::Actor;
 use crate::{Error, Result};
 
 /// Registry entry.
@@ -16,6 +19,7 @@ pub const ENTRY: EnvEntry = EnvEntry {
     make: |ctx, config| make(ctx, 0, config),
     scenarios: &[BASELINE],
     metrics: Some(evaluation::make_metrics),
+    controller: Some(|config| mpc(0, config)),
 };
 
 /// Registry entry of v1: the same env over [`config::v1_defaults`] (a client's fields replace
@@ -28,6 +32,7 @@ pub const ENTRY_V1: EnvEntry = EnvEntry {
     make: |ctx, config| make(ctx, 1, config),
     scenarios: &[BASELINE],
     metrics: Some(evaluation::make_metrics),
+    controller: Some(|config| mpc(1, config)),
 };
 
 /// An env of `version` (0 or 1) from a client's config, v1's over its defaults.
@@ -35,6 +40,29 @@ fn make(ctx: &EnvContext, version: u32, config: &serde_json::Value) -> Result<Bo
     let config = if version == 1 { config::over_v1_defaults(config) } else { config.clone() };
     pin(version, &config)?;
     Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config(IDS[version as usize], &config)?)?))
+}
+
+/// The model-predictive yardstick for envs of `version` with a client's `config`.
+fn mpc(version: u32, config: &serde_json::Value) -> Result<Box<dyn Actor>> {
+    let config = if version == 1 { config::over_v1_defaults(config) } else { config.clone() };
+    pin(version, &config)?;
+    let config: CapsuleTrackConfig = parse_config(IDS[version as usize], &config)?;
+    let floor = floor(&config)?;
+    Ok(Box::new(MpcPolicy::new(&config, floor, MpcSettings::default())))
+}
+
+/// The floor an env of `config` runs on.
+///
+/// # Errors
+/// A glass box position out of range.
+pub(super) fn floor(config: &CapsuleTrackConfig) -> Result<Stomach> {
+    let id = config
+        .stomach
+        .at(config.box_position)
+        .map_err(|message| Error::InvalidConfig { env: "capsule-track".into(), message })?;
+    let design =
+        FloorDesign { version: config.version, tissue: config.tissue_friction, glass_friction: config.glass_friction };
+    Ok(Stomach::generate_as(id, design))
 }
 
 /// The registry ids by version.

@@ -3,6 +3,9 @@
 use super::coils::N_COILS;
 use crate::envs::{EnvSpec, InfoSpec, TensorSpec};
 
+/// Length of the observation row (the fields of [`spec`]).
+pub const OBS_SIZE: usize = 36;
+
 /// Info index of `reward_position`.
 pub const I_POS: usize = 0;
 /// Info index of `reward_orientation`.

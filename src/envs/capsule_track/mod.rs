@@ -151,10 +151,11 @@ pub use config::{ActionMode, CapsuleTrackConfig, Localization};
 use entries::IDS;
 pub use entries::{ENTRY, ENTRY_V1};
 use hall::{HallArray, PoseEstimate};
+pub use layout::OBS_SIZE;
 use scene::{CapsuleBody, Drag, MagneticLoad};
 pub use scene::{CAPSULE_HALF_CYL_M, CAPSULE_MASS_KG, CAPSULE_RADIUS_M, PHYSICS_DT};
 pub use stomach::TissueFriction;
-use stomach::{FloorDesign, Stomach, WORKSPACE_Z_M};
+use stomach::{Stomach, WORKSPACE_Z_M};
 use trajectory::{Motion, MotionLimits, RateDraw};
 pub use trajectory::{MotionKind, PathPose, RotationAxes, UserPath};
 
@@ -195,16 +196,7 @@ impl CapsuleTrackEnv {
     /// Invalid configs (checked by [`parse_config`]; here only the glass box position) and MuJoCo
     /// errors.
     pub fn new(ctx: &EnvContext, config: CapsuleTrackConfig) -> Result<Self> {
-        let id = config
-            .stomach
-            .at(config.box_position)
-            .map_err(|message| Error::InvalidConfig { env: "capsule-track".into(), message })?;
-        let design = FloorDesign {
-            version: config.version,
-            tissue: config.tissue_friction,
-            glass_friction: config.glass_friction,
-        };
-        let stomach = Arc::new(Stomach::generate_as(id, design));
+        let stomach = Arc::new(entries::floor(&config)?);
         let model = scene::load_model(ctx, &stomach)?;
         let capsule = CapsuleBody::find(&model)?;
         let substeps = (1.0 / (config.control_hz * PHYSICS_DT)).round() as u32;

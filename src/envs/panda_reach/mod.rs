@@ -91,6 +91,7 @@ pub const ENTRY: EnvEntry = EnvEntry {
     make: |ctx, config| Ok(Box::new(PandaReachEnv::new(ctx, parse_config("panda-reach", config)?)?)),
     scenarios: &[BASELINE],
     metrics: None,
+    controller: None,
 };
 
 /// The Panda reaching env.

@@ -299,7 +299,7 @@ fn evaluate(session: &Session, args: &BehaviourRequest) -> anyhow::Result<Evalua
     let model = batch.physics_model(0);
     let chans = channels(&model);
     anyhow::ensure!(!chans.is_empty(), "{}'s model has no actuator driving a hinge or slide joint", info.env);
-    let mut policy = make_actor(&PolicyChoice::Run(session.path.clone()), &spec, args.seed)?;
+    let mut policy = make_actor(&PolicyChoice::Run(session.path.clone()), &spec, &info.env_config, args.seed)?;
     let rec = record(&mut batch, &chans, policy.as_mut(), args.episodes, args.seed)?;
     Ok(Evaluated { info, spec, nu: model.nu(), chans, rec })
 }
