@@ -116,6 +116,9 @@ pub struct MpcSettings {
     pub lead_gain: f64,
     /// Gain of the learned disturbance (0: none, 1: the whole last residual; default 0.3).
     pub observer_gain: f64,
+    /// How far the field's tilt follows the floor's along the desired heading instead of the
+    /// desired tilt (0: the desired axis; 1: lying on the floor; default 0).
+    pub floor_tilt: f64,
     /// Active-set iterations of the solver, at most (default 300).
     pub iterations: usize,
 }
@@ -137,6 +140,7 @@ impl Default for MpcSettings {
             max_learned_n: 0.002,
             lead_gain: 0.3,
             observer_gain: 0.3,
+            floor_tilt: 0.0,
             iterations: 300,
         }
     }
@@ -222,6 +226,11 @@ impl CapsuleMpc {
         let o = read_obs(obs, self.plant.max_current_a);
         self.learn(&o);
         self.plan(&o)
+    }
+
+    /// The horizontal velocity (m/s) the last plan predicted for the end of its first step.
+    pub fn predicted_velocity(&self) -> Option<Vector2<f64>> {
+        self.last.as_ref().map(|p| p.axes.iter().zip(p.velocity).map(|(a, v)| a.dir * v).sum())
     }
 
     /// The disturbance force: what would explain the velocity the last step ended at, beside

@@ -73,9 +73,12 @@ impl CapsuleMpc {
             },
             AxisModel { dir: across, drag: 2.0 * c, tau: 1.5 * mass / (2.0 * c), friction: None, stuck: false },
         ];
-        let slope = pl.slope(&o.p.xy());
-        // Gravity along the floor plus the learned disturbance (N).
-        let push = -slope * (mass * G);
+        // Gravity's pull along the floor (N) where the capsule is to be by step k (the folds
+        // change the slope over millimetres).
+        let push_at = |k: usize| {
+            let at = o.p.xy() + o.vd.xy() * (dt * k as f64);
+            -pl.slope(&at) * (mass * G)
+        };
         // Maps at the capsule's position: field per ampere, force per ampere for each step's axis.
         let bmap = {
             let mut m = SMatrix::<f64, 3, N_COILS>::zeros();
@@ -119,10 +122,11 @@ impl CapsuleMpc {
             }
             a
         };
-        let mut rows: Vec<(Affine, f64)> = Vec::new(); // (residual, weight)
-                                                       // Translation: each step, first-order motion along the capsule's axes of that step (they
-                                                       // turn with the desired axis) under the net force (coils, friction, slope, learned
-                                                       // push); the predicted position and speed against the desired ones.
+        // The cost's rows: (residual, weight).
+        let mut rows: Vec<(Affine, f64)> = Vec::new();
+        // Translation: each step, first-order motion along the capsule's axes of that step (they
+        // turn with the desired axis) under the net force (coils, friction, slope, learned
+        // push); the predicted position and speed against the desired ones.
         let weight_p = 1.0 / s.pos_tol_m;
         let zero = Affine::constant(n, 0.0);
         let mut v = [Affine::constant(n, o.v[0]), Affine::constant(n, o.v[1])];
@@ -136,7 +140,7 @@ impl CapsuleMpc {
             for (e, is_along) in [(along_k, true), (across_k, false)] {
                 let g: [f64; N_COILS] = std::array::from_fn(|q| f[(0, q)] * e[0] + f[(1, q)] * e[1]);
                 let mut force = of_mean(k, &g);
-                force.c += (push + self.learned).dot(&e);
+                force.c += (push_at(k) + self.learned).dot(&e);
                 let (drag, tau) = if is_along { (c, mass / c) } else { (2.0 * c, 1.5 * mass / (2.0 * c)) };
                 if is_along && !sliding {
                     // Keep the axial push inside the friction cone: weigh it per μ m g.
@@ -183,8 +187,22 @@ impl CapsuleMpc {
         }
         let lead = self.lead;
         let weight_b = 1.0 / s.ang_tol_rad;
+        // Where the floor tilts the capsule away from the desired tilt, the plan may ask for
+        // the floor's tilt instead (`floor_tilt`): a capsule lying on the floor rolls; one
+        // lifted onto an end by the field sticks.
+        let on_floor = |k: usize, w: Vector3<f64>| {
+            let heading = w.xy();
+            if s.floor_tilt == 0.0 || heading.norm() < 1e-6 {
+                return w;
+            }
+            let heading = heading.normalize();
+            let at = o.p.xy() + o.vd.xy() * (dt * k as f64);
+            let rise = pl.slope(&at).dot(&heading); // dz per metre along the heading
+            let floor = Vector3::new(heading[0], heading[1], rise).normalize();
+            (w * (1.0 - s.floor_tilt) + floor * s.floor_tilt).normalize()
+        };
         for k in 1..=h {
-            let wd = (wd_at(k) + lead).normalize();
+            let wd = (on_floor(k, wd_at(k)) + lead).normalize();
             // The part of the field across the desired axis (its direction's error)…
             let across_wd = nalgebra::Matrix3::identity() - wd * wd.transpose();
             let bp = across_wd * bmap;
@@ -251,7 +269,7 @@ impl CapsuleMpc {
                 return 0.0;
             }
             let f = &fmaps[0];
-            let mut force = (push + self.learned).dot(&ax.dir);
+            let mut force = (push_at(1) + self.learned).dot(&ax.dir);
             let mean = i0 + x.rows(0, N_COILS).into_owned() * 0.5;
             for q in 0..N_COILS {
                 force += (f[(0, q)] * ax.dir[0] + f[(1, q)] * ax.dir[1]) * mean[q];
