@@ -35,8 +35,9 @@ fn mean_error_mm(choice: &PolicyChoice) -> f64 {
 fn the_yardstick_tracks_glass_box_translations_far_closer_than_the_coils_off() {
     let (mpc, off) = (mean_error_mm(&PolicyChoice::Mpc), mean_error_mm(&PolicyChoice::Zero));
     eprintln!("glass-box translations, second half of 30 s: mpc {mpc:.2} mm, coils off {off:.2} mm");
-    // Measured: ≈ 3 mm against ≈ 14 mm (results/paper000-capsule/yardstick). A controller
-    // with a broken coil model, sign or slew bound does not get within half of the coils off.
+    // Measured for this episode: 4.1 mm against 18.5 mm (the yardstick table's glass-box
+    // translations: 3.3 against 14.1). A controller with a broken coil model, force sign or
+    // slew bound does not get within half of the coils off.
     assert!(mpc < 0.5 * off, "mpc {mpc:.2} mm, coils off {off:.2} mm");
 }
 
