@@ -2,7 +2,10 @@
 //! runs it with changed settings and prints the last 100 motions' errors (the mean along each
 //! motion, as the criterion reads them, and at their ends); `VERBOSE=1` prints every step of
 //! the first episode: the error, the velocity beside the one the plan predicted, the tilt, the
-//! field and the floor's contacts.
+//! field and the floor's contacts. `PUSH_MN=F` instead holds, open loop, the currents that
+//! push the resting capsule across its axis with F mN, and prints its velocity beside the
+//! quasi-static model's (the coils' force and gravity along the rest-height slope over the
+//! drag; sliding along the axis against μ(mg − F_z)).
 //!
 //! ```sh
 //! cargo run --release --example capsule_mpc -- [FLOOR] [MOTION] [EPISODES] [setting=value …] [env.key=value …]
@@ -34,6 +37,63 @@ fn set(s: &mut MpcSettings, key: &str, v: f64) {
         "floor_tilt" => s.floor_tilt = v,
         "iterations" => s.iterations = v as usize,
         _ => panic!("unknown setting {key}"),
+    }
+}
+
+/// Open loop: the currents whose force on the magnet at its rest pose is `push_mn` across its
+/// axis (horizontal), with a 0.5 mT field along it, commanded and held; prints the capsule's
+/// velocity each step beside the quasi-static model's: the coils' force plus gravity along the
+/// floor's slope, over the drag (2c across, rolling; c along, sliding against μ(mg − F_z)).
+fn push_test(env: &mut CapsuleTrackEnv, rng: &mut ferrogym::rng::EnvRng, push_mn: f64, plant: &Plant) {
+    let moment = plant.moment_am2;
+    use ferrogym::envs::capsule_track::coils::{Currents, N_COILS};
+    use nalgebra::{SMatrix, SVector, Vector3};
+    let (p, w) = env.pose();
+    let across = Vector3::new(-w[1], w[0], 0.0).normalize();
+    let map = env.coils().wrench_map(&p, &(w * moment));
+    let mut a = SMatrix::<f64, 6, N_COILS>::zeros();
+    for k in 0..N_COILS {
+        let unit = Currents::from_fn(|i, _| if i == k { 1.0 } else { 0.0 });
+        a.fixed_view_mut::<3, 1>(0, k).copy_from(&(env.coils().field(&p, &unit) / 0.0005));
+        a.fixed_view_mut::<3, 1>(3, k).copy_from(&(map.fixed_view::<3, 1>(0, k) / 0.001));
+    }
+    let mut y = SVector::<f64, 6>::zeros();
+    y.fixed_rows_mut::<3>(0).copy_from(&w);
+    y.fixed_rows_mut::<3>(3).copy_from(&(across * push_mn));
+    let currents = a.pseudo_inverse(1e-9).expect("pseudo-inverse") * y;
+    let action: Vec<f32> = currents.iter().map(|i| (i / 5.0) as f32).collect();
+    let spec = env.spec().clone();
+    let (mut obs, mut info) = (vec![0.0; spec.observation.size()], vec![0.0; spec.info.len()]);
+    let params = env.stomach().params.clone();
+    let (c, mu, mg) = (params.linear_damping, params.friction, 0.004 * 9.81);
+    for t in 0..40 {
+        env.step(&action, rng, &mut obs, &mut info).expect("step");
+        let ((q, w), (v, _)) = (env.pose(), env.velocity());
+        let along = Vector3::new(w[0], w[1], 0.0).normalize();
+        let across = Vector3::new(-along[1], along[0], 0.0);
+        let (f, _) = env.coils().wrench(&q, &(w * moment), &env.currents());
+        let g2 = plant.slope(&q.xy(), &along.xy());
+        let grad = Vector3::new(g2[0], g2[1], 0.0);
+        let pull = -grad * (mg - f[2]);
+        let net_across = (f + pull).dot(&across);
+        let net_along = (f + pull).dot(&along);
+        let friction = mu * (mg - f[2]);
+        let model_along =
+            if net_along.abs() > friction { (net_along - friction * net_along.signum()) / c } else { 0.0 };
+        println!(
+            "t {:4.1} s | across: v {:6.2} model {:6.2} mm/s (coils {:5.2} slope {:5.2} mN) | along: v {:6.2} model {:6.2} mm/s (net {:5.2}, friction {:4.2} mN) | tilt {:5.3}, floor along axis {:5.3}",
+            f64::from(t + 1) * 0.2,
+            v.dot(&across) * 1e3,
+            net_across / (2.0 * c) * 1e3,
+            f.dot(&across) * 1e3,
+            pull.dot(&across) * 1e3,
+            v.dot(&along) * 1e3,
+            model_along * 1e3,
+            net_along * 1e3,
+            friction * 1e3,
+            w[2],
+            grad.dot(&along),
+        );
     }
 }
 
@@ -76,6 +136,10 @@ fn main() {
         let mut rng = seeded_rng(ep);
         env.reset(&mut rng, &mut obs, &mut info).expect("reset");
         let mut mpc = CapsuleMpc::new(plant.clone(), settings.clone());
+        if let Ok(push) = std::env::var("PUSH_MN") {
+            push_test(&mut env, &mut rng, push.parse().expect("PUSH_MN is a number"), &plant);
+            continue;
+        }
         let mut current: Option<(u32, Vec<(f64, f64)>)> = None;
         for t in 0..spec.max_episode_steps {
             let next = mpc.next_currents(&obs);

@@ -77,7 +77,7 @@ impl CapsuleMpc {
         // change the slope over millimetres).
         let push_at = |k: usize| {
             let at = o.p.xy() + o.vd.xy() * (dt * k as f64);
-            -pl.slope(&at) * (mass * G)
+            -pl.slope(&at, &along) * (mass * G)
         };
         // Maps at the capsule's position: field per ampere, force per ampere for each step's axis.
         let bmap = {
@@ -197,7 +197,7 @@ impl CapsuleMpc {
             }
             let heading = heading.normalize();
             let at = o.p.xy() + o.vd.xy() * (dt * k as f64);
-            let rise = pl.slope(&at).dot(&heading); // dz per metre along the heading
+            let rise = pl.slope(&at, &heading).dot(&heading); // dz per metre along the heading
             let floor = Vector3::new(heading[0], heading[1], rise).normalize();
             (w * (1.0 - s.floor_tilt) + floor * s.floor_tilt).normalize()
         };
