@@ -13,8 +13,8 @@
 //! ```
 
 use ferrogym::control::capsule_mpc::{CapsuleMpc, MpcSettings, Plant};
-use ferrogym::envs::capsule_track::{CapsuleTrackConfig, CapsuleTrackEnv};
-use ferrogym::envs::{parse_config, Env, EnvContext};
+use ferrogym::envs::capsule_track::{config_for, CapsuleTrackEnv};
+use ferrogym::envs::{Env, EnvContext};
 use ferrogym::rng::seeded_rng;
 
 /// Sets one of the controller's settings by name.
@@ -114,13 +114,7 @@ fn main() {
             None => set(&mut settings, k, v.parse().expect("a number")),
         }
     }
-    // capsule-track-v1's defaults under the fields given, as its registry entry merges them.
-    let mut merged = serde_json::json!({
-        "version": 1, "glass_friction": 0.02, "magnet_moment_am2": 0.30, "magnet_mass_g": 2.12,
-        "motion_min_s": 5.0, "motion_max_s": 10.0, "rotation_axes": "heading",
-    });
-    merged.as_object_mut().expect("a table").extend(value.as_object().expect("a table").clone());
-    let config: CapsuleTrackConfig = parse_config("capsule-track-v1", &merged).unwrap_or_else(|e| panic!("{e}"));
+    let config = config_for(1, &value).unwrap_or_else(|e| panic!("{e}"));
     let mut env = CapsuleTrackEnv::new(&EnvContext::new("models"), config.clone()).expect("env");
     let spec = env.spec().clone();
     let plant = Plant::new(&config, env.stomach().clone());

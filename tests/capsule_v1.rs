@@ -5,8 +5,8 @@
 mod common;
 
 use ferrogym::envs::capsule_track::stomach::{FloorDesign, Stomach, StomachId, StomachName, TissueFriction};
-use ferrogym::envs::capsule_track::{CapsuleTrackConfig, CapsuleTrackEnv, MotionKind};
-use ferrogym::envs::{registry, Env, EnvContext};
+use ferrogym::envs::capsule_track::{config_for, CapsuleTrackConfig, CapsuleTrackEnv, MotionKind};
+use ferrogym::envs::{parse_config, registry, Env, EnvContext};
 use ferrogym::rng::seeded_rng;
 
 fn env(config: CapsuleTrackConfig) -> CapsuleTrackEnv {
@@ -77,6 +77,14 @@ fn v1_is_registered_with_its_defaults_and_its_own_id() {
     assert!(err.contains("capsule-track-v1 runs version 1; version 0 is capsule-track"), "{err}");
     let err = (v0.make)(&ctx, &serde_json::json!({"version": 1})).err().unwrap().to_string();
     assert!(err.contains("capsule-track runs version 0; version 1 is capsule-track-v1"), "{err}");
+    // `config_for` gives what each id runs, for code that builds the env itself; the
+    // struct's own defaults (parse_config alone) are v0's.
+    let v1 = config_for(1, &serde_json::json!({"stomach": "glass-box"})).unwrap();
+    assert_eq!((v1.version, v1.magnet_moment_am2, v1.glass_friction), (1, 0.3, 0.02));
+    let bare: CapsuleTrackConfig = parse_config("capsule-track-v1", &serde_json::json!({})).unwrap();
+    assert_eq!(bare.version, 0, "parse_config alone does not merge v1's defaults");
+    assert_eq!(config_for(0, &serde_json::json!({})).unwrap().version, 0);
+    assert!(config_for(0, &serde_json::json!({"version": 1})).is_err());
 }
 
 #[test]

@@ -37,16 +37,24 @@ pub const ENTRY_V1: EnvEntry = EnvEntry {
 
 /// An env of `version` (0 or 1) from a client's config, v1's over its defaults.
 fn make(ctx: &EnvContext, version: u32, config: &serde_json::Value) -> Result<Box<dyn Env>> {
+    Ok(Box::new(CapsuleTrackEnv::new(ctx, config_for(version, config)?)?))
+}
+
+/// The config an env of `version` (0: `capsule-track`, 1: `capsule-track-v1`) runs for a
+/// client's JSON config: v1's fields over its defaults ([`config::v1_defaults`]). Build a
+/// [`CapsuleTrackEnv`] from this, not from [`parse_config`] alone, whose defaults are v0's.
+///
+/// # Errors
+/// The fields' own errors, and a `version` the id does not run.
+pub fn config_for(version: u32, config: &serde_json::Value) -> Result<CapsuleTrackConfig> {
     let config = if version == 1 { config::over_v1_defaults(config) } else { config.clone() };
     pin(version, &config)?;
-    Ok(Box::new(CapsuleTrackEnv::new(ctx, parse_config(IDS[version as usize], &config)?)?))
+    parse_config(IDS[version as usize], &config)
 }
 
 /// The model-predictive yardstick for envs of `version` with a client's `config`.
 fn mpc(version: u32, config: &serde_json::Value) -> Result<Box<dyn Actor>> {
-    let config = if version == 1 { config::over_v1_defaults(config) } else { config.clone() };
-    pin(version, &config)?;
-    let config: CapsuleTrackConfig = parse_config(IDS[version as usize], &config)?;
+    let config = config_for(version, config)?;
     let floor = floor(&config)?;
     Ok(Box::new(MpcPolicy::new(&config, floor, MpcSettings::default())))
 }

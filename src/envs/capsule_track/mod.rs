@@ -149,7 +149,7 @@ use crate::{Error, Result};
 use coils::{CoilArray, Currents};
 pub use config::{ActionMode, CapsuleTrackConfig, Localization};
 use entries::IDS;
-pub use entries::{ENTRY, ENTRY_V1};
+pub use entries::{config_for, ENTRY, ENTRY_V1};
 use hall::{HallArray, PoseEstimate};
 pub use layout::OBS_SIZE;
 use scene::{CapsuleBody, Drag, MagneticLoad};
@@ -190,7 +190,8 @@ pub struct CapsuleTrackEnv {
 }
 
 impl CapsuleTrackEnv {
-    /// Builds the env.
+    /// Builds the env. Take `config` from [`config_for`], which merges v1's defaults for
+    /// `capsule-track-v1`; [`parse_config`] alone gives v0's.
     ///
     /// # Errors
     /// Invalid configs (checked by [`parse_config`]; here only the glass box position) and MuJoCo
