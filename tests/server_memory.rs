@@ -229,6 +229,16 @@ async fn the_default_budget_keeps_within_the_processs_address_space_limit() {
     let s = create_model(&mut c, "cartpole.xml", 2).await.expect("a small session fits");
     reset(&mut c, &s.session_id, Some(0)).await.unwrap();
     steps(&mut c, &s.session_id, 2).await;
+    // prlimit execs the server, so its pid is the server's. The refused session left nothing
+    // resident: the process holds a small part of its limit.
+    let rss = rss_bytes(server.child.id());
+    println!(
+        "under RLIMIT_AS {} GiB: budget {} MiB, RSS {} MB after the refusal and a 2-env session",
+        LIMIT >> 30,
+        budget >> 20,
+        rss / 1_000_000
+    );
+    assert!(rss < LIMIT / 8, "RSS {rss} under a {LIMIT}-byte address space");
 }
 
 #[tokio::test]
