@@ -63,15 +63,18 @@ impl CapsuleMpc {
         let v_cmd_xy = o.vd.xy() + err / s.catch_up_s;
         let v_cmd_along = v_cmd_xy.dot(&along);
         let sliding = v_cmd_along.abs() > s.stick_speed_m_s;
+        // Drag (N·s/m) and time constant (s) of motion along the axis (sliding: drag c, mass m)
+        // or across it (rolling: drag 2c, the translation's and the roll's; inertia 1.5 m).
+        let response = |is_along: bool| if is_along { (c, mass / c) } else { (2.0 * c, 1.5 * mass / (2.0 * c)) };
         let axes = [
             AxisModel {
                 dir: along,
-                drag: c,
-                tau: mass / c,
+                drag: response(true).0,
+                tau: response(true).1,
                 friction: sliding.then(|| v_cmd_along.signum()),
                 stuck: !sliding,
             },
-            AxisModel { dir: across, drag: 2.0 * c, tau: 1.5 * mass / (2.0 * c), friction: None, stuck: false },
+            AxisModel { dir: across, drag: response(false).0, tau: response(false).1, friction: None, stuck: false },
         ];
         // Gravity's pull along the floor (N) where the capsule is to be by step k (the folds
         // change the slope over millimetres).
@@ -141,7 +144,7 @@ impl CapsuleMpc {
                 let g: [f64; N_COILS] = std::array::from_fn(|q| f[(0, q)] * e[0] + f[(1, q)] * e[1]);
                 let mut force = of_mean(k, &g);
                 force.c += (push_at(k) + self.learned).dot(&e);
-                let (drag, tau) = if is_along { (c, mass / c) } else { (2.0 * c, 1.5 * mass / (2.0 * c)) };
+                let (drag, tau) = response(is_along);
                 if is_along && !sliding {
                     // Keep the axial push inside the friction cone: weigh it per μ m g.
                     rows.push((force.scaled(1.0 / (mu * mass * G).max(1e-6)), s.stick_weight));
