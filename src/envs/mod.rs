@@ -17,6 +17,7 @@ pub mod memory;
 pub mod mjcf;
 pub mod model_files;
 pub mod panda_reach;
+pub mod randomise;
 pub mod registry;
 pub mod servicer;
 pub mod snapshot;

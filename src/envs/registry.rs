@@ -62,7 +62,16 @@ pub fn lookup(id: &str) -> Result<&'static EnvEntry> {
 /// # Errors
 /// Unknown id, invalid config, or a model that fails to load.
 pub fn make(ctx: &EnvContext, id: &str, config: &serde_json::Value) -> Result<Box<dyn Env>> {
-    (lookup(id)?.make)(ctx, config)
+    let entry = lookup(id)?;
+    let (own, table) = super::randomise::split_config(id, config)?;
+    let env = (entry.make)(ctx, &own)?;
+    if table.is_empty() {
+        return Ok(env);
+    }
+    let env = super::randomise::Randomised::new(env, &table)?;
+    // The first draw copies the shared model for this env alone: charge the copy now.
+    ctx.charge_copy(id, env.physics_model().bytes() as u64)?;
+    Ok(Box::new(env))
 }
 
 /// Where envs are made: the models directory users may name files in, the buffer caps for
@@ -220,6 +229,13 @@ impl EnvContext {
         Arc::clone(cache.entry(key.to_string()).or_insert_with(|| Arc::new(model)))
     }
 
+    /// Charges one env's own copy of a model (domain randomisation draws into it).
+    fn charge_copy(&self, name: &str, model_bytes: u64) -> Result<()> {
+        let Some((memory, _)) = &self.memory else { return Ok(()) };
+        memory
+            .charge(model_bytes, &format!("a randomised {name} env's own model copy: {}", describe_bytes(model_bytes)))
+    }
+
     /// Charges a model of `model_bytes` and one mjData of `data_bytes` per env.
     fn charge(&self, name: &str, model_bytes: u64, data_bytes: u64) -> Result<()> {
         let Some((memory, envs)) = &self.memory else { return Ok(()) };
@@ -260,7 +276,7 @@ pub fn listing(ctx: &EnvContext) -> Vec<EnvListing> {
         .map(|e| EnvListing {
             id: e.id,
             summary: e.summary,
-            config: (e.config_schema)(),
+            config: (e.config_schema)().into_iter().chain([super::randomise::config_field()]).collect(),
             default_spec: (e.make)(ctx, &serde_json::Value::Null).map(|env| env.spec().clone()),
             scenarios: e.scenarios.iter().map(|s| s.name).collect(),
         })

@@ -78,7 +78,8 @@ pub fn make_actor(
                     with.join(", ")
                 ))
             })?;
-            make(config)
+            // The controller knows the nominal model: a randomisation table is the world's.
+            make(&crate::envs::randomise::split_config(&spec.id, config)?.0)
         }
         #[cfg(feature = "torch")]
         PolicyChoice::Run(dir) => {

@@ -29,8 +29,8 @@ pub struct Contact {
 /// Owns its `mjData` and an `Arc` of its [`Model`], so the model outlives it. `Send` (move it to
 /// a worker thread) but not `Sync`: every MuJoCo call that writes the state takes `&mut self`.
 pub struct Data {
-    raw: NonNull<sys::mjData>,
-    model: Arc<Model>,
+    pub(super) raw: NonNull<sys::mjData>,
+    pub(super) model: Arc<Model>,
     warning_totals: [u64; Warning::ALL.len()],
     warning_messages: u64,
     step_ns: u64,

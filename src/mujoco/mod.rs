@@ -8,6 +8,8 @@
 //! * [`PhysicsState`] — a copy of one [`Data`]'s integration state (time, qpos, qvel, act, the
 //!   warmstart, controls, applied forces, mocap poses, userdata): restoring it continues the run
 //!   bit for bit (MuJoCo 2.2.2 has no `mj_getState`).
+//! * [`Data::tune_model`] — the model parameters domain randomisation changes (masses, friction,
+//!   damping, gains, gravity, timestep), on a data's own copy of its model (copy on write).
 //! * [`sandbox`] — compiling untrusted MJCF in a child process under memory and time limits,
 //!   handing the model back in MuJoCo's binary format (the server's way to load client models).
 //! * [`render`] — offscreen frames (RGB, depth) through MuJoCo's renderer on a headless EGL
@@ -32,6 +34,7 @@ pub mod render;
 pub mod sandbox;
 mod state;
 mod sys;
+mod tuning;
 
 use std::ffi::{c_char, CStr};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -44,6 +47,7 @@ pub use ids::{ActuatorId, BodyId, GeomId, JointId, ObjKind, SensorId, SiteId};
 pub use load::LoadOptions;
 pub use model::{JointKind, Model, ModelCounts};
 pub use state::PhysicsState;
+pub use tuning::{BIAS_PARAMS, GAIN_PARAMS};
 
 /// The MuJoCo version of the headers the crate was built with (`mjVERSION_HEADER`, e.g. 222).
 pub const HEADER_VERSION: i32 = sys::mjVERSION_HEADER as i32;

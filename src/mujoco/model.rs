@@ -57,11 +57,11 @@ pub struct ModelCounts {
 /// `Arc` and hand it to as many [`super::Data`] as you like: every `&self` method and every
 /// MuJoCo routine the safe layer calls with it only reads it.
 pub struct Model {
-    raw: NonNull<sys::mjModel>,
-    source: String,
-    requested: (i32, i32, i32),
+    pub(super) raw: NonNull<sys::mjModel>,
+    pub(super) source: String,
+    pub(super) requested: (i32, i32, i32),
     /// Bytes one `mjData` of this model reserves, measured once (see [`Model::data_bytes`]).
-    data_bytes: OnceLock<usize>,
+    pub(super) data_bytes: OnceLock<usize>,
 }
 
 // SAFETY: an mjModel is a self-contained block of heap memory with no thread affinity. Shared

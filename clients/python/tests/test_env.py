@@ -78,3 +78,27 @@ def test_episode_end_is_truncation_with_reason(address):
         env.step(np.zeros(1, dtype=np.float32))  # autoreset is off for a single env: reset first
     env.reset()
     env.close()
+
+
+def test_domain_randomisation_is_config_and_comes_back_in_the_reset_info(address):
+    table = {
+        "body_mass": {"dist": "uniform", "low": 0.5, "high": 1.5},
+        "obs_noise:qvel": {"dist": "normal", "mean": 0.0, "std": 0.01},
+    }
+    env = gym.make("ferrogym/Mjcf-v0", address=address, randomise=table)
+    try:
+        _, info = env.reset(seed=4)
+        drawn = {k: v for k, v in info.items() if k.startswith("randomise/")}
+        assert set(drawn) == {"randomise/body_mass:cart", "randomise/body_mass:pole"}
+        assert all(0.5 <= v <= 1.5 for v in drawn.values())
+        _, again = env.reset(seed=4)
+        assert again["randomise/body_mass:pole"] == drawn["randomise/body_mass:pole"]
+        _, other = env.reset(seed=5)
+        assert other["randomise/body_mass:pole"] != drawn["randomise/body_mass:pole"]
+        check_env(env.unwrapped, skip_render_check=True)
+    finally:
+        env.close()
+    bad = {"body_mass:wheel": {"dist": "uniform", "low": 0.5, "high": 1.5}}
+    with pytest.raises(ferrogym.ServerError) as e:
+        gym.make("ferrogym/Mjcf-v0", address=address, randomise=bad).reset(seed=0)
+    assert "wheel" in str(e.value) and "randomise" in str(e.value)
