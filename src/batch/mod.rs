@@ -124,6 +124,7 @@ impl Batch {
             if s.observation.shape != spec.observation.shape
                 || s.action.shape != spec.action.shape
                 || s.info.len() != spec.info.len()
+                || s.pixels != spec.pixels
             {
                 return Err(Error::InvalidArgument(format!("env {i}'s spec differs from env 0's")));
             }
@@ -135,7 +136,8 @@ impl Batch {
         }
         .min(n);
         let slots = envs.into_iter().enumerate().map(|(i, e)| Slot::new(e, i, options.autoreset)).collect();
-        let out = BatchOutput::new(n, spec.observation.size(), spec.info.len());
+        let pixel_bytes = spec.pixels.as_ref().map_or(0, |p| p.size());
+        let out = BatchOutput::new(n, spec.observation.size(), spec.info.len(), pixel_bytes);
         Ok(Batch {
             pool: Pool::new(slots, threads),
             spec,
@@ -270,9 +272,11 @@ impl Batch {
         let slot = lock(&self.pool.shared.slots[id]);
         let o = self.spec.observation.size();
         let k = self.spec.info.len();
+        let p = slot.pixels.len();
         let out = &mut self.out;
         out.env_ids[row] = id as u32;
         out.obs[row * o..(row + 1) * o].copy_from_slice(&slot.obs);
+        out.pixels[row * p..(row + 1) * p].copy_from_slice(&slot.pixels);
         out.info[row * k..(row + 1) * k].copy_from_slice(&slot.info);
         out.reward[row] = slot.reward;
         out.terminated[row] = slot.terminated;
@@ -281,6 +285,7 @@ impl Batch {
         if slot.has_final {
             out.final_obs[row * o..(row + 1) * o].copy_from_slice(&slot.final_obs);
             out.final_info[row * k..(row + 1) * k].copy_from_slice(&slot.final_info);
+            out.final_pixels[row * p..(row + 1) * p].copy_from_slice(&slot.final_pixels);
         }
         out.is_first[row] = slot.is_first;
         out.end_reason[row] = slot.end;

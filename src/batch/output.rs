@@ -26,6 +26,10 @@ pub struct BatchOutput {
     pub final_obs: Vec<f32>,
     /// Last info of the finished episode where `has_final`, rows × K.
     pub final_info: Vec<f32>,
+    /// Images, rows × P (P = the spec's `pixels` size; empty for state-only envs).
+    pub pixels: Vec<u8>,
+    /// The finished episode's last image where `has_final`, rows × P.
+    pub final_pixels: Vec<u8>,
     /// The row's observation is the first of an episode (after a reset).
     pub is_first: Vec<bool>,
     /// Why the episode ended, where it did.
@@ -37,8 +41,9 @@ pub struct BatchOutput {
 }
 
 impl BatchOutput {
-    /// Buffers for `n` envs with `o` observation values and `k` info scalars each.
-    pub(super) fn new(n: usize, o: usize, k: usize) -> Self {
+    /// Buffers for `n` envs with `o` observation values, `k` info scalars and `p` image bytes
+    /// each.
+    pub(super) fn new(n: usize, o: usize, k: usize, p: usize) -> Self {
         BatchOutput {
             rows: 0,
             env_ids: vec![0; n],
@@ -50,6 +55,8 @@ impl BatchOutput {
             has_final: vec![false; n],
             final_obs: vec![0.0; n * o],
             final_info: vec![0.0; n * k],
+            pixels: vec![0; n * p],
+            final_pixels: vec![0; n * p],
             is_first: vec![false; n],
             end_reason: vec![None; n],
             episode_return: vec![0.0; n],

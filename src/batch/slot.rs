@@ -50,6 +50,9 @@ pub(super) struct Slot {
     pub info: Vec<f32>,
     pub final_obs: Vec<f32>,
     pub final_info: Vec<f32>,
+    /// The image of the row (empty unless the env observes pixels), and the finished episode's.
+    pub pixels: Vec<u8>,
+    pub final_pixels: Vec<u8>,
     pub reward: f32,
     pub terminated: bool,
     pub truncated: bool,
@@ -69,6 +72,7 @@ impl Slot {
     pub fn new(env: Box<dyn Env>, index: usize, mode: AutoresetMode) -> Slot {
         let spec = env.spec();
         let (o, a, k) = (spec.observation.size(), spec.action.size(), spec.info.len());
+        let p = spec.pixels.as_ref().map_or(0, |p| p.size());
         Slot {
             env,
             rng: seeded_rng(index as u64),
@@ -81,6 +85,8 @@ impl Slot {
             info: vec![0.0; k],
             final_obs: vec![0.0; o],
             final_info: vec![0.0; k],
+            pixels: vec![0; p],
+            final_pixels: vec![0; p],
             reward: 0.0,
             terminated: false,
             truncated: false,
@@ -106,6 +112,13 @@ impl Slot {
         self.error = None;
     }
 
+    /// Copies the env's image of this command into the row (nothing for state-only envs).
+    pub fn grab_pixels(&mut self) {
+        if let Some(p) = self.env.pixels() {
+            self.pixels.copy_from_slice(p);
+        }
+    }
+
     fn reset_env(&mut self, reseed: Reseed) {
         match reseed {
             Reseed::Continue => {}
@@ -115,7 +128,10 @@ impl Slot {
         self.episode_return = 0.0;
         self.episode_length = 0;
         match self.env.reset(&mut self.rng, &mut self.obs, &mut self.info) {
-            Ok(()) => self.phase = Phase::Running,
+            Ok(()) => {
+                self.phase = Phase::Running;
+                self.grab_pixels();
+            }
             Err(e) => {
                 self.phase = Phase::Broken;
                 self.error = Some(format!("env {} failed to reset: {e}", self.index));
@@ -157,6 +173,7 @@ impl Slot {
                 return;
             }
         };
+        self.grab_pixels();
         self.reward = outcome.reward;
         self.terminated = outcome.terminated;
         self.truncated = outcome.truncated;
@@ -168,6 +185,7 @@ impl Slot {
             if self.mode == AutoresetMode::SameStep {
                 self.final_obs.copy_from_slice(&self.obs);
                 self.final_info.copy_from_slice(&self.info);
+                self.final_pixels.copy_from_slice(&self.pixels);
                 self.final_return = self.episode_return;
                 self.final_length = self.episode_length;
                 // As Gymnasium's same-step autoreset: obs and info are the new episode's first,

@@ -51,6 +51,8 @@ struct SlotState {
     info: Vec<f32>,
     final_obs: Vec<f32>,
     final_info: Vec<f32>,
+    /// The finished episode's last image (only for envs that observe pixels).
+    final_pixels: Vec<u8>,
     reward: f32,
     flags: [bool; 4],
     end: Option<EndReason>,
@@ -78,6 +80,11 @@ fn save_slot(s: &Slot, w: &mut SnapshotWriter) {
     w.u32(s.reported_length);
     w.f64(s.final_return);
     w.u32(s.final_length);
+    // Only envs that observe pixels have images (the row's own is the env's, in its section).
+    if !s.final_pixels.is_empty() {
+        w.u32(s.final_pixels.len() as u32);
+        w.raw(&s.final_pixels);
+    }
 }
 
 fn read_slot(s: &Slot, r: &mut SnapshotReader<'_>) -> Result<SlotState> {
@@ -118,6 +125,14 @@ fn read_slot(s: &Slot, r: &mut SnapshotReader<'_>) -> Result<SlotState> {
     };
     let reported = (r.f64("reported return")?, r.u32("reported length")?);
     let finals = (r.f64("final return")?, r.u32("final length")?);
+    let mut final_pixels = Vec::new();
+    if !s.final_pixels.is_empty() {
+        let n = r.u32("final image bytes")? as usize;
+        if n != s.final_pixels.len() {
+            return Err(bad(format!("{n} bytes of final image, this env's images have {}", s.final_pixels.len())));
+        }
+        final_pixels = r.raw(n, "final image")?.to_vec();
+    }
     r.finish()?;
     Ok(SlotState {
         phase,
@@ -128,6 +143,7 @@ fn read_slot(s: &Slot, r: &mut SnapshotReader<'_>) -> Result<SlotState> {
         info,
         final_obs,
         final_info,
+        final_pixels,
         reward,
         flags,
         end,
@@ -145,6 +161,8 @@ fn apply_slot(s: &mut Slot, st: SlotState) {
     s.info = st.info;
     s.final_obs = st.final_obs;
     s.final_info = st.final_info;
+    s.final_pixels = st.final_pixels;
+    s.grab_pixels();
     s.reward = st.reward;
     [s.terminated, s.truncated, s.has_final, s.is_first] = st.flags;
     s.end = st.end;

@@ -98,6 +98,12 @@ pub trait Env: Send + EnvState {
         cams
     }
 
+    /// The image observation of the last reset or step (`spec().pixels`' layout), where the env
+    /// observes pixels; None otherwise.
+    fn pixels(&self) -> Option<&[u8]> {
+        None
+    }
+
     /// Render-only spheres showing what the task aims at now (a goal, a reference pose); none
     /// unless the env names some.
     fn markers(&self) -> Vec<Marker> {

@@ -149,6 +149,7 @@ impl MjcfEnv {
             physics_steps_per_step: config.frame_skip,
             max_episode_steps: config.max_episode_steps,
             reward_max_per_step: None,
+            pixels: None,
         };
         let obs_len = spec.observation.size();
         Ok(MjcfEnv {

@@ -17,6 +17,7 @@ pub mod memory;
 pub mod mjcf;
 pub mod model_files;
 pub mod panda_reach;
+pub mod pixels;
 pub mod randomise;
 pub mod registry;
 pub mod servicer;
@@ -24,9 +25,9 @@ pub mod snapshot;
 pub mod spec;
 
 pub use config::{parse_config, ConfigField, ConfigType, EnvConfig};
-pub use registry::{lookup, make, registry, EnvContext, EnvEntry};
+pub use registry::{lookup, make, registry, split_common_config, CommonConfig, EnvContext, EnvEntry};
 pub use snapshot::{EnvState, SnapshotReader, SnapshotWriter};
-pub use spec::{EnvSpec, FieldSpec, InfoSpec, TensorSpec};
+pub use spec::{EnvSpec, FieldSpec, InfoSpec, PixelSpec, TensorSpec};
 
 pub use env::{default_cameras, EndReason, Env, StepOutcome};
 

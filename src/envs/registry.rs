@@ -63,15 +63,42 @@ pub fn lookup(id: &str) -> Result<&'static EnvEntry> {
 /// Unknown id, invalid config, or a model that fails to load.
 pub fn make(ctx: &EnvContext, id: &str, config: &serde_json::Value) -> Result<Box<dyn Env>> {
     let entry = lookup(id)?;
-    let (own, table) = super::randomise::split_config(id, config)?;
-    let env = (entry.make)(ctx, &own)?;
-    if table.is_empty() {
-        return Ok(env);
+    let common = split_common_config(id, config)?;
+    let mut env = (entry.make)(ctx, &common.own)?;
+    if !common.randomise.is_empty() {
+        let randomised = super::randomise::Randomised::new(env, &common.randomise)?;
+        // The first draw copies the shared model for this env alone: charge the copy now.
+        ctx.charge_copy(id, randomised.physics_model().bytes() as u64)?;
+        env = Box::new(randomised);
     }
-    let env = super::randomise::Randomised::new(env, &table)?;
-    // The first draw copies the shared model for this env alone: charge the copy now.
-    ctx.charge_copy(id, env.physics_model().bytes() as u64)?;
-    Ok(Box::new(env))
+    if let Some(request) = common.pixels {
+        env = Box::new(super::pixels::Pixels::new(env, request)?);
+    }
+    Ok(env)
+}
+
+/// A config split into the env's own keys and the keys every env takes (`randomise`,
+/// `obs_mode`, `pixels`), which [`make`] implements by wrapping the env.
+pub struct CommonConfig {
+    /// The env's own keys.
+    pub own: serde_json::Value,
+    /// The domain randomisation table (empty: nothing drawn).
+    pub randomise: super::randomise::RandomiseSpec,
+    /// The image observation, where one is asked for.
+    pub pixels: Option<super::pixels::PixelRequest>,
+}
+
+/// Splits `config` as [`CommonConfig`] says.
+///
+/// # Errors
+/// [`Error::InvalidConfig`] for a malformed `randomise`, `obs_mode` or `pixels`.
+pub fn split_common_config(id: &str, config: &serde_json::Value) -> Result<CommonConfig> {
+    let (mut own, randomise) = super::randomise::split_config(id, config)?;
+    let pixels = match &mut own {
+        serde_json::Value::Object(map) => super::pixels::take_request(id, map)?,
+        _ => None,
+    };
+    Ok(CommonConfig { own, randomise, pixels })
 }
 
 /// Where envs are made: the models directory users may name files in, the buffer caps for
@@ -276,7 +303,11 @@ pub fn listing(ctx: &EnvContext) -> Vec<EnvListing> {
         .map(|e| EnvListing {
             id: e.id,
             summary: e.summary,
-            config: (e.config_schema)().into_iter().chain([super::randomise::config_field()]).collect(),
+            config: (e.config_schema)()
+                .into_iter()
+                .chain([super::randomise::config_field()])
+                .chain(super::pixels::config_fields())
+                .collect(),
             default_spec: (e.make)(ctx, &serde_json::Value::Null).map(|env| env.spec().clone()),
             scenarios: e.scenarios.iter().map(|s| s.name).collect(),
         })

@@ -128,6 +128,32 @@ pub struct EnvSpec {
     /// The largest reward one step can earn, where the env's reward has one (trainers compute
     /// regret against `reward_max_per_step × episode length`); `None` when unbounded or unknown.
     pub reward_max_per_step: Option<f64>,
+    /// The image observation, where the env observes pixels (`obs_mode` pixels or
+    /// state+pixels): each step's frames beside the f32 observation; None for state only.
+    pub pixels: Option<PixelSpec>,
+}
+
+/// An image observation: uint8 `[height, width, channels]`, top row first, the channels the
+/// RGB of `frame_stack` consecutive frames, oldest first.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct PixelSpec {
+    /// Rows.
+    pub height: usize,
+    /// Columns.
+    pub width: usize,
+    /// 3 × `frame_stack`.
+    pub channels: usize,
+    /// Frames stacked along the channels.
+    pub frame_stack: usize,
+    /// The camera the frames are rendered from.
+    pub camera: String,
+}
+
+impl PixelSpec {
+    /// Bytes of one image.
+    pub fn size(&self) -> usize {
+        self.height * self.width * self.channels
+    }
 }
 
 impl EnvSpec {

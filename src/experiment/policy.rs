@@ -79,7 +79,7 @@ pub fn make_actor(
                 ))
             })?;
             // The controller knows the nominal model: a randomisation table is the world's.
-            make(&crate::envs::randomise::split_config(&spec.id, config)?.0)
+            make(&crate::envs::split_common_config(&spec.id, config)?.own)
         }
         #[cfg(feature = "torch")]
         PolicyChoice::Run(dir) => {

@@ -169,7 +169,15 @@ pub struct Trained {
 fn make_batch(info: &RunInfo, models_dir: &Path) -> anyhow::Result<Batch> {
     let ctx = EnvContext::new(models_dir);
     let options = BatchOptions { threads: info.train.threads, autoreset: AutoresetMode::SameStep };
-    Ok(Batch::new(&ctx, &info.env, &info.env_config, info.train.num_envs, options)?)
+    let batch = Batch::new(&ctx, &info.env, &info.env_config, info.train.num_envs, options)?;
+    if batch.spec().pixels.is_some() {
+        anyhow::bail!(
+            "the in-process learners take the f32 state observation (multi-layer perceptrons); \
+             drop obs_mode from the env config, or train from pixels through the Python client \
+             (e.g. Stable-Baselines3's CnnPolicy on gym.make(..., obs_mode=\"pixels\"))"
+        );
+    }
+    Ok(batch)
 }
 
 /// A fresh run in `dir`, run.json written once the batch is built.

@@ -134,6 +134,22 @@ pub fn env_spec(s: &EnvSpec) -> pb::EnvSpec {
         physics_steps_per_step: s.physics_steps_per_step,
         max_episode_steps: s.max_episode_steps,
         reward_max_per_step: s.reward_max_per_step,
+        pixels: s.pixels.as_ref().map(|p| pb::PixelSpec {
+            height: p.height as u32,
+            width: p.width as u32,
+            channels: p.channels as u32,
+            frame_stack: p.frame_stack as u32,
+            camera: p.camera.clone(),
+        }),
+    }
+}
+
+/// A uint8 tensor of images `[rows, H, W, C]` (bytes as they are).
+fn image_tensor(rows: usize, p: &crate::envs::PixelSpec, data: &[u8]) -> pb::Tensor {
+    pb::Tensor {
+        shape: vec![rows as u32, p.height as u32, p.width as u32, p.channels as u32],
+        dtype: pb::Dtype::Uint8 as i32,
+        data: data.to_vec(),
     }
 }
 
@@ -211,5 +227,10 @@ pub fn step_result(out: &BatchOutput, spec: &EnvSpec) -> pb::StepResult {
         end_reasons: out.end_reason[..r].iter().map(|e| e.map(|e| e.describe()).unwrap_or_default()).collect(),
         episode_return: Some(tensor(vec![r as u32], &out.episode_return[..r])),
         episode_length: Some(tensor(vec![r as u32], &out.episode_length[..r])),
+        pixels: spec.pixels.as_ref().map(|p| image_tensor(r, p, &out.pixels[..r * p.size()])),
+        final_pixels: spec
+            .pixels
+            .as_ref()
+            .map(|p| image_tensor(final_rows, p, &out.final_pixels[..final_rows * p.size()])),
     }
 }

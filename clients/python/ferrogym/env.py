@@ -8,6 +8,7 @@ from typing import Any, Optional, Sequence
 import gymnasium as gym
 import numpy as np
 
+from . import observations
 from .client import DEFAULT_ADDRESS, Client
 
 
@@ -91,7 +92,7 @@ class RemoteEnv(gym.Env):
             seed = int(self.np_random.integers(0, 2**63 - 1))
         self._first_reset = False
         r = self._open_session().reset(seed=seed)
-        return r.obs[0].copy(), info_dict(self.info_names, r.info[0])
+        return observations.row(r.observations(self.session.spec), 0), info_dict(self.info_names, r.info[0])
 
     def step(self, action):
         action = np.asarray(action, dtype=np.float32)
@@ -103,7 +104,7 @@ class RemoteEnv(gym.Env):
         action = action.reshape((1,) + self.action_space.shape)
         r = self._open_session().step(action)
         return (
-            r.obs[0].copy(),
+            observations.row(r.observations(self.session.spec), 0),
             float(r.reward[0]),
             bool(r.terminated[0]),
             bool(r.truncated[0]),
@@ -135,7 +136,7 @@ class RemoteEnv(gym.Env):
         # The snapshot holds the env's random stream position: a later unseeded reset continues
         # it rather than drawing a fresh seed as a first reset does.
         self._first_reset = False
-        return r.obs[0].copy(), info_dict(self.info_names, r.info[0], r.end_reasons[0])
+        return observations.row(r.observations(self.session.spec), 0), info_dict(self.info_names, r.info[0], r.end_reasons[0])
 
     def close(self):
         if getattr(self, "session", None) is not None:

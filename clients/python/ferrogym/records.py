@@ -10,7 +10,7 @@ from typing import Any, Optional
 import gymnasium as gym
 import numpy as np
 
-from . import tensors
+from . import observations, tensors
 from ._proto import ferrogym_pb2 as pb
 
 
@@ -32,10 +32,15 @@ class ObservationField:
 
 @dataclass(frozen=True)
 class Spec:
-    """What an env observes, accepts and reports, as the server describes it."""
+    """What an env observes, accepts and reports, as the server describes it.
+
+    `observation_space` is what the Python envs hand out: the f32 state Box, or with
+    `obs_mode="pixels"` a uint8 image Box `[H, W, C]`, or with `obs_mode="state+pixels"` a Dict of
+    both (`state`, `pixels`).
+    """
 
     env_id: str
-    observation_space: gym.spaces.Box
+    observation_space: gym.spaces.Space
     action_space: gym.spaces.Box
     #: Names of the per-step info scalars (columns of `StepResult.info`), in order.
     info_names: tuple[str, ...]
@@ -50,14 +55,25 @@ class Spec:
     #: Largest reward one step can earn (None when the env has no bound).
     reward_max_per_step: Optional[float]
     observation_fields: tuple[ObservationField, ...]
+    #: The f32 state observation (empty with obs_mode "pixels").
+    state_space: Optional[gym.spaces.Box] = None
+    #: [H, W, C] of the images where the env observes pixels, else None.
+    pixel_shape: Optional[tuple[int, int, int]] = None
+    #: The camera the images come from ("" without images).
+    pixel_camera: str = ""
     #: The protocol message it was built from.
     raw: Any = field(repr=False, compare=False, default=None)
 
     @classmethod
     def from_proto(cls, s: "pb.EnvSpec") -> "Spec":
+        state = _box(s.observation)
+        pixel_shape = (s.pixels.height, s.pixels.width, s.pixels.channels) if s.HasField("pixels") else None
         return cls(
             env_id=s.env_id,
-            observation_space=_box(s.observation),
+            observation_space=observations.space(state, pixel_shape),
+            state_space=state,
+            pixel_shape=pixel_shape,
+            pixel_camera=s.pixels.camera if pixel_shape else "",
             action_space=_box(s.action),
             info_names=tuple(i.name for i in s.info),
             reward_terms=tuple(i.name for i in s.info if i.reward_term),
@@ -199,6 +215,10 @@ class StepResult:
     episode_return: np.ndarray
     #: uint32 [rows]: length of the episode so far in env steps.
     episode_length: np.ndarray
+    #: uint8 [rows, H, W, C] where the env observes pixels, else None.
+    pixels: Optional[np.ndarray] = None
+    #: uint8 [rows, H, W, C] (meaningful where has_final), or None.
+    final_pixels: Optional[np.ndarray] = None
 
     @classmethod
     def from_proto(cls, r: "pb.StepResult") -> "StepResult":
@@ -217,7 +237,13 @@ class StepResult:
             end_reasons=tuple(r.end_reasons),
             episode_return=decode(r.episode_return),
             episode_length=decode(r.episode_length),
+            pixels=decode(r.pixels) if r.HasField("pixels") else None,
+            final_pixels=_rows_or_none(decode(r.final_pixels)) if r.HasField("final_pixels") else None,
         )
+
+    def observations(self, spec: "Spec") -> Any:
+        """The rows' observations as `spec.observation_space` describes them."""
+        return observations.compose(spec.observation_space, self.obs, self.pixels)
 
     def __repr__(self) -> str:
         return f"StepResult(env_ids={self.env_ids.tolist()}, reward={self.reward.tolist()})"

@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from . import tensors
+from . import observations, tensors
 from .client import Client
 from .env import ClipWarning, default_address
 
@@ -84,7 +84,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         self.render_mode = render_mode
         self.render_camera, self.render_width, self.render_height = render_camera, render_width, render_height
         self.info_names = spec.info_names
-        self._obs = np.zeros(self.observation_space.shape, dtype=np.float32)
+        self._spec = spec
+        self._obs = observations.zeros(spec.observation_space, num_envs)
         self._all = np.ones(num_envs, dtype=bool)
 
     def _infos(self, info: np.ndarray, mask: np.ndarray) -> dict:
@@ -104,7 +105,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         mask = None if options is None else options.get("reset_mask")
         ids = None if mask is None else [int(i) for i in np.flatnonzero(mask)]
         if ids == []:  # an all-false mask resets nothing (an empty env_ids would mean all envs)
-            return self._obs.copy(), self._infos(np.zeros((self.num_envs, len(self.info_names)), np.float32),
+            return observations.copy(self._obs), self._infos(np.zeros((self.num_envs, len(self.info_names)), np.float32),
                                                  np.zeros(self.num_envs, dtype=bool))
         if seed is not None and not isinstance(seed, (int, np.integer)):
             if len(seed) != self.num_envs:
@@ -115,12 +116,11 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             self._np_random_seed = seed
         r = self._open_session().reset(env_ids=ids, seed=seed)
         info = np.zeros((self.num_envs, len(self.info_names)), dtype=np.float32)
-        self._obs = self._obs.copy()
-        self._obs[r.env_ids] = r.obs
+        self._obs = observations.put(self._obs, r.env_ids, r.observations(self._spec))
         info[r.env_ids] = r.info
         reset = np.zeros(self.num_envs, dtype=bool)
         reset[r.env_ids] = True
-        return self._obs.copy(), self._infos(info, reset)
+        return observations.copy(self._obs), self._infos(info, reset)
 
     def step(self, actions):
         actions = checked_actions(actions, self.action_space.shape, self.num_envs)
@@ -129,12 +129,14 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         # few milliseconds per step the client's Python work is a visible share of it.
         r = self._open_session().step_all_raw(actions)
         n = self.num_envs
-        obs = tensors.decode(r.obs)  # read-only view: kept as the envs' current rows, copied out
+        state = tensors.decode(r.obs)  # read-only views: kept as the envs' current rows, copied out
+        pixels = tensors.decode(r.pixels) if r.HasField("pixels") else None
+        obs = observations.compose(self.single_observation_space, state, pixels)
         reward = tensors.decode(r.reward).copy()
         terminated = tensors.decode(r.terminated, as_bool=True).copy()
         truncated = tensors.decode(r.truncated, as_bool=True).copy()
-        if len(obs) != n or len(reward) != n:
-            raise RuntimeError(f"server answered {len(obs)} rows for a step of {n} envs")
+        if len(state) != n or len(reward) != n:
+            raise RuntimeError(f"server answered {len(state)} rows for a step of {n} envs")
         infos = self._infos(tensors.decode(r.info), self._all)
         done = terminated | truncated
         if done.any():
@@ -145,17 +147,19 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         if len(final_obs):
             has_final = tensors.decode(r.has_final, as_bool=True)
             final_info = tensors.decode(r.final_info)
+            final_pixels = tensors.decode(r.final_pixels) if r.HasField("final_pixels") else None
+            final_obs = observations.compose(self.single_observation_space, final_obs, final_pixels)
             obs_rows = np.empty(n, dtype=object)
             info_rows = np.empty(n, dtype=object)
             for i in np.flatnonzero(has_final):
-                obs_rows[i] = final_obs[i].copy()
+                obs_rows[i] = observations.row(final_obs, i)
                 info_rows[i] = {k: float(v) for k, v in zip(self.info_names, final_info[i])}
             infos["final_obs"] = obs_rows
             infos["_final_obs"] = has_final.copy()
             infos["final_info"] = info_rows
             infos["_final_info"] = has_final.copy()
         self._obs = obs  # reset and set_state write into a copy of it
-        return obs.copy(), reward, terminated, truncated, infos
+        return observations.copy(obs), reward, terminated, truncated, infos
 
     def render(self):
         """Every env's current frame, uint8 [num_envs, H, W, 3] (render_mode "rgb_array"); None
@@ -184,12 +188,11 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         if ids == []:  # nothing to restore (an empty env_ids would mean all envs)
             if len(snapshots):
                 raise ValueError(f"env_ids is empty but {len(snapshots)} snapshots were given")
-            return self._obs.copy(), self._infos(np.zeros((self.num_envs, len(self.info_names)), np.float32),
+            return observations.copy(self._obs), self._infos(np.zeros((self.num_envs, len(self.info_names)), np.float32),
                                                  np.zeros(self.num_envs, dtype=bool))
         r = self._open_session().set_state(snapshots, env_ids=ids)
         info = np.zeros((self.num_envs, len(self.info_names)), dtype=np.float32)
-        self._obs = self._obs.copy()
-        self._obs[r.env_ids] = r.obs
+        self._obs = observations.put(self._obs, r.env_ids, r.observations(self._spec))
         info[r.env_ids] = r.info
         restored = np.zeros(self.num_envs, dtype=bool)
         restored[r.env_ids] = True
@@ -201,7 +204,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
             reasons[r.env_ids] = r.end_reasons
             infos["end_reason"] = reasons
             infos["_end_reason"] = ended
-        return self._obs.copy(), infos
+        return observations.copy(self._obs), infos
 
     def __enter__(self) -> "RemoteVectorEnv":
         return self

@@ -109,5 +109,6 @@ pub fn spec(
         physics_steps_per_step: substeps,
         max_episode_steps: max_steps,
         reward_max_per_step: Some(0.0),
+        pixels: None,
     }
 }

@@ -170,6 +170,7 @@ impl PandaReachEnv {
             physics_steps_per_step: config.frame_skip,
             max_episode_steps: config.max_episode_steps,
             reward_max_per_step: Some(130.0),
+            pixels: None,
         };
         let obs_len = spec.observation.size();
         let compensate = config.gravity_compensation == GravityCompensationMode::Torque;

@@ -167,6 +167,10 @@ impl Env for Randomised {
         Ok(outcome)
     }
 
+    fn pixels(&self) -> Option<&[u8]> {
+        self.inner.pixels()
+    }
+
     fn cameras(&self) -> Vec<NamedCamera> {
         self.inner.cameras()
     }

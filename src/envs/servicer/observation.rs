@@ -121,6 +121,7 @@ impl ServicerEnv {
             physics_steps_per_step: substeps,
             max_episode_steps: max_steps,
             reward_max_per_step: None,
+            pixels: None,
         }
     }
 

@@ -80,7 +80,7 @@ class InfoSpec(_message.Message):
     def __init__(self, name: _Optional[str] = ..., doc: _Optional[str] = ..., unit: _Optional[str] = ..., reward_term: _Optional[bool] = ...) -> None: ...
 
 class EnvSpec(_message.Message):
-    __slots__ = ("env_id", "observation", "action", "info", "control_period_s", "physics_steps_per_step", "max_episode_steps", "reward_max_per_step")
+    __slots__ = ("env_id", "observation", "action", "info", "control_period_s", "physics_steps_per_step", "max_episode_steps", "reward_max_per_step", "pixels")
     ENV_ID_FIELD_NUMBER: _ClassVar[int]
     OBSERVATION_FIELD_NUMBER: _ClassVar[int]
     ACTION_FIELD_NUMBER: _ClassVar[int]
@@ -89,6 +89,7 @@ class EnvSpec(_message.Message):
     PHYSICS_STEPS_PER_STEP_FIELD_NUMBER: _ClassVar[int]
     MAX_EPISODE_STEPS_FIELD_NUMBER: _ClassVar[int]
     REWARD_MAX_PER_STEP_FIELD_NUMBER: _ClassVar[int]
+    PIXELS_FIELD_NUMBER: _ClassVar[int]
     env_id: str
     observation: TensorSpec
     action: TensorSpec
@@ -97,7 +98,22 @@ class EnvSpec(_message.Message):
     physics_steps_per_step: int
     max_episode_steps: int
     reward_max_per_step: float
-    def __init__(self, env_id: _Optional[str] = ..., observation: _Optional[_Union[TensorSpec, _Mapping]] = ..., action: _Optional[_Union[TensorSpec, _Mapping]] = ..., info: _Optional[_Iterable[_Union[InfoSpec, _Mapping]]] = ..., control_period_s: _Optional[float] = ..., physics_steps_per_step: _Optional[int] = ..., max_episode_steps: _Optional[int] = ..., reward_max_per_step: _Optional[float] = ...) -> None: ...
+    pixels: PixelSpec
+    def __init__(self, env_id: _Optional[str] = ..., observation: _Optional[_Union[TensorSpec, _Mapping]] = ..., action: _Optional[_Union[TensorSpec, _Mapping]] = ..., info: _Optional[_Iterable[_Union[InfoSpec, _Mapping]]] = ..., control_period_s: _Optional[float] = ..., physics_steps_per_step: _Optional[int] = ..., max_episode_steps: _Optional[int] = ..., reward_max_per_step: _Optional[float] = ..., pixels: _Optional[_Union[PixelSpec, _Mapping]] = ...) -> None: ...
+
+class PixelSpec(_message.Message):
+    __slots__ = ("height", "width", "channels", "frame_stack", "camera")
+    HEIGHT_FIELD_NUMBER: _ClassVar[int]
+    WIDTH_FIELD_NUMBER: _ClassVar[int]
+    CHANNELS_FIELD_NUMBER: _ClassVar[int]
+    FRAME_STACK_FIELD_NUMBER: _ClassVar[int]
+    CAMERA_FIELD_NUMBER: _ClassVar[int]
+    height: int
+    width: int
+    channels: int
+    frame_stack: int
+    camera: str
+    def __init__(self, height: _Optional[int] = ..., width: _Optional[int] = ..., channels: _Optional[int] = ..., frame_stack: _Optional[int] = ..., camera: _Optional[str] = ...) -> None: ...
 
 class ConfigField(_message.Message):
     __slots__ = ("name", "type_name", "default_json", "unit", "doc", "choices")
@@ -234,7 +250,7 @@ class ResetRequest(_message.Message):
     def __init__(self, session_id: _Optional[str] = ..., env_ids: _Optional[_Iterable[int]] = ..., seed: _Optional[int] = ..., seeds: _Optional[_Iterable[int]] = ...) -> None: ...
 
 class StepResult(_message.Message):
-    __slots__ = ("env_ids", "obs", "reward", "terminated", "truncated", "info", "is_first", "has_final", "final_obs", "final_info", "end_reasons", "episode_return", "episode_length")
+    __slots__ = ("env_ids", "obs", "reward", "terminated", "truncated", "info", "is_first", "has_final", "final_obs", "final_info", "end_reasons", "episode_return", "episode_length", "pixels", "final_pixels")
     ENV_IDS_FIELD_NUMBER: _ClassVar[int]
     OBS_FIELD_NUMBER: _ClassVar[int]
     REWARD_FIELD_NUMBER: _ClassVar[int]
@@ -248,6 +264,8 @@ class StepResult(_message.Message):
     END_REASONS_FIELD_NUMBER: _ClassVar[int]
     EPISODE_RETURN_FIELD_NUMBER: _ClassVar[int]
     EPISODE_LENGTH_FIELD_NUMBER: _ClassVar[int]
+    PIXELS_FIELD_NUMBER: _ClassVar[int]
+    FINAL_PIXELS_FIELD_NUMBER: _ClassVar[int]
     env_ids: _containers.RepeatedScalarFieldContainer[int]
     obs: Tensor
     reward: Tensor
@@ -261,7 +279,9 @@ class StepResult(_message.Message):
     end_reasons: _containers.RepeatedScalarFieldContainer[str]
     episode_return: Tensor
     episode_length: Tensor
-    def __init__(self, env_ids: _Optional[_Iterable[int]] = ..., obs: _Optional[_Union[Tensor, _Mapping]] = ..., reward: _Optional[_Union[Tensor, _Mapping]] = ..., terminated: _Optional[_Union[Tensor, _Mapping]] = ..., truncated: _Optional[_Union[Tensor, _Mapping]] = ..., info: _Optional[_Union[Tensor, _Mapping]] = ..., is_first: _Optional[_Union[Tensor, _Mapping]] = ..., has_final: _Optional[_Union[Tensor, _Mapping]] = ..., final_obs: _Optional[_Union[Tensor, _Mapping]] = ..., final_info: _Optional[_Union[Tensor, _Mapping]] = ..., end_reasons: _Optional[_Iterable[str]] = ..., episode_return: _Optional[_Union[Tensor, _Mapping]] = ..., episode_length: _Optional[_Union[Tensor, _Mapping]] = ...) -> None: ...
+    pixels: Tensor
+    final_pixels: Tensor
+    def __init__(self, env_ids: _Optional[_Iterable[int]] = ..., obs: _Optional[_Union[Tensor, _Mapping]] = ..., reward: _Optional[_Union[Tensor, _Mapping]] = ..., terminated: _Optional[_Union[Tensor, _Mapping]] = ..., truncated: _Optional[_Union[Tensor, _Mapping]] = ..., info: _Optional[_Union[Tensor, _Mapping]] = ..., is_first: _Optional[_Union[Tensor, _Mapping]] = ..., has_final: _Optional[_Union[Tensor, _Mapping]] = ..., final_obs: _Optional[_Union[Tensor, _Mapping]] = ..., final_info: _Optional[_Union[Tensor, _Mapping]] = ..., end_reasons: _Optional[_Iterable[str]] = ..., episode_return: _Optional[_Union[Tensor, _Mapping]] = ..., episode_length: _Optional[_Union[Tensor, _Mapping]] = ..., pixels: _Optional[_Union[Tensor, _Mapping]] = ..., final_pixels: _Optional[_Union[Tensor, _Mapping]] = ...) -> None: ...
 
 class ResetResponse(_message.Message):
     __slots__ = ("result",)
