@@ -23,6 +23,12 @@ use crate::mujoco::Data;
 use crate::rng::EnvRng;
 use crate::{Error, Result};
 
+/// What one env's renderer holds, charged to the session's memory budget: measured 13 MB of
+/// RSS per pixel-observing cart-pole env under llvmpipe (`ferrogym bench mjcf --set
+/// obs_mode=pixels`: the EGL context, MuJoCo's GL state with a token shadow map, the scene's
+/// geom buffer), rounded up.
+pub const RENDERER_BYTES: u64 = 16 << 20;
+
 /// The config key naming what an env observes.
 pub const MODE_KEY: &str = "obs_mode";
 /// The config key of the image settings.
@@ -70,6 +76,14 @@ pub struct PixelRequest {
     pub mode: ObsMode,
     /// The image settings.
     pub config: PixelConfig,
+}
+
+impl PixelRequest {
+    /// Bytes of the images one env keeps (a frame and the stack).
+    pub fn image_bytes(&self) -> u64 {
+        let c = &self.config;
+        (c.width * c.height * 3 * (1 + c.frame_stack)) as u64
+    }
 }
 
 fn config_error(env: &str, message: String) -> Error {

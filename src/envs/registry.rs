@@ -68,10 +68,16 @@ pub fn make(ctx: &EnvContext, id: &str, config: &serde_json::Value) -> Result<Bo
     if !common.randomise.is_empty() {
         let randomised = super::randomise::Randomised::new(env, &common.randomise)?;
         // The first draw copies the shared model for this env alone: charge the copy now.
-        ctx.charge_copy(id, randomised.physics_model().bytes() as u64)?;
+        let bytes = randomised.physics_model().bytes() as u64;
+        ctx.charge_extra(bytes, &format!("a randomised {id} env's own model copy: {}", describe_bytes(bytes)))?;
         env = Box::new(randomised);
     }
     if let Some(request) = common.pixels {
+        let bytes = super::pixels::RENDERER_BYTES + request.image_bytes();
+        ctx.charge_extra(
+            bytes,
+            &format!("a pixel-observing {id} env's renderer and images: {}", describe_bytes(bytes)),
+        )?;
         env = Box::new(super::pixels::Pixels::new(env, request)?);
     }
     Ok(env)
@@ -256,11 +262,10 @@ impl EnvContext {
         Arc::clone(cache.entry(key.to_string()).or_insert_with(|| Arc::new(model)))
     }
 
-    /// Charges one env's own copy of a model (domain randomisation draws into it).
-    fn charge_copy(&self, name: &str, model_bytes: u64) -> Result<()> {
+    /// Charges what one env holds beside its mjData (a model copy, a renderer), as `what`.
+    fn charge_extra(&self, bytes: u64, what: &str) -> Result<()> {
         let Some((memory, _)) = &self.memory else { return Ok(()) };
-        memory
-            .charge(model_bytes, &format!("a randomised {name} env's own model copy: {}", describe_bytes(model_bytes)))
+        memory.charge(bytes, what)
     }
 
     /// Charges a model of `model_bytes` and one mjData of `data_bytes` per env.

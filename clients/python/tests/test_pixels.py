@@ -68,3 +68,18 @@ def test_sb3_cnn_policy_learns_from_pixels(address):
         assert trained > 0.5 and trained > random + 0.3, (trained, random)
     finally:
         venv.close()
+
+
+def test_pixel_envs_are_charged_to_the_session_memory_budget():
+    import grpc
+    import pytest
+
+    # A pixel env charges its renderer (16 MiB) beside its model and mjData: 8 fit in 200 MiB,
+    # 20 do not, and the refusal says why.
+    with ferrogym.LocalServer("--max-session-memory-bytes", str(200 << 20)) as s:
+        with ferrogym.RemoteVectorEnv("mjcf", num_envs=8, address=s.address, obs_mode="pixels") as v:
+            v.reset(seed=0)
+        with pytest.raises(ferrogym.ServerError) as e:
+            ferrogym.RemoteVectorEnv("mjcf", num_envs=20, address=s.address, obs_mode="pixels")
+        assert e.value.code == grpc.StatusCode.RESOURCE_EXHAUSTED
+        assert "renderer" in e.value.details

@@ -44,13 +44,14 @@ impl Renderer {
         Ok(Renderer { display: d, context: ctx.as_ptr() as usize, quality, gl: None })
     }
 
-    /// Changes the quality; a different sample count remakes the GL state at the next frame.
+    /// Changes the quality; a different sample count, or shadows turned on or off (the shadow
+    /// map is only allocated full size with shadows), remakes the GL state at the next frame.
     ///
     /// # Errors
     /// [`MjError::Invalid`] for more than 16 samples.
     pub fn set_quality(&mut self, quality: RenderQuality) -> Result<(), MjError> {
         check_samples(quality)?;
-        if quality.samples != self.quality.samples {
+        if quality.samples != self.quality.samples || quality.shadows != self.quality.shadows {
             if let Some(gl) = self.gl.take() {
                 let mut gl = Some(gl);
                 self.with_current(|_| {

@@ -79,6 +79,12 @@ pub(super) fn make_gl(model: &Arc<Model>, width: usize, height: usize, quality: 
     shallow.vis.global.offwidth = width as i32;
     shallow.vis.global.offheight = height as i32;
     shallow.vis.quality.offsamples = quality.samples as i32;
+    if !quality.shadows {
+        // The shadow map is a shadowsize² depth texture made whether or not shadows are drawn:
+        // MuJoCo's default 4096 costs 64 MiB per renderer in system memory under software GL
+        // (measured: 80 MB of RSS per pixel-observing env). Without shadows a token size does.
+        shallow.vis.quality.shadowsize = 16;
+    }
     let mut con: Box<sys::mjrContext> = Box::new(unsafe_zeroed());
     let mut scn: Box<sys::mjvScene> = Box::new(unsafe_zeroed());
     let mut opt: Box<sys::mjvOption> = Box::new(unsafe_zeroed());
