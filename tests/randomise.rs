@@ -338,3 +338,26 @@ fn every_registered_env_takes_a_table_and_lists_it() {
         assert!(obs.iter().all(|v| v.is_finite()), "{}", entry.id);
     }
 }
+
+#[test]
+fn the_model_based_controller_of_a_randomised_env_knows_the_nominal_model() {
+    use ferrogym::experiment::policy::{make_actor, PolicyChoice};
+    let ctx = EnvContext::new(common::models_dir());
+    let config =
+        json!({"stomach": "glass-box", "randomise": {"body_mass": {"dist": "uniform", "low": 0.9, "high": 1.1}}});
+    let env = envs::make(&ctx, "capsule-track-v1", &config).unwrap();
+    // The table is the world's: the controller is built from the env's own keys and still steers.
+    let mut actor = make_actor(&PolicyChoice::Mpc, env.spec(), &config, 0).unwrap();
+    let mut env = env;
+    let spec = env.spec().clone();
+    let mut rng = seeded_rng(0);
+    let mut obs = vec![0.0; spec.observation.size()];
+    let mut info = vec![0.0; spec.info.len()];
+    env.reset(&mut rng, &mut obs, &mut info).unwrap();
+    let mut action = vec![0.0; spec.action.size()];
+    for _ in 0..3 {
+        actor.act(&obs, &mut action);
+        assert!(action.iter().all(|a| a.is_finite()));
+        env.step(&action, &mut rng, &mut obs, &mut info).unwrap();
+    }
+}

@@ -95,6 +95,12 @@ def test_domain_randomisation_is_config_and_comes_back_in_the_reset_info(address
         assert again["randomise/body_mass:pole"] == drawn["randomise/body_mass:pole"]
         _, other = env.reset(seed=5)
         assert other["randomise/body_mass:pole"] != drawn["randomise/body_mass:pole"]
+        # A snapshot carries the episode's draws: restored after another episode, they return.
+        _, first = env.reset(seed=4)
+        snap = env.unwrapped.get_state()
+        env.reset(seed=6)
+        _, restored = env.unwrapped.set_state(snap)
+        assert restored["randomise/body_mass:pole"] == first["randomise/body_mass:pole"]
         check_env(env.unwrapped, skip_render_check=True)
     finally:
         env.close()
