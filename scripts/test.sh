@@ -19,6 +19,7 @@ if ! cargo fmt --version >/dev/null 2>&1 || ! cargo clippy --version >/dev/null 
 fi
 cargo fmt --check
 cargo clippy --all-targets --quiet -- -D warnings
+PYO3_PYTHON="$ROOT/.venv/bin/python" cargo clippy -p ferrogym-native --quiet -- -D warnings
 cargo test --all-targets
 # The second library: the same test binaries (no rebuild) with Debian's libmujoco first on
 # LD_LIBRARY_PATH and FERROGYM_MUJOCO=debian, which the ferrogym processes they start inherit.

@@ -105,6 +105,7 @@ pub struct CheckpointState {
 }
 
 /// Which network a policy file's weights belong to.
+#[cfg_attr(not(feature = "torch"), allow(dead_code))]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PolicyKind {
@@ -120,6 +121,7 @@ pub enum PolicyKind {
     Deterministic,
 }
 
+#[cfg_attr(not(feature = "torch"), allow(dead_code))]
 impl PolicyKind {
     /// The kind of policy `algo` trains.
     pub fn for_algo(algo: Algo) -> PolicyKind {

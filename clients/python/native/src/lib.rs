@@ -1,0 +1,341 @@
+//! `ferrogym._native`: ferrogym's batch engine inside the Python process.
+//!
+//! [`NativeBatch`] owns one [`ferrogym::batch::Batch`] and a set of numpy arrays, one per result
+//! (observations, rewards, flags, info, images, …), each `num_envs` rows long, made once. Every
+//! call steps the engine with the GIL released (other Python threads run meanwhile), then writes
+//! its rows into the front of those arrays: the arrays handed to Python are the same objects, at
+//! the same addresses, after every call, and are overwritten by the next one (the Python layer,
+//! `ferrogym.local`, documents that and offers `copy=True`). Errors come back as Python
+//! exceptions: bad input as `ValueError`, a closed batch or a refused state as `RuntimeError`;
+//! a panic in Rust as pyo3's `PanicException`.
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+use ferrogym::batch::{AutoresetMode, Batch, BatchOptions, BatchOutput};
+use ferrogym::envs::EnvContext;
+use ferrogym::Error;
+use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArray2};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyBytes;
+
+/// A ferrogym error as the Python exception a user expects.
+fn py_err(e: Error) -> PyErr {
+    match e {
+        Error::UnknownEnv { .. }
+        | Error::InvalidConfig { .. }
+        | Error::PathEscape { .. }
+        | Error::ModelFileEscape { .. }
+        | Error::InvalidAction(_)
+        | Error::InvalidArgument(_) => PyValueError::new_err(e.to_string()),
+        other => PyRuntimeError::new_err(other.to_string()),
+    }
+}
+
+/// The result arrays, `num_envs` rows each.
+struct Buffers {
+    env_ids: Py<PyArray1<u32>>,
+    obs: Py<PyArrayDyn<f32>>,
+    reward: Py<PyArray1<f32>>,
+    terminated: Py<PyArray1<bool>>,
+    truncated: Py<PyArray1<bool>>,
+    info: Py<PyArray2<f32>>,
+    is_first: Py<PyArray1<bool>>,
+    has_final: Py<PyArray1<bool>>,
+    final_obs: Py<PyArrayDyn<f32>>,
+    final_info: Py<PyArray2<f32>>,
+    episode_return: Py<PyArray1<f64>>,
+    episode_length: Py<PyArray1<u32>>,
+    pixels: Option<Py<PyArrayDyn<u8>>>,
+    final_pixels: Option<Py<PyArrayDyn<u8>>>,
+}
+
+/// One batch of envs stepped in this process.
+#[pyclass(module = "ferrogym._native")]
+struct NativeBatch {
+    batch: Mutex<Option<Batch>>,
+    buffers: Buffers,
+    spec_json: String,
+    num_envs: usize,
+    rows: usize,
+    end_reasons: Vec<String>,
+}
+
+fn rows_shape(n: usize, tail: &[usize]) -> Vec<usize> {
+    let mut shape = vec![n];
+    shape.extend_from_slice(tail);
+    shape
+}
+
+impl NativeBatch {
+    fn with_batch<R: Send>(
+        &self,
+        py: Python<'_>,
+        f: impl FnOnce(&mut Batch) -> ferrogym::Result<R> + Send,
+    ) -> PyResult<R> {
+        py.allow_threads(|| {
+            let mut guard = self.batch.lock().unwrap_or_else(|e| e.into_inner());
+            let batch = guard.as_mut().ok_or_else(|| Error::FailedPrecondition("this env is closed".into()))?;
+            f(batch)
+        })
+        .map_err(py_err)
+    }
+
+    /// Writes the batch's current output rows into the arrays.
+    fn publish(&mut self, py: Python<'_>) -> PyResult<usize> {
+        let guard = self.batch.lock().unwrap_or_else(|e| e.into_inner());
+        let batch = guard.as_ref().ok_or_else(|| PyRuntimeError::new_err("this env is closed"))?;
+        let out: &BatchOutput = batch.output();
+        let r = out.rows;
+        let b = &self.buffers;
+        let spec = batch.spec();
+        let o = spec.observation.size();
+        let k = spec.info.len();
+        fill(py, &b.env_ids, &out.env_ids[..r])?;
+        fill_dyn(py, &b.obs, &out.obs[..r * o])?;
+        fill(py, &b.reward, &out.reward[..r])?;
+        fill(py, &b.terminated, &out.terminated[..r])?;
+        fill(py, &b.truncated, &out.truncated[..r])?;
+        fill2(py, &b.info, &out.info[..r * k])?;
+        fill(py, &b.is_first, &out.is_first[..r])?;
+        fill(py, &b.has_final, &out.has_final[..r])?;
+        if out.has_final[..r].contains(&true) {
+            fill_dyn(py, &b.final_obs, &out.final_obs[..r * o])?;
+            fill2(py, &b.final_info, &out.final_info[..r * k])?;
+        }
+        fill(py, &b.episode_return, &out.episode_return[..r])?;
+        fill(py, &b.episode_length, &out.episode_length[..r])?;
+        if let (Some(p), Some(pix)) = (&spec.pixels, &b.pixels) {
+            fill_dyn(py, pix, &out.pixels[..r * p.size()])?;
+            if out.has_final[..r].contains(&true) {
+                if let Some(fp) = &b.final_pixels {
+                    fill_dyn(py, fp, &out.final_pixels[..r * p.size()])?;
+                }
+            }
+        }
+        self.end_reasons = out.end_reason[..r].iter().map(|e| e.map(|e| e.describe()).unwrap_or_default()).collect();
+        drop(guard);
+        self.rows = r;
+        Ok(r)
+    }
+}
+
+fn fill<T: numpy::Element + Copy>(py: Python<'_>, dst: &Py<PyArray1<T>>, src: &[T]) -> PyResult<()> {
+    let a = dst.bind(py);
+    let mut rw = a.try_readwrite()?;
+    rw.as_slice_mut()?[..src.len()].copy_from_slice(src);
+    Ok(())
+}
+
+fn fill2<T: numpy::Element + Copy>(py: Python<'_>, dst: &Py<PyArray2<T>>, src: &[T]) -> PyResult<()> {
+    let a = dst.bind(py);
+    let mut rw = a.try_readwrite()?;
+    rw.as_slice_mut()?[..src.len()].copy_from_slice(src);
+    Ok(())
+}
+
+fn fill_dyn<T: numpy::Element + Copy>(py: Python<'_>, dst: &Py<PyArrayDyn<T>>, src: &[T]) -> PyResult<()> {
+    let a = dst.bind(py);
+    let mut rw = a.try_readwrite()?;
+    rw.as_slice_mut()?[..src.len()].copy_from_slice(src);
+    Ok(())
+}
+
+#[pymethods]
+impl NativeBatch {
+    /// `NativeBatch(env_id, num_envs, config_json, threads=0, autoreset="next-step", models_dir="models")`.
+    #[new]
+    #[pyo3(signature = (env_id, num_envs, config_json="{}", threads=0, autoreset="next-step", models_dir="models"))]
+    fn new(
+        py: Python<'_>,
+        env_id: &str,
+        num_envs: usize,
+        config_json: &str,
+        threads: usize,
+        autoreset: &str,
+        models_dir: &str,
+    ) -> PyResult<NativeBatch> {
+        let config = ferrogym::envs::config::parse_json(config_json)
+            .map_err(|e| PyValueError::new_err(format!("config is not JSON: {e}")))?;
+        let autoreset: AutoresetMode = autoreset.parse().map_err(|e: Error| py_err(e))?;
+        let dir = PathBuf::from(models_dir);
+        let id = env_id.to_string();
+        let batch = py
+            .allow_threads(|| {
+                let ctx = EnvContext::new(dir);
+                Batch::new(&ctx, &id, &config, num_envs, BatchOptions { threads, autoreset })
+            })
+            .map_err(py_err)?;
+        let spec = batch.spec().clone();
+        let n = num_envs;
+        let obs_shape = rows_shape(n, &spec.observation.shape);
+        let k = spec.info.len();
+        let pixel_shape = spec.pixels.as_ref().map(|p| rows_shape(n, &[p.height, p.width, p.channels]));
+        let buffers = Buffers {
+            env_ids: PyArray1::zeros(py, n, false).unbind(),
+            obs: PyArrayDyn::zeros(py, obs_shape.clone(), false).unbind(),
+            reward: PyArray1::zeros(py, n, false).unbind(),
+            terminated: PyArray1::from_vec(py, vec![false; n]).unbind(),
+            truncated: PyArray1::from_vec(py, vec![false; n]).unbind(),
+            info: PyArray2::zeros(py, [n, k], false).unbind(),
+            is_first: PyArray1::from_vec(py, vec![false; n]).unbind(),
+            has_final: PyArray1::from_vec(py, vec![false; n]).unbind(),
+            final_obs: PyArrayDyn::zeros(py, obs_shape, false).unbind(),
+            final_info: PyArray2::zeros(py, [n, k], false).unbind(),
+            episode_return: PyArray1::zeros(py, n, false).unbind(),
+            episode_length: PyArray1::zeros(py, n, false).unbind(),
+            pixels: pixel_shape.clone().map(|s| PyArrayDyn::zeros(py, s, false).unbind()),
+            final_pixels: pixel_shape.map(|s| PyArrayDyn::zeros(py, s, false).unbind()),
+        };
+        let spec_json = serde_json::to_string(&spec).expect("specs serialise");
+        Ok(NativeBatch {
+            batch: Mutex::new(Some(batch)),
+            buffers,
+            spec_json,
+            num_envs: n,
+            rows: 0,
+            end_reasons: Vec::new(),
+        })
+    }
+
+    /// The env spec as JSON (observation, action, info, pixels, control period, …).
+    #[getter]
+    fn spec_json(&self) -> &str {
+        &self.spec_json
+    }
+
+    /// Envs in the batch.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.num_envs
+    }
+
+    /// Rows the last call wrote (the first `rows` rows of every array are valid).
+    #[getter]
+    fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Per row of the last call: "" or why the episode ended.
+    #[getter]
+    fn end_reasons(&self) -> Vec<String> {
+        self.end_reasons.clone()
+    }
+
+    /// The result arrays, as a dict of name → numpy array (the same objects after every call).
+    fn buffers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        let d = pyo3::types::PyDict::new(py);
+        let b = &self.buffers;
+        d.set_item("env_ids", b.env_ids.bind(py))?;
+        d.set_item("obs", b.obs.bind(py))?;
+        d.set_item("reward", b.reward.bind(py))?;
+        d.set_item("terminated", b.terminated.bind(py))?;
+        d.set_item("truncated", b.truncated.bind(py))?;
+        d.set_item("info", b.info.bind(py))?;
+        d.set_item("is_first", b.is_first.bind(py))?;
+        d.set_item("has_final", b.has_final.bind(py))?;
+        d.set_item("final_obs", b.final_obs.bind(py))?;
+        d.set_item("final_info", b.final_info.bind(py))?;
+        d.set_item("episode_return", b.episode_return.bind(py))?;
+        d.set_item("episode_length", b.episode_length.bind(py))?;
+        if let Some(p) = &b.pixels {
+            d.set_item("pixels", p.bind(py))?;
+        }
+        if let Some(p) = &b.final_pixels {
+            d.set_item("final_pixels", p.bind(py))?;
+        }
+        Ok(d)
+    }
+
+    /// Resets `env_ids` (all when None): with `seeds` (one per env reset) or a batch-wide
+    /// `seed` (env i gets seed + i), or neither (each env continues its stream). Returns the rows.
+    #[pyo3(signature = (env_ids=None, seed=None, seeds=None))]
+    fn reset(
+        &mut self,
+        py: Python<'_>,
+        env_ids: Option<Vec<usize>>,
+        seed: Option<u64>,
+        seeds: Option<Vec<u64>>,
+    ) -> PyResult<usize> {
+        self.with_batch(py, |b| {
+            match &seeds {
+                Some(s) => b.reset_with_seeds(env_ids.as_deref(), s)?,
+                None => b.reset(env_ids.as_deref(), seed)?,
+            };
+            Ok(())
+        })?;
+        self.publish(py)
+    }
+
+    /// Steps every env with `actions` (float32 [num_envs, action…]). Returns the rows.
+    fn step(&mut self, py: Python<'_>, actions: PyReadonlyArray2<'_, f32>) -> PyResult<usize> {
+        let a = actions
+            .as_slice()
+            .map_err(|_| PyValueError::new_err("actions must be a C-contiguous float32 array"))?
+            .to_vec();
+        self.with_batch(py, move |b| b.step(&a).map(|_| ()))?;
+        self.publish(py)
+    }
+
+    /// EnvPool's send: starts `env_ids` stepping with `actions` (one row each); returns at once.
+    fn send(&mut self, py: Python<'_>, actions: PyReadonlyArray2<'_, f32>, env_ids: Vec<usize>) -> PyResult<()> {
+        let a = actions
+            .as_slice()
+            .map_err(|_| PyValueError::new_err("actions must be a C-contiguous float32 array"))?
+            .to_vec();
+        self.with_batch(py, move |b| b.send(&env_ids, &a))
+    }
+
+    /// EnvPool's recv: waits for the first `batch_size` envs to finish; returns the rows.
+    fn recv(&mut self, py: Python<'_>, batch_size: usize) -> PyResult<usize> {
+        self.with_batch(py, |b| b.recv(batch_size).map(|_| ()))?;
+        self.publish(py)
+    }
+
+    /// Snapshots of `env_ids` (all when None), one bytes object each.
+    #[pyo3(signature = (env_ids=None))]
+    fn get_state<'py>(&self, py: Python<'py>, env_ids: Option<Vec<usize>>) -> PyResult<Vec<Bound<'py, PyBytes>>> {
+        let states = self.with_batch(py, |b| b.get_states(env_ids.as_deref()))?;
+        Ok(states.iter().map(|s| PyBytes::new(py, s)).collect())
+    }
+
+    /// Restores `env_ids` (all when None) from `snapshots`; returns the rows (the saved ones).
+    #[pyo3(signature = (snapshots, env_ids=None))]
+    fn set_state(&mut self, py: Python<'_>, snapshots: Vec<Vec<u8>>, env_ids: Option<Vec<usize>>) -> PyResult<usize> {
+        self.with_batch(py, |b| {
+            let refs: Vec<&[u8]> = snapshots.iter().map(Vec::as_slice).collect();
+            b.set_states(env_ids.as_deref(), &refs).map(|_| ())
+        })?;
+        self.publish(py)
+    }
+
+    /// Ends the batch (its threads and envs); later calls raise RuntimeError.
+    fn close(&mut self, py: Python<'_>) {
+        let batch = self.batch.lock().unwrap_or_else(|e| e.into_inner()).take();
+        py.allow_threads(move || drop(batch));
+    }
+
+    /// True once closed.
+    #[getter]
+    fn closed(&self) -> bool {
+        self.batch.lock().unwrap_or_else(|e| e.into_inner()).is_none()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("NativeBatch(num_envs={}, rows={})", self.num_envs, self.rows)
+    }
+}
+
+/// The MuJoCo version the engine runs.
+#[pyfunction]
+fn mujoco_version() -> String {
+    ferrogym::mujoco::version_string()
+}
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<NativeBatch>()?;
+    m.add_function(wrap_pyfunction!(mujoco_version, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,133 @@
+"""The in-process backend (`ferrogym.make_vec`, the `ferrogym._native` extension): the same
+trajectories as the server for the same seed and actions, arrays handed out without a copy, the
+GIL released while the engine steps, clear exceptions for bad input."""
+import threading
+
+import numpy as np
+import pytest
+
+import ferrogym
+
+pytestmark = pytest.mark.skipif(not ferrogym.local.available(), reason="the extension is not built")
+
+
+def actions_for(t, n, a):
+    return np.sin(0.37 * (t + np.arange(n * a, dtype=np.float32))).reshape(n, a).astype(np.float32)
+
+
+@pytest.mark.parametrize("env_id,config", [("mjcf", {}), ("panda-reach", {"task": "task1"}),
+                                           ("mjcf", {"randomise": {"body_mass": {"dist": "uniform", "low": 0.5, "high": 1.5}}})])
+def test_local_and_remote_trajectories_are_bit_identical(address, env_id, config):
+    n = 3
+    local = ferrogym.make_vec(env_id, num_envs=n, autoreset_mode="same-step", max_episode_steps=20, **config)
+    remote = ferrogym.RemoteVectorEnv(env_id, num_envs=n, address=address, autoreset_mode="same-step",
+                                      max_episode_steps=20, **config)
+    try:
+        assert local.single_observation_space == remote.single_observation_space
+        assert local.info_names == remote.info_names
+        lo, li = local.reset(seed=[5, 6, 7])
+        ro, ri = remote.reset(seed=[5, 6, 7])
+        np.testing.assert_array_equal(lo, ro)
+        a = local.single_action_space.shape[0]
+        for t in range(25):  # past an episode end: finals and autoreset too
+            act = actions_for(t, n, a)
+            lo, lr, lte, ltr, linfo = local.step(act)
+            ro, rr, rte, rtr, rinfo = remote.step(act)
+            np.testing.assert_array_equal(lo, ro)
+            np.testing.assert_array_equal(lr, rr)
+            np.testing.assert_array_equal(ltr, rtr)
+            for name in local.info_names:
+                np.testing.assert_array_equal(linfo[name], rinfo[name])
+            if "final_obs" in rinfo:
+                for i in np.flatnonzero(rinfo["_final_obs"]):
+                    np.testing.assert_array_equal(linfo["final_obs"][i], rinfo["final_obs"][i])
+        # A snapshot of one backend restores into the other.
+        snaps = local.get_state()
+        ro, _ = remote.set_state(snaps)
+        np.testing.assert_array_equal(ro, lo)
+    finally:
+        local.close()
+        remote.close()
+
+
+def test_arrays_are_handed_out_without_a_copy_and_copy_true_gives_fresh_ones():
+    v = ferrogym.make_vec("mjcf", num_envs=4, seed=0)
+    obs, _ = v.reset()
+    address = obs.__array_interface__["data"][0]
+    kept = obs.copy()
+    obs2, reward, *_ = v.step(np.ones((4, 1), np.float32))
+    assert obs2 is obs and obs2.__array_interface__["data"][0] == address, "the same buffer every call"
+    assert not np.array_equal(obs, kept), "…overwritten by the step, as documented"
+    v.close()
+    c = ferrogym.make_vec("mjcf", num_envs=4, seed=0, copy=True)
+    a, _ = c.reset()
+    b, *_ = c.step(np.ones((4, 1), np.float32))
+    assert a is not b and not np.shares_memory(a, b)
+    c.close()
+
+
+def test_a_python_thread_runs_while_the_engine_steps():
+    # One long call (64 envs × 20 000 physics steps): were the GIL held through it, the counting
+    # thread could not advance until it returned.
+    v = ferrogym.make_vec("mjcf", num_envs=64, num_threads=1, seed=0, frame_skip=10000)
+    v.reset()
+    count = [0]
+    stop = threading.Event()
+    started = threading.Event()
+
+    def counter():
+        started.set()
+        while not stop.is_set():
+            count[0] += 1
+
+    t = threading.Thread(target=counter)
+    t.start()
+    started.wait()
+    inside = []
+    original = v._batch.step
+
+    def step_and_watch(actions):
+        before = count[0]
+        rows = original(actions)
+        inside.append(count[0] - before)
+        return rows
+
+    v._batch = type("Watched", (), {"__getattr__": lambda s, k: getattr(original.__self__, k),
+                                    "step": staticmethod(step_and_watch)})()
+    v.step(np.zeros((64, 1), np.float32))
+    stop.set()
+    t.join()
+    v.close()
+    assert inside[0] > 1000, f"the other thread counted {inside[0]} times during the step"
+
+
+def test_bad_input_raises_python_exceptions_and_nothing_breaks():
+    with pytest.raises(ValueError, match="unknown env"):
+        ferrogym.make_vec("no-such-env")
+    with pytest.raises(ValueError, match="unknown field"):
+        ferrogym.make_vec("mjcf", frame_skipp=3)
+    v = ferrogym.make_vec("mjcf", num_envs=2, seed=0)
+    v.reset()
+    with pytest.raises(ValueError, match="shape"):
+        v.step(np.zeros((3, 1), np.float32))
+    with pytest.raises(ValueError, match="finite"):
+        v.step(np.array([[np.nan], [0.0]], np.float32))
+    v.step(np.zeros((2, 1), np.float32))  # still steps
+    v.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        v.step(np.zeros((2, 1), np.float32))
+
+
+def test_send_and_recv_in_envpools_style():
+    v = ferrogym.make_vec("mjcf", num_envs=4, seed=1)
+    v.reset()
+    v.send(np.zeros((4, 1), np.float32), [0, 1, 2, 3])
+    got = []
+    for _ in range(2):
+        obs, reward, _, _, infos = v.recv(batch_size=2)
+        assert obs.shape == (2, 4)
+        got += list(infos["env_id"])
+    assert sorted(got) == [0, 1, 2, 3]
+    with pytest.raises(ValueError):
+        v.recv(batch_size=1)  # nothing in flight
+    v.close()
