@@ -41,7 +41,9 @@ def test_records_are_typed_frozen_dataclasses(client):
         assert not hasattr(r, "__getattr__") and not hasattr(StepResult, "__getattr__")
         names = [f.name for f in dataclasses.fields(StepResult)]
         assert names == ["env_ids", "obs", "reward", "terminated", "truncated", "info", "is_first", "has_final",
-                         "final_obs", "final_info", "end_reasons", "episode_return", "episode_length"]
+                         "final_obs", "final_info", "end_reasons", "episode_return", "episode_length",
+                         "pixels", "final_pixels"]
+        assert r.pixels is None and r.final_pixels is None, "a state-only env sends no images"
         with pytest.raises(dataclasses.FrozenInstanceError):
             r.obs = np.zeros((2, 4))
         # Decoded once, without copies: read-only views over the reply's bytes, bools as bools.
