@@ -120,10 +120,9 @@ class LocalVectorEnv(gym.vector.VectorEnv):
         for k, name in enumerate(self.info_names):
             infos[name] = info[:, k].copy()
             infos["_" + name] = mask
-        reasons = self._batch.end_reasons
-        ended = np.array([bool(r) for r in reasons], dtype=bool)
-        if ended.any():
-            infos["end_reason"] = np.array(reasons, dtype=object)
+        ended = self._buf["terminated"][:rows] | self._buf["truncated"][:rows]
+        if ended.any():  # the reasons cross from Rust only when some episode ended
+            infos["end_reason"] = np.array(self._batch.end_reasons, dtype=object)
             infos["_end_reason"] = ended
         has_final = self._buf["has_final"][:rows]
         if has_final.any():

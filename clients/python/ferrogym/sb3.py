@@ -15,20 +15,28 @@ from __future__ import annotations
 from typing import Any, Optional, Sequence
 
 import numpy as np
+from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from .vector import RemoteVectorEnv
 
 
 class FerroGymVecEnv(VecEnv):
-    """`FerroGymVecEnv("panda-reach", num_envs=4, address=..., task="task1")`, or wrap an existing
-    `RemoteVectorEnv` created with `autoreset_mode="same-step"`."""
+    """`FerroGymVecEnv("panda-reach", num_envs=4, address=..., task="task1")` (over a server), or
+    `FerroGymVecEnv("panda-reach", num_envs=4, local=True, ...)` (in this process: a
+    `LocalVectorEnv`), or wrap an existing `RemoteVectorEnv` / `LocalVectorEnv` created with
+    `autoreset_mode="same-step"`. The local backend's arrays are copied for SB3 (`copy=True`):
+    SB3 keeps observations across steps."""
 
-    def __init__(self, env_id: str = "panda-reach", num_envs: int = 4, venv: Optional[RemoteVectorEnv] = None, **kwargs):
-        if venv is None:
+    def __init__(self, env_id: str = "panda-reach", num_envs: int = 4, venv=None, local: bool = False, **kwargs):
+        if venv is None and local:
+            from .local import LocalVectorEnv
+
+            venv = LocalVectorEnv(env_id, num_envs=num_envs, autoreset_mode="same-step", copy=True, **kwargs)
+        elif venv is None:
             venv = RemoteVectorEnv(env_id, num_envs=num_envs, autoreset_mode="same-step", **kwargs)
-        elif venv.session.autoreset != "same-step":
-            raise ValueError("FerroGymVecEnv needs a RemoteVectorEnv with autoreset_mode='same-step'")
+        elif venv.metadata.get("autoreset_mode") != AutoresetMode.SAME_STEP:
+            raise ValueError("FerroGymVecEnv needs a vector env with autoreset_mode='same-step'")
         self.venv = venv
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: Optional[np.ndarray] = None

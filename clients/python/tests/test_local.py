@@ -131,3 +131,20 @@ def test_send_and_recv_in_envpools_style():
     with pytest.raises(ValueError):
         v.recv(batch_size=1)  # nothing in flight
     v.close()
+
+
+def test_sb3_trains_on_the_local_backend_and_sees_its_terminal_observations():
+    from stable_baselines3 import PPO
+
+    from ferrogym.sb3 import FerroGymVecEnv
+
+    venv = FerroGymVecEnv("mjcf", num_envs=4, local=True, forward_body="cart", max_episode_steps=16)
+    try:
+        obs = venv.reset()
+        for _ in range(16):
+            obs, rewards, dones, infos = venv.step(np.ones((4, 1), np.float32))
+        assert dones.all() and all("terminal_observation" in i for i in infos)
+        assert not np.array_equal(infos[0]["terminal_observation"], obs[0]), "the new episode's first differs"
+        PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0).learn(512)
+    finally:
+        venv.close()
