@@ -93,24 +93,24 @@ impl NativeBatch {
         let o = spec.observation.size();
         let k = spec.info.len();
         fill(py, &b.env_ids, &out.env_ids[..r])?;
-        fill_dyn(py, &b.obs, &out.obs[..r * o])?;
+        fill(py, &b.obs, &out.obs[..r * o])?;
         fill(py, &b.reward, &out.reward[..r])?;
         fill(py, &b.terminated, &out.terminated[..r])?;
         fill(py, &b.truncated, &out.truncated[..r])?;
-        fill2(py, &b.info, &out.info[..r * k])?;
+        fill(py, &b.info, &out.info[..r * k])?;
         fill(py, &b.is_first, &out.is_first[..r])?;
         fill(py, &b.has_final, &out.has_final[..r])?;
         if out.has_final[..r].contains(&true) {
-            fill_dyn(py, &b.final_obs, &out.final_obs[..r * o])?;
-            fill2(py, &b.final_info, &out.final_info[..r * k])?;
+            fill(py, &b.final_obs, &out.final_obs[..r * o])?;
+            fill(py, &b.final_info, &out.final_info[..r * k])?;
         }
         fill(py, &b.episode_return, &out.episode_return[..r])?;
         fill(py, &b.episode_length, &out.episode_length[..r])?;
         if let (Some(p), Some(pix)) = (&spec.pixels, &b.pixels) {
-            fill_dyn(py, pix, &out.pixels[..r * p.size()])?;
+            fill(py, pix, &out.pixels[..r * p.size()])?;
             if out.has_final[..r].contains(&true) {
                 if let Some(fp) = &b.final_pixels {
-                    fill_dyn(py, fp, &out.final_pixels[..r * p.size()])?;
+                    fill(py, fp, &out.final_pixels[..r * p.size()])?;
                 }
             }
         }
@@ -121,21 +121,12 @@ impl NativeBatch {
     }
 }
 
-fn fill<T: numpy::Element + Copy>(py: Python<'_>, dst: &Py<PyArray1<T>>, src: &[T]) -> PyResult<()> {
-    let a = dst.bind(py);
-    let mut rw = a.try_readwrite()?;
-    rw.as_slice_mut()?[..src.len()].copy_from_slice(src);
-    Ok(())
-}
-
-fn fill2<T: numpy::Element + Copy>(py: Python<'_>, dst: &Py<PyArray2<T>>, src: &[T]) -> PyResult<()> {
-    let a = dst.bind(py);
-    let mut rw = a.try_readwrite()?;
-    rw.as_slice_mut()?[..src.len()].copy_from_slice(src);
-    Ok(())
-}
-
-fn fill_dyn<T: numpy::Element + Copy>(py: Python<'_>, dst: &Py<PyArrayDyn<T>>, src: &[T]) -> PyResult<()> {
+/// Copies `src` into the first elements of the array `dst` (contiguous, made by `new`).
+fn fill<T: numpy::Element + Copy, D: numpy::ndarray::Dimension>(
+    py: Python<'_>,
+    dst: &Py<numpy::PyArray<T, D>>,
+    src: &[T],
+) -> PyResult<()> {
     let a = dst.bind(py);
     let mut rw = a.try_readwrite()?;
     rw.as_slice_mut()?[..src.len()].copy_from_slice(src);
