@@ -194,6 +194,12 @@ class LocalVectorEnv(gym.vector.VectorEnv):
                                      None if env_ids is None else [int(i) for i in env_ids])
         return self._obs(rows), self._infos(rows)
 
+    def render(self, env_ids: Optional[Sequence[int]] = None, camera: str = "", width: int = 320,
+               height: int = 240) -> np.ndarray:
+        """Frames of every env (or `env_ids`), uint8 [rows, height, width, 3], drawn headlessly
+        in this process (camera "" is the env's default; the env's markers are drawn)."""
+        return self._batch.render(None if env_ids is None else [int(i) for i in env_ids], camera, int(width), int(height))
+
     def close_extras(self, **kwargs):
         batch = getattr(self, "_batch", None)  # absent when the constructor failed
         if batch is not None:

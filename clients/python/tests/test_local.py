@@ -148,3 +148,24 @@ def test_sb3_trains_on_the_local_backend_and_sees_its_terminal_observations():
         PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0).learn(512)
     finally:
         venv.close()
+
+
+def test_local_frames_are_the_servers_frames(address):
+    local = ferrogym.make_vec("mjcf", num_envs=2, seed=4)
+    remote = ferrogym.RemoteVectorEnv("mjcf", num_envs=2, address=address, render_mode="rgb_array",
+                                      render_camera="free", render_width=64, render_height=48)
+    try:
+        local.reset()
+        remote.reset(seed=4)
+        for t in range(3):
+            a = actions_for(t, 2, 1)
+            local.step(a)
+            remote.step(a)
+        frames = local.render(camera="free", width=64, height=48)
+        assert frames.shape == (2, 48, 64, 3) and frames.dtype == np.uint8
+        np.testing.assert_array_equal(frames, remote.render())
+        with pytest.raises(ValueError, match="unknown camera"):
+            local.render(camera="nope")
+    finally:
+        local.close()
+        remote.close()

@@ -14,6 +14,7 @@ use std::sync::Mutex;
 
 use ferrogym::batch::{AutoresetMode, Batch, BatchOptions, BatchOutput};
 use ferrogym::envs::EnvContext;
+use ferrogym::frames::{BatchRenderer, FrameRequest};
 use ferrogym::Error;
 use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -55,6 +56,8 @@ struct Buffers {
 #[pyclass(module = "ferrogym._native")]
 struct NativeBatch {
     batch: Mutex<Option<Batch>>,
+    /// Made on the first `render` (an EGL context).
+    renderer: Mutex<Option<BatchRenderer>>,
     buffers: Buffers,
     spec_json: String,
     num_envs: usize,
@@ -182,6 +185,7 @@ impl NativeBatch {
         let spec_json = serde_json::to_string(&spec).expect("specs serialise");
         Ok(NativeBatch {
             batch: Mutex::new(Some(batch)),
+            renderer: Mutex::new(None),
             buffers,
             spec_json,
             num_envs: n,
@@ -299,6 +303,39 @@ impl NativeBatch {
             b.set_states(env_ids.as_deref(), &refs).map(|_| ())
         })?;
         self.publish(py)
+    }
+
+    /// Frames of `env_ids` (all when None) from `camera` ("" for the env's default), uint8
+    /// [rows, height, width, 3], top row first, with the env's markers.
+    #[pyo3(signature = (env_ids=None, camera="", width=320, height=240))]
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        env_ids: Option<Vec<usize>>,
+        camera: &str,
+        width: usize,
+        height: usize,
+    ) -> PyResult<Bound<'py, numpy::PyArray4<u8>>> {
+        let req = FrameRequest {
+            camera: (!camera.is_empty()).then(|| camera.to_string()),
+            width,
+            height,
+            ..FrameRequest::default()
+        };
+        let frames = py
+            .allow_threads(|| {
+                let guard = self.batch.lock().unwrap_or_else(|e| e.into_inner());
+                let batch = guard.as_ref().ok_or_else(|| Error::FailedPrecondition("this env is closed".into()))?;
+                let ids = env_ids.clone().unwrap_or_else(|| (0..batch.num_envs()).collect());
+                let mut renderer = self.renderer.lock().unwrap_or_else(|e| e.into_inner());
+                if renderer.is_none() {
+                    *renderer = Some(BatchRenderer::new()?);
+                }
+                renderer.as_mut().expect("made above").render(batch, &ids, &req)
+            })
+            .map_err(py_err)?;
+        let array = PyArray1::from_vec(py, frames.rgb);
+        array.reshape([frames.rows, frames.height, frames.width, 3])
     }
 
     /// Ends the batch (its threads and envs); later calls raise RuntimeError.
