@@ -1,10 +1,15 @@
 """Gymnasium registration: `gymnasium.make("ferrogym/PandaReach-v0", address=..., **config)` and
-`gymnasium.make_vec("ferrogym/PandaReach-v0", num_envs=N, ...)`: its vector entry point is
-`RemoteVectorEnv`, so make_vec opens one batched server session, not N processes. Pass the
-autoreset mode as `autoreset_mode="same-step"` (a keyword, as make_vec requires).
+`gymnasium.make_vec("ferrogym/PandaReach-v0", num_envs=N, ...)`: its vector entry point,
+`make_vector`, picks the backend by the address. With an `address` (or a `client`, or
+$FERROGYM_ADDRESS set) it is `RemoteVectorEnv`, one batched server session; without one it is
+`LocalVectorEnv`, the engine in this process, where the extension is installed (else the remote
+client at the default address, as before). Neither opens N processes. Pass the autoreset mode as
+`autoreset_mode="same-step"` (a keyword, as make_vec requires).
 
 `gymnasium.make("ferrogym:ferrogym/PandaReach-v0", ...)` imports this package on the fly."""
 from __future__ import annotations
+
+import os
 
 import gymnasium as gym
 
@@ -36,7 +41,7 @@ def register(env_id: str) -> str:
         gym.register(
             id=name,
             entry_point="ferrogym.env:RemoteEnv",
-            vector_entry_point="ferrogym.vector:RemoteVectorEnv",
+            vector_entry_point="ferrogym.registration:make_vector",
             kwargs={"env_id": env_id},
             disable_env_checker=True,
         )
@@ -51,3 +56,21 @@ def register_all() -> list[str]:
 def register_server_envs(client) -> list[str]:
     """Registers whatever a running server lists (for envs added after this client was written)."""
     return [register(e.id) for e in client.list_envs()]
+
+
+#: Keywords only the remote backend takes: given without an address, they still mean remote.
+_REMOTE_ONLY = ("token", "root_certificates", "render_mode", "render_camera", "render_width", "render_height",
+                "warn_on_clip", "threads")
+
+
+def make_vector(env_id: str, num_envs: int = 1, address=None, client=None, **kwargs):
+    """The vector env `gymnasium.make_vec` makes: remote with an address, in-process without one
+    (see the module docs)."""
+    from . import local
+    from .vector import RemoteVectorEnv
+
+    remote = (address is not None or client is not None or os.environ.get("FERROGYM_ADDRESS")
+              or any(k in kwargs for k in _REMOTE_ONLY) or not local.available())
+    if remote:
+        return RemoteVectorEnv(env_id, num_envs=num_envs, address=address, client=client, **kwargs)
+    return local.LocalVectorEnv(env_id, num_envs, **kwargs)

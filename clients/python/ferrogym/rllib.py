@@ -104,7 +104,7 @@ def server_env_id(env: str) -> str:
                          "(ferrogym.register_server_envs(client) adds a server's others)")
     spec = gym.registry[env]
     vep = spec.vector_entry_point
-    if vep != "ferrogym.vector:RemoteVectorEnv" and vep is not RemoteVectorEnv:
+    if vep not in ("ferrogym.registration:make_vector", "ferrogym.vector:RemoteVectorEnv") and vep is not RemoteVectorEnv:
         raise ValueError(f"{env!r} is not a ferrogym env (its vector entry point is {vep!r})")
     return spec.kwargs["env_id"]
 

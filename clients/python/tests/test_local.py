@@ -169,3 +169,15 @@ def test_local_frames_are_the_servers_frames(address):
     finally:
         local.close()
         remote.close()
+
+
+def test_gymnasium_make_vec_picks_the_backend_by_the_address(address, monkeypatch):
+    import gymnasium as gym
+
+    monkeypatch.delenv("FERROGYM_ADDRESS", raising=False)
+    v = gym.make_vec("ferrogym/Mjcf-v0", num_envs=2, frame_skip=4)
+    assert isinstance(v, ferrogym.LocalVectorEnv) and v.num_envs == 2
+    v.close()
+    v = gym.make_vec("ferrogym/Mjcf-v0", num_envs=2, address=address, frame_skip=4)
+    assert isinstance(v, ferrogym.RemoteVectorEnv)
+    v.close()
