@@ -62,7 +62,6 @@ struct NativeBatch {
     spec_json: String,
     num_envs: usize,
     rows: usize,
-    end_reasons: Vec<String>,
 }
 
 fn rows_shape(n: usize, tail: &[usize]) -> Vec<usize> {
@@ -117,7 +116,6 @@ impl NativeBatch {
                 }
             }
         }
-        self.end_reasons = out.end_reason[..r].iter().map(|e| e.map(|e| e.describe()).unwrap_or_default()).collect();
         drop(guard);
         self.rows = r;
         Ok(r)
@@ -190,7 +188,6 @@ impl NativeBatch {
             spec_json,
             num_envs: n,
             rows: 0,
-            end_reasons: Vec::new(),
         })
     }
 
@@ -212,10 +209,14 @@ impl NativeBatch {
         self.rows
     }
 
-    /// Per row of the last call: "" or why the episode ended.
+    /// Per row of the last call: "" or why the episode ended (read from the engine when asked,
+    /// not on every step).
     #[getter]
-    fn end_reasons(&self) -> Vec<String> {
-        self.end_reasons.clone()
+    fn end_reasons(&self) -> PyResult<Vec<String>> {
+        let guard = self.batch.lock().unwrap_or_else(|e| e.into_inner());
+        let batch = guard.as_ref().ok_or_else(|| PyRuntimeError::new_err("this env is closed"))?;
+        let out = batch.output();
+        Ok(out.end_reason[..out.rows].iter().map(|e| e.map(|e| e.describe()).unwrap_or_default()).collect())
     }
 
     /// The result arrays, as a dict of name → numpy array (the same objects after every call).
