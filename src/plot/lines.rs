@@ -159,6 +159,35 @@ pub fn lines_png(
     })
 }
 
+/// `title` as one line, or as two split where the longer half is shortest (at "; ", ": " or
+/// ", " where one fits, else at a space) when one line would not fit `width` px at 22 px; with
+/// the font size (px, 14 to 26) that fits the longer line.
+fn fit_title(title: &str, width: u32) -> (Vec<String>, u32) {
+    // A sans-serif character is about half its font size wide on average.
+    let fits = |chars: usize, font: u32| chars as f64 * 0.5 * f64::from(font) <= 0.95 * f64::from(width);
+    let font_for = |chars: usize| (14..=26).rev().find(|&f| fits(chars, f)).unwrap_or(14);
+    let n = title.chars().count();
+    if fits(n, 22) {
+        return (vec![title.to_string()], font_for(n));
+    }
+    // (line 1 keeps the punctuation, line 2 starts after the separator)
+    let halves = |seps: &[&str]| {
+        seps.iter()
+            .flat_map(|sep| title.match_indices(sep).map(move |(i, _)| (i + sep.len() - 1, i + sep.len())))
+            .map(|(end, start)| (title[..end].trim_end().to_string(), title[start..].to_string()))
+            .min_by_key(|(a, b)| a.chars().count().max(b.chars().count()))
+    };
+    let longer = |(a, b): &(String, String)| a.chars().count().max(b.chars().count());
+    let best = halves(&["; ", ": ", ", "]).filter(|h| fits(longer(h), 14)).or_else(|| halves(&[" "]));
+    match best {
+        Some(h) => {
+            let font = font_for(longer(&h));
+            (vec![h.0, h.1], font)
+        }
+        None => (vec![title.to_string()], 14),
+    }
+}
+
 /// A figure of `panels` in a grid of `cols` columns (rows as needed, 640×420 px each) under one
 /// title, e.g. paper 002's Fig. 4: a row per task, a column per learner.
 ///
@@ -171,13 +200,35 @@ pub fn panels_png(path: &Path, title: &str, cols: usize, panels: &[Panel]) -> Re
     register_font()?;
     let cols = cols.clamp(1, panels.len());
     let rows = panels.len().div_ceil(cols);
-    let size = (640 * cols as u32, 420 * rows as u32 + 50);
+    let width = 640 * cols as u32;
+    let (lines, font) = fit_title(title, width);
+    let size = (width, 420 * rows as u32 + 20 + 30 * lines.len() as u32);
     save_png(path, size, |root| {
         root.fill(&WHITE).map_err(plot_err)?;
-        let body = root.titled(title, ("sans-serif", 26)).map_err(plot_err)?;
+        let mut body = root.clone();
+        for line in &lines {
+            body = body.titled(line, ("sans-serif", font)).map_err(plot_err)?;
+        }
         for (area, panel) in body.split_evenly((rows, cols)).iter().zip(panels) {
             draw_panel(area, panel)?;
         }
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fit_title;
+
+    #[test]
+    fn a_long_title_is_split_at_punctuation_and_a_short_one_kept() {
+        let (lines, font) = fit_title("Task 1: reward", 640);
+        assert_eq!((lines, font), (vec!["Task 1: reward".to_string()], 26));
+        let long = "PPO2, Task 1, dynamics = paper: cumulative regret per permutation (5 sessions), ascending; \
+                    dot: mean, bar: ± std / 2 (cf. paper 002 Fig. 3b)";
+        let (lines, font) = fit_title(long, 640);
+        assert_eq!(lines.len(), 2);
+        assert_eq!(format!("{} {}", lines[0], lines[1]), long);
+        assert!(lines.iter().all(|l| l.chars().count() as f64 * 0.5 * f64::from(font) <= 608.0), "{lines:?} at {font}");
+    }
 }
