@@ -69,6 +69,10 @@ pub enum Error {
     /// disabled, a second step for an env whose step is still in flight.
     #[error("failed precondition: {0}")]
     FailedPrecondition(String),
+    /// The caller's interrupt check stopped a call while it waited (Ctrl-C in Python); the
+    /// message names the envs that must be reset.
+    #[error("interrupted: {0}")]
+    Interrupted(String),
     /// Something broke inside ferrogym (e.g. an env panicked); the rest keeps working.
     #[error("internal error: {0}")]
     Internal(String),

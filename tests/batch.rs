@@ -262,3 +262,41 @@ fn a_reset_with_a_seed_per_env_seeds_each_exactly() {
     }
     b.step(&[0.0; 3]).unwrap();
 }
+
+/// An interrupt check that answers true stops a sync step part way (with workers too): the envs
+/// not started keep their state exactly, those that ran must be reset, and a reset resumes.
+#[test]
+fn an_interrupt_check_stops_a_step_part_way_and_says_which_envs_ran() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Arc;
+    for threads in [1, 2] {
+        let n = 64;
+        // ~10 ms of physics per env step: the 20 ms check comes well before 64 envs are done.
+        let mut b = batch("mjcf", json!({"frame_skip": 5000}), n, threads, AutoresetMode::NextStep);
+        let before = b.reset(None, Some(3)).unwrap().obs.clone();
+        let asked = Arc::new(AtomicUsize::new(0));
+        let counter = Arc::clone(&asked);
+        b.set_interrupt_check(Some(Arc::new(move || {
+            counter.fetch_add(1, Ordering::SeqCst);
+            true
+        })));
+        let err = b.step(&vec![0.5; n]).unwrap_err();
+        assert!(matches!(err, Error::Interrupted(_)), "{err}");
+        assert_eq!(asked.load(Ordering::SeqCst), 1, "asked once, answered true");
+        b.set_interrupt_check(None);
+        let Error::FailedPrecondition(msg) = b.step(&vec![0.0; n]).unwrap_err() else { panic!("refused") };
+        let list = msg.split_once('[').unwrap().1.split_once(']').unwrap().0;
+        let ran: Vec<usize> = list.split(", ").map(|s| s.parse().unwrap()).collect();
+        assert!(!ran.is_empty() && ran.len() < n, "{} of {n} envs ran", ran.len());
+        // The envs that did not run are where the reset left them: a snapshot of one restored
+        // into a fresh batch gives the reset's observation.
+        let idle = (0..n).find(|i| !ran.contains(i)).unwrap();
+        let snap = b.get_states(Some(&[idle])).unwrap();
+        let mut fresh = batch("mjcf", json!({"frame_skip": 5000}), 1, 1, AutoresetMode::NextStep);
+        let restored = fresh.set_states(None, &[&snap[0]]).unwrap().obs.clone();
+        assert_eq!(restored, before[idle * 4..(idle + 1) * 4], "env {idle} did not move");
+        b.reset(Some(&ran), None).unwrap();
+        let obs = b.step(&vec![0.0; n]).unwrap().obs.clone();
+        assert!(obs.iter().all(|v| v.is_finite()), "steps again after the reset");
+    }
+}

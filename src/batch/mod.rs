@@ -22,12 +22,15 @@ mod pool;
 mod slot;
 mod snapshot;
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 
 use crate::envs::{self, Env, EnvContext, EnvSpec};
 use crate::{Error, Result};
 pub use output::BatchOutput;
-use pool::{lock, Pool};
+pub use pool::InterruptCheck;
+use pool::{lock, Interrupted, Pool};
 use slot::{Command, Phase, Reseed, Slot};
 
 /// What happens when an episode ends.
@@ -88,6 +91,8 @@ pub struct Batch {
     all_ids: Vec<usize>,
     ids: Vec<usize>,
     seen: Vec<bool>,
+    /// Asked while a call waits for its envs (see [`Batch::set_interrupt_check`]).
+    interrupt: Option<Arc<InterruptCheck>>,
 }
 
 impl Batch {
@@ -149,6 +154,7 @@ impl Batch {
             all_ids: (0..n).collect(),
             ids: Vec::with_capacity(n),
             seen: vec![false; n],
+            interrupt: None,
         })
     }
 
@@ -239,7 +245,9 @@ impl Batch {
             }
         }
         if !fresh.is_empty() {
-            return Err(Error::FailedPrecondition(format!("envs {fresh:?} must be reset before stepping")));
+            return Err(Error::FailedPrecondition(format!(
+                "envs {fresh:?} must be reset before stepping (never reset, failed, or run by an interrupted call)"
+            )));
         }
         if !ended.is_empty() {
             return Err(Error::FailedPrecondition(format!(
@@ -314,8 +322,36 @@ impl Batch {
     /// Runs the slots' pending commands for `ids` and waits; rows in `ids` order.
     fn run_sync(&mut self, ids: &[usize]) -> Result<&BatchOutput> {
         self.pool.submit(ids.iter().copied());
-        self.pool.wait_completed(ids.len(), |_| {});
+        let waited = self.pool.wait_completed(ids.len(), |_| {}, self.interrupt.as_deref());
+        if let Err(i) = waited {
+            return Err(self.interrupted(i));
+        }
         self.gather_rows(ids)
+    }
+
+    /// A check asked every 20 ms while a step, reset or recv waits for its envs (the Python
+    /// extension's: "was Ctrl-C pressed?"); None (the default) never interrupts.
+    ///
+    /// When it answers true, the call returns [`Error::Interrupted`] after the env jobs already
+    /// running finish (one env's step each, at most): envs not yet started are left as they were
+    /// (and no longer in flight), and the envs that did run are marked as needing a reset, since
+    /// their rows never reached the caller.
+    pub fn set_interrupt_check(&mut self, check: Option<Arc<InterruptCheck>>) {
+        self.interrupt = check;
+    }
+
+    /// Puts the batch back in order after an interrupted wait (see `set_interrupt_check`).
+    fn interrupted(&mut self, i: Interrupted) -> Error {
+        for &id in &i.completed {
+            lock(&self.pool.shared.slots[id]).phase = Phase::Broken;
+        }
+        self.in_flight.fill(false);
+        self.in_flight_count = 0;
+        Error::Interrupted(format!(
+            "the call was interrupted; {} envs ran and must be reset (or restored) before stepping: {:?}",
+            i.completed.len(),
+            i.completed
+        ))
     }
 
     /// Resets all envs (`env_ids = None`) or a subset; with a seed, env i is reseeded with
@@ -436,7 +472,11 @@ impl Batch {
         }
         let mut ids = std::mem::take(&mut self.ids);
         ids.clear();
-        self.pool.wait_completed(batch_size, |id| ids.push(id));
+        let waited = self.pool.wait_completed(batch_size, |id| ids.push(id), self.interrupt.as_deref());
+        if let Err(i) = waited {
+            self.ids = ids;
+            return Err(self.interrupted(i));
+        }
         for &id in &ids {
             self.in_flight[id] = false;
         }

@@ -19,6 +19,18 @@ use std::time::{Duration, Instant};
 /// How long a thread spins for work (a worker) or for a completion (the caller) before it sleeps.
 const SPIN: Duration = Duration::from_micros(50);
 
+/// How often a caller given an interrupt check asks it (between jobs, and while it waits).
+const INTERRUPT_POLL: Duration = Duration::from_millis(20);
+
+/// A check the caller asks while it waits, e.g. "did the user press Ctrl-C?" (true: stop).
+pub type InterruptCheck = dyn Fn() -> bool + Send + Sync;
+
+/// What an interrupted wait left: the envs whose jobs completed (their results were not taken).
+/// Jobs not started were dropped; jobs running on workers were waited for.
+pub(super) struct Interrupted {
+    pub completed: Vec<usize>,
+}
+
 use super::slot::{Phase, Slot};
 
 struct Queues {
@@ -29,6 +41,8 @@ struct Queues {
     sleeping_workers: usize,
     /// The caller is asleep on `done`.
     caller_sleeping: bool,
+    /// Jobs taken from `pending` and not yet in `completed`.
+    running: usize,
 }
 
 pub(super) struct Shared {
@@ -81,6 +95,7 @@ impl Pool {
                 shutdown: false,
                 sleeping_workers: 0,
                 caller_sleeping: false,
+                running: 0,
             }),
             work: Condvar::new(),
             done: Condvar::new(),
@@ -121,11 +136,34 @@ impl Pool {
     /// (in completion order) to `take`. While work is pending the calling thread runs jobs
     /// itself instead of sleeping: no wake-up latency before the first job, and the caller's
     /// core is not idle during a synchronous step.
-    pub fn wait_completed(&self, count: usize, mut take: impl FnMut(usize)) {
+    ///
+    /// With `interrupt`, the caller asks it every [`INTERRUPT_POLL`] (between jobs, and waking
+    /// from its sleep to do so); when it answers true, the jobs not started are dropped, those
+    /// running are waited for (at most one env job per worker), and the envs that completed
+    /// are returned untaken.
+    pub fn wait_completed(
+        &self,
+        count: usize,
+        mut take: impl FnMut(usize),
+        interrupt: Option<&InterruptCheck>,
+    ) -> Result<(), Interrupted> {
         let shared = &*self.shared;
+        let mut next_check = interrupt.map(|_| Instant::now() + INTERRUPT_POLL);
         let mut q = lock(&shared.queues);
         while q.completed.len() < count {
+            if let (Some(check), Some(at)) = (interrupt, next_check) {
+                if Instant::now() >= at {
+                    drop(q);
+                    if check() {
+                        return Err(self.cancel());
+                    }
+                    next_check = Some(Instant::now() + INTERRUPT_POLL);
+                    q = lock(&shared.queues);
+                    continue;
+                }
+            }
             if let Some(id) = q.pending.pop_front() {
+                q.running += 1;
                 shared.pending_hint.store(q.pending.len(), Ordering::Release);
                 drop(q);
                 run_job(shared, id);
@@ -140,7 +178,13 @@ impl Pool {
                 continue;
             }
             q.caller_sleeping = true;
-            q = shared.done.wait(q).unwrap_or_else(|e| e.into_inner());
+            q = match next_check {
+                None => shared.done.wait(q).unwrap_or_else(|e| e.into_inner()),
+                Some(at) => {
+                    let left = at.saturating_duration_since(Instant::now());
+                    shared.done.wait_timeout(q, left).unwrap_or_else(|e| e.into_inner()).0
+                }
+            };
             q.caller_sleeping = false;
         }
         for _ in 0..count {
@@ -148,6 +192,23 @@ impl Pool {
             take(id);
         }
         shared.completed_hint.store(q.completed.len(), Ordering::Release);
+        Ok(())
+    }
+
+    /// Drops the jobs not started, waits for the running ones, and takes every completed id.
+    fn cancel(&self) -> Interrupted {
+        let shared = &*self.shared;
+        let mut q = lock(&shared.queues);
+        q.pending.clear();
+        shared.pending_hint.store(0, Ordering::Release);
+        while q.running > 0 {
+            q.caller_sleeping = true;
+            q = shared.done.wait(q).unwrap_or_else(|e| e.into_inner());
+            q.caller_sleeping = false;
+        }
+        let completed = q.completed.drain(..).collect();
+        shared.completed_hint.store(0, Ordering::Release);
+        Interrupted { completed }
     }
 }
 
@@ -171,6 +232,7 @@ fn worker(shared: &Shared) {
                     return;
                 }
                 if let Some(id) = q.pending.pop_front() {
+                    q.running += 1;
                     shared.pending_hint.store(q.pending.len(), Ordering::Release);
                     break id;
                 }
@@ -205,6 +267,7 @@ fn run_job(shared: &Shared, id: usize) {
         }
     }
     let mut q = lock(&shared.queues);
+    q.running -= 1;
     q.completed.push_back(id);
     shared.completed_hint.store(q.completed.len(), Ordering::Release);
     let wake = q.caller_sleeping;

@@ -28,6 +28,7 @@ pub fn code_of(e: &Error) -> Code {
         | Error::Mujoco(_) => Code::InvalidArgument,
         Error::FailedPrecondition(_) | Error::AssetMissing(_) => Code::FailedPrecondition,
         Error::LimitExceeded(_) => Code::ResourceExhausted,
+        Error::Interrupted(_) => Code::Cancelled,
         Error::Internal(_) | Error::Io { .. } => Code::Internal,
     }
 }
