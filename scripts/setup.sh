@@ -106,15 +106,16 @@ PY
 fi
 
 # --- The in-process engine for Python (clients/python/native → ferrogym._native) --------------
-# Built in the dev profile, beside the tests' own build (the dependencies are shared), and linked
-# into the package folder, where the editable install of clients/python finds it. Cargo's own
-# up-to-date check keeps this to a second when nothing changed. Without it the Python client
-# still works over gRPC (ferrogym.local.available() is then False).
+# Built in the release profile, as the server is (users step their envs with it, and its remote
+# transport is the Rust gRPC client: a dev build would cost them speed), and linked into the
+# package folder, where the editable install of clients/python finds it. Cargo's own up-to-date
+# check keeps this to a second when nothing changed. Without it the Python client still works
+# over gRPC (ferrogym.local.available() is then False, and grpcio carries the calls).
 if [ "${FERROGYM_SKIP_NATIVE:-0}" != 1 ]; then
   TARGET="${CARGO_TARGET_DIR:-$ROOT/target}"
-  if [ ! -e "$TARGET/debug/lib_native.so" ]; then
+  if [ ! -e "$TARGET/release/lib_native.so" ]; then
     log "building ferrogym's Python extension (clients/python/native; first time: a few minutes)"
   fi
-  PYO3_PYTHON="$VENV/bin/python" cargo build --quiet -p ferrogym-native
-  ln -sfn "$TARGET/debug/lib_native.so" "$ROOT/clients/python/ferrogym/_native.abi3.so"
+  PYO3_PYTHON="$VENV/bin/python" cargo build --quiet --release -p ferrogym-native
+  ln -sfn "$TARGET/release/lib_native.so" "$ROOT/clients/python/ferrogym/_native.abi3.so"
 fi

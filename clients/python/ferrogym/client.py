@@ -1,9 +1,16 @@
 """`Client`: server info, env list with specs, sessions (the records they return are in
 `records`), env state snapshots (`Session.get_state`/`set_state`). Server errors become
-`ServerError` exceptions that keep the gRPC status code and message."""
+`ServerError` exceptions that keep the gRPC status code and message.
+
+Two transports carry the calls, chosen by `Client(transport=...)`: "native", the Rust gRPC
+client (tonic) inside the `ferrogym._native` extension, or "grpcio". The default, "auto", takes
+the native one where the extension is installed, the address is host:port and the channel is
+plaintext; grpcio otherwise (a `unix:` or `dns:` target, TLS, or no extension). Both send the same protobuf messages, built and
+decoded here; they differ in what a call costs (see the Python client's README)."""
 from __future__ import annotations
 
 import json
+import os
 import re
 import weakref
 from typing import Optional, Sequence, Union
@@ -44,10 +51,36 @@ def _close_quietly(client: "Client", session_id: str) -> None:
     if client._closed:
         return
     try:
-        client._stub.CloseSession(pb.CloseSessionRequest(session_id=session_id), metadata=client._metadata,
-                                  timeout=_QUIET_CLOSE_TIMEOUT_S)
+        client._rpc("CloseSession", pb.CloseSessionRequest(session_id=session_id), timeout=_QUIET_CLOSE_TIMEOUT_S)
     except Exception:  # noqa: BLE001 - best effort by design
         pass
+
+
+#: gRPC status codes by number (the native transport reports the number).
+_STATUS_CODES = {c.value[0]: c for c in grpc.StatusCode}
+#: Reply message class of each method.
+_REPLIES = {m.name: getattr(pb, m.output_type.name)
+            for m in pb.DESCRIPTOR.services_by_name["FerroGym"].methods}
+TRANSPORTS = ("auto", "native", "grpcio")
+
+
+def _native_transport():
+    """The extension's (NativeChannel, RpcError), or None where it is not installed."""
+    try:
+        from ._native import NativeChannel, RpcError
+    except ImportError:
+        return None
+    return NativeChannel, RpcError
+
+
+def native_transport_available() -> bool:
+    """True where the extension carries the Rust gRPC client."""
+    return _native_transport() is not None
+
+
+def _plain_address(address: str) -> bool:
+    """host:port (or [v6]:port), which the native transport dials; not a gRPC target URI."""
+    return bool(re.fullmatch(r"(\[[^\]]*\]|[^:/\[\]]+):\d+", address))
 
 AUTORESET_MODES = {
     "next-step": pb.AUTORESET_MODE_NEXT_STEP,
@@ -211,35 +244,72 @@ class Client:
     `address` is host:port (default 127.0.0.1:50051; a host without a port gets 50051); `token`
     is sent as `authorization: Bearer TOKEN`; `root_certificates` (PEM bytes) switches to TLS.
     A server that cannot be reached answers every call with `ServerError` UNAVAILABLE, whose
-    message asks whether `ferrogym serve` runs there.
+    message asks whether `ferrogym serve` runs there. `transport` is "auto" (default), "native"
+    or "grpcio" (see the module docs; "auto" defers to $FERROGYM_TRANSPORT where it is set);
+    `self.transport` says which one carries the calls.
     """
 
     def __init__(self, address: str = DEFAULT_ADDRESS, token: Optional[str] = None,
-                 root_certificates: Optional[bytes] = None, timeout: Optional[float] = None):
+                 root_certificates: Optional[bytes] = None, timeout: Optional[float] = None,
+                 transport: str = "auto"):
+        if transport == "auto":
+            transport = os.environ.get("FERROGYM_TRANSPORT", "auto") or "auto"
+        if transport not in TRANSPORTS:
+            raise ValueError(f"transport (or $FERROGYM_TRANSPORT) must be one of {TRANSPORTS}, got {transport!r}")
         self.address = address = with_port(address)
         self.timeout = timeout
         self._closed = False
         self._sessions: "weakref.WeakSet[Session]" = weakref.WeakSet()
-        options = [("grpc.max_receive_message_length", 256 << 20), ("grpc.max_send_message_length", 256 << 20)]
-        if root_certificates is not None:
-            creds = grpc.ssl_channel_credentials(root_certificates=root_certificates)
-            self._channel = grpc.secure_channel(address, creds, options=options)
+        native = _native_transport() if transport != "grpcio" else None
+        if transport == "native" and (native is None or not _plain_address(address)):
+            raise ValueError("transport='native' needs the ferrogym._native extension (scripts/setup.sh builds it) "
+                             f"and a host:port address, got {address!r}")
+        self._native = self._channel = self._stub = None
+        # TLS stays on grpcio unless asked: rustls refuses what BoringSSL takes, e.g. a self-signed
+        # certificate that is its own CA (openssl req -x509's default).
+        if transport == "auto" and root_certificates is not None:
+            native = None
+        if native is not None and _plain_address(address):
+            channel_class, self._native_error = native
+            self._native = channel_class(address, token=token, root_certificates=root_certificates)
+            self.transport = "native"
         else:
-            self._channel = grpc.insecure_channel(address, options=options)
-        self._stub = pb_grpc.FerroGymStub(self._channel)
+            options = [("grpc.max_receive_message_length", 256 << 20), ("grpc.max_send_message_length", 256 << 20)]
+            if root_certificates is not None:
+                creds = grpc.ssl_channel_credentials(root_certificates=root_certificates)
+                self._channel = grpc.secure_channel(address, creds, options=options)
+            else:
+                self._channel = grpc.insecure_channel(address, options=options)
+            self._stub = pb_grpc.FerroGymStub(self._channel)
+            self.transport = "grpcio"
         self._metadata = (("authorization", f"Bearer {token}"),) if token else ()
 
-    def _rpc(self, name: str, request):
+    def _unavailable(self, details: str) -> str:
+        # Whatever gRPC's words ("failed to connect", or "Socket closed" for a call that started
+        # on a connection its server just dropped): the server is not there.
+        return (f"{details} — is a ferrogym server running at {self.address}? Start one with "
+                f"`ferrogym serve` (or `bash scripts/run.sh`), or pass its address.")
+
+    def _rpc(self, name: str, request, timeout: Optional[float] = None):
+        timeout = self.timeout if timeout is None else timeout
+        if self._native is not None:
+            try:
+                reply = self._native.call(name, request.SerializeToString(), timeout)
+            except self._native_error as e:
+                code = _STATUS_CODES.get(e.args[0], grpc.StatusCode.UNKNOWN)
+                details = e.args[1]
+                raise ServerError(code, self._unavailable(details) if code == grpc.StatusCode.UNAVAILABLE
+                                  else details) from None
+            return _REPLIES[name].FromString(reply)
+        if self._stub is None:
+            raise ValueError("this client is closed")
         fn = getattr(self._stub, name)
         try:
-            return fn(request, metadata=self._metadata, timeout=self.timeout)
+            return fn(request, metadata=self._metadata, timeout=timeout)
         except grpc.RpcError as e:
             details = e.details() or ""
-            # Whatever gRPC's words ("failed to connect", or "Socket closed" for a call that
-            # started on a connection its server just dropped): the server is not there.
             if e.code() == grpc.StatusCode.UNAVAILABLE:
-                details += (f" — is a ferrogym server running at {self.address}? Start one with "
-                            f"`ferrogym serve` (or `bash scripts/run.sh`), or pass its address.")
+                details = self._unavailable(details)
             raise ServerError(e.code(), details) from None
 
     def server_info(self) -> ServerInfo:
@@ -271,7 +341,10 @@ class Client:
                 session.closed = True
                 session._finalizer()
         self._closed = True
-        self._channel.close()
+        if self._channel is not None:
+            self._channel.close()
+        # The native channel's connection ends when the object goes.
+        self._native = None
 
     def __enter__(self) -> "Client":
         return self

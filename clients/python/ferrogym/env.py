@@ -42,8 +42,8 @@ class RemoteEnv(gym.Env):
     """A single env of a ferrogym server.
 
     Keyword arguments other than `env_id`, `address`, `token`, `client`, `root_certificates` (PEM
-    bytes: TLS, as in `Client`) and the `render_*` ones are the env's config fields (see
-    `ferrogym envs`), e.g. `RemoteEnv("panda-reach", task="task2")`.
+    bytes: TLS, as in `Client`), `transport` (as in `Client`) and the `render_*` ones are the
+    env's config fields (see `ferrogym envs`), e.g. `RemoteEnv("panda-reach", task="task2")`.
     `render_mode="rgb_array"` makes `render()` return the env's frame (uint8 [H, W, 3], rendered
     on the server; `render_camera`, `render_width`, `render_height` choose the camera and size:
     default the env's first camera at 320×240), so Gymnasium's RecordVideo wrapper works.
@@ -59,13 +59,13 @@ class RemoteEnv(gym.Env):
     def __init__(self, env_id: str = "panda-reach", address: Optional[str] = None, token: Optional[str] = None,
                  client: Optional[Client] = None, render_mode: Optional[str] = None, render_camera: str = "",
                  render_width: int = 320, render_height: int = 240, root_certificates: Optional[bytes] = None,
-                 warn_on_clip: bool = False, **config):
+                 warn_on_clip: bool = False, transport: str = "auto", **config):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
         self._clip_warning = ClipWarning(warn_on_clip)
         self._own_client = client is None
         self.client = client or Client(address or default_address(), token=token,
-                                       root_certificates=root_certificates)
+                                       root_certificates=root_certificates, transport=transport)
         self.session = self.client.create_session(env_id, 1, config=config, autoreset="disabled")
         spec = self.session.spec
         self.env_id = env_id

@@ -60,7 +60,7 @@ def register_server_envs(client) -> list[str]:
 
 #: Keywords only the remote backend takes: given without an address, they still mean remote.
 _REMOTE_ONLY = ("token", "root_certificates", "render_mode", "render_camera", "render_width", "render_height",
-                "warn_on_clip", "threads")
+                "warn_on_clip", "threads", "transport")
 
 
 def make_vector(env_id: str, num_envs: int = 1, address=None, client=None, **kwargs):

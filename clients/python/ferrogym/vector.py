@@ -49,8 +49,8 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
     (default), same-step (`infos["final_obs"]`/`infos["final_info"]` with their masks) or
     disabled (reset finished envs with `reset(options={"reset_mask": mask})`). Seeding: an int
     seed gives env i the seed `seed + i`; a list gives env i exactly `seed[i]` (one server call).
-    `token` and `root_certificates` (PEM bytes: TLS) are as in `Client`, when no `client` is
-    given. Other keyword arguments are the env's config fields. `get_state(env_ids)` and
+    `token`, `root_certificates` (PEM bytes: TLS) and `transport` ("auto", "native" or
+    "grpcio") are as in `Client`, when no `client` is given. Other keyword arguments are the env's config fields. `get_state(env_ids)` and
     `set_state(snapshots, env_ids)` save and restore envs (see `Session.get_state`).
     With `render_mode="rgb_array"`, `render()` returns every env's frame in one server call,
     uint8 [num_envs, H, W, 3] (`render_camera`, `render_width`, `render_height` as in RemoteEnv).
@@ -61,6 +61,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
                  autoreset_mode: Union[str, AutoresetMode] = "next-step", threads: int = 0,
                  render_mode: Optional[str] = None, render_camera: str = "", render_width: int = 320,
                  render_height: int = 240, root_certificates: Optional[bytes] = None, warn_on_clip: bool = False,
+                 transport: str = "auto",
                  **config):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
@@ -70,7 +71,7 @@ class RemoteVectorEnv(gym.vector.VectorEnv):
         mode = _mode_name(autoreset_mode)
         self._own_client = client is None
         self.client = client or Client(address or default_address(), token=token,
-                                       root_certificates=root_certificates)
+                                       root_certificates=root_certificates, transport=transport)
         self.session = self.client.create_session(env_id, num_envs, config=config, autoreset=mode, threads=threads)
         spec = self.session.spec
         self.env_id = env_id

@@ -7,10 +7,16 @@
 //! the same addresses, after every call, and are overwritten by the next one (the Python layer,
 //! `ferrogym.local`, documents that and offers `copy=True`). Errors come back as Python
 //! exceptions: bad input as `ValueError`, a closed batch or a refused state as `RuntimeError`;
-//! a panic in Rust as pyo3's `PanicException`.
+//! a panic in Rust as pyo3's `PanicException`. Ctrl-C stops a long step, reset or recv within
+//! about one env's step (the engine asks for signals every 20 ms): `KeyboardInterrupt` is raised
+//! and the envs that ran in that call must be reset before they step again.
+//!
+//! [`remote::NativeChannel`] carries the remote client's calls over the Rust gRPC client.
+
+mod remote;
 
 use std::path::PathBuf;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 use ferrogym::batch::{AutoresetMode, Batch, BatchOptions, BatchOutput};
 use ferrogym::envs::EnvContext;
@@ -24,6 +30,7 @@ use pyo3::types::PyBytes;
 /// A ferrogym error as the Python exception a user expects.
 fn py_err(e: Error) -> PyErr {
     match e {
+        Error::Interrupted(_) => PyRuntimeError::new_err(e.to_string()),
         Error::UnknownEnv { .. }
         | Error::InvalidConfig { .. }
         | Error::PathEscape { .. }
@@ -62,6 +69,8 @@ struct NativeBatch {
     spec_json: String,
     num_envs: usize,
     rows: usize,
+    /// The `KeyboardInterrupt` (or whatever a signal handler raised) that stopped the last call.
+    interrupt: Arc<Mutex<Option<PyErr>>>,
 }
 
 fn rows_shape(n: usize, tail: &[usize]) -> Vec<usize> {
@@ -81,7 +90,13 @@ impl NativeBatch {
             let batch = guard.as_mut().ok_or_else(|| Error::FailedPrecondition("this env is closed".into()))?;
             f(batch)
         })
-        .map_err(py_err)
+        .map_err(|e| match e {
+            // The signal handler's own exception (KeyboardInterrupt), as Python raises it.
+            Error::Interrupted(_) => {
+                self.interrupt.lock().unwrap_or_else(|p| p.into_inner()).take().unwrap_or_else(|| py_err(e))
+            }
+            e => py_err(e),
+        })
     }
 
     /// Writes the batch's current output rows into the arrays.
@@ -153,12 +168,25 @@ impl NativeBatch {
         let autoreset: AutoresetMode = autoreset.parse().map_err(|e: Error| py_err(e))?;
         let dir = PathBuf::from(models_dir);
         let id = env_id.to_string();
-        let batch = py
+        let mut batch = py
             .allow_threads(|| {
                 let ctx = EnvContext::new(dir);
                 Batch::new(&ctx, &id, &config, num_envs, BatchOptions { threads, autoreset })
             })
             .map_err(py_err)?;
+        // Asked by the waiting thread every 20 ms of a call: Python's signal handlers run (in the
+        // main thread; elsewhere this is a no-op) and an exception they raise stops the call.
+        let interrupt = Arc::new(Mutex::new(None));
+        let raised = Arc::clone(&interrupt);
+        batch.set_interrupt_check(Some(Arc::new(move || {
+            Python::with_gil(|py| match py.check_signals() {
+                Ok(()) => false,
+                Err(e) => {
+                    *raised.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
+                    true
+                }
+            })
+        })));
         let spec = batch.spec().clone();
         let n = num_envs;
         let obs_shape = rows_shape(n, &spec.observation.shape);
@@ -188,6 +216,7 @@ impl NativeBatch {
             spec_json,
             num_envs: n,
             rows: 0,
+            interrupt,
         })
     }
 
@@ -365,6 +394,8 @@ fn mujoco_version() -> String {
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<NativeBatch>()?;
+    m.add_class::<remote::NativeChannel>()?;
+    m.add("RpcError", m.py().get_type::<remote::RpcError>())?;
     m.add_function(wrap_pyfunction!(mujoco_version, m)?)?;
     Ok(())
 }
