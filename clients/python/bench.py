@@ -4,11 +4,14 @@ Python package at the same control rate (50 physics steps of 2 ms per action).
 
     python clients/python/bench.py [--num-envs 16] [--steps 200] [--rounds 7]
 
-Each round times the RemoteVectorEnv, then `ferrogym bench --grpc` on the same server (in-process
-and the Rust gRPC client), so drifts in the machine's speed hit all three alike; ratios are per
-round. Beside them: the client process's CPU per step (grpc's threads included) and the round trip
-of a 1-env cart-pole Step from Python and from Rust, the fixed cost every call pays. Prints one
-table; --json prints one JSON object instead.
+Each round times, in turn: RemoteVectorEnv over grpcio, RemoteVectorEnv over the extension's Rust
+gRPC client (transport="native"), the in-process Python backend (`ferrogym.make_vec`, the
+extension's engine in this process), then `ferrogym bench --grpc` on the same server (in-process
+Rust and the Rust gRPC client), so drifts in the machine's speed hit every column alike; ratios
+are per round. Beside them: the client process's CPU per step (grpc's threads included) and the
+round trip of a 1-env cart-pole step on each path, the fixed cost every call pays. The columns
+that need the extension are left out where it is not built. Prints one table; --json prints one
+JSON object instead.
 """
 import argparse
 import importlib.util
@@ -128,10 +131,28 @@ def time_vector(envs, steps, seed=0):
     return steps * envs.num_envs / wall, cpu / steps * 1e3
 
 
-def round_trip_us(address: str, calls: int = 2000) -> float:
+CART_POLE_1 = {"frame_skip": 1, "max_episode_steps": 1_000_000}
+
+
+def local_round_trip_us(calls: int = 20000) -> float:
+    """Mean µs of one step of a 1-env cart-pole (1 physics step) in this process."""
+    v = ferrogym.make_vec("mjcf", num_envs=1, num_threads=1, seed=0, **CART_POLE_1)
+    a = np.zeros((1,) + v.single_action_space.shape, np.float32)
+    v.reset()
+    for _ in range(200):
+        v.step(a)
+    t0 = time.perf_counter()
+    for _ in range(calls):
+        v.step(a)
+    dt = (time.perf_counter() - t0) / calls * 1e6
+    v.close()
+    return dt
+
+
+def round_trip_us(address: str, calls: int = 2000, transport: str = "grpcio") -> float:
     """Mean µs of one sync Step of 1 cart-pole env (1 physics step), as the Rust client's figure."""
-    with ferrogym.Client(address) as client, client.create_session(
-            "mjcf", 1, config={"frame_skip": 1, "max_episode_steps": 1_000_000}) as s:
+    with ferrogym.Client(address, transport=transport) as client, client.create_session(
+            "mjcf", 1, config=CART_POLE_1) as s:
         s.reset(seed=0)
         a = np.zeros((1,) + s.spec.action_space.shape, np.float32)
         for _ in range(50):
@@ -153,19 +174,31 @@ def main():
     args = p.parse_args()
     n = args.num_envs
     binary = find_binary()
-    remote, rust = [], []
+    native = ferrogym.client.native_transport_available()
+    local = ferrogym.local.available()
+    remote, remote_native, in_python, rust = [], [], [], []
     with ferrogym.LocalServer(binary=binary) as server:
-        venv = ferrogym.RemoteVectorEnv("panda-reach", num_envs=n, address=server.address, threads=args.threads)
+        venv = ferrogym.RemoteVectorEnv("panda-reach", num_envs=n, address=server.address, threads=args.threads,
+                                        transport="grpcio")
+        nvenv = (ferrogym.RemoteVectorEnv("panda-reach", num_envs=n, address=server.address, threads=args.threads,
+                                          transport="native") if native else None)
+        lvenv = ferrogym.make_vec("panda-reach", num_envs=n, num_threads=args.threads) if local else None
         for k in range(args.rounds):
             print(f"round {k + 1}/{args.rounds}", file=sys.stderr, flush=True)
             remote.append(time_vector(venv, args.steps) + (round_trip_us(server.address),))
+            if nvenv is not None:
+                remote_native.append(time_vector(nvenv, args.steps) + (round_trip_us(server.address, transport="native"),))
+            if lvenv is not None:
+                in_python.append(time_vector(lvenv, args.steps) + (local_round_trip_us(),))
             # In-process and the Rust gRPC client on the same server, interleaved likewise.
             out = subprocess.run([binary, "bench", "panda-reach", "--num-envs", str(n), "--threads", str(args.threads),
                                   "--steps", str(args.steps), "--rounds", "1", "--json", "--grpc", server.address],
                                  capture_output=True, text=True, check=True, cwd=server.cwd)
             rust.append(json.loads(out.stdout))
         threads = venv.session.threads
-        venv.close()
+        for v in (venv, nvenv, lvenv):
+            if v is not None:
+                v.close()
     rates, cpu_ms, rtt = (np.array(c) for c in zip(*remote))
     inproc = np.array([r["in_process_env_steps_per_s"] for r in rust])
     result = {
@@ -185,6 +218,13 @@ def main():
         "in_process_cheap_step_us": med([r["in_process_step_us"] for r in rust]),
         "binary": binary,
     }
+    for name, rows in (("native", remote_native), ("in_python", in_python)):
+        if rows:
+            r_rates, r_cpu, r_rtt = (np.array(c) for c in zip(*rows))
+            result[f"{name}_env_steps_per_s"] = med(r_rates)
+            result[f"{name}_ratio"] = med(r_rates / inproc)
+            result[f"{name}_client_cpu_ms_per_step"] = med(r_cpu)
+            result[f"{name}_round_trip_us"] = med(r_rtt)
     if not args.skip_async:
         xml = physics_xml()
         envs = gym.vector.AsyncVectorEnv([make_mujoco_panda(xml) for _ in range(n)])
@@ -204,10 +244,22 @@ def main():
     print(f"  RemoteVectorEnv (Python, grpcio)       {r['remote_vector_env_steps_per_s']:8.0f} env steps/s"
           f"   ratio {r['ratio']:.3f}   {r['remote_ms_per_step']:.2f} ms per step,"
           f" {r['client_cpu_ms_per_step']:.2f} ms of it client CPU")
+    if "native_env_steps_per_s" in r:
+        print(f"  RemoteVectorEnv (Python, native/tonic) {r['native_env_steps_per_s']:8.0f} env steps/s"
+              f"   ratio {r['native_ratio']:.3f}   {r['native_client_cpu_ms_per_step']:.2f} ms of client CPU per step")
+    if "in_python_env_steps_per_s" in r:
+        print(f"  make_vec in this process (extension)   {r['in_python_env_steps_per_s']:8.0f} env steps/s"
+              f"   ratio {r['in_python_ratio']:.3f}")
     print(f"  Rust client (tonic)                    {r['rust_client_env_steps_per_s']:8.0f} env steps/s"
           f"   ratio {r['rust_client_ratio']:.3f}")
-    print(f"  round trip of a 1-env cart-pole Step:  Python {r['python_round_trip_us']:.0f} µs, "
-          f"Rust {r['rust_round_trip_us']:.0f} µs (the step itself {r['in_process_cheap_step_us']:.1f} µs in-process)")
+    paths = [f"Python/grpcio {r['python_round_trip_us']:.0f} µs"]
+    if "native_round_trip_us" in r:
+        paths.append(f"Python/native {r['native_round_trip_us']:.0f} µs")
+    paths.append(f"Rust {r['rust_round_trip_us']:.0f} µs")
+    if "in_python_round_trip_us" in r:
+        paths.append(f"in this process {r['in_python_round_trip_us']:.1f} µs")
+    print(f"  round trip of a 1-env cart-pole step:  {', '.join(paths)} "
+          f"(the step itself {r['in_process_cheap_step_us']:.1f} µs in ferrogym bench)")
     if "async_vector_env_steps_per_s" in r:
         print(f"  Gymnasium AsyncVectorEnv + mujoco {r['mujoco_python_version']:<5} "
               f"{r['async_vector_env_steps_per_s']:8.0f} env steps/s   ({n} worker processes)")

@@ -12,12 +12,12 @@ from .env import RemoteEnv
 from .launch import LocalServer
 from .registration import gym_name, register, register_all, register_server_envs
 from .vector import RemoteVectorEnv
-from .local import LocalVectorEnv, make_vec
+from .local import LocalEnv, LocalVectorEnv, make_vec
 
 __all__ = [
     "Client", "ServerError", "Session",
     "ConfigField", "EnvInfo", "Limits", "ObservationField", "ServerInfo", "Spec", "StepResult",
-    "RemoteEnv", "RemoteVectorEnv", "LocalServer", "LocalVectorEnv", "make_vec",
+    "RemoteEnv", "RemoteVectorEnv", "LocalServer", "LocalEnv", "LocalVectorEnv", "make_vec",
     "gym_name", "register", "register_all", "register_server_envs",
 ]
 __version__ = "0.1.0"

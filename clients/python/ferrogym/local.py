@@ -14,6 +14,9 @@ rows), at the same addresses every call, **overwritten by the next call** — co
 seeding, info keys and snapshots are as in `RemoteVectorEnv`; the same seed and actions give
 bit-identical trajectories on both. EnvPool's asynchronous pair is `send(actions, env_ids)` /
 `recv()` with `batch_size`.
+
+`LocalEnv` is one env of the engine as a `gymnasium.Env` (what `gymnasium.make` gives without an
+address); it hands out copies, as Gymnasium's single envs do.
 """
 from __future__ import annotations
 
@@ -28,6 +31,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from . import observations
+from .env import info_dict
 from .vector import _MODES, _mode_name, checked_actions
 
 def _native():
@@ -204,6 +208,77 @@ class LocalVectorEnv(gym.vector.VectorEnv):
         batch = getattr(self, "_batch", None)  # absent when the constructor failed
         if batch is not None:
             batch.close()
+
+
+class LocalEnv(gym.Env):
+    """One env of `env_id` stepped in this process: `RemoteEnv`'s interface without a server.
+
+    Keyword arguments are `render_mode` ("rgb_array" or None), `render_camera`, `render_width`,
+    `render_height` (as in `RemoteEnv`), `models_dir`, and the env's config fields. Episodes end
+    as on the server (no autoreset: reset after one ends); the info dict holds the env's named
+    per-step scalars and `end_reason` when it ended. The arrays returned are the env's to give
+    away (copies), as a Gymnasium env's are.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(self, env_id: str = "panda-reach", render_mode: Optional[str] = None, render_camera: str = "",
+                 render_width: int = 320, render_height: int = 240, models_dir: Optional[str] = None, **config):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
+        self._venv = LocalVectorEnv(env_id, 1, num_threads=1, autoreset_mode="disabled", copy=True,
+                                    models_dir=models_dir, **config)
+        self.env_id = env_id
+        self.observation_space = self._venv.single_observation_space
+        self.action_space = self._venv.single_action_space
+        self.info_names = self._venv.info_names
+        self.metadata = {**self.metadata, "render_fps": self._venv.metadata["render_fps"]}
+        self.render_mode = render_mode
+        self.render_camera, self.render_width, self.render_height = render_camera, render_width, render_height
+        self._first_reset = True
+
+    def _info(self) -> dict:
+        buf = self._venv._buf
+        ended = bool(buf["terminated"][0] or buf["truncated"][0])
+        return info_dict(self.info_names, buf["info"][0], self._venv._batch.end_reasons[0] if ended else "")
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        if seed is None and self._first_reset:
+            # As RemoteEnv (and Gymnasium): a first unseeded reset starts from a random seed,
+            # later unseeded resets continue the env's stream.
+            seed = int(self.np_random.integers(0, 2**63 - 1))
+        self._first_reset = False
+        obs, _ = self._venv.reset(seed=None if seed is None else [int(seed)])
+        return observations.row(obs, 0), self._info()
+
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float32)
+        if action.shape != self.action_space.shape:
+            n = int(np.prod(self.action_space.shape, dtype=np.int64))
+            raise ValueError(f"invalid action: expected 1 × {n} = {n} action values of shape "
+                             f"{self.action_space.shape}, got an array of shape {action.shape}")
+        obs, reward, terminated, truncated, _ = self._venv.step(action[None])
+        return observations.row(obs, 0), float(reward[0]), bool(terminated[0]), bool(truncated[0]), self._info()
+
+    def render(self):
+        """The env's current frame, uint8 [H, W, 3] (render_mode "rgb_array"); None otherwise."""
+        if self.render_mode != "rgb_array":
+            return None
+        return self._venv.render([0], self.render_camera, self.render_width, self.render_height)[0]
+
+    def get_state(self) -> bytes:
+        """A snapshot of this env (restores into a local or a remote env of the same id and config)."""
+        return self._venv.get_state()[0]
+
+    def set_state(self, snapshot: bytes):
+        """Restores the env and returns `(obs, info)` as they were when the snapshot was taken."""
+        obs, _ = self._venv.set_state([snapshot])
+        self._first_reset = False
+        return observations.row(obs, 0), self._info()
+
+    def close(self):
+        self._venv.close()
 
 
 def make_vec(env_id: str, num_envs: int = 1, num_threads: int = 0, seed: Optional[int] = None,

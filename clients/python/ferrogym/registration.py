@@ -1,10 +1,11 @@
 """Gymnasium registration: `gymnasium.make("ferrogym/PandaReach-v0", address=..., **config)` and
-`gymnasium.make_vec("ferrogym/PandaReach-v0", num_envs=N, ...)`: its vector entry point,
-`make_vector`, picks the backend by the address. With an `address` (or a `client`, or
-$FERROGYM_ADDRESS set) it is `RemoteVectorEnv`, one batched server session; without one it is
-`LocalVectorEnv`, the engine in this process, where the extension is installed (else the remote
-client at the default address, as before). Neither opens N processes. Pass the autoreset mode as
-`autoreset_mode="same-step"` (a keyword, as make_vec requires).
+`gymnasium.make_vec("ferrogym/PandaReach-v0", num_envs=N, ...)`. The entry points, `make_env` and
+`make_vector`, pick the backend by the address. With an `address` (or a `client`, or
+$FERROGYM_ADDRESS set) they make `RemoteEnv` / `RemoteVectorEnv` (one batched server session);
+without one, `LocalEnv` / `LocalVectorEnv`, the engine in this process, where the extension is
+installed (else the remote client at the default address, as before). Neither opens N
+processes. Pass the autoreset mode as `autoreset_mode="same-step"` (a keyword, as make_vec
+requires).
 
 `gymnasium.make("ferrogym:ferrogym/PandaReach-v0", ...)` imports this package on the fly."""
 from __future__ import annotations
@@ -40,7 +41,7 @@ def register(env_id: str) -> str:
     if name not in gym.registry:
         gym.register(
             id=name,
-            entry_point="ferrogym.env:RemoteEnv",
+            entry_point="ferrogym.registration:make_env",
             vector_entry_point="ferrogym.registration:make_vector",
             kwargs={"env_id": env_id},
             disable_env_checker=True,
@@ -58,9 +59,29 @@ def register_server_envs(client) -> list[str]:
     return [register(e.id) for e in client.list_envs()]
 
 
-#: Keywords only the remote backend takes: given without an address, they still mean remote.
+#: Keywords only the remote backend takes: given without an address, they still mean remote
+#: (for `gymnasium.make`, the single env renders in this process too).
 _REMOTE_ONLY = ("token", "root_certificates", "render_mode", "render_camera", "render_width", "render_height",
                 "warn_on_clip", "threads", "transport")
+_REMOTE_ONLY_SINGLE = ("token", "root_certificates", "warn_on_clip", "transport")
+
+
+def _remote(address, client, kwargs, remote_only) -> bool:
+    from . import local
+
+    return bool(address is not None or client is not None or os.environ.get("FERROGYM_ADDRESS")
+                or any(k in kwargs for k in remote_only) or not local.available())
+
+
+def make_env(env_id: str, address=None, client=None, **kwargs):
+    """The env `gymnasium.make` makes: `RemoteEnv` with an address (or a client, or
+    $FERROGYM_ADDRESS, or a remote-only keyword), `LocalEnv` in this process without one."""
+    from . import local
+    from .env import RemoteEnv
+
+    if _remote(address, client, kwargs, _REMOTE_ONLY_SINGLE):
+        return RemoteEnv(env_id, address=address, client=client, **kwargs)
+    return local.LocalEnv(env_id, **kwargs)
 
 
 def make_vector(env_id: str, num_envs: int = 1, address=None, client=None, **kwargs):
@@ -69,8 +90,6 @@ def make_vector(env_id: str, num_envs: int = 1, address=None, client=None, **kwa
     from . import local
     from .vector import RemoteVectorEnv
 
-    remote = (address is not None or client is not None or os.environ.get("FERROGYM_ADDRESS")
-              or any(k in kwargs for k in _REMOTE_ONLY) or not local.available())
-    if remote:
+    if _remote(address, client, kwargs, _REMOTE_ONLY):
         return RemoteVectorEnv(env_id, num_envs=num_envs, address=address, client=client, **kwargs)
     return local.LocalVectorEnv(env_id, num_envs, **kwargs)

@@ -181,3 +181,48 @@ def test_gymnasium_make_vec_picks_the_backend_by_the_address(address, monkeypatc
     v = gym.make_vec("ferrogym/Mjcf-v0", num_envs=2, address=address, frame_skip=4)
     assert isinstance(v, ferrogym.RemoteVectorEnv)
     v.close()
+
+
+@pytest.mark.parametrize("backend", ["local", "remote"])
+def test_gymnasium_and_sb3_checkers_pass_on_both_backends(address, backend, monkeypatch):
+    from gymnasium.utils.env_checker import check_env as gym_check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+    import gymnasium as gym
+
+    monkeypatch.delenv("FERROGYM_ADDRESS", raising=False)
+    kwargs = {} if backend == "local" else {"address": address}
+    for name, config in [("ferrogym/PandaReach-v0", {"task": "task1"}), ("ferrogym/Mjcf-v0", {}),
+                         ("ferrogym/CapsuleTrack-v1", {})]:
+        env = gym.make(name, render_mode="rgb_array", render_width=64, render_height=48, **kwargs, **config)
+        try:
+            assert isinstance(env.unwrapped, ferrogym.LocalEnv if backend == "local" else ferrogym.RemoteEnv)
+            gym_check_env(env.unwrapped)  # render included: rgb_array frames of the right shape
+            sb3_check_env(env.unwrapped, warn=True)
+            env.reset(seed=0)
+            assert env.render().shape == (48, 64, 3)
+        finally:
+            env.close()
+
+
+def test_the_local_single_env_matches_the_remote_one(address):
+    local = ferrogym.LocalEnv("panda-reach", task="task1", max_episode_steps=5)
+    remote = ferrogym.RemoteEnv("panda-reach", address=address, task="task1", max_episode_steps=5)
+    try:
+        lo, li = local.reset(seed=11)
+        ro, ri = remote.reset(seed=11)
+        np.testing.assert_array_equal(lo, ro)
+        assert li == ri
+        for t in range(5):
+            act = actions_for(t, 1, 7)[0]
+            lstep, rstep = local.step(act), remote.step(act)
+            np.testing.assert_array_equal(lstep[0], rstep[0])
+            assert lstep[1:] == rstep[1:], "reward, flags and info alike"
+        assert lstep[3] and lstep[4]["end_reason"] == "time_limit"
+        with pytest.raises(RuntimeError, match="reset"):
+            local.step(act)  # no autoreset for a single env
+        kept = lstep[0]
+        local.reset(seed=12)
+        assert np.array_equal(kept, lstep[0]), "what the env handed out stays as it was"
+    finally:
+        local.close()
+        remote.close()
