@@ -27,6 +27,8 @@ echo "[test] the Rust tests again on Debian's MuJoCo 2.2.2 (FERROGYM_MUJOCO=debi
 CARGO_TARGET_X86_64_UNKNOWN_LINUX_GNU_RUNNER="$ROOT/scripts/on_library.sh debian" cargo test --all-targets
 cargo build --quiet
 FERROGYM_BIN="$ROOT/target/debug/ferrogym" .venv/bin/python -m pytest -q -p no:cacheprovider tests/python clients/python/tests
-echo "[test] the Python tests again on Debian's MuJoCo 2.2.2 (FERROGYM_MUJOCO=debian)" >&2
-FERROGYM_BIN="$ROOT/target/debug/ferrogym" bash scripts/on_library.sh debian \
+# The first pass sends the remote client's calls over the extension's Rust gRPC client (the
+# default where it is built), this one over grpcio: every remote test runs on both transports.
+echo "[test] the Python tests again on Debian's MuJoCo 2.2.2 (FERROGYM_MUJOCO=debian), remote calls over grpcio" >&2
+FERROGYM_TRANSPORT=grpcio FERROGYM_BIN="$ROOT/target/debug/ferrogym" bash scripts/on_library.sh debian \
   .venv/bin/python -m pytest -q -p no:cacheprovider tests/python clients/python/tests
