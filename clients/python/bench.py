@@ -22,6 +22,7 @@ import re
 import subprocess
 import sys
 import time
+from typing import Optional
 
 import gymnasium as gym
 import numpy as np
@@ -163,6 +164,29 @@ def round_trip_us(address: str, calls: int = 2000, transport: str = "grpcio") ->
         return (time.perf_counter() - t0) / calls * 1e6
 
 
+def sb3_seconds(steps: int, n: int, threads: int, address: Optional[str], transport: str = "auto") -> float:
+    """Wall seconds of Stable-Baselines3 PPO learning `steps` env steps of Task 1 on n envs, on
+    the local backend (address None) or a server (over `transport`); the same seed everywhere, so
+    every backend trains the same policy on the same trajectories."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from ferrogym.sb3 import FerroGymVecEnv
+
+    torch.set_num_threads(1)
+    if address is None:
+        env = FerroGymVecEnv("panda-reach", num_envs=n, local=True, num_threads=threads, task="task1")
+    else:
+        env = FerroGymVecEnv("panda-reach", num_envs=n, address=address, threads=threads, transport=transport,
+                             task="task1")
+    model = PPO("MlpPolicy", env, n_steps=128, batch_size=256, n_epochs=4, seed=0, device="cpu", verbose=0)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=steps)
+    dt = time.perf_counter() - t0
+    env.close()
+    return dt
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--num-envs", type=int, default=16)
@@ -170,6 +194,8 @@ def main():
     p.add_argument("--threads", type=int, default=0, help="server simulation threads (0: all cores)")
     p.add_argument("--rounds", type=int, default=7, help="interleaved rounds (medians are reported)")
     p.add_argument("--skip-async", action="store_true", help="skip the AsyncVectorEnv comparison")
+    p.add_argument("--sb3-steps", type=int, default=0,
+                   help="also time SB3 PPO learning this many env steps of Task 1 on each backend (0: skip)")
     p.add_argument("--json", action="store_true")
     args = p.parse_args()
     n = args.num_envs
@@ -199,6 +225,14 @@ def main():
         for v in (venv, nvenv, lvenv):
             if v is not None:
                 v.close()
+        sb3 = {}
+        if args.sb3_steps:
+            paths = [("grpcio", server.address, "grpcio")]
+            paths += [("native", server.address, "native")] if native else []
+            paths += [("in_python", None, "auto")] if local else []
+            for name, addr, transport in paths:
+                print(f"SB3 PPO, {args.sb3_steps} steps, {name}", file=sys.stderr, flush=True)
+                sb3[name] = sb3_seconds(args.sb3_steps, n, args.threads, addr, transport)
     rates, cpu_ms, rtt = (np.array(c) for c in zip(*remote))
     inproc = np.array([r["in_process_env_steps_per_s"] for r in rust])
     result = {
@@ -225,6 +259,9 @@ def main():
             result[f"{name}_ratio"] = med(r_rates / inproc)
             result[f"{name}_client_cpu_ms_per_step"] = med(r_cpu)
             result[f"{name}_round_trip_us"] = med(r_rtt)
+    if sb3:
+        result["sb3_ppo_steps"] = args.sb3_steps
+        result["sb3_ppo_seconds"] = sb3
     if not args.skip_async:
         xml = physics_xml()
         envs = gym.vector.AsyncVectorEnv([make_mujoco_panda(xml) for _ in range(n)])
@@ -260,6 +297,9 @@ def main():
         paths.append(f"in this process {r['in_python_round_trip_us']:.1f} µs")
     print(f"  round trip of a 1-env cart-pole step:  {', '.join(paths)} "
           f"(the step itself {r['in_process_cheap_step_us']:.1f} µs in ferrogym bench)")
+    if "sb3_ppo_seconds" in r:
+        print(f"  SB3 PPO, {r['sb3_ppo_steps']} env steps of Task 1: "
+              + ", ".join(f"{k} {v:.1f} s" for k, v in r["sb3_ppo_seconds"].items()))
     if "async_vector_env_steps_per_s" in r:
         print(f"  Gymnasium AsyncVectorEnv + mujoco {r['mujoco_python_version']:<5} "
               f"{r['async_vector_env_steps_per_s']:8.0f} env steps/s   ({n} worker processes)")

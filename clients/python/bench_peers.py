@@ -15,7 +15,10 @@ next round), so a machine whose speed drifts slows every column alike. What each
 - EnvPool 1.2.5: `envpool.make_gymnasium(NAME-v4)`, the same XML (EnvPool ships Gymnasium's
   v4 assets) and frame skip, num_threads = --threads, synchronous (batch_size = envs);
 - AsyncVectorEnv: `gymnasium.make_vec(NAME-v5, vectorization_mode="async")`, one process per
-  env (the machine's cores shared), the mujoco Python package.
+  env (the machine's cores shared), the mujoco Python package;
+- in Python: the same mjcf env through `ferrogym.make_vec` (the extension's engine in this
+  process), where the extension is built; ratios to the first library's `ferrogym bench` and to
+  EnvPool, per round.
 The envs differ in their task logic (rewards, termination), not in the physics they step.
 """
 from __future__ import annotations
@@ -69,6 +72,13 @@ def ferrogym_round(models_dir: pathlib.Path, name: str, library: str, args) -> d
             "ratio_to_limit": doc["ratio"]}
 
 
+def fresh_actions(space, rows: tuple, n: int) -> np.ndarray:
+    """n batches of uniform random actions, a fresh one per step as `ferrogym bench` draws them
+    (the cost of a step depends on the state the actions lead to: contacts, falls)."""
+    rng = np.random.default_rng(0)
+    return rng.uniform(space.low, space.high, (n, *rows, *space.shape)).astype(np.float32)
+
+
 def timed(step, actions, n: int) -> float:
     """Env steps (rows) per second of n batch steps."""
     t = time.perf_counter()
@@ -86,11 +96,8 @@ class EnvPoolColumn:
         self.env = envpool.make_gymnasium(f"{name}-v4", num_envs=args.envs, num_threads=args.threads,
                                           batch_size=args.envs, seed=0)
         self.env.reset()
-        rng = np.random.default_rng(0)
-        space = self.env.action_space
-        shape = (args.envs, *space.shape)
-        self.actions = [rng.uniform(space.low, space.high, shape).astype(np.float32) for _ in range(16)]
         self.n, self.envs = max(1, args.steps // args.envs), args.envs
+        self.actions = fresh_actions(self.env.action_space, (args.envs,), self.n)
         timed(self.env.step, self.actions, max(1, self.n // 10))  # warm-up
 
     def round(self) -> float:
@@ -98,6 +105,38 @@ class EnvPoolColumn:
 
     def close(self) -> None:
         self.env.close()
+
+
+class InPythonColumn:
+    """ferrogym's engine inside this Python process (`ferrogym.make_vec`, the extension), the same
+    mjcf env as the `ferrogym bench` column, kept between rounds. It runs on the library the
+    extension loads (the official build unless LD_LIBRARY_PATH says otherwise)."""
+
+    def __init__(self, models_dir: pathlib.Path, name: str, args):
+        import ferrogym
+
+        xml, skip, body = MODELS[name]
+        self.env = ferrogym.make_vec("mjcf", num_envs=args.envs, num_threads=args.threads, seed=0,
+                                     models_dir=str(models_dir), model=xml, frame_skip=skip, forward_body=body)
+        self.env.reset()
+        self.n, self.envs = max(1, args.steps // args.envs), args.envs
+        self.actions = fresh_actions(self.env.single_action_space, (args.envs,), self.n)
+        timed(self.env.step, self.actions, max(1, self.n // 10))  # warm-up
+
+    def round(self) -> float:
+        return timed(self.env.step, self.actions, self.n) * self.envs
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def have_in_python() -> bool:
+    try:
+        import ferrogym.local
+
+        return ferrogym.local.available()
+    except ImportError:
+        return False
 
 
 def have_envpool() -> bool:
@@ -156,24 +195,38 @@ def main() -> None:
         for name in names:
             shutil.copy(gym_assets() / MODELS[name][0], models_dir)
             pool = EnvPoolColumn(name, args) if have_envpool() else None
+            here = InPythonColumn(models_dir, name, args) if have_in_python() else None
             ours: dict[str, list[dict]] = {lib: [] for lib in libraries}
-            theirs = []
+            theirs, in_python = [], []
             for r in range(args.rounds):
                 for lib in libraries:
                     ours[lib].append(ferrogym_round(models_dir, name, lib, args))
+                if here is not None:
+                    in_python.append(here.round())
                 if pool is not None:
                     theirs.append(pool.round())
                 print(f"{name} round {r + 1}/{args.rounds}: "
                       + ", ".join(f"{lib} {ours[lib][-1]['env_steps_per_s']:.0f}" for lib in libraries)
+                      + (f", in Python {in_python[-1]:.0f}" if in_python else "")
                       + (f", EnvPool {theirs[-1]:.0f}" if theirs else "") + " env steps/s", file=sys.stderr, flush=True)
-            if pool is not None:
-                pool.close()
+            for column in (pool, here):
+                if column is not None:
+                    column.close()
             row = {"model": name, "ferrogym": {lib: median_row(ours[lib]) for lib in libraries},
                    "ferrogym_rounds": ours, "envpool": statistics.median(theirs) if theirs else None,
                    "envpool_rounds": theirs}
             # Per-round ratios against EnvPool (the rounds are interleaved), medians.
             row["vs_envpool"] = {lib: statistics.median(o["env_steps_per_s"] / e for o, e in zip(ours[lib], theirs))
                                  for lib in libraries} if theirs else None
+            if in_python:
+                lib0 = libraries[0]
+                row["in_python"] = statistics.median(in_python)
+                row["in_python_rounds"] = in_python
+                # Per round, against `ferrogym bench` on the first library and against EnvPool.
+                row["in_python_vs_bench"] = statistics.median(
+                    p / o["env_steps_per_s"] for p, o in zip(in_python, ours[lib0]))
+                row["in_python_vs_envpool"] = (statistics.median(p / e for p, e in zip(in_python, theirs))
+                                               if theirs else None)
             row["async_vector_env"] = None if args.no_async else async_rate(name, args)
             rows.append(row)
     print(f"env steps/s, {args.envs} envs, {args.threads} threads (median of {args.rounds} interleaved rounds)")
@@ -188,6 +241,11 @@ def main() -> None:
         print(f"{r['model']:<12} {cells} {fmt(r['envpool'], 9)} {fmt(r['async_vector_env'], 8)} {vs}")
     print("limit: raw mj_step of the same model, states and actions on the same threads, on that library "
           "(env steps/s)")
+    for r in rows:
+        if "in_python" in r:
+            vs = f", {r['in_python_vs_envpool']:.2f}× EnvPool" if r["in_python_vs_envpool"] else ""
+            print(f"{r['model']:<12} in this Python process (ferrogym.make_vec): {r['in_python']:.0f} env steps/s, "
+                  f"{r['in_python_vs_bench']:.3f} of ferrogym bench ({libraries[0]}){vs}")
     if any(r["envpool"] is None for r in rows):
         print("EnvPool is not installed: rerun with --install-envpool")
     if args.json:

@@ -112,10 +112,21 @@ def test_bad_input_raises_python_exceptions_and_nothing_breaks():
         v.step(np.zeros((3, 1), np.float32))
     with pytest.raises(ValueError, match="finite"):
         v.step(np.array([[np.nan], [0.0]], np.float32))
-    v.step(np.zeros((2, 1), np.float32))  # still steps
+    with pytest.raises((TypeError, ValueError)):
+        v.step(np.array([["left"], ["right"]]))  # not numbers
+    with pytest.raises(TypeError):
+        v._batch.step(np.zeros((2, 1), np.float64))  # the extension itself takes float32 only
+    with pytest.raises(TypeError):
+        v._batch.step(np.zeros(2, np.float32))  # …of two dimensions
+    obs, *_ = v.step(np.zeros((2, 1), np.float32))  # still steps
+    kept = obs.copy()
     v.close()
     with pytest.raises(RuntimeError, match="closed"):
         v.step(np.zeros((2, 1), np.float32))
+    with pytest.raises(RuntimeError, match="closed"):
+        v.get_state()
+    # The arrays handed out are ordinary numpy arrays: after close they hold the last results.
+    np.testing.assert_array_equal(obs, kept)
 
 
 def test_send_and_recv_in_envpools_style():
