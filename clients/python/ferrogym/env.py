@@ -38,6 +38,16 @@ def info_dict(names: Sequence[str], row: np.ndarray, end_reason: str = "") -> di
     return info
 
 
+def single_action(action, space: gym.spaces.Box) -> np.ndarray:
+    """`action` as float32 of the space's shape, or ValueError saying what was expected."""
+    action = np.asarray(action, dtype=np.float32)
+    if action.shape != space.shape:
+        n = int(np.prod(space.shape, dtype=np.int64))
+        raise ValueError(f"invalid action: expected 1 × {n} = {n} action values of shape "
+                         f"{space.shape}, got an array of shape {action.shape}")
+    return action
+
+
 class RemoteEnv(gym.Env):
     """A single env of a ferrogym server.
 
@@ -95,11 +105,7 @@ class RemoteEnv(gym.Env):
         return observations.row(r.observations(self.session.spec), 0), info_dict(self.info_names, r.info[0])
 
     def step(self, action):
-        action = np.asarray(action, dtype=np.float32)
-        if action.shape != self.action_space.shape:
-            n = int(np.prod(self.action_space.shape, dtype=np.int64))
-            raise ValueError(f"invalid action: expected 1 × {n} = {n} action values of shape "
-                             f"{self.action_space.shape}, got an array of shape {action.shape}")
+        action = single_action(action, self.action_space)
         self._clip_warning.check(action, self.action_space)
         action = action.reshape((1,) + self.action_space.shape)
         r = self._open_session().step(action)

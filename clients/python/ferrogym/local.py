@@ -31,7 +31,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from . import observations
-from .env import info_dict
+from .env import info_dict, single_action
 from .vector import _MODES, _mode_name, checked_actions
 
 def _native():
@@ -253,11 +253,7 @@ class LocalEnv(gym.Env):
         return observations.row(obs, 0), self._info()
 
     def step(self, action):
-        action = np.asarray(action, dtype=np.float32)
-        if action.shape != self.action_space.shape:
-            n = int(np.prod(self.action_space.shape, dtype=np.int64))
-            raise ValueError(f"invalid action: expected 1 × {n} = {n} action values of shape "
-                             f"{self.action_space.shape}, got an array of shape {action.shape}")
+        action = single_action(action, self.action_space)
         obs, reward, terminated, truncated, _ = self._venv.step(action[None])
         return observations.row(obs, 0), float(reward[0]), bool(terminated[0]), bool(truncated[0]), self._info()
 

@@ -38,6 +38,10 @@ What `configure` sets, and why:
   `on_episode_end` callback logs the keys under `result["env_runners"]["ferrogym"]["episodes"]`
   (one list per iteration) and counts per server under `...["ferrogym"]["episodes_per_server"]`.
 
+In-process sampling: `addresses="local"` has each runner step a `LocalVectorEnv` (the engine in
+the runner's own process, the `ferrogym._native` extension; no server), with the same next-step
+autoreset and episode keys ("local|PID-N|ENV|N"); there is no server to lose, so no failover.
+
 A Ray cluster of several node processes on this machine, every one bound to 127.0.0.1 (tests,
 examples, one-machine runs), is `ferrogym.ray_cluster.LocalRayCluster` (still importable from here).
 """
@@ -45,6 +49,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import os
 import re
 from typing import Any, Mapping, Optional, Sequence, Union
 
@@ -64,6 +69,7 @@ except ImportError as e:  # pragma: no cover - depends on the installation
 from .client import Client, ServerError
 from .ray_cluster import LocalRayCluster  # noqa: F401  (its old home; kept importable)
 from .registration import ENV_NAMES, gym_name
+from .local import LocalVectorEnv
 from .vector import RemoteVectorEnv
 
 _log = logging.getLogger(__name__)
@@ -109,7 +115,13 @@ def server_env_id(env: str) -> str:
     return spec.kwargs["env_id"]
 
 
+#: `addresses` meaning "in each runner's own process" (no server).
+LOCAL = "local"
+
+
 def _check_addresses(addresses: Union[str, Sequence[str]]) -> list[str]:
+    if addresses == LOCAL or (not isinstance(addresses, str) and list(addresses) == [LOCAL]):
+        return [LOCAL]
     if isinstance(addresses, str):
         addresses = [a.strip() for a in addresses.split(",") if a.strip()]
     addresses = list(addresses)
@@ -193,14 +205,7 @@ class RLlibVectorEnv(RemoteVectorEnv):
             if e.code in RECREATE_CODES:
                 raise self._gone(e, "step") from e
             raise
-        done = term | trunc
-        if done.any():
-            keys = np.full(self.num_envs, "", dtype=object)
-            for i in np.flatnonzero(done):
-                keys[i] = f"{self.address}|{self.session_id}|{i}|{self._episode_count[i]}"
-                self._episode_count[i] += 1
-            infos[EPISODE_INFO_KEY] = keys
-            infos["_" + EPISODE_INFO_KEY] = done.copy()
+        _key_ended_episodes(self, term | trunc, infos)
         return obs, rew, term, trunc, infos
 
     def close_extras(self, **kwargs):
@@ -214,6 +219,49 @@ class RLlibVectorEnv(RemoteVectorEnv):
             if self.client is not None:
                 self.client.close()
                 self.client = None
+
+
+def _key_ended_episodes(env, done: np.ndarray, infos: dict) -> None:
+    """Adds `infos["ferrogym_episode"]` (masked) for the rows whose episode ended."""
+    if done.any():
+        keys = np.full(env.num_envs, "", dtype=object)
+        for i in np.flatnonzero(done):
+            keys[i] = f"{env.address}|{env.session_id}|{i}|{env._episode_count[i]}"
+            env._episode_count[i] += 1
+        infos[EPISODE_INFO_KEY] = keys
+        infos["_" + EPISODE_INFO_KEY] = done.copy()
+
+
+class RLlibLocalVectorEnv(LocalVectorEnv):
+    """`configure(..., addresses="local")`'s env: a `LocalVectorEnv` in the runner's process,
+    next-step autoreset, fresh arrays every step (RLlib keeps observations in its episodes), and
+    ended episodes keyed as `RLlibVectorEnv`'s are, with address "local"."""
+
+    _instances = 0
+
+    def __init__(self, env_id: str, num_envs: int, threads: int = 0, autoreset_mode: str = "next-step",
+                 **config: Any):
+        if str(autoreset_mode).lower().replace("_", "-") != "next-step":
+            raise ValueError("RLlib's SingleAgentEnvRunner assumes next-step autoreset; "
+                             f"autoreset_mode={autoreset_mode!r} cannot be used with ferrogym.rllib")
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
+        super().__init__(env_id, num_envs, num_threads=threads, autoreset_mode="next-step", copy=True, **config)
+        RLlibLocalVectorEnv._instances += 1
+        self.address = LOCAL
+        self.session_id = f"{os.getpid()}-{RLlibLocalVectorEnv._instances}"
+        self.failed = False
+        self._episode_count = np.zeros(num_envs, dtype=np.int64)
+
+    def ledger(self) -> dict[str, Any]:
+        """As `RLlibVectorEnv.ledger` (address "local", the session id names the process)."""
+        return {"address": self.address, "session_id": self.session_id,
+                "episodes_ended": [int(n) for n in self._episode_count], "failed": False}
+
+    def step(self, actions):
+        obs, rew, term, trunc, infos = super().step(actions)
+        _key_ended_episodes(self, term | trunc, infos)
+        return obs, rew, term, trunc, infos
 
 
 class FerrogymEnvCreator:
@@ -254,7 +302,7 @@ class FerrogymEnvCreator:
             return (i + 1) % len(self.addresses) if runner.get("previous_failed") else i
         return start_address_index(int(runner.get("worker_index") or 0), len(self.addresses))
 
-    def __call__(self, env_config: Mapping[str, Any]) -> RLlibVectorEnv:
+    def __call__(self, env_config: Mapping[str, Any]) -> Union[RLlibVectorEnv, "RLlibLocalVectorEnv"]:
         config = dict(env_config)
         runner = config.pop(_RUNNER_KEY, None)
         if runner is None:
@@ -267,6 +315,8 @@ class FerrogymEnvCreator:
         for k in _CONNECTION_KEYS:
             if k in config:
                 raise ValueError(f"env_config[{k!r}] is a connection setting: pass it to configure()")
+        if self.addresses == [LOCAL]:
+            return RLlibLocalVectorEnv(self.env_id, num_envs, threads=self.threads, **config)
         start = self.first_index(runner)
         errors = []
         for k in range(len(self.addresses)):
@@ -294,7 +344,7 @@ class FerrogymEnvRunner(SingleAgentEnvRunner):
             self._ferrogym_env_config = dict(self.config.env_config or {})
             self._ferrogym_retired: list[dict[str, Any]] = []
         prev = self.env.unwrapped if self.env is not None else None
-        if isinstance(prev, RLlibVectorEnv):
+        if isinstance(prev, (RLlibVectorEnv, RLlibLocalVectorEnv)):
             self._ferrogym_retired.append(prev.ledger())
         hint = {
             "worker_index": self.worker_index,
@@ -309,7 +359,7 @@ class FerrogymEnvRunner(SingleAgentEnvRunner):
         is the current env)."""
         envs = list(getattr(self, "_ferrogym_retired", []))
         env = self.env.unwrapped if self.env is not None else None
-        if isinstance(env, RLlibVectorEnv):
+        if isinstance(env, (RLlibVectorEnv, RLlibLocalVectorEnv)):
             envs.append(env.ledger())
         return envs
 
@@ -342,7 +392,8 @@ def configure(config: AlgorithmConfig, env: str, addresses: Union[str, Sequence[
     it.
 
     `env`: a ferrogym Gymnasium name ("ferrogym/PandaReach-v0") or server env id; `addresses`: the
-    servers (host:port, a list or a comma-separated string); `num_env_runners` runners of
+    servers (host:port, a list or a comma-separated string), or "local" to step in each runner's
+    own process; `num_env_runners` runners of
     `num_envs_per_env_runner` envs each (one session per runner), spread round robin by worker
     index; `token` and `root_certificates` (PEM bytes: TLS) for every server; `env_config`: the
     env's config fields (e.g. {"task": "task1"}); `rpc_timeout_s` bounds each server call;

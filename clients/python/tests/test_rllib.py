@@ -124,6 +124,28 @@ def test_next_step_autoreset_is_enforced(server):
     assert config.env_config == {"task": "task1"}
 
 
+@pytest.mark.skipif(not ferrogym.local.available(), reason="the extension is not built")
+def test_the_local_creator_steps_in_this_process_with_keyed_episodes():
+    creator = rllib.FerrogymEnvCreator("ferrogym/PandaReach-v0", "local")
+    env = creator({**SHORT, "num_envs": 2, **hint(1)})
+    try:
+        assert isinstance(env, rllib.RLlibLocalVectorEnv) and env.address == "local"
+        obs0, _ = env.reset(seed=0)
+        obs1, _, term, trunc, infos = env.step(np.full(env.action_space.shape, 0.5, np.float32))
+        assert obs1 is not obs0 and not np.array_equal(obs0, obs1), "fresh arrays every step (RLlib keeps them)"
+        keys = []
+        for _ in range(6):
+            obs, rew, term, trunc, infos = env.step(np.zeros(env.action_space.shape, np.float32))
+            if (term | trunc).any():
+                keys += [infos["ferrogym_episode"][i] for i in np.flatnonzero(term | trunc)]
+        assert keys == [f"local|{env.session_id}|{i}|{n}" for n in (0, 1) for i in (0, 1)]
+        assert env.ledger()["episodes_ended"] == [2, 2]
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="next-step"):
+        creator({"num_envs": 1, "autoreset_mode": "same-step", **hint(1)})
+
+
 def test_configure_sets_one_batched_session_per_runner_and_fault_tolerance(server):
     config = rllib.configure(PPOConfig(), "ferrogym/PandaReach-v0", f"{server.address},127.0.0.1:1",
                              num_env_runners=3, num_envs_per_env_runner=5, env_config={"task": "task1"})

@@ -117,6 +117,27 @@ def test_ppo_trains_over_two_servers_with_token_and_tls_on_a_loopback_cluster(cl
     assert trained > 0
 
 
+@pytest.mark.skipif(not ferrogym.local.available(), reason="the extension is not built")
+def test_ppo_trains_on_the_in_process_backend_in_each_runner(cluster):
+    algo = ppo("local").build_algo()
+    try:
+        results = [algo.train() for _ in range(2)]
+        info = runner_info(algo)
+        # Each runner steps a LocalVectorEnv in its own process: no server, no sockets to one.
+        assert [addr for _, addr, _ in info] == ["local", "local"]
+        pids = {ledgers[-1]["session_id"].split("-")[0] for _, _, ledgers in info}
+        assert len(pids) == 2 and str(os.getpid()) not in pids, "two runner processes, not the driver"
+    finally:
+        algo.stop()
+    steps = [r["env_runners"]["num_env_steps_sampled_lifetime"] for r in results]
+    assert steps[0] >= 256 and steps[1] > steps[0]
+    assert math.isfinite(results[-1]["env_runners"]["episode_return_mean"])
+    assert results[-1]["env_runners"]["ferrogym"]["episodes_per_server"]["local"] > 0
+    keys = [k for r in results for k in r["env_runners"]["ferrogym"]["episodes"]]
+    assert keys and all(k.startswith("local|") for k in keys)
+    assert results[-1]["learners"]["default_policy"]["num_module_steps_trained"] > 0
+
+
 def test_killing_a_server_mid_training_moves_its_runner_to_the_other(cluster):
     a = ferrogym.LocalServer("--idle-timeout-s", "120").start()
     b = ferrogym.LocalServer("--idle-timeout-s", "120").start()
