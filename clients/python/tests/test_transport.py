@@ -6,7 +6,6 @@ import os
 import signal
 import socket
 import threading
-import time
 
 import grpc
 import numpy as np
@@ -121,6 +120,17 @@ def test_tokens_and_deadlines_on_both_transports(transport):
             assert e.value.code == grpc.StatusCode.DEADLINE_EXCEEDED
 
 
+@pytest.fixture()
+def python_handles_ctrl_c():
+    """Python's own SIGINT handler (KeyboardInterrupt) for the test, whatever an earlier test in
+    this process left installed (Ray's driver replaces it), restored after."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
 def interrupt_soon(delay_s=0.3):
     """SIGINT to this process after `delay_s`, as Ctrl-C would send it."""
     timer = threading.Timer(delay_s, os.kill, (os.getpid(), signal.SIGINT))
@@ -128,20 +138,20 @@ def interrupt_soon(delay_s=0.3):
     return timer
 
 
-def test_ctrl_c_stops_a_native_call_that_waits():
+def test_ctrl_c_stops_a_native_call_that_waits(python_handles_ctrl_c):
     with socket.socket() as silent:
         silent.bind(("127.0.0.1", 0))
         silent.listen(8)
-        with ferrogym.Client("127.0.0.1:%d" % silent.getsockname()[1], transport="native") as c:
+        # A deadline far past the signal, so that a Ctrl-C that went unseen fails the test
+        # (DEADLINE_EXCEEDED) instead of hanging it.
+        with ferrogym.Client("127.0.0.1:%d" % silent.getsockname()[1], transport="native", timeout=60.0) as c:
             timer = interrupt_soon()
-            t0 = time.monotonic()
             with pytest.raises(KeyboardInterrupt):
-                c.server_info()  # no deadline: only Ctrl-C ends it
+                c.server_info()
             timer.join()
-            assert time.monotonic() - t0 < 60, "…and it did end"
 
 
-def test_ctrl_c_stops_a_long_local_step_and_the_envs_that_ran_must_be_reset():
+def test_ctrl_c_stops_a_long_local_step_and_the_envs_that_ran_must_be_reset(python_handles_ctrl_c):
     # 256 cart-poles of 10^4 physics steps each on one thread: seconds of stepping, of which
     # Ctrl-C after 0.3 s lets only the envs already done (and the one running) count.
     n = 256
