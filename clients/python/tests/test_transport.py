@@ -123,7 +123,8 @@ def test_tokens_and_deadlines_on_both_transports(transport):
 @pytest.fixture()
 def python_handles_ctrl_c():
     """Python's own SIGINT handler (KeyboardInterrupt) for the test, whatever an earlier test in
-    this process left installed (Ray's driver replaces it), restored after."""
+    this process left installed, restored after. In one full-suite run a SIGINT raised nothing
+    here (which earlier test left that is not known: Ray's driver connection alone does not)."""
     before = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         yield
