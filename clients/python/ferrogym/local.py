@@ -101,6 +101,7 @@ class LocalVectorEnv(gym.vector.VectorEnv):
         self._buf = self._batch.buffers()
         self._seed = seed
         self._first_reset = True
+        self._masks: dict[int, np.ndarray] = {}
 
     # --- the arrays -------------------------------------------------------------------------
     def _rows(self, name: str, rows: int):
@@ -117,19 +118,28 @@ class LocalVectorEnv(gym.vector.VectorEnv):
         obs = observations.compose(self.single_observation_space, state, pixels)
         return observations.copy(obs) if (self._copy or final) else obs
 
+    def _all_rows(self, rows: int) -> np.ndarray:
+        """A read-only all-true mask of `rows` rows, made once per row count."""
+        mask = self._masks.get(rows)
+        if mask is None:
+            mask = np.ones(rows, dtype=bool)
+            mask.flags.writeable = False
+            self._masks[rows] = mask
+        return mask
+
     def _infos(self, rows: int) -> dict:
         info = self._buf["info"][:rows]
         infos = {}
-        mask = np.ones(rows, dtype=bool)
+        mask = self._all_rows(rows)
         for k, name in enumerate(self.info_names):
             infos[name] = info[:, k].copy()
             infos["_" + name] = mask
-        ended = self._buf["terminated"][:rows] | self._buf["truncated"][:rows]
-        if ended.any():  # the reasons cross from Rust only when some episode ended
+        # The engine says whether any row ended or has a final: no numpy reductions per step.
+        if self._batch.any_ended:  # the reasons cross from Rust only when some episode ended
             infos["end_reason"] = np.array(self._batch.end_reasons, dtype=object)
-            infos["_end_reason"] = ended
-        has_final = self._buf["has_final"][:rows]
-        if has_final.any():
+            infos["_end_reason"] = self._buf["terminated"][:rows] | self._buf["truncated"][:rows]
+        if self._batch.any_final:
+            has_final = self._buf["has_final"][:rows]
             final = self._obs(rows, final=True)
             final_info = self._buf["final_info"][:rows]
             obs_rows = np.empty(rows, dtype=object)

@@ -69,6 +69,10 @@ struct NativeBatch {
     spec_json: String,
     num_envs: usize,
     rows: usize,
+    /// Some row of the last call ended its episode (terminated or truncated).
+    any_ended: bool,
+    /// Some row of the last call holds a finished episode's final observation.
+    any_final: bool,
     /// The `KeyboardInterrupt` (or whatever a signal handler raised) that stopped the last call.
     interrupt: Arc<Mutex<Option<PyErr>>>,
 }
@@ -131,8 +135,12 @@ impl NativeBatch {
                 }
             }
         }
+        let any_ended = out.terminated[..r].iter().zip(&out.truncated[..r]).any(|(t, u)| *t || *u);
+        let any_final = out.has_final[..r].contains(&true);
         drop(guard);
         self.rows = r;
+        self.any_ended = any_ended;
+        self.any_final = any_final;
         Ok(r)
     }
 }
@@ -216,6 +224,8 @@ impl NativeBatch {
             spec_json,
             num_envs: n,
             rows: 0,
+            any_ended: false,
+            any_final: false,
             interrupt,
         })
     }
@@ -236,6 +246,19 @@ impl NativeBatch {
     #[getter]
     fn rows(&self) -> usize {
         self.rows
+    }
+
+    /// Some row of the last call ended its episode (what numpy's `any` over the flags says,
+    /// without the two calls).
+    #[getter]
+    fn any_ended(&self) -> bool {
+        self.any_ended
+    }
+
+    /// Some row of the last call has a final observation (same-step autoreset).
+    #[getter]
+    fn any_final(&self) -> bool {
+        self.any_final
     }
 
     /// Per row of the last call: "" or why the episode ended (read from the engine when asked,
