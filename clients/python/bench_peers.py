@@ -87,17 +87,15 @@ def timed(step, actions, n: int) -> float:
     return n / (time.perf_counter() - t)
 
 
-class EnvPoolColumn:
-    """EnvPool 1.2.5's synchronous batch of the same model, kept between rounds."""
+class BatchColumn:
+    """A vector env kept between rounds: each round steps it `--steps` env steps on fresh
+    random actions (drawn once, the same every round) and reports env steps/s."""
 
-    def __init__(self, name: str, args):
-        import envpool
-
-        self.env = envpool.make_gymnasium(f"{name}-v4", num_envs=args.envs, num_threads=args.threads,
-                                          batch_size=args.envs, seed=0)
+    def __init__(self, env, single_action_space, args):
+        self.env = env
         self.env.reset()
         self.n, self.envs = max(1, args.steps // args.envs), args.envs
-        self.actions = fresh_actions(self.env.action_space, (args.envs,), self.n)
+        self.actions = fresh_actions(single_action_space, (args.envs,), self.n)
         timed(self.env.step, self.actions, max(1, self.n // 10))  # warm-up
 
     def round(self) -> float:
@@ -107,27 +105,25 @@ class EnvPoolColumn:
         self.env.close()
 
 
-class InPythonColumn:
+def envpool_column(name: str, args) -> BatchColumn:
+    """EnvPool 1.2.5's synchronous batch of the same model."""
+    import envpool
+
+    env = envpool.make_gymnasium(f"{name}-v4", num_envs=args.envs, num_threads=args.threads,
+                                 batch_size=args.envs, seed=0)
+    return BatchColumn(env, env.action_space, args)
+
+
+def in_python_column(models_dir: pathlib.Path, name: str, args) -> BatchColumn:
     """ferrogym's engine inside this Python process (`ferrogym.make_vec`, the extension), the same
-    mjcf env as the `ferrogym bench` column, kept between rounds. It runs on the library the
-    extension loads (the official build unless LD_LIBRARY_PATH says otherwise)."""
+    mjcf env as the `ferrogym bench` column. It runs on the library the extension loads (the
+    official build unless LD_LIBRARY_PATH says otherwise)."""
+    import ferrogym
 
-    def __init__(self, models_dir: pathlib.Path, name: str, args):
-        import ferrogym
-
-        xml, skip, body = MODELS[name]
-        self.env = ferrogym.make_vec("mjcf", num_envs=args.envs, num_threads=args.threads, seed=0,
-                                     models_dir=str(models_dir), model=xml, frame_skip=skip, forward_body=body)
-        self.env.reset()
-        self.n, self.envs = max(1, args.steps // args.envs), args.envs
-        self.actions = fresh_actions(self.env.single_action_space, (args.envs,), self.n)
-        timed(self.env.step, self.actions, max(1, self.n // 10))  # warm-up
-
-    def round(self) -> float:
-        return timed(self.env.step, self.actions, self.n) * self.envs
-
-    def close(self) -> None:
-        self.env.close()
+    xml, skip, body = MODELS[name]
+    env = ferrogym.make_vec("mjcf", num_envs=args.envs, num_threads=args.threads, seed=0,
+                            models_dir=str(models_dir), model=xml, frame_skip=skip, forward_body=body)
+    return BatchColumn(env, env.single_action_space, args)
 
 
 def have_in_python() -> bool:
@@ -194,8 +190,8 @@ def main() -> None:
         models_dir = pathlib.Path(tmp)
         for name in names:
             shutil.copy(gym_assets() / MODELS[name][0], models_dir)
-            pool = EnvPoolColumn(name, args) if have_envpool() else None
-            here = InPythonColumn(models_dir, name, args) if have_in_python() else None
+            pool = envpool_column(name, args) if have_envpool() else None
+            here = in_python_column(models_dir, name, args) if have_in_python() else None
             ours: dict[str, list[dict]] = {lib: [] for lib in libraries}
             theirs, in_python = [], []
             for r in range(args.rounds):
