@@ -7,12 +7,18 @@
 //! quasi-static model's (the coils' force and gravity along the rest-height slope over the
 //! drag; sliding along the axis against μ(mg − F_z)).
 //!
+//! `PLANNER=shooting` runs the shooting planner over the env's own physics
+//! (src/control/capsule_shooting.rs) instead, its settings given as `sim.NAME=value`
+//! (horizon, samples, noise, pos_tol_m, ang_tol_rad, current_weight; the linear planner's
+//! under their own names).
+//!
 //! ```sh
 //! cargo run --release --example capsule_mpc -- [FLOOR] [MOTION] [EPISODES] [setting=value …] [env.key=value …]
 //! cargo run --release --example capsule_mpc -- train-0 translation 10 field_t=0.001
 //! ```
 
 use ferrogym::control::capsule_mpc::{CapsuleMpc, MpcSettings, Plant};
+use ferrogym::control::capsule_shooting::{CapsuleShooting, ShootingSettings};
 use ferrogym::envs::capsule_track::{config_for, CapsuleTrackEnv};
 use ferrogym::envs::{Env, EnvContext};
 use ferrogym::rng::seeded_rng;
@@ -37,6 +43,21 @@ fn set(s: &mut MpcSettings, key: &str, v: f64) {
         "floor_tilt" => s.floor_tilt = v,
         "iterations" => s.iterations = v as usize,
         _ => panic!("unknown setting {key}"),
+    }
+}
+
+/// Sets one of the shooting planner's own settings by name.
+fn set_sim(s: &mut ShootingSettings, key: &str, v: f64) {
+    match key {
+        "horizon" => s.horizon = v as usize,
+        "samples" => s.samples = v as usize,
+        "noise" => s.noise = v,
+        "pos_tol_m" => s.pos_tol_m = v,
+        "ang_tol_rad" => s.ang_tol_rad = v,
+        "current_weight" => s.current_weight = v,
+        "speed_weight_s" => s.speed_weight_s = v,
+        "scales" => s.scales = vec![0.5 * v, v, 1.5 * v, 2.0 * v],
+        _ => panic!("unknown shooting setting {key}"),
     }
 }
 
@@ -103,6 +124,8 @@ fn main() {
     let motion = args.get(1).map_or("translation", String::as_str);
     let episodes: u64 = args.get(2).map_or(10, |s| s.parse().expect("EPISODES is a whole number"));
     let mut settings = MpcSettings::default();
+    let mut sim = ShootingSettings::default();
+    let shooting = std::env::var("PLANNER").is_ok_and(|p| p == "shooting");
     let mut value = serde_json::json!({ "stomach": floor, "motion": motion });
     for kv in args.iter().skip(3) {
         let (k, v) = kv.split_once('=').expect("setting=value");
@@ -111,7 +134,10 @@ fn main() {
                 let v = serde_json::from_str(v).unwrap_or_else(|_| serde_json::Value::String(v.into()));
                 value.as_object_mut().expect("a table").insert(k.into(), v);
             }
-            None => set(&mut settings, k, v.parse().expect("a number")),
+            None => match k.strip_prefix("sim.") {
+                Some(k) => set_sim(&mut sim, k, v.parse().expect("a number")),
+                None => set(&mut settings, k, v.parse().expect("a number")),
+            },
         }
     }
     let config = config_for(1, &value).unwrap_or_else(|e| panic!("{e}"));
@@ -130,13 +156,18 @@ fn main() {
         let mut rng = seeded_rng(ep);
         env.reset(&mut rng, &mut obs, &mut info).expect("reset");
         let mut mpc = CapsuleMpc::new(plant.clone(), settings.clone());
+        sim.linear = settings.clone();
+        let mut shooter = shooting.then(|| CapsuleShooting::new(&config, sim.clone()).expect("planner"));
         if let Ok(push) = std::env::var("PUSH_MN") {
             push_test(&mut env, &mut rng, push.parse().expect("PUSH_MN is a number"), &plant);
             continue;
         }
         let mut current: Option<(u32, Vec<(f64, f64)>)> = None;
         for t in 0..spec.max_episode_steps {
-            let next = mpc.next_currents(&obs);
+            let next = match &mut shooter {
+                Some(p) => p.next_currents(&obs),
+                None => mpc.next_currents(&obs),
+            };
             let predicted = mpc.predicted_velocity().unwrap_or_default();
             let action: Vec<f32> = next.iter().map(|i| (i / config.max_current_a) as f32).collect();
             let out = env.step(&action, &mut rng, &mut obs, &mut info).expect("step");

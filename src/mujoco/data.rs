@@ -353,6 +353,9 @@ impl Data {
         /// Generalised accelerations from the last step/forward (nv).
         qacc, qacc_mut, qacc: f64, nv * 1);
     data_array!(
+        /// The constraint solver's warm start: the accelerations it starts from (nv).
+        qacc_warmstart, qacc_warmstart_mut, qacc_warmstart: f64, nv * 1);
+    data_array!(
         /// Actuator controls (nu).
         ctrl, ctrl_mut, ctrl: f64, nu * 1);
     data_array!(

@@ -249,6 +249,13 @@ impl CapsuleMpc {
         self.plan(&o)
     }
 
+    /// The last plan: the current changes (A) of each step ahead, the first the one commanded.
+    pub fn planned_changes(&self) -> Vec<Currents> {
+        self.warm.as_ref().map_or_else(Vec::new, |x| {
+            x.as_slice().chunks_exact(N_COILS).map(|u| Currents::from_fn(|q, _| u[q])).collect()
+        })
+    }
+
     /// The horizontal velocity (m/s) the last plan predicted for the end of its first step.
     pub fn predicted_velocity(&self) -> Option<Vector2<f64>> {
         self.last.as_ref().map(|p| p.axes.iter().zip(p.velocity).map(|(a, v)| a.dir * v).sum())

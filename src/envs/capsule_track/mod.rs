@@ -131,6 +131,7 @@ pub mod evaluation;
 pub mod hall;
 mod layout;
 mod observe;
+pub mod physics;
 mod scene;
 mod snapshot;
 pub mod stomach;
@@ -141,7 +142,7 @@ use std::sync::Arc;
 use nalgebra::{Vector2, Vector3};
 use rand::Rng;
 
-use super::{run_controlled_substeps, run_substeps, EndReason, Env, EnvContext, EnvSpec, EpisodeClock, StepOutcome};
+use super::{run_substeps, EndReason, Env, EnvContext, EnvSpec, EpisodeClock, StepOutcome};
 use crate::mujoco::render::{CameraView, Marker, NamedCamera};
 use crate::mujoco::Data;
 use crate::rng::EnvRng;
@@ -300,11 +301,7 @@ impl CapsuleTrackEnv {
     /// The stomach's viscous drag on translation (N·s/m) and rotation (N·m·s/rad); v1's
     /// rolling about the capsule's axis as cheap as sliding.
     fn drag(&self) -> Drag {
-        let (linear, angular) = (self.stomach.params.linear_damping, self.stomach.params.angular_damping);
-        match self.config.version {
-            0 => Drag { linear, angular, roll: None },
-            _ => Drag::rolling(linear, angular),
-        }
+        physics::drag_for(self.config.version, &self.stomach)
     }
 
     fn floor_z(&self, xy: &Vector2<f64>) -> f64 {
@@ -420,17 +417,15 @@ impl Env for CapsuleTrackEnv {
                 (self.currents[k] + a(k) * c.slew_rate_a_s / c.control_hz).clamp(-c.max_current_a, c.max_current_a)
             }),
         };
-        let max_delta = c.slew_rate_a_s * PHYSICS_DT;
-        let (cap, drag) = (self.capsule, self.drag());
-        let (coils, moment) = (&self.coils, c.magnet_moment_am2);
-        let currents = &mut self.currents;
-        let last = &mut self.last_load;
-        let unstable = run_controlled_substeps(&mut self.data, self.substeps, |d| {
-            for (i, cmd) in currents.iter_mut().zip(command.iter()) {
-                *i += (cmd - *i).clamp(-max_delta, max_delta);
-            }
-            *last = cap.apply_wrench(d, coils, currents, moment, drag);
-        });
+        let act = physics::Actuation {
+            coils: &self.coils,
+            moment: c.magnet_moment_am2,
+            drag: self.drag(),
+            substeps: self.substeps,
+            max_delta_a: c.slew_rate_a_s * PHYSICS_DT,
+        };
+        let unstable =
+            act.control_step(&mut self.data, self.capsule, &mut self.currents, &command, &mut self.last_load);
         if let Some(w) = unstable {
             obs.copy_from_slice(&self.last_obs);
             info.fill(0.0);
