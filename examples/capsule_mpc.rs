@@ -17,7 +17,7 @@
 //! cargo run --release --example capsule_mpc -- train-0 translation 10 field_t=0.001
 //! ```
 
-use ferrogym::control::capsule_mpc::{CapsuleMpc, MpcSettings, Plant};
+use ferrogym::control::capsule_mpc::{CapsuleMpc, CorrectedMpc, MpcSettings, Plant};
 use ferrogym::control::capsule_shooting::{CapsuleShooting, ShootingSettings};
 use ferrogym::envs::capsule_track::{config_for, CapsuleTrackEnv};
 use ferrogym::envs::{Env, EnvContext};
@@ -42,6 +42,7 @@ fn set(s: &mut MpcSettings, key: &str, v: f64) {
         "observer_gain" => s.observer_gain = v,
         "floor_tilt" => s.floor_tilt = v,
         "iterations" => s.iterations = v as usize,
+        "corrections" => s.corrections = v as usize,
         _ => panic!("unknown setting {key}"),
     }
 }
@@ -158,15 +159,18 @@ fn main() {
         let mut mpc = CapsuleMpc::new(plant.clone(), settings.clone());
         sim.linear = settings.clone();
         let mut shooter = shooting.then(|| CapsuleShooting::new(&config, sim.clone()).expect("planner"));
+        let mut corrected =
+            (settings.corrections > 0).then(|| CorrectedMpc::new(&config, settings.clone()).expect("planner"));
         if let Ok(push) = std::env::var("PUSH_MN") {
             push_test(&mut env, &mut rng, push.parse().expect("PUSH_MN is a number"), &plant);
             continue;
         }
         let mut current: Option<(u32, Vec<(f64, f64)>)> = None;
         for t in 0..spec.max_episode_steps {
-            let next = match &mut shooter {
-                Some(p) => p.next_currents(&obs),
-                None => mpc.next_currents(&obs),
+            let next = match (&mut shooter, &mut corrected) {
+                (Some(p), _) => p.next_currents(&obs),
+                (None, Some(c)) => c.next_currents(&obs),
+                (None, None) => mpc.next_currents(&obs),
             };
             let predicted = mpc.predicted_velocity().unwrap_or_default();
             let action: Vec<f32> = next.iter().map(|i| (i / config.max_current_a) as f32).collect();

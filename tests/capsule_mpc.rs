@@ -1,20 +1,38 @@
 //! capsule-track's model-predictive yardstick (`--policy mpc`, issue 33 part 2): it steers the
 //! capsule along glass-box translations far closer than the coils off do, through the same
-//! `make_actor` that eval, rollout and track use; other envs refuse it by name.
+//! `make_actor` that eval, rollout and track use, and closer with its plan checked on the env's
+//! own physics than without; other envs refuse it by name.
 
 use ferrogym::batch::{AutoresetMode, Batch, BatchOptions};
+use ferrogym::control::capsule_mpc::{MpcPolicy, MpcSettings};
+use ferrogym::envs::capsule_track::config_for;
 use ferrogym::envs::EnvContext;
+use ferrogym::eval::Actor;
 use ferrogym::experiment::policy::{make_actor, PolicyChoice};
 use serde_json::json;
 
+/// The episode's config: glass-box translations, 30 s.
+fn config() -> serde_json::Value {
+    json!({ "stomach": "glass-box", "motion": "translation", "episode_s": 30.0 })
+}
+
 /// Mean translational error (mm) over the second half of one 30 s glass-box translation episode.
 fn mean_error_mm(choice: &PolicyChoice) -> f64 {
-    let config = json!({ "stomach": "glass-box", "motion": "translation", "episode_s": 30.0 });
-    let options = BatchOptions { threads: 1, autoreset: AutoresetMode::NextStep };
-    let mut batch = Batch::new(&EnvContext::new("models"), "capsule-track-v1", &config, 1, options).unwrap();
+    let spec =
+        Batch::new(&EnvContext::new("models"), "capsule-track-v1", &config(), 1, options()).unwrap().spec().clone();
+    mean_error_mm_of(make_actor(choice, &spec, &config(), 7).unwrap())
+}
+
+fn options() -> BatchOptions {
+    BatchOptions { threads: 1, autoreset: AutoresetMode::NextStep }
+}
+
+/// The same for `actor`.
+fn mean_error_mm_of(mut actor: Box<dyn Actor>) -> f64 {
+    let config = config();
+    let mut batch = Batch::new(&EnvContext::new("models"), "capsule-track-v1", &config, 1, options()).unwrap();
     let spec = batch.spec().clone();
     let et = spec.info_index("translational_error_mm").unwrap();
-    let mut actor = make_actor(choice, &spec, &config, 7).unwrap();
     let mut obs = batch.reset(None, Some(3)).unwrap().obs.clone();
     let mut actions = vec![0.0f32; spec.action.size()];
     let (mut sum, mut n) = (0.0, 0);
@@ -35,10 +53,22 @@ fn mean_error_mm(choice: &PolicyChoice) -> f64 {
 fn the_yardstick_tracks_glass_box_translations_far_closer_than_the_coils_off() {
     let (mpc, off) = (mean_error_mm(&PolicyChoice::Mpc), mean_error_mm(&PolicyChoice::Zero));
     eprintln!("glass-box translations, second half of 30 s: mpc {mpc:.2} mm, coils off {off:.2} mm");
-    // Measured for this episode: 4.1 mm against 18.5 mm (the yardstick table's glass-box
-    // translations: 3.3 against 14.1). A controller with a broken coil model, force sign or
+    // Measured for this episode: 2.4 mm against 18.5 mm (the yardstick table's glass-box
+    // translations: 2.5 against 14.1). A controller with a broken coil model, force sign or
     // slew bound does not get within half of the coils off.
     assert!(mpc < 0.5 * off, "mpc {mpc:.2} mm, coils off {off:.2} mm");
+}
+
+#[test]
+fn checking_the_plan_on_the_envs_own_physics_tracks_closer_than_the_linear_plan_alone() {
+    let v1 = config_for(1, &config()).unwrap();
+    let linear = MpcSettings { corrections: 0, ..MpcSettings::default() };
+    let alone = mean_error_mm_of(Box::new(MpcPolicy::new(&v1, linear).unwrap()));
+    let checked = mean_error_mm_of(Box::new(MpcPolicy::new(&v1, MpcSettings::default()).unwrap()));
+    eprintln!("glass-box translations, second half of 30 s: linear plan alone {alone:.2} mm, checked {checked:.2} mm");
+    // Measured: 4.1 against 2.4 mm. A physics copy that lands elsewhere than the env (a wrong
+    // drag, moment or velocity frame) feeds the plan a wrong disturbance and loses that gain.
+    assert!(checked < 0.8 * alone, "checked {checked:.2} mm, alone {alone:.2} mm");
 }
 
 #[test]

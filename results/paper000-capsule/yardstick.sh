@@ -7,8 +7,8 @@
 #   bash results/paper000-capsule/yardstick.sh [EPISODES]      (default 10: ≥ 100 motions)
 #
 # Writes results/paper000-capsule/yardstick/{table.md,cells.csv}; the eval folders go to
-# runs/paper000-capsule/yardstick. About 3 min on the 2-core VM (one env steps at ≈ 1500
-# control steps/s under the controller).
+# runs/paper000-capsule/yardstick. About 10 min on the 2-core VM (the controller simulates two
+# extra steps per control step on its copy of the physics).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 cd "$ROOT"

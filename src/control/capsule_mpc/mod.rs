@@ -20,12 +20,22 @@
 //! - the field is asked along the desired axis (leading it by the trail the capsule's axis
 //!   last showed behind the field, smoothed) at a fixed strength `field_t`.
 //!
+//! Then it checks the plan on the env's own physics ([`CorrectedMpc`]): the plan's first step
+//! is simulated on a copy of the env's MuJoCo scene set to the observation's state
+//! ([`CapsulePhysics`](crate::envs::capsule_track::physics::CapsulePhysics)), the gap between
+//! the velocity the simulation ends at and the plan's prediction goes into the learned
+//! disturbance, and the plan is solved again (`corrections` times). That takes up, before the
+//! step, what the linear model misses of the floor's contacts.
+//!
 //! The costs weigh the predicted position error per `pos_tol_m`, the speed error per
 //! `pos_tol_m / speed_weight_s` and the field's direction error per `ang_tol_rad`, with small
 //! costs on current changes and magnitudes. Its figures are in results/paper000-capsule
 //! ("Model-predictive yardstick on v1").
 
+mod corrected;
 mod plan;
+
+pub use corrected::CorrectedMpc;
 
 use std::sync::Arc;
 
@@ -142,6 +152,9 @@ pub struct MpcSettings {
     pub floor_tilt: f64,
     /// Active-set iterations of the solver, at most (default 300).
     pub iterations: usize,
+    /// Re-plans per control step after simulating the plan's first step on a copy of the
+    /// env's physics ([`CorrectedMpc`]; default 2; 0: the linear plan alone).
+    pub corrections: usize,
 }
 
 impl Default for MpcSettings {
@@ -163,6 +176,7 @@ impl Default for MpcSettings {
             observer_gain: 0.3,
             floor_tilt: 0.0,
             iterations: 300,
+            corrections: 2,
         }
     }
 }
@@ -249,6 +263,28 @@ impl CapsuleMpc {
         self.plan(&o)
     }
 
+    /// Plans this step again after a simulation of its first step (on a copy of the env's
+    /// physics, [`CorrectedMpc`]) ended at horizontal velocity `v_xy` (m/s): the learned
+    /// disturbance takes up `gain` of the force that would explain the gap to the plan's
+    /// prediction, on both axes, stuck or not, and the plan is solved again from the same
+    /// observation row. Returns the currents (A) to command.
+    pub fn replan_after(&mut self, obs: &[f32], v_xy: Vector2<f64>, gain: f64) -> Currents {
+        let o = read_obs(obs, self.plant.max_current_a);
+        if let Some(last) = self.last.take() {
+            for (axis, predicted) in last.axes.iter().zip(last.velocity) {
+                let alpha = (-self.plant.dt_s / axis.tau).exp();
+                let df = axis.drag * (v_xy.dot(&axis.dir) - predicted) / (1.0 - alpha);
+                self.learned += axis.dir * (gain * df);
+            }
+        }
+        // The field's lead was updated by this step's first plan: keep it.
+        let (lead, lead_gain) = (self.lead, self.settings.lead_gain);
+        self.settings.lead_gain = 0.0;
+        let next = self.plan(&o);
+        (self.lead, self.settings.lead_gain) = (lead, lead_gain);
+        next
+    }
+
     /// The last plan: the current changes (A) of each step ahead, the first the one commanded.
     pub fn planned_changes(&self) -> Vec<Currents> {
         self.warm.as_ref().map_or_else(Vec::new, |x| {
@@ -286,18 +322,21 @@ impl CapsuleMpc {
     }
 }
 
-/// `--policy mpc`: one [`CapsuleMpc`] per env row of the batch, for envs of one config.
+/// `--policy mpc`: one [`CorrectedMpc`] per env row of the batch, for envs of one config.
 pub struct MpcPolicy {
-    plant: Plant,
+    config: CapsuleTrackConfig,
     settings: MpcSettings,
-    action_mode: ActionMode,
-    rows: Vec<CapsuleMpc>,
+    rows: Vec<CorrectedMpc>,
 }
 
 impl MpcPolicy {
-    /// The policy for envs of `config` over `stomach` (their floor), with `settings`.
-    pub fn new(config: &CapsuleTrackConfig, stomach: Stomach, settings: MpcSettings) -> MpcPolicy {
-        MpcPolicy { plant: Plant::new(config, stomach), settings, action_mode: config.action_mode, rows: Vec::new() }
+    /// The policy for envs of `config`, with `settings`.
+    ///
+    /// # Errors
+    /// Those of building the physics copy ([`CorrectedMpc::new`]), checked here once.
+    pub fn new(config: &CapsuleTrackConfig, settings: MpcSettings) -> crate::Result<MpcPolicy> {
+        let first = CorrectedMpc::new(config, settings.clone())?;
+        Ok(MpcPolicy { config: config.clone(), settings, rows: vec![first] })
     }
 }
 
@@ -305,8 +344,11 @@ impl Actor for MpcPolicy {
     fn act(&mut self, obs: &[f32], actions: &mut [f32]) {
         let n = obs.len() / OBS_SIZE;
         while self.rows.len() < n {
-            self.rows.push(CapsuleMpc::new(self.plant.clone(), self.settings.clone()));
+            let row = CorrectedMpc::new(&self.config, self.settings.clone()).expect("built once in MpcPolicy::new");
+            self.rows.push(row);
         }
+        let c = &self.config;
+        let (max, slew_step) = (c.max_current_a, c.slew_rate_a_s / c.control_hz);
         for (i, (o, a)) in obs.chunks_exact(OBS_SIZE).zip(actions.chunks_exact_mut(N_COILS)).enumerate() {
             let mpc = &mut self.rows[i];
             // A row whose currents are all off has just been reset (no step leaves all nine at
@@ -315,11 +357,10 @@ impl Actor for MpcPolicy {
                 mpc.reset();
             }
             let currents = mpc.next_currents(o);
-            let max = self.plant.max_current_a;
             for (k, x) in a.iter_mut().enumerate() {
-                let cmd = match self.action_mode {
+                let cmd = match c.action_mode {
                     ActionMode::Currents => currents[k] / max,
-                    ActionMode::Slew => (currents[k] - f64::from(o[27 + k]) * max) / self.plant.slew_step_a,
+                    ActionMode::Slew => (currents[k] - f64::from(o[27 + k]) * max) / slew_step,
                 };
                 *x = cmd.clamp(-1.0, 1.0) as f32;
             }

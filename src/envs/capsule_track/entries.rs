@@ -55,8 +55,7 @@ pub fn config_for(version: u32, config: &serde_json::Value) -> Result<CapsuleTra
 /// The model-predictive yardstick for envs of `version` with a client's `config`.
 fn mpc(version: u32, config: &serde_json::Value) -> Result<Box<dyn Actor>> {
     let config = config_for(version, config)?;
-    let floor = floor(&config)?;
-    Ok(Box::new(MpcPolicy::new(&config, floor, MpcSettings::default())))
+    Ok(Box::new(MpcPolicy::new(&config, MpcSettings::default())?))
 }
 
 /// The floor an env of `config` runs on.
