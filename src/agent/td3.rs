@@ -424,8 +424,9 @@ mod tests {
     /// in 32 runs here; the test allows 0.15). The networks' initial weights come from
     /// libtorch's global generator, which the tests running beside this one draw from too, so
     /// the draws it gets depend on their timing: on a loaded machine one training in a few dozen
-    /// ended at 0.59. So each learner trains three times from fresh networks and the median of
-    /// the three actions is judged; a broken update misses with all three.
+    /// ended at 0.59, and a median of three once missed beside other tests (2026-12-24). So
+    /// each learner trains five times from fresh networks and the median of the five actions is
+    /// judged; a broken update misses with all five.
     #[test]
     fn ddpg_and_td3_from_replay_find_the_best_action_of_a_one_step_bandit() {
         let n = 2048;
@@ -436,7 +437,7 @@ mod tests {
         for variant in [Variant::Ddpg, Variant::Td3] {
             let params =
                 Td3Params { variant, hidden: vec![32, 32], policy_lr: 3e-3, q_lr: 3e-3, ..Td3Params::default() };
-            let mut best: Vec<f64> = (0..3)
+            let mut best: Vec<f64> = (0..5)
                 .map(|_| {
                     let mut td3 = Td3::new(&params, 1, &[-2.0], &[1.0]).unwrap();
                     let mut sample = ReplaySample::new(256, 1, 1);
@@ -448,7 +449,7 @@ mod tests {
                 })
                 .collect();
             best.sort_by(f64::total_cmp);
-            assert!((best[1] - 0.4).abs() < 0.15, "{variant:?}: actions {best:?}, median {}", best[1]);
+            assert!((best[2] - 0.4).abs() < 0.15, "{variant:?}: actions {best:?}, median {}", best[2]);
         }
     }
 }
