@@ -42,6 +42,7 @@ use std::sync::Arc;
 use nalgebra::{DVector, Vector2, Vector3};
 
 use crate::envs::capsule_track::coils::{CoilArray, Currents, N_COILS};
+use crate::envs::capsule_track::physics::CapsuleState;
 use crate::envs::capsule_track::stomach::{Stomach, WORKSPACE_Z_M};
 use crate::envs::capsule_track::{ActionMode, CapsuleTrackConfig, CAPSULE_HALF_CYL_M, CAPSULE_RADIUS_M, OBS_SIZE};
 use crate::eval::Actor;
@@ -225,19 +226,17 @@ struct Obs {
 /// Reads one observation row.
 fn read_obs(o: &[f32], max_a: f64) -> Obs {
     let v3 = |k: usize| Vector3::new(f64::from(o[k]), f64::from(o[k + 1]), f64::from(o[k + 2]));
-    let cm = |k: usize| {
-        let x = v3(k) * 0.01;
-        Vector3::new(x[0], x[1], x[2] + WORKSPACE_Z_M)
-    };
+    // The capsule's own state reads as the physics copy reads it.
+    let capsule = CapsuleState::from_observation(o, max_a);
     Obs {
-        p: cm(0),
-        w: v3(3).normalize(),
-        v: v3(6) * 0.01,
-        pd: cm(12),
+        p: capsule.p,
+        w: capsule.w,
+        v: capsule.v,
+        pd: v3(12) * 0.01 + Vector3::new(0.0, 0.0, WORKSPACE_Z_M),
         vd: v3(15) * 0.01,
         wd: v3(18).normalize(),
         wd_rate: v3(21),
-        currents: Currents::from_fn(|k, _| f64::from(o[27 + k]) * max_a),
+        currents: capsule.currents,
     }
 }
 
