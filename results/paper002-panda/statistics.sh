@@ -20,21 +20,28 @@ KEEP="$ROOT/results/paper002-panda"
 bash scripts/setup.sh
 export VIRTUAL_ENV="$ROOT/.venv" PATH="$ROOT/.venv/bin:$PATH" LIBTORCH_USE_PYTORCH=1 OMP_NUM_THREADS=1
 cargo build --release --quiet
-mkdir -p "$OUT/task1-power"
+mkdir -p "$OUT/task1-power" "$OUT/fig3-grid"
 # The studies run from a copy of the binary, so a rebuild while they run (hours) does not change
 # the program that trains their later sessions.
 cp "$ROOT/target/release/ferrogym" "$OUT/ferrogym"
 B="$OUT/ferrogym"
-for cell in task1-ppo2-nogc task1-ppo2-gc task1-acktr-nogc task1-acktr-gc; do
-  # Sessions kept in this folder (task1-power's own, or fig4-paper's for a fresh start) are
-  # finished: copy those the runs folder lacks.
-  for from in "$KEEP/task1-power/$cell" "$KEEP/fig4-paper/$cell"; do
-    [ -d "$from" ] || continue
-    for s in "$from"/session-*/; do
-      dest="$OUT/task1-power/$cell/$(basename "$s")"
-      [ -e "$dest" ] || { mkdir -p "$dest" && cp "$s"/* "$dest/"; }
-    done
+# Sessions kept in this folder are finished: copy those the runs folder lacks (a fresh machine
+# has no runs folder), so that only the rest train. task1-power's first sessions may also come
+# from fig4-paper's Task 1 sessions (the same cells and seeds).
+seed() { # FROM_CELL_DIR DEST_CELL_DIR
+  [ -d "$1" ] || return 0
+  mkdir -p "$2"
+  for s in "$1"/session-*/; do
+    dest="$2/$(basename "$s")"
+    [ -e "$dest" ] || { mkdir -p "$dest" && cp "$s"/* "$dest/"; }
   done
+}
+for cell in task1-ppo2-nogc task1-ppo2-gc task1-acktr-nogc task1-acktr-gc; do
+  seed "$KEEP/task1-power/$cell" "$OUT/task1-power/$cell"
+  seed "$KEEP/fig4-paper/$cell" "$OUT/task1-power/$cell"
+done
+for c in "$KEEP/fig3-grid"/*/; do
+  seed "$c" "$OUT/fig3-grid/$(basename "$c")"
 done
 "$B" study studies/036-task1-power.toml --out "$OUT/task1-power" --only ppo2
 # The grid (2.5 h) before ACKTR's sessions (4–5 h): it completes part 4 sooner.
