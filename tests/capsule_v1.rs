@@ -19,7 +19,7 @@ fn stomachs() -> impl Iterator<Item = StomachId> {
 
 #[test]
 fn v1_floors_are_gentle_where_v0_floors_are_steep() {
-    let v1 = FloorDesign { version: 1, tissue: TissueFriction::Wet, glass_friction: 0.02 };
+    let v1 = FloorDesign { version: 1, tissue: TissueFriction::Wet, glass_friction: 0.02, fold_scale: 1.0 };
     let (mut worst_v1, mut least_v0) = ([0.0f64; 3], f64::INFINITY);
     for id in stomachs() {
         let (old, new) = (Stomach::generate(id, TissueFriction::Wet), Stomach::generate_as(id, v1));
@@ -49,6 +49,29 @@ fn v1_floors_are_gentle_where_v0_floors_are_steep() {
     assert!(least_v0 >= 0.25, "v0's floors were measured steep (median 0.31–0.44): {least_v0}");
     let glass = Stomach::generate_as(StomachId::GlassBox(0), v1);
     assert_eq!((glass.params.friction, glass.slopes().max), (0.02, 0.0));
+}
+
+#[test]
+fn fold_scale_scales_the_folds_and_leaves_the_bowl() {
+    // The relief is the bowl plus the folds (plus the wall outside the workspace): at every grid
+    // node, the floor at scale s is the bowl-only floor plus s times the folds of scale 1.
+    let design = |fold_scale| FloorDesign { version: 1, tissue: TissueFriction::Wet, glass_friction: 0.02, fold_scale };
+    for id in [StomachId::Train(0), StomachId::Test(3)] {
+        let [bowl, half, full] = [0.0, 0.5, 1.0].map(|s| Stomach::generate_as(id, design(s)));
+        let mut folds_seen = 0.0f64;
+        for ((b, h), f) in bowl.heights.iter().zip(&half.heights).zip(&full.heights) {
+            assert!((h - (b + 0.5 * (f - b))).abs() < 1e-12, "{} {b} {h} {f}", id.name());
+            folds_seen = folds_seen.max(f - b);
+        }
+        // v1's folds are 0.3–1.0 mm high; the same draws otherwise.
+        assert!(folds_seen > 0.0003, "{}: folds {folds_seen}", id.name());
+        assert_eq!(bowl.params.friction, full.params.friction);
+        assert!(bowl.slopes().p90 < full.slopes().p90);
+    }
+    // The env takes it from its config, and refuses a negative one.
+    let config = config_for(1, &serde_json::json!({ "stomach": "train-0", "fold_scale": 0.25 })).unwrap();
+    assert_eq!(config.fold_scale, 0.25);
+    assert!(config_for(1, &serde_json::json!({ "fold_scale": -1.0 })).is_err());
 }
 
 #[test]

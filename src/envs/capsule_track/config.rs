@@ -50,6 +50,10 @@ env_config! {
         /// Sliding friction of the glass box's floor and walls (v0: 0.15; v1: 0.02, a low guess
         /// for wetted glass under a soft capsule).
         pub glass_friction: f64 = 0.15, unit = "none";
+        /// Height of the stomach floors' folds, as a share of the version's (1: v0's 1–3 mm or
+        /// v1's 0.3–1.0 mm; 0: the bowl alone). The slew limit's force budget against the
+        /// folds' demand is in results/paper000-capsule ("What the folds ask of the coils").
+        pub fold_scale: f64 = 1.0, unit = "none";
         /// Position of the glass box, 0…5 (3 × 2 grid over the workspace; with "glass-box").
         pub box_position: u32 = 0, unit = "none";
         /// Curriculum stage: "rotation", "translation" or "combined".
@@ -155,6 +159,7 @@ impl EnvConfig for CapsuleTrackConfig {
             ("v_safe_cm_s", self.v_safe_cm_s, 0.0, 100.0),
             ("hall_noise_t", self.hall_noise_t, 0.0, 1e-3),
             ("glass_friction", self.glass_friction, 0.0, 2.0),
+            ("fold_scale", self.fold_scale, 0.0, 2.0),
             ("magnet_mass_g", self.magnet_mass_g, 0.0, 4.0),
             ("speed_mean_cm_s", self.speed_mean_cm_s, 0.0, 10.0),
             ("speed_sd_cm_s", self.speed_sd_cm_s, 0.0, 10.0),

@@ -67,8 +67,12 @@ pub(super) fn floor(config: &CapsuleTrackConfig) -> Result<Stomach> {
         .stomach
         .at(config.box_position)
         .map_err(|message| Error::InvalidConfig { env: "capsule-track".into(), message })?;
-    let design =
-        FloorDesign { version: config.version, tissue: config.tissue_friction, glass_friction: config.glass_friction };
+    let design = FloorDesign {
+        version: config.version,
+        tissue: config.tissue_friction,
+        glass_friction: config.glass_friction,
+        fold_scale: config.fold_scale,
+    };
     Ok(Stomach::generate_as(id, design))
 }
 

@@ -122,7 +122,8 @@
 //! random motions as before); `tissue_friction` added (default "wet", μ ∈ [0.005, 0.05] on the
 //! stomachs; "dry" is v0's floors, which runs from before it trained on — set it to reproduce
 //! them); `action_mode` added (default "currents", as before); `version`, `glass_friction`,
-//! `magnet_mass_g` and the v1 motion statistics added (defaults: v0 as before). v1 — see above.
+//! `magnet_mass_g` and the v1 motion statistics added (defaults: v0 as before); `fold_scale` added
+//! (default 1: the folds as before). v1 — see above.
 
 pub mod coils;
 mod config;

@@ -93,7 +93,14 @@ pub fn scene_xml(stomach: &Stomach) -> String {
 /// MuJoCo's compile error.
 pub fn load_model(ctx: &EnvContext, stomach: &Stomach) -> Result<Arc<Model>> {
     let d = &stomach.design;
-    let key = format!("capsule-track:{}:{}:v{}:{}", stomach.id.name(), stomach.tissue, d.version, d.glass_friction);
+    let key = format!(
+        "capsule-track:{}:{}:v{}:{}:{}",
+        stomach.id.name(),
+        stomach.tissue,
+        d.version,
+        d.glass_friction,
+        d.fold_scale
+    );
     ctx.cached(&key, || {
         let options = ctx.load_options().tightened(ARENA_NCONMAX, ARENA_NJMAX);
         let mut m = Model::from_xml_string(&scene_xml(stomach), &options)?;

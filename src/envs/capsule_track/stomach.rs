@@ -217,12 +217,14 @@ pub struct FloorDesign {
     pub tissue: TissueFriction,
     /// The glass box's sliding friction.
     pub glass_friction: f64,
+    /// The folds' height as a share of the version's (1: as drawn).
+    pub fold_scale: f64,
 }
 
 impl FloorDesign {
     /// v0's floors with `tissue`: its relief and the glass box at 0.15.
     pub fn v0(tissue: TissueFriction) -> FloorDesign {
-        FloorDesign { version: 0, tissue, glass_friction: 0.15 }
+        FloorDesign { version: 0, tissue, glass_friction: 0.15, fold_scale: 1.0 }
     }
 }
 
@@ -311,7 +313,7 @@ impl Stomach {
                     let (a, lambda): (f64, f64) = (rng.gen_range(0.001..0.003), rng.gen_range(0.015..0.035));
                     let (a, lambda) =
                         if v1 { (0.0003 + (a - 0.001) * 0.35, 0.025 + (lambda - 0.015) * 1.25) } else { (a, lambda) };
-                    (a, lambda, rng.gen_range(-0.5..0.5), rng.gen_range(0.0..std::f64::consts::TAU))
+                    (a * design.fold_scale, lambda, rng.gen_range(-0.5..0.5), rng.gen_range(0.0..std::f64::consts::TAU))
                 })
                 .collect::<Vec<_>>()
                 .into_iter()
