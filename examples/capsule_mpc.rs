@@ -119,6 +119,72 @@ fn push_test(env: &mut CapsuleTrackEnv, rng: &mut ferrogym::rng::EnvRng, push_mn
     }
 }
 
+/// Where `h` steps of `changes` (A per step; the last repeated) from the observation's state take
+/// the capsule on the physics copy: (the horizontal distance to the desired position `h` steps on,
+/// the axis error there (rad)); None when MuJoCo reports an instability.
+fn rollout(
+    physics: &mut ferrogym::envs::capsule_track::physics::CapsulePhysics,
+    obs: &[f32],
+    changes: &[ferrogym::envs::capsule_track::coils::Currents],
+    h: usize,
+) -> Option<(f64, f64)> {
+    use ferrogym::envs::capsule_track::physics::CapsuleState;
+    use nalgebra::Vector3;
+    let state = CapsuleState::from_observation(obs, physics.max_current_a());
+    physics.set_state(&state);
+    let v3 = |k: usize| Vector3::new(f64::from(obs[k]), f64::from(obs[k + 1]), f64::from(obs[k + 2]));
+    let (pd, vd, wd) = (v3(12) * 0.01, v3(15) * 0.01, v3(18).normalize());
+    let mut command = state.currents;
+    for k in 0..h {
+        command += changes[k.min(changes.len() - 1)];
+        if !physics.step(&command) {
+            return None;
+        }
+    }
+    let (p, w) = physics.pose();
+    let target = pd + vd * (0.2 * h as f64);
+    Some(((p.xy() - target.xy()).norm(), w.dot(&wd).clamp(-1.0, 1.0).acos()))
+}
+
+/// `PROBE=K`: every 5th step of the first episode, the yardstick's plan (its changes rolled out
+/// for 5 steps on the physics copy) beside the best of K constant-rate changes drawn inside the
+/// slew box (each current's change uniform within ±0.1 A per step, half of them at the box's
+/// corners), scored (distance / 3 mm)² + (axis error / 0.05 rad)² at the end of the 1 s.
+/// Prints the two and the share of probed steps the draws beat the plan.
+fn probe_step(
+    physics: &mut ferrogym::envs::capsule_track::physics::CapsulePhysics,
+    obs: &[f32],
+    plan: &[ferrogym::envs::capsule_track::coils::Currents],
+    k: usize,
+    rng: &mut ferrogym::rng::EnvRng,
+    slew: f64,
+) -> Option<((f64, f64), (f64, f64))> {
+    use ferrogym::envs::capsule_track::coils::Currents;
+    use rand::Rng;
+    let score = |e: (f64, f64)| (e.0 / 0.003).powi(2) + (e.1 / 0.05).powi(2);
+    let mine = rollout(physics, obs, plan, 5)?;
+    let mut best = rollout(physics, obs, &[Currents::zeros()], 5)?;
+    for j in 0..k {
+        let delta = Currents::from_fn(|_, _| {
+            if j % 2 == 0 {
+                if rng.gen_bool(0.5) {
+                    slew
+                } else {
+                    -slew
+                }
+            } else {
+                rng.gen_range(-slew..slew)
+            }
+        });
+        if let Some(e) = rollout(physics, obs, &[delta], 5) {
+            if score(e) < score(best) {
+                best = e;
+            }
+        }
+    }
+    Some((mine, best))
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let floor = args.first().map_or("glass-box", String::as_str);
@@ -153,6 +219,8 @@ fn main() {
     let (et, eo, mi) = (index("translational_error_mm"), index("orientational_error_rad"), index("motion_id"));
     let (mut obs, mut info) = (vec![0.0; spec.observation.size()], vec![0.0; spec.info.len()]);
     let mut motions: Vec<Vec<(f64, f64)>> = Vec::new();
+    // Where each episode's first motion (from the coils off) is in `motions`.
+    let mut firsts: Vec<usize> = Vec::new();
     for ep in 0..episodes {
         let mut rng = seeded_rng(ep);
         env.reset(&mut rng, &mut obs, &mut info).expect("reset");
@@ -166,6 +234,12 @@ fn main() {
             continue;
         }
         let mut current: Option<(u32, Vec<(f64, f64)>)> = None;
+        firsts.push(motions.len());
+        let probe: Option<usize> = std::env::var("PROBE").ok().map(|k| k.parse().expect("PROBE is a whole number"));
+        let mut probe_physics =
+            probe.map(|_| ferrogym::envs::capsule_track::physics::CapsulePhysics::new(&config).expect("physics"));
+        // The probe's own draws, apart from the env's stream.
+        let mut probe_rng = seeded_rng(1_000_000 + ep);
         for t in 0..spec.max_episode_steps {
             let next = match (&mut shooter, &mut corrected) {
                 (Some(p), _) => p.next_currents(&obs),
@@ -173,6 +247,15 @@ fn main() {
                 (None, None) => mpc.next_currents(&obs),
             };
             let predicted = mpc.predicted_velocity().unwrap_or_default();
+            if let (Some(k), Some(ph), Some(c), 0, 0) = (probe, probe_physics.as_mut(), corrected.as_ref(), ep, t % 5) {
+                let slew = config.slew_rate_a_s / config.control_hz;
+                if let Some((mine, best)) = probe_step(ph, &obs, &c.planned_changes(), k, &mut probe_rng, slew) {
+                    println!(
+                        "probe t {:5.1} s: plan ends {:6.2} mm / {:5.3} rad from the desired pose; best of {k} draws {:6.2} mm / {:5.3} rad",
+                        f64::from(t) * spec.control_period_s, mine.0 * 1e3, mine.1, best.0 * 1e3, best.1
+                    );
+                }
+            }
             let action: Vec<f32> = next.iter().map(|i| (i / config.max_current_a) as f32).collect();
             let out = env.step(&action, &mut rng, &mut obs, &mut info).expect("step");
             let (id, e) = (info[mi] as u32, (f64::from(info[et]), f64::from(info[eo])));
@@ -186,7 +269,7 @@ fn main() {
                 println!(
                     "t {:5.1} motion {id:3} err {:6.2} mm {:5.3} rad | p−p′ ({:6.2},{:6.2},{:6.2}) mm v ({:6.2},{:6.2}) \
                      predicted ({:6.2},{:6.2}) mm/s \
-                     tilt {:6.3} want {:6.3} |B| {:4.2} mT | {} contacts, steepest normal n_z {:5.3}, deepest {:5.3} mm",
+                     tilt {:6.3} want {:6.3} |B| {:4.2} mT |I|max {:4.2} A | {} contacts, steepest normal n_z {:5.3}, deepest {:5.3} mm",
                     f64::from(t + 1) * spec.control_period_s,
                     e.0,
                     e.1,
@@ -200,6 +283,7 @@ fn main() {
                     w[2].asin(),
                     wd[2].asin(),
                     b.norm() * 1e3,
+                    env.currents().amax(),
                     contacts.len(),
                     steepest,
                     deepest * 1e3,
@@ -218,26 +302,33 @@ fn main() {
         }
         motions.extend(current.take().map(|(_, m)| m));
     }
-    let tail = &motions[motions.len().saturating_sub(100)..];
-    // Mean over the motions of their mean (`along`) or last (`!along`) error `k` (0: mm, 1: rad).
-    let mean = |k: usize, along: bool| {
-        let pick = |s: &(f64, f64)| if k == 0 { s.0 } else { s.1 };
-        let per = |m: &Vec<(f64, f64)>| {
-            if along {
-                m.iter().map(pick).sum::<f64>() / m.len() as f64
-            } else {
-                m.last().map_or(0.0, pick)
-            }
+    let report = |label: &str, all: &[Vec<(f64, f64)>]| {
+        let tail = &all[all.len().saturating_sub(100)..];
+        // Mean over the motions of their mean (`along`) or last (`!along`) error `k` (0: mm, 1: rad).
+        let mean = |k: usize, along: bool| {
+            let pick = |s: &(f64, f64)| if k == 0 { s.0 } else { s.1 };
+            let per = |m: &Vec<(f64, f64)>| {
+                if along {
+                    m.iter().map(pick).sum::<f64>() / m.len() as f64
+                } else {
+                    m.last().map_or(0.0, pick)
+                }
+            };
+            tail.iter().map(per).sum::<f64>() / tail.len().max(1) as f64
         };
-        tail.iter().map(per).sum::<f64>() / tail.len() as f64
+        println!(
+            "{floor} {motion}: last {} motions{label}: {:.2} mm / {:.4} rad along them, {:.2} mm / {:.4} rad at their ends",
+            tail.len(),
+            mean(0, true),
+            mean(1, true),
+            mean(0, false),
+            mean(1, false)
+        );
     };
-    let (along, end) = (|k| mean(k, true), |k| mean(k, false));
-    println!(
-        "{floor} {motion}: last {} motions: {:.2} mm / {:.4} rad along them, {:.2} mm / {:.4} rad at their ends",
-        tail.len(),
-        along(0),
-        along(1),
-        end(0),
-        end(1)
-    );
+    // Each episode's first motion starts from the coils off (the env's reset): the same figures
+    // without them show what the start-up costs.
+    let later: Vec<Vec<(f64, f64)>> =
+        motions.iter().enumerate().filter(|(i, _)| !firsts.contains(i)).map(|(_, m)| m.clone()).collect();
+    report(" but each episode's first", &later);
+    report("", &motions);
 }

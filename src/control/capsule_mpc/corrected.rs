@@ -34,6 +34,12 @@ impl CorrectedMpc {
         Ok(CorrectedMpc { physics, linear: CapsuleMpc::new(plant, settings), iterations, gain: 1.0 })
     }
 
+    /// The last plan's current changes (A), the first the one commanded
+    /// ([`CapsuleMpc::planned_changes`]).
+    pub fn planned_changes(&self) -> Vec<Currents> {
+        self.linear.planned_changes()
+    }
+
     /// Forgets the last episode.
     pub fn reset(&mut self) {
         self.linear.reset();
