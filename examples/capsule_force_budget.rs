@@ -10,7 +10,11 @@
 //! the force must change at dF/dt = −∇F_g · v. The coils can change their force along a unit
 //! direction d at most at (slew limit) × Σ_k |d · ∂F/∂i_k|, every current at its limit rate and
 //! nothing spent on holding the field (the true rate, the field held, is lower). Where the
-//! demand exceeds that ceiling no controller keeps the capsule on the path.
+//! demand exceeds that ceiling, no controller that leaves the capsule's weight on the floor
+//! keeps it on the path. A controller could also lift it: the pull and the friction scale with
+//! m g − F_z, and the last column is the largest lift the coils give at saturation with every
+//! current spent on it. Whether a lift leaves enough of the currents for the field and the
+//! horizontal force is not answered here.
 //!
 //! For random straight paths drawn as v1 draws translations (speed N(0.75, 0.27) cm/s within
 //! (0, 2.3], heading and axis uniform, 5–10 s, cut where they would leave the region) over each
@@ -48,6 +52,7 @@ struct Budget {
     demand: Vec<f64>,
     ceiling: Vec<f64>,
     ratio: Vec<f64>,
+    lift: Vec<f64>,
     over: usize,
     steps: usize,
     windows_over: usize,
@@ -72,9 +77,9 @@ fn main() {
     let dt = 0.2;
     let mg = CAPSULE_MASS_KG * 9.81;
     println!(
-        "| floor | slope median | force demand dF/dt, median (mN/s) | ceiling at {slew} A/s, median (mN/s) | 0.2 s steps over it | 1 s windows over it | demand / ceiling, 95th percentile |"
+        "| floor | slope median | force demand dF/dt, median (mN/s) | ceiling at {slew} A/s, median (mN/s) | 0.2 s steps over it | 1 s windows over it | demand / ceiling, 95th percentile | largest lift at saturation, median (mN; m g = 39.2) |"
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|");
     for floor in ["glass-box", "train-0", "train-1", "train-2", "train-3", "train-4"] {
         let config =
             config_for(1, &serde_json::json!({ "stomach": floor, "motion": "translation", "fold_scale": fold_scale }))
@@ -137,12 +142,21 @@ fn main() {
                 let map = coils.wrench_map(&p3, &(Vector3::new(a[0], a[1], 0.0) * config.magnet_moment_am2));
                 slew * (0..map.ncols()).map(|q| (d[0] * map[(0, q)] + d[1] * map[(1, q)]).abs()).sum::<f64>()
             };
+            // The largest lift the coils can give there at saturation, every current spent on
+            // it (N).
+            let lift = |k: usize| {
+                let (a, p) = (along(k), at(k));
+                let p3 = Vector3::new(p[0], p[1], WORKSPACE_Z_M + plant.rest_height(&p, &a) + CAPSULE_RADIUS_M);
+                let map = coils.wrench_map(&p3, &(Vector3::new(a[0], a[1], 0.0) * config.magnet_moment_am2));
+                config.max_current_a * (0..map.ncols()).map(|q| map[(2, q)].abs()).sum::<f64>()
+            };
             let fallback = along(0);
             for k in 0..steps {
                 let change = required(k + 1) - required(k);
                 let rate = change.norm() / dt;
                 let top = ceiling(k, &change.try_normalize(1e-15).unwrap_or(fallback));
                 b.demand.push(rate * 1e3);
+                b.lift.push(lift(k) * 1e3);
                 b.ceiling.push(top * 1e3);
                 b.ratio.push(rate / top);
                 b.steps += 1;
@@ -159,13 +173,14 @@ fn main() {
         let slopes = stomach.slopes();
         b.ratio.sort_by(f64::total_cmp);
         println!(
-            "| {floor} | {:.3} | {:.2} | {:.2} | {:.1} % | {:.1} % | {:.2} |",
+            "| {floor} | {:.3} | {:.2} | {:.2} | {:.1} % | {:.1} % | {:.2} | {:.1} |",
             slopes.median,
             median(&mut b.demand),
             median(&mut b.ceiling),
             100.0 * b.over as f64 / b.steps as f64,
             100.0 * b.windows_over as f64 / b.windows.max(1) as f64,
-            b.ratio[(b.ratio.len() as f64 * 0.95) as usize]
+            b.ratio[(b.ratio.len() as f64 * 0.95) as usize],
+            median(&mut b.lift)
         );
     }
 }

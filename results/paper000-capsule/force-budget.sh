@@ -4,7 +4,7 @@
 # error moves with the slew limit and the folds' height (examples/capsule_mpc.rs, the
 # controller of `--policy mpc`, 10 single-env episodes seeded 0–9 per row).
 #
-#   bash results/paper000-capsule/force-budget.sh
+#   bash results/paper000-capsule/force-budget.sh       (BUDGET_ONLY=1: budget.md alone, seconds)
 #
 # Writes results/paper000-capsule/force-budget/{budget.md,sensitivity.md}. About 20 min on the
 # 2-core VM (47 rows of the yardstick at ≈ 23 s each; the budget itself takes seconds).
@@ -37,6 +37,7 @@ mkdir -p "$OUT"
   done
 } >"$OUT/budget.md"
 echo "wrote $OUT/budget.md"
+[ -z "${BUDGET_ONLY:-}" ] || exit 0
 # One row of the yardstick: FLOOR MOTION SLEW_A_S FOLD_SCALE.
 row() {
   local line
