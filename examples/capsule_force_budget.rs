@@ -13,8 +13,10 @@
 //! demand exceeds that ceiling, no controller that leaves the capsule's weight on the floor
 //! keeps it on the path. A controller could also lift it: the pull and the friction scale with
 //! m g − F_z, and the last column is the largest lift the coils give at saturation with every
-//! current spent on it. Whether a lift leaves enough of the currents for the field and the
-//! horizontal force is not answered here.
+//! current spent on it. A second table says at what share of the path points the coils could
+//! carry 25, 50 or 75 % of the weight while they hold a 0.5 mT field along the axis and the
+//! horizontal force the rest of the weight needs (static: box-constrained least squares over
+//! the currents within 5 A, not the slew limit).
 //!
 //! For random straight paths drawn as v1 draws translations (speed N(0.75, 0.27) cm/s within
 //! (0, 2.3], heading and axis uniform, 5–10 s, cut where they would leave the region) over each
@@ -57,6 +59,48 @@ struct Budget {
     steps: usize,
     windows_over: usize,
     windows: usize,
+    /// Per lift share of [`SHARES`]: the path points where it was tried, and held.
+    lifts_held: [usize; 3],
+    lifts_tried: usize,
+}
+
+/// The shares of the weight a lift is tried at.
+const SHARES: [f64; 3] = [0.25, 0.5, 0.75];
+
+/// Whether currents within ±`max_a` hold, all at once, a field `b` (T), a horizontal force `f_h`
+/// (N) and a lift `f_z` (N) on a magnet of moment `m` at `p`: box-constrained least squares
+/// over the nine currents, held when the field is within 5 % of |b| and the force within 0.1 mN.
+fn holds(
+    coils: &CoilArray,
+    p: &Vector3<f64>,
+    m: &Vector3<f64>,
+    b: &Vector3<f64>,
+    f_h: &Vector2<f64>,
+    f_z: f64,
+    max_a: f64,
+) -> bool {
+    use ferrogym::control::qp::box_qp;
+    use ferrogym::envs::capsule_track::coils::{Currents, N_COILS};
+    use nalgebra::{DMatrix, DVector};
+    let map = coils.wrench_map(p, m);
+    let (b_tol, f_tol) = (0.05 * b.norm(), 1e-4);
+    let mut a = DMatrix::zeros(6, N_COILS);
+    for q in 0..N_COILS {
+        let unit = Currents::from_fn(|i, _| if i == q { 1.0 } else { 0.0 });
+        let field = coils.field(p, &unit);
+        for r in 0..3 {
+            a[(r, q)] = field[r] / b_tol;
+            a[(3 + r, q)] = map[(r, q)] / f_tol;
+        }
+    }
+    let y =
+        DVector::from_vec(vec![b[0] / b_tol, b[1] / b_tol, b[2] / b_tol, f_h[0] / f_tol, f_h[1] / f_tol, f_z / f_tol]);
+    let h = a.transpose() * &a + DMatrix::identity(N_COILS, N_COILS) * 1e-9;
+    let g = -(a.transpose() * &y);
+    let bound = DVector::from_element(N_COILS, max_a);
+    let x = box_qp(&h, &g, &(-&bound), &bound, DVector::zeros(N_COILS), 500);
+    let r = &a * x - y;
+    r.rows(0, 3).norm() <= 1.0 && r.rows(3, 3).norm() <= 1.0
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -80,6 +124,7 @@ fn main() {
         "| floor | slope median | force demand dF/dt, median (mN/s) | ceiling at {slew} A/s, median (mN/s) | 0.2 s steps over it | 1 s windows over it | demand / ceiling, 95th percentile | largest lift at saturation, median (mN; m g = 39.2) |"
     );
     println!("|---|---|---|---|---|---|---|---|");
+    let mut lift_rows = Vec::new();
     for floor in ["glass-box", "train-0", "train-1", "train-2", "train-3", "train-4"] {
         let config =
             config_for(1, &serde_json::json!({ "stomach": floor, "motion": "translation", "fold_scale": fold_scale }))
@@ -125,16 +170,23 @@ fn main() {
                 let a = yaw + omega * dt * k as f64;
                 Vector2::new(a.cos(), a.sin())
             };
-            let required = |k: usize| {
-                let (a, p) = (along(k), at(k));
+            // The drag, and what scales with the weight on the floor: sliding friction and the
+            // pull along the floor.
+            let drive_at = |k: usize| {
+                let a = along(k);
                 let across = Vector2::new(-a[1], a[0]);
-                let drive = if rotation {
+                if rotation {
                     Vector2::zeros()
                 } else {
-                    a * (c * v.dot(&a) + mu * mg * v.dot(&a).signum()) + across * (2.0 * c * v.dot(&across))
-                };
-                drive + plant.slope(&p, &a) * mg
+                    a * (c * v.dot(&a)) + across * (2.0 * c * v.dot(&across))
+                }
             };
+            let weighted = |k: usize| {
+                let a = along(k);
+                let sliding = if rotation { Vector2::zeros() } else { a * (mu * v.dot(&a).signum()) };
+                (sliding + plant.slope(&at(k), &a)) * mg
+            };
+            let required = |k: usize| drive_at(k) + weighted(k);
             // The ceiling along unit d where the capsule is at step k.
             let ceiling = |k: usize, d: &Vector2<f64>| {
                 let (a, p) = (along(k), at(k));
@@ -157,6 +209,22 @@ fn main() {
                 let top = ceiling(k, &change.try_normalize(1e-15).unwrap_or(fallback));
                 b.demand.push(rate * 1e3);
                 b.lift.push(lift(k) * 1e3);
+                // Every 5th point: could the coils carry a share of the weight while they hold
+                // a 0.5 mT field along the axis and the horizontal force the path needs with the
+                // rest of the weight on the floor?
+                if k % 5 == 0 {
+                    let (a, p) = (along(k), at(k));
+                    let p3 = Vector3::new(p[0], p[1], WORKSPACE_Z_M + plant.rest_height(&p, &a) + CAPSULE_RADIUS_M);
+                    let m = Vector3::new(a[0], a[1], 0.0) * config.magnet_moment_am2;
+                    let field = Vector3::new(a[0], a[1], 0.0) * 0.0005;
+                    let on_floor = weighted(k);
+                    b.lifts_tried += 1;
+                    for (j, share) in SHARES.iter().enumerate() {
+                        let f_h = drive_at(k) + on_floor * (1.0 - share);
+                        b.lifts_held[j] +=
+                            usize::from(holds(&coils, &p3, &m, &field, &f_h, share * mg, config.max_current_a));
+                    }
+                }
                 b.ceiling.push(top * 1e3);
                 b.ratio.push(rate / top);
                 b.steps += 1;
@@ -170,6 +238,15 @@ fn main() {
                     usize::from(change.norm() > ceiling(k, &change.try_normalize(1e-15).unwrap_or(fallback)));
             }
         }
+        lift_rows.push(format!(
+            "| {floor} | {} | {} |",
+            b.lifts_tried,
+            b.lifts_held
+                .iter()
+                .map(|&n| format!("{:.0} %", 100.0 * n as f64 / b.lifts_tried.max(1) as f64))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        ));
         let slopes = stomach.slopes();
         b.ratio.sort_by(f64::total_cmp);
         println!(
@@ -182,5 +259,16 @@ fn main() {
             b.ratio[(b.ratio.len() as f64 * 0.95) as usize],
             median(&mut b.lift)
         );
+    }
+    println!();
+    println!(
+        "Carrying a share of the weight while holding a 0.5 mT field along the axis and the horizontal force the path needs (currents within ±{} A, every 5th path point):",
+        5.0
+    );
+    println!();
+    println!("| floor | points | 25 % of the weight | 50 % | 75 % |");
+    println!("|---|---|---|---|---|");
+    for row in lift_rows {
+        println!("{row}");
     }
 }
