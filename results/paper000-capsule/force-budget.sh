@@ -29,7 +29,7 @@ mkdir -p "$OUT"
   echo "## Rotations held in place, v1's folds, 0.5 A/s"
   echo
   "$E/capsule_force_budget" rotation 300
-  for fs in 0.5 0.25; do
+  for fs in 0.75 0.5 0.25; do
     echo
     echo "## Translations, folds at $fs of v1's, 0.5 A/s"
     echo
