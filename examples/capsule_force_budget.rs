@@ -37,7 +37,7 @@
 //! cargo run --release --example capsule_force_budget -- [translation|rotation] [PATHS] [SLEW_A_S] [FOLD_SCALE]
 //! ```
 
-use ferrogym::control::capsule_mpc::Plant;
+use ferrogym::control::capsule_mpc::{MpcSettings, Plant};
 use ferrogym::envs::capsule_track::coils::CoilArray;
 use ferrogym::envs::capsule_track::config_for;
 use ferrogym::envs::capsule_track::physics::CapsulePhysics;
@@ -47,6 +47,9 @@ use ferrogym::rng::seeded_rng;
 use nalgebra::{Vector2, Vector3};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
+
+/// The coils' force (rows 0–2) and torque (rows 3–5) on the magnet per ampere of each coil.
+type WrenchMap = nalgebra::SMatrix<f64, 6, { ferrogym::envs::capsule_track::coils::N_COILS }>;
 
 /// The figures of one floor.
 #[derive(Default)]
@@ -68,12 +71,12 @@ struct Budget {
 const SHARES: [f64; 3] = [0.25, 0.5, 0.75];
 
 /// Whether currents within ±`max_a` hold, all at once, a field `b` (T), a horizontal force `f_h`
-/// (N) and a lift `f_z` (N) on a magnet of moment `m` at `p`: box-constrained least squares
+/// (N) and a lift `f_z` (N) on a magnet at `p` whose wrench per ampere is `map`: box-constrained least squares
 /// over the nine currents, held when the field is within 5 % of |b| and the force within 0.1 mN.
 fn holds(
     coils: &CoilArray,
     p: &Vector3<f64>,
-    m: &Vector3<f64>,
+    map: &WrenchMap,
     b: &Vector3<f64>,
     f_h: &Vector2<f64>,
     f_z: f64,
@@ -82,7 +85,6 @@ fn holds(
     use ferrogym::control::qp::box_qp;
     use ferrogym::envs::capsule_track::coils::{Currents, N_COILS};
     use nalgebra::{DMatrix, DVector};
-    let map = coils.wrench_map(p, m);
     let (b_tol, f_tol) = (0.05 * b.norm(), 1e-4);
     let mut a = DMatrix::zeros(6, N_COILS);
     for q in 0..N_COILS {
@@ -187,42 +189,40 @@ fn main() {
                 (sliding + plant.slope(&at(k), &a)) * mg
             };
             let required = |k: usize| drive_at(k) + weighted(k);
-            // The ceiling along unit d where the capsule is at step k.
-            let ceiling = |k: usize, d: &Vector2<f64>| {
+            // Where the capsule's magnet is at step k (resting on the floor, axis horizontal), its
+            // moment, and the coils' wrench on it per ampere.
+            let magnet_at = |k: usize| {
                 let (a, p) = (along(k), at(k));
                 let p3 = Vector3::new(p[0], p[1], WORKSPACE_Z_M + plant.rest_height(&p, &a) + CAPSULE_RADIUS_M);
-                let map = coils.wrench_map(&p3, &(Vector3::new(a[0], a[1], 0.0) * config.magnet_moment_am2));
-                slew * (0..map.ncols()).map(|q| (d[0] * map[(0, q)] + d[1] * map[(1, q)]).abs()).sum::<f64>()
+                let m = Vector3::new(a[0], a[1], 0.0) * config.magnet_moment_am2;
+                (p3, m, coils.wrench_map(&p3, &m))
             };
-            // The largest lift the coils can give there at saturation, every current spent on
-            // it (N).
-            let lift = |k: usize| {
-                let (a, p) = (along(k), at(k));
-                let p3 = Vector3::new(p[0], p[1], WORKSPACE_Z_M + plant.rest_height(&p, &a) + CAPSULE_RADIUS_M);
-                let map = coils.wrench_map(&p3, &(Vector3::new(a[0], a[1], 0.0) * config.magnet_moment_am2));
-                config.max_current_a * (0..map.ncols()).map(|q| map[(2, q)].abs()).sum::<f64>()
+            // The ceiling along unit d with wrench map `map`.
+            let ceiling = |map: &WrenchMap, d: &Vector2<f64>| {
+                slew * (0..map.ncols()).map(|q| (d[0] * map[(0, q)] + d[1] * map[(1, q)]).abs()).sum::<f64>()
             };
             let fallback = along(0);
             for k in 0..steps {
+                let (p3, m, map) = magnet_at(k);
                 let change = required(k + 1) - required(k);
                 let rate = change.norm() / dt;
-                let top = ceiling(k, &change.try_normalize(1e-15).unwrap_or(fallback));
+                let top = ceiling(&map, &change.try_normalize(1e-15).unwrap_or(fallback));
                 b.demand.push(rate * 1e3);
-                b.lift.push(lift(k) * 1e3);
+                // The largest lift the coils can give there at saturation, every current spent
+                // on it.
+                let lift = config.max_current_a * (0..map.ncols()).map(|q| map[(2, q)].abs()).sum::<f64>();
+                b.lift.push(lift * 1e3);
                 // Every 5th point: could the coils carry a share of the weight while they hold
                 // a 0.5 mT field along the axis and the horizontal force the path needs with the
                 // rest of the weight on the floor?
                 if k % 5 == 0 {
-                    let (a, p) = (along(k), at(k));
-                    let p3 = Vector3::new(p[0], p[1], WORKSPACE_Z_M + plant.rest_height(&p, &a) + CAPSULE_RADIUS_M);
-                    let m = Vector3::new(a[0], a[1], 0.0) * config.magnet_moment_am2;
-                    let field = Vector3::new(a[0], a[1], 0.0) * 0.0005;
+                    let field = m.normalize() * MpcSettings::default().field_t;
                     let on_floor = weighted(k);
                     b.lifts_tried += 1;
                     for (j, share) in SHARES.iter().enumerate() {
                         let f_h = drive_at(k) + on_floor * (1.0 - share);
                         b.lifts_held[j] +=
-                            usize::from(holds(&coils, &p3, &m, &field, &f_h, share * mg, config.max_current_a));
+                            usize::from(holds(&coils, &p3, &map, &field, &f_h, share * mg, config.max_current_a));
                     }
                 }
                 b.ceiling.push(top * 1e3);
@@ -234,8 +234,9 @@ fn main() {
             for k in (0..steps.saturating_sub(per_window)).step_by(per_window) {
                 let change = required(k + per_window) - required(k);
                 b.windows += 1;
+                let map = magnet_at(k).2;
                 b.windows_over +=
-                    usize::from(change.norm() > ceiling(k, &change.try_normalize(1e-15).unwrap_or(fallback)));
+                    usize::from(change.norm() > ceiling(&map, &change.try_normalize(1e-15).unwrap_or(fallback)));
             }
         }
         lift_rows.push(format!(
@@ -262,8 +263,7 @@ fn main() {
     }
     println!();
     println!(
-        "Carrying a share of the weight while holding a 0.5 mT field along the axis and the horizontal force the path needs (currents within ±{} A, every 5th path point):",
-        5.0
+        "Carrying a share of the weight while holding a 0.5 mT field along the axis and the horizontal force the path needs (currents within the 5 A saturation, every 5th path point):"
     );
     println!();
     println!("| floor | points | 25 % of the weight | 50 % | 75 % |");
