@@ -158,8 +158,7 @@ use scene::{CapsuleBody, Drag, MagneticLoad};
 pub use scene::{CAPSULE_HALF_CYL_M, CAPSULE_MASS_KG, CAPSULE_RADIUS_M, PHYSICS_DT};
 pub use stomach::TissueFriction;
 use stomach::{Stomach, WORKSPACE_Z_M};
-use trajectory::{Motion, MotionLimits, RateDraw};
-pub use trajectory::{MotionKind, PathPose, RotationAxes, UserPath};
+pub use trajectory::{Motion, MotionKind, MotionLimits, PathPose, RateDraw, RotationAxes, UserPath};
 
 /// A position (m) and unit axis.
 type Pose = (Vector3<f64>, Vector3<f64>);
