@@ -12,10 +12,12 @@
 //! static friction in its cone where not, first-order motion along and across the axis under
 //! the coils' force (the mean of each step's ramp), gravity's pull linear about the desired
 //! path and a learned disturbance. It minimises the mean L1 distance from the desired path
-//! over the horizon and commands the first step. Not a `--policy`: an experiment.
+//! over the horizon and commands the first step. Not a `--policy` yet: an experiment.
+//! `VERBOSE=1` prints, each step of the first episode, the commanded field's strength and its
+//! angle to the desired axis beside the capsule's axis.
 //!
 //! ```sh
-//! cargo run --release --example capsule_lp_mpc -- [FLOOR] [MOTION] [EPISODES] [horizon=15] [cone=0.05] [field_min=2e-4] [env.key=value …]
+//! [SEED=K] cargo run --release --example capsule_lp_mpc -- [FLOOR] [MOTION] [EPISODES] [horizon=15] [cone=0.01] [field_min=1.5e-4] [env.key=value …]
 //! ```
 
 use clarabel::algebra::CscMatrix;
@@ -81,15 +83,15 @@ struct Settings {
     /// Steps planned ahead (default 15: 3 s).
     horizon: usize,
     /// How far the field may point off the (led) desired axis, in each of two directions (rad;
-    /// default 0.05).
+    /// default 0.01).
     cone: f64,
-    /// Weakest field (T; default 0.2 mT).
+    /// Weakest field (T; default 0.15 mT).
     field_min: f64,
     /// Largest lift, as a share of the weight (default 0.9).
     max_lift: f64,
-    /// Smoothing of the field's lead over the desired axis (default 0.3; 0: none).
+    /// Smoothing of the field's lead over the desired axis (default 0.6; 0: none).
     lead_gain: f64,
-    /// Share of the last step's velocity gap taken into the learned force (default 0.3).
+    /// Share of the last step's velocity gap taken into the learned force (default 0: none).
     observer_gain: f64,
     /// Largest learned force (N; default 2 mN).
     max_learned_n: f64,
@@ -97,7 +99,7 @@ struct Settings {
     /// solution unique).
     current_cost: f64,
     /// Cost of a field shortfall (below field_min, or outside the cone) of field_min, in mm of
-    /// mean distance (default 30).
+    /// mean distance (default 1000).
     field_cost: f64,
 }
 
@@ -105,14 +107,14 @@ impl Default for Settings {
     fn default() -> Self {
         Settings {
             horizon: 15,
-            cone: 0.05,
-            field_min: 2e-4,
+            cone: 0.01,
+            field_min: 1.5e-4,
             max_lift: 0.9,
-            lead_gain: 0.3,
-            observer_gain: 0.3,
+            lead_gain: 0.6,
+            observer_gain: 0.0,
             max_learned_n: 0.002,
             current_cost: 1e-3,
-            field_cost: 30.0,
+            field_cost: 1000.0,
         }
     }
 }
@@ -217,10 +219,14 @@ impl Controller {
             let t_mid = dt * (k as f64 + 0.5);
             let w_end = (turned(&wd, &omega, t_end) + self.lead).normalize();
             let w_mid = turned(&wd, &omega, t_mid);
+            // The pull is linear about the desired path; the coils' maps are taken where the
+            // capsule is to be (from where it is, at the desired velocity): with currents of
+            // amperes, their field changes over millimetres.
             let at = |t: f64, w: &Vector3<f64>| {
                 let p = pd.xy() + vd * t;
                 let along = if w.xy().norm() > 1e-6 { w.xy().normalize() } else { Vector2::x() };
-                (p, along, Vector3::new(p[0], p[1], WORKSPACE_Z_M + pl.rest_height(&p, &along) + CAPSULE_RADIUS_M))
+                let q = state.p.xy() + vd * t;
+                (p, along, Vector3::new(q[0], q[1], WORKSPACE_Z_M + pl.rest_height(&q, &along) + CAPSULE_RADIUS_M))
             };
             let (_, _, p_end) = at(t_end, &w_end);
             let (p_mid, along, p3_mid) = at(t_mid, &w_mid);
@@ -380,14 +386,31 @@ fn main() {
     let (mut obs, mut info) = (vec![0.0; spec.observation.size()], vec![0.0; spec.info.len()]);
     let mut motions: Vec<Vec<(f64, f64)>> = Vec::new();
     let mut fails = 0;
+    // `SEED=K`: episodes seeded K, K + 1, … (default 0).
+    let first_seed: u64 = std::env::var("SEED").map_or(0, |s| s.parse().expect("SEED is a whole number"));
     let started = std::time::Instant::now();
     for ep in 0..episodes {
-        let mut rng = seeded_rng(ep);
+        let mut rng = seeded_rng(first_seed + ep);
         env.reset(&mut rng, &mut obs, &mut info).expect("reset");
         let mut ctl = Controller::new(plant.clone(), settings.clone());
         let mut current: Option<(u32, Vec<(f64, f64)>)> = None;
         for _ in 0..spec.max_episode_steps {
             let next = ctl.next_currents(&obs);
+            if std::env::var("VERBOSE").is_ok() && ep == 0 {
+                // The commanded field against the desired axis, and the capsule's axis.
+                let (p, w) = env.pose();
+                let b = env.coils().field(&p, &next);
+                let (_, wd) = env.desired();
+                let ang =
+                    |a: &Vector3<f64>, b: &Vector3<f64>| a.normalize().dot(&b.normalize()).clamp(-1.0, 1.0).acos();
+                println!(
+                    "|B| {:.3} mT, B to desired axis {:.3} rad, capsule axis to desired {:.3} rad, to B {:.3} rad",
+                    b.norm() * 1e3,
+                    ang(&b, &wd),
+                    ang(&w, &wd),
+                    ang(&w, &b)
+                );
+            }
             let action: Vec<f32> = next.iter().map(|i| (i / config.max_current_a) as f32).collect();
             let out = env.step(&action, &mut rng, &mut obs, &mut info).expect("step");
             let (id, e) = (info[mi] as u32, (f64::from(info[et]), f64::from(info[eo])));
