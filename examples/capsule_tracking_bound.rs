@@ -19,7 +19,7 @@ use ferrogym::control::capsule_mpc::Plant;
 use ferrogym::envs::capsule_track::coils::{CoilArray, Currents, N_COILS};
 use ferrogym::envs::capsule_track::physics::CapsulePhysics;
 use ferrogym::envs::capsule_track::stomach::WORKSPACE_Z_M;
-use ferrogym::envs::capsule_track::{config_for, Motion, MotionLimits, RateDraw, CAPSULE_MASS_KG, CAPSULE_RADIUS_M};
+use ferrogym::envs::capsule_track::{config_for, motion_limits, Motion, CAPSULE_MASS_KG, CAPSULE_RADIUS_M};
 use ferrogym::rng::seeded_rng;
 use nalgebra::{Vector2, Vector3};
 use rand::Rng;
@@ -125,22 +125,7 @@ fn main() {
         let plant = Plant::new(&config, stomach.clone());
         let coils = CoilArray::paper();
         let dt = 1.0 / config.control_hz;
-        // The env's motion limits (capsule-track's own, built as the env builds them).
-        let limits = MotionLimits {
-            draw: RateDraw::Paper {
-                speed_m_s: (config.speed_mean_cm_s * 0.01, config.speed_sd_cm_s * 0.01),
-                rate_rad_s: (config.rate_mean_rad_s, config.rate_sd_rad_s),
-            },
-            kind: config.motion,
-            max_speed_m_s: config.max_speed_cm_s * 0.01,
-            max_rate_rad_s: config.max_rate_rad_s,
-            axes: config.rotation_axes,
-            min_s: config.motion_min_s,
-            max_s: config.motion_max_s,
-            max_tilt_rad: config.max_tilt_rad,
-            shortest_s: dt,
-            region: stomach.region,
-        };
+        let limits = motion_limits(&config, stomach.region);
         let (centre, half) = stomach.region;
         let mut rng = seeded_rng(33);
         for _ in 0..per_floor {

@@ -158,7 +158,32 @@ use scene::{CapsuleBody, Drag, MagneticLoad};
 pub use scene::{CAPSULE_HALF_CYL_M, CAPSULE_MASS_KG, CAPSULE_RADIUS_M, PHYSICS_DT};
 pub use stomach::TissueFriction;
 use stomach::{Stomach, WORKSPACE_Z_M};
-pub use trajectory::{Motion, MotionKind, MotionLimits, PathPose, RateDraw, RotationAxes, UserPath};
+use trajectory::RateDraw;
+pub use trajectory::{Motion, MotionKind, MotionLimits, PathPose, RotationAxes, UserPath};
+
+/// The limits the desired motions of an env with `config` respect, over a floor whose
+/// trajectory region is `region` ((centre, half extents), m).
+pub fn motion_limits(config: &CapsuleTrackConfig, region: ([f64; 2], [f64; 2])) -> MotionLimits {
+    let draw = match config.version {
+        0 => RateDraw::Uniform,
+        _ => RateDraw::Paper {
+            speed_m_s: (config.speed_mean_cm_s * 0.01, config.speed_sd_cm_s * 0.01),
+            rate_rad_s: (config.rate_mean_rad_s, config.rate_sd_rad_s),
+        },
+    };
+    MotionLimits {
+        draw,
+        kind: config.motion,
+        max_speed_m_s: config.max_speed_cm_s * 0.01,
+        max_rate_rad_s: config.max_rate_rad_s,
+        axes: config.rotation_axes,
+        min_s: config.motion_min_s,
+        max_s: config.motion_max_s,
+        max_tilt_rad: config.max_tilt_rad,
+        shortest_s: 1.0 / config.control_hz,
+        region,
+    }
+}
 
 /// A position (m) and unit axis.
 type Pose = (Vector3<f64>, Vector3<f64>);
@@ -206,25 +231,7 @@ impl CapsuleTrackEnv {
         let slew_step = (config.action_mode == ActionMode::Slew).then(|| config.slew_rate_a_s / config.control_hz);
         let id_name = IDS[config.version.min(1) as usize];
         let spec = layout::spec(id_name, config.max_current_a, config.control_hz, substeps, max_steps, slew_step);
-        let draw = match config.version {
-            0 => RateDraw::Uniform,
-            _ => RateDraw::Paper {
-                speed_m_s: (config.speed_mean_cm_s * 0.01, config.speed_sd_cm_s * 0.01),
-                rate_rad_s: (config.rate_mean_rad_s, config.rate_sd_rad_s),
-            },
-        };
-        let limits = MotionLimits {
-            draw,
-            kind: config.motion,
-            max_speed_m_s: config.max_speed_cm_s * 0.01,
-            max_rate_rad_s: config.max_rate_rad_s,
-            axes: config.rotation_axes,
-            min_s: config.motion_min_s,
-            max_s: config.motion_max_s,
-            max_tilt_rad: config.max_tilt_rad,
-            shortest_s: 1.0 / config.control_hz,
-            region: stomach.region,
-        };
+        let limits = motion_limits(&config, stomach.region);
         let path =
             config.user_path().map_err(|message| Error::InvalidConfig { env: "capsule-track".into(), message })?;
         Ok(CapsuleTrackEnv {
