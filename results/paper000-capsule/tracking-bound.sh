@@ -6,7 +6,7 @@
 #
 #   bash results/paper000-capsule/tracking-bound.sh [MOTIONS_PER_FLOOR]   (default 60)
 #
-# Writes results/paper000-capsule/tracking-bound/bound.md. About 40 min on the 2-core VM at the
+# Writes results/paper000-capsule/tracking-bound/bound.md. About 20 min on the 2-core VM at the
 # default (3 motion types × 6 floors × 60 motions × 3 controller classes, then one constraint at
 # a time on combined motions, the folds at half height, the drag tripled, and the open-loop
 # check; 0.05–1 s per programme).
