@@ -6,7 +6,7 @@
 #
 #   bash results/paper000-capsule/lp-mpc.sh
 #
-# Writes results/paper000-capsule/lp-mpc/table.md. About 25 min on the 2-core VM (36 rows of
+# Writes results/paper000-capsule/lp-mpc/table.md. About 30 min on the 2-core VM (36 rows of
 # 30–45 s).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
