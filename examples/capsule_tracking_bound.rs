@@ -44,13 +44,18 @@ fn play(motions_file: &str, solutions_file: &str) {
     let v2 = |v: &serde_json::Value| Vector2::new(num(&v[0]), num(&v[1]));
     // Per floor, per motion: (planned, played) mean distance over the motion, its first 1 s and 2 s (mm).
     let mut rows: std::collections::BTreeMap<String, Vec<[f64; 6]>> = Default::default();
+    let mut copies: std::collections::HashMap<String, (CapsulePhysics, Plant)> = Default::default();
     for sol in solutions.iter().filter(|s| s["bound_m"].as_f64().is_some_and(f64::is_finite)) {
         let m = &motions[sol["line"].as_u64().expect("line") as usize];
         let floor = m["floor"].as_str().expect("floor");
         let value = serde_json::json!({ "stomach": floor, "motion": m["motion"], "fold_scale": m["fold_scale"] });
-        let config = config_for(1, &value).unwrap_or_else(|e| panic!("{e}"));
-        let mut physics = CapsulePhysics::new(&config).expect("physics");
-        let plant = Plant::new(&config, physics.stomach().clone());
+        // One physics copy per floor (and fold scale), reused across its motions.
+        let (physics, plant) = copies.entry(value.to_string()).or_insert_with(|| {
+            let config = config_for(1, &value).unwrap_or_else(|e| panic!("{e}"));
+            let physics = CapsulePhysics::new(&config).expect("physics");
+            let plant = Plant::new(&config, physics.stomach().clone());
+            (physics, plant)
+        });
         let steps = m["steps"].as_array().expect("steps");
         let (p0, w) = (v2(&steps[0]["p"]), &steps[0]["w"]);
         let w0 = Vector3::new(num(&w[0]), num(&w[1]), num(&w[2]));
@@ -148,13 +153,10 @@ fn main() {
                     let along = if w.xy().norm() > 1e-6 { w.xy().normalize() } else { Vector2::x() };
                     let p3 = Vector3::new(p[0], p[1], WORKSPACE_Z_M + plant.rest_height(&p, &along) + CAPSULE_RADIUS_M);
                     let map = coils.wrench_map(&p3, &(w * config.magnet_moment_am2));
-                    let field: Vec<Vec<f64>> = (0..3)
-                        .map(|r| {
-                            (0..N_COILS)
-                                .map(|q| coils.field(&p3, &Currents::from_fn(|i, _| f64::from(u8::from(i == q))))[r])
-                                .collect()
-                        })
+                    let per_coil: Vec<Vector3<f64>> = (0..N_COILS)
+                        .map(|q| coils.field(&p3, &Currents::from_fn(|i, _| f64::from(u8::from(i == q)))))
                         .collect();
+                    let field: Vec<Vec<f64>> = (0..3).map(|r| per_coil.iter().map(|b| b[r]).collect()).collect();
                     let force: Vec<Vec<f64>> = (0..3).map(|r| (0..N_COILS).map(|q| map[(r, q)]).collect()).collect();
                     let pull = pull_at(&p, &along);
                     // d pull / d p by central differences over 1 mm.
