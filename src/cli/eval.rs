@@ -21,7 +21,8 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 500)]
     pub episodes: usize,
     /// Policy: zero, random, mpc (the env's model-based controller: capsule-track's
-    /// model-predictive yardstick), or a training run folder (default: the run given as the
+    /// model-predictive yardstick), lp-mpc (capsule-track's receding-horizon linear programme),
+    /// or a training run folder (default: the run given as the
     /// env, else zero). Trained policies act deterministically: the Gaussian's mean (PPO, A2C, ACKTR, TRPO),
     /// SAC's squashed mean, DDPG's and TD3's actor output, clipped to the action bounds.
     #[arg(long)]

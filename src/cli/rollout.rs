@@ -19,8 +19,8 @@ pub struct RolloutArgs {
     /// Env steps per env.
     #[arg(long, default_value_t = 500)]
     pub steps: usize,
-    /// Policy: zero, random (uniform within the bounds, seeded), mpc (the env's model-based
-    /// controller, capsule-track's), or a training run folder
+    /// Policy: zero, random (uniform within the bounds, seeded), mpc or lp-mpc (the env's
+    /// model-based controllers, capsule-track's), or a training run folder
     /// (its deterministic policy; the env defaults to the run's env and config). Default: the
     /// run given as the env, else random.
     #[arg(long)]

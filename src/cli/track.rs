@@ -27,8 +27,8 @@ pub struct TrackArgs {
     /// towards +y and of its tilt); `#` starts a comment, a first line of names is a header.
     #[arg(long, value_name = "FILE")]
     pub path: PathBuf,
-    /// Policy: zero, random, mpc (capsule-track's model-predictive yardstick), or a training
-    /// run folder (default: the run given as the env, else zero); trained policies act
+    /// Policy: zero, random, mpc (capsule-track's model-predictive yardstick), lp-mpc (its
+    /// receding-horizon linear programme), or a training run folder (default: the run given as the env, else zero); trained policies act
     /// deterministically.
     #[arg(long)]
     pub policy: Option<PolicyChoice>,

@@ -35,7 +35,7 @@ pub const ENTRY: EnvEntry = EnvEntry {
     make: |ctx, config| Ok(Box::new(MjcfEnv::new(ctx, parse_config("mjcf", config)?)?)),
     scenarios: &[BASELINE],
     metrics: None,
-    controller: None,
+    controllers: &[],
 };
 
 env_config! {

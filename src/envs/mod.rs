@@ -25,7 +25,7 @@ pub mod snapshot;
 pub mod spec;
 
 pub use config::{parse_config, ConfigField, ConfigType, EnvConfig};
-pub use registry::{lookup, make, registry, split_common_config, CommonConfig, EnvContext, EnvEntry};
+pub use registry::{lookup, make, registry, split_common_config, CommonConfig, Controller, EnvContext, EnvEntry};
 pub use snapshot::{EnvState, SnapshotReader, SnapshotWriter};
 pub use spec::{EnvSpec, FieldSpec, InfoSpec, PixelSpec, TensorSpec};
 

@@ -26,8 +26,16 @@ pub struct EnvEntry {
     pub scenarios: &'static [Scenario],
     /// The env's own evaluation metrics (what its paper judges by), if any.
     pub metrics: Option<MakeMetrics>,
-    /// Its model-based controller (`--policy mpc`), if it has one.
-    pub controller: Option<MakeController>,
+    /// Its model-based controllers by `--policy` name (`mpc`, `lp-mpc`); empty if none.
+    pub controllers: &'static [Controller],
+}
+
+/// A model-based controller an env offers as a `--policy` name.
+pub struct Controller {
+    /// The name `--policy` takes, e.g. "mpc".
+    pub name: &'static str,
+    /// Makes it for envs of a JSON config.
+    pub make: MakeController,
 }
 
 /// Makes an env's model-based controller for envs of a JSON config.

@@ -1,5 +1,5 @@
-//! Which policy acts in an evaluation, a rollout or a recording: zero, random, the env's
-//! model-based controller, or a trained run's, and the [`Actor`] it becomes.
+//! Which policy acts in an evaluation, a rollout or a recording: zero, random, one of the env's
+//! model-based controllers, or a trained run's, and the [`Actor`] it becomes.
 
 use std::path::{Path, PathBuf};
 
@@ -7,8 +7,8 @@ use crate::envs::EnvSpec;
 use crate::eval::{Actor, RandomActor, ZeroActor};
 use crate::{Error, Result};
 
-/// A policy by name: `zero`, `random`, `mpc`, or a training run folder (`./mpc` for a folder
-/// of that name).
+/// A policy by name: `zero`, `random`, `mpc`, `lp-mpc`, or a training run folder (`./mpc` for a
+/// folder of that name).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum PolicyChoice {
     /// All zeros.
@@ -17,6 +17,8 @@ pub enum PolicyChoice {
     Random,
     /// The env's model-based controller (capsule-track's model-predictive yardstick).
     Mpc,
+    /// The env's receding-horizon controller on a linear programme (capsule-track's).
+    LpMpc,
     /// The trained policy of a run folder (`ferrogym train --out RUN`).
     Run(PathBuf),
 }
@@ -28,6 +30,7 @@ impl std::str::FromStr for PolicyChoice {
             "zero" => PolicyChoice::Zero,
             "random" => PolicyChoice::Random,
             "mpc" => PolicyChoice::Mpc,
+            "lp-mpc" => PolicyChoice::LpMpc,
             path => PolicyChoice::Run(PathBuf::from(path)),
         })
     }
@@ -40,12 +43,14 @@ impl PolicyChoice {
         given.or(run.map(|r| PolicyChoice::Run(r.to_path_buf()))).unwrap_or(PolicyChoice::Zero)
     }
 
-    /// The name reports and figure titles give it: zero, random, or the run folder's path.
+    /// The name reports and figure titles give it: zero, random, mpc, lp-mpc, or the run
+    /// folder's path.
     pub fn name(&self) -> String {
         match self {
             PolicyChoice::Zero => "zero".to_string(),
             PolicyChoice::Random => "random".to_string(),
             PolicyChoice::Mpc => "mpc".to_string(),
+            PolicyChoice::LpMpc => "lp-mpc".to_string(),
             PolicyChoice::Run(p) => p.display().to_string(),
         }
     }
@@ -55,7 +60,7 @@ impl PolicyChoice {
 /// random one).
 ///
 /// # Errors
-/// `mpc` on an env without a model-based controller, or with a config it refuses; the run's
+/// `mpc` or `lp-mpc` on an env without that controller, or with a config it refuses; the run's
 /// policy files cannot be read, or it was trained on another env or observation size; a run
 /// named in a build without the `torch` feature.
 pub fn make_actor(
@@ -67,19 +72,23 @@ pub fn make_actor(
     match choice {
         PolicyChoice::Zero => Ok(Box::new(ZeroActor)),
         PolicyChoice::Random => Ok(Box::new(RandomActor::new(spec, seed))),
-        PolicyChoice::Mpc => {
+        PolicyChoice::Mpc | PolicyChoice::LpMpc => {
+            let name = choice.name();
             let entry = crate::envs::lookup(&spec.id)?;
-            let make = entry.controller.ok_or_else(|| {
-                let with: Vec<&str> =
-                    crate::envs::registry().iter().filter(|e| e.controller.is_some()).map(|e| e.id).collect();
+            let controller = entry.controllers.iter().find(|c| c.name == name).ok_or_else(|| {
+                let with: Vec<&str> = crate::envs::registry()
+                    .iter()
+                    .filter(|e| e.controllers.iter().any(|c| c.name == name))
+                    .map(|e| e.id)
+                    .collect();
                 Error::InvalidArgument(format!(
-                    "{} has no model-based controller; `--policy mpc` is offered by {}",
+                    "{} has no model-based controller `{name}`; `--policy {name}` is offered by {}",
                     spec.id,
                     with.join(", ")
                 ))
             })?;
             // The controller knows the nominal model: a randomisation table is the world's.
-            make(&crate::envs::split_common_config(&spec.id, config)?.own)
+            (controller.make)(&crate::envs::split_common_config(&spec.id, config)?.own)
         }
         #[cfg(feature = "torch")]
         PolicyChoice::Run(dir) => {

@@ -3,10 +3,11 @@
 
 use super::stomach::{FloorDesign, Stomach};
 use super::{config, evaluation, CapsuleTrackConfig, CapsuleTrackEnv};
+use crate::control::capsule_lp_mpc::{LpMpcPolicy, LpMpcSettings};
 use crate::control::capsule_mpc::{MpcPolicy, MpcSettings};
 use crate::envs::evaluation::BASELINE;
 use crate::envs::EnvConfig;
-use crate::envs::{parse_config, Env, EnvContext, EnvEntry};
+use crate::envs::{parse_config, Controller, Env, EnvContext, EnvEntry};
 use crate::eval::Actor;
 use crate::{Error, Result};
 
@@ -19,7 +20,10 @@ pub const ENTRY: EnvEntry = EnvEntry {
     make: |ctx, config| make(ctx, 0, config),
     scenarios: &[BASELINE],
     metrics: Some(evaluation::make_metrics),
-    controller: Some(|config| mpc(0, config)),
+    controllers: &[
+        Controller { name: "mpc", make: |config| mpc(0, config) },
+        Controller { name: "lp-mpc", make: |config| lp_mpc(0, config) },
+    ],
 };
 
 /// Registry entry of v1: the same env over [`config::v1_defaults`] (a client's fields replace
@@ -32,7 +36,10 @@ pub const ENTRY_V1: EnvEntry = EnvEntry {
     make: |ctx, config| make(ctx, 1, config),
     scenarios: &[BASELINE],
     metrics: Some(evaluation::make_metrics),
-    controller: Some(|config| mpc(1, config)),
+    controllers: &[
+        Controller { name: "mpc", make: |config| mpc(1, config) },
+        Controller { name: "lp-mpc", make: |config| lp_mpc(1, config) },
+    ],
 };
 
 /// An env of `version` (0 or 1) from a client's config, v1's over its defaults.
@@ -56,6 +63,12 @@ pub fn config_for(version: u32, config: &serde_json::Value) -> Result<CapsuleTra
 fn mpc(version: u32, config: &serde_json::Value) -> Result<Box<dyn Actor>> {
     let config = config_for(version, config)?;
     Ok(Box::new(MpcPolicy::new(&config, MpcSettings::default())?))
+}
+
+/// The receding-horizon controller on the tracking bound's programme for envs of `version`.
+fn lp_mpc(version: u32, config: &serde_json::Value) -> Result<Box<dyn Actor>> {
+    let config = config_for(version, config)?;
+    Ok(Box::new(LpMpcPolicy::new(&config, LpMpcSettings::default())?))
 }
 
 /// The floor an env of `config` runs on.

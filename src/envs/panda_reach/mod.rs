@@ -91,7 +91,7 @@ pub const ENTRY: EnvEntry = EnvEntry {
     make: |ctx, config| Ok(Box::new(PandaReachEnv::new(ctx, parse_config("panda-reach", config)?)?)),
     scenarios: &[BASELINE],
     metrics: None,
-    controller: None,
+    controllers: &[],
 };
 
 /// The Panda reaching env.

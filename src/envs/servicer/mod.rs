@@ -86,7 +86,7 @@ pub const ENTRY: EnvEntry = EnvEntry {
     make: |ctx, config| Ok(Box::new(ServicerEnv::new(ctx, parse_config("servicer-sync", config)?)?)),
     scenarios: evaluation::SCENARIOS,
     metrics: Some(evaluation::make_metrics),
-    controller: None,
+    controllers: &[],
 };
 
 env_config! {
