@@ -25,7 +25,7 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use super::capsule_mpc::Plant;
+use super::capsule_mpc::{Plant, RestModel};
 use super::sparse_qp::SparseQp;
 use crate::envs::capsule_track::coils::{Currents, N_COILS};
 use crate::envs::capsule_track::physics::{CapsulePhysics, CapsuleState};
@@ -63,6 +63,8 @@ pub struct LpMpcSettings {
     /// Share of the simulated step's velocity gap each check takes up into the learned force
     /// (default 1).
     pub check_gain: f64,
+    /// How the model rests the capsule on the relief (default [`RestModel::BottomLine`]).
+    pub rest: RestModel,
 }
 
 impl Default for LpMpcSettings {
@@ -79,6 +81,7 @@ impl Default for LpMpcSettings {
             field_cost: 1000.0,
             checks: 0,
             check_gain: 1.0,
+            rest: RestModel::BottomLine,
         }
     }
 }
@@ -116,10 +119,10 @@ pub struct CapsuleLpMpc {
 }
 
 impl CapsuleLpMpc {
-    /// A controller for `plant`.
+    /// A controller for `plant`, resting the capsule on the relief as `s.rest` says.
     pub fn new(plant: Plant, s: LpMpcSettings) -> CapsuleLpMpc {
         CapsuleLpMpc {
-            plant,
+            plant: Plant { rest: s.rest, ..plant },
             s,
             learned: Vector2::zeros(),
             lead: Vector3::zeros(),
@@ -395,6 +398,10 @@ impl LpMpcSettings {
             "current_cost" => &mut self.current_cost,
             "field_cost" => &mut self.field_cost,
             "check_gain" => &mut self.check_gain,
+            "swept" => {
+                self.rest = if value == 0.0 { RestModel::BottomLine } else { RestModel::Swept };
+                return Ok(());
+            }
             "checks" => {
                 if !(0.0..=10.0).contains(&value) || value.fract() != 0.0 {
                     return Err(format!("checks is a whole number in 0..=10, not {value}"));

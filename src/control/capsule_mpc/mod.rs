@@ -34,8 +34,10 @@
 
 mod corrected;
 mod plan;
+mod rest;
 
 pub use corrected::CorrectedMpc;
+pub use rest::{RestChord, RestModel};
 
 use std::sync::Arc;
 
@@ -44,7 +46,7 @@ use nalgebra::{DVector, Vector2, Vector3};
 use crate::envs::capsule_track::coils::{CoilArray, Currents, N_COILS};
 use crate::envs::capsule_track::physics::CapsuleState;
 use crate::envs::capsule_track::stomach::{Stomach, WORKSPACE_Z_M};
-use crate::envs::capsule_track::{ActionMode, CapsuleTrackConfig, CAPSULE_HALF_CYL_M, CAPSULE_RADIUS_M, OBS_SIZE};
+use crate::envs::capsule_track::{ActionMode, CapsuleTrackConfig, OBS_SIZE};
 use crate::eval::Actor;
 
 /// Gravity (m/s²).
@@ -65,6 +67,8 @@ pub struct Plant {
     pub dt_s: f64,
     /// The floor: friction, drag and relief.
     pub stomach: Arc<Stomach>,
+    /// How the capsule is taken to rest on the relief (default [`RestModel::BottomLine`]).
+    pub rest: RestModel,
 }
 
 impl Plant {
@@ -77,38 +81,8 @@ impl Plant {
             slew_step_a: config.slew_rate_a_s / config.control_hz,
             dt_s: 1.0 / config.control_hz,
             stomach: Arc::new(stomach),
+            rest: RestModel::BottomLine,
         }
-    }
-
-    /// How high the middle of a straight capsule lying at (x, y) along the horizontal unit
-    /// `axis` rests (m above the workspace plane, less its radius): its axis lies on the upper
-    /// envelope of the floor's profile under it, so the middle is the highest chord between a
-    /// point behind and one ahead (9 samples over the capsule's length).
-    pub fn rest_height(&self, xy: &Vector2<f64>, axis: &Vector2<f64>) -> f64 {
-        const N: usize = 9;
-        let half = CAPSULE_HALF_CYL_M + CAPSULE_RADIUS_M;
-        let profile: [(f64, f64); N] = std::array::from_fn(|i| {
-            let s = -half + 2.0 * half * i as f64 / (N - 1) as f64;
-            let at = xy + axis * s;
-            (s, self.stomach.height_at(at[0], at[1]))
-        });
-        let mut best = f64::NEG_INFINITY;
-        for &(s0, h0) in &profile[..=N / 2] {
-            for &(s1, h1) in &profile[N / 2..] {
-                let z = if s1 - s0 < 1e-12 { h0 } else { h0 + (h1 - h0) * (-s0) / (s1 - s0) };
-                best = best.max(z);
-            }
-        }
-        best
-    }
-
-    /// The slope gravity pulls the capsule along at (x, y), lying along `axis`: the gradient of
-    /// its rest height (central differences over 2 mm). Where the relief is curved under the
-    /// capsule's length this is not the floor's slope at its middle.
-    pub fn slope(&self, xy: &Vector2<f64>, axis: &Vector2<f64>) -> Vector2<f64> {
-        let h = 0.002;
-        let z = |dx: f64, dy: f64| self.rest_height(&(xy + Vector2::new(dx, dy)), axis);
-        Vector2::new((z(h, 0.0) - z(-h, 0.0)) / (2.0 * h), (z(0.0, h) - z(0.0, -h)) / (2.0 * h))
     }
 }
 

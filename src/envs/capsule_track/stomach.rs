@@ -395,6 +395,31 @@ impl Stomach {
         (1.0 - ty) * ((1.0 - tx) * h(r0, c0) + tx * h(r0, c1)) + ty * ((1.0 - tx) * h(r1, c0) + tx * h(r1, c1))
     }
 
+    /// Height of the floor at (x, y) as MuJoCo collides with it (m above the workspace plane):
+    /// each grid cell is two triangles split along the diagonal from (column c, row r) to
+    /// (c + 1, r + 1), the prisms `mjc_ConvexHField` builds, so the surface is piecewise planar
+    /// where [`height_at`](Self::height_at) is bilinear (0 for the glass box).
+    pub fn surface_at(&self, x: f64, y: f64) -> f64 {
+        if self.heights.is_empty() {
+            return 0.0;
+        }
+        let fx =
+            ((x + self.half_m[0]) / (2.0 * self.half_m[0]) * (self.ncol - 1) as f64).clamp(0.0, (self.ncol - 1) as f64);
+        let fy =
+            ((y + self.half_m[1]) / (2.0 * self.half_m[1]) * (self.nrow - 1) as f64).clamp(0.0, (self.nrow - 1) as f64);
+        let (c0, r0) = ((fx.floor() as usize).min(self.ncol - 2), (fy.floor() as usize).min(self.nrow - 2));
+        let (tx, ty) = (fx - c0 as f64, fy - r0 as f64);
+        let h = |r: usize, c: usize| self.heights[r * self.ncol + c];
+        let (h00, h11) = (h(r0, c0), h(r0 + 1, c0 + 1));
+        if tx >= ty {
+            // The triangle (c, r), (c + 1, r), (c + 1, r + 1).
+            h00 + tx * (h(r0, c0 + 1) - h00) + ty * (h11 - h(r0, c0 + 1))
+        } else {
+            // The triangle (c, r), (c, r + 1), (c + 1, r + 1).
+            h00 + ty * (h(r0 + 1, c0) - h00) + tx * (h11 - h(r0 + 1, c0))
+        }
+    }
+
     /// Highest point of the grid (m).
     pub fn max_height(&self) -> f64 {
         self.heights.iter().copied().fold(0.0, f64::max)
