@@ -105,3 +105,53 @@ fn the_settled_capsule_lies_on_the_swept_chord_and_slides_as_its_pull_predicts()
     assert!(height < 2e-4, "height gap {:.3} mm", height * 1e3);
     assert!(swept < 0.8 * line && swept < 0.5 * moved, "swept {swept:.4}, line {line:.4}, moved {moved:.4}");
 }
+
+/// The median gap, over a 30 s coils-off episode of train-1 translations (every 5th step),
+/// between the desired axis's tilt and the tilt a capsule settles at on MuJoCo when set down on
+/// the desired axis at the desired position, under `desired_tilt`.
+fn desired_tilt_gap(desired_tilt: &str) -> f64 {
+    let value =
+        json!({ "stomach": "train-1", "motion": "translation", "episode_s": 30.0, "desired_tilt": desired_tilt });
+    // The copy settles the capsule over one 0.05 s step, too short for it to slide far.
+    let settle = config_for(1, &json!({ "stomach": "train-1", "control_hz": 20.0 })).unwrap();
+    let config = config_for(1, &value).unwrap();
+    let mut env = CapsuleTrackEnv::new(&EnvContext::new("models"), config.clone()).unwrap();
+    let mut physics = CapsulePhysics::new(&settle).unwrap();
+    let spec = env.spec().clone();
+    let (mut obs, mut info) = (vec![0.0; spec.observation.size()], vec![0.0; spec.info.len()]);
+    let mut rng = seeded_rng(4);
+    env.reset(&mut rng, &mut obs, &mut info).unwrap();
+    let zeros = vec![0.0f32; spec.action.size()];
+    let mut gaps = Vec::new();
+    for k in 0..spec.max_episode_steps {
+        if k % 5 == 0 {
+            let (p, w) = env.desired();
+            let z = physics.stomach().swept_rest(&p.xy(), &w.xy().normalize()).height;
+            physics.set_state(&CapsuleState {
+                p: Vector3::new(p[0], p[1], WORKSPACE_Z_M + z + CAPSULE_RADIUS_M + 5e-5),
+                w,
+                v: Vector3::zeros(),
+                omega: Vector3::zeros(),
+                currents: Currents::zeros(),
+            });
+            assert!(physics.step(&Currents::zeros()));
+            let (_, u) = physics.pose();
+            gaps.push((u[2] / u.xy().norm() - w[2] / w.xy().norm()).abs());
+        }
+        let out = env.step(&zeros, &mut rng, &mut obs, &mut info).unwrap();
+        if out.terminated || out.truncated {
+            break;
+        }
+    }
+    quantile(gaps, 0.5)
+}
+
+#[test]
+fn under_desired_tilt_floor_the_desired_axis_lies_as_a_capsule_set_down_there_does() {
+    let (floor, start) = (desired_tilt_gap("floor"), desired_tilt_gap("start"));
+    eprintln!("train-1 translations, median tilt gap to a capsule set down at the desired pose: floor {floor:.4}, start {start:.4}");
+    // Measured: 0.003 under "floor", 0.020 under "start" (the tilt the motion began with, which
+    // the floor's drifts from along the path).
+    assert!(floor < 0.008, "floor {floor:.4}");
+    assert!(start > 3.0 * floor, "start {start:.4}, floor {floor:.4}");
+}

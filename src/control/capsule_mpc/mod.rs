@@ -36,8 +36,9 @@ mod corrected;
 mod plan;
 mod rest;
 
+pub use crate::envs::capsule_track::rest::RestChord;
 pub use corrected::CorrectedMpc;
-pub use rest::{RestChord, RestModel};
+pub use rest::RestModel;
 
 use std::sync::Arc;
 

@@ -4,6 +4,16 @@
 
 use super::scene::PHYSICS_DT;
 use super::stomach::{StomachName, TissueFriction, WORKSPACE_HALF_M};
+
+crate::config_enum! {
+    /// What the desired axis's tilt out of the horizontal follows.
+    pub enum DesiredTilt {
+        /// The tilt the motion started with (a capsule's pose, in v1).
+        Start = "start",
+        /// The floor's: the rest chord's at the desired position and heading.
+        Floor = "floor",
+    }
+}
 use super::trajectory::{MotionKind, RotationAxes, UserPath};
 use crate::env_config;
 use crate::envs::{ConfigField, EnvConfig};
@@ -101,6 +111,12 @@ env_config! {
         /// swings), "heading" (z: heading changes in the horizontal plane, the paper's
         /// "rotations in the xy-plane") or "all".
         pub rotation_axes: RotationAxes = RotationAxes::Tilt, unit = "none";
+        /// The desired axis's tilt: "start" (the tilt its motion started with, kept while the
+        /// motion turns the heading; what every committed figure used) or "floor" (the tilt of
+        /// the chord a capsule resting at the desired position and heading lies on, so that the
+        /// desired axis follows the floor as the desired height does). A path's own tilts give
+        /// way to the floor's under "floor".
+        pub desired_tilt: DesiredTilt = DesiredTilt::Start, unit = "none";
         /// Shortest motion (v1: 5).
         pub motion_min_s: f64 = 2.0, unit = "s";
         /// Longest motion (v1: 10).

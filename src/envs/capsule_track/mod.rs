@@ -38,7 +38,10 @@
 //! default: the axis tilts and swings), "heading" (z only: heading changes in the horizontal
 //! plane, as the paper's curriculum describes its rotations "in the xy-plane") or "all"; with
 //! `motion = "combined"` the drawn rotation and translation run at once, whichever the axes.
-//! The desired position rides on the floor (z = floor + capsule radius).
+//! The desired position rides on the floor (z = floor + capsule radius). The desired axis keeps
+//! its motion's tilt (`desired_tilt = "start"`, the default) or takes the floor's: the tilt of
+//! the chord a capsule resting at the desired position and heading lies on (`"floor"`,
+//! [`rest`]; ferrogym's choice either way, the paper does not say).
 //!
 //! **Orientation.** A field cannot act on the roll about the magnet axis, and a dipole's field
 //! does not reveal it, so the pose tracked is the position and the unit **axis** w (a point on
@@ -133,6 +136,7 @@ pub mod hall;
 mod layout;
 mod observe;
 pub mod physics;
+pub mod rest;
 mod scene;
 mod snapshot;
 pub mod stomach;
@@ -149,7 +153,7 @@ use crate::mujoco::Data;
 use crate::rng::EnvRng;
 use crate::{Error, Result};
 use coils::{CoilArray, Currents};
-pub use config::{ActionMode, CapsuleTrackConfig, Localization};
+pub use config::{ActionMode, CapsuleTrackConfig, DesiredTilt, Localization};
 use entries::IDS;
 pub use entries::{config_for, ENTRY, ENTRY_V1};
 use hall::{HallArray, PoseEstimate};
@@ -286,7 +290,15 @@ impl CapsuleTrackEnv {
     fn desired_on(&self, motion: &Motion) -> (Vector3<f64>, Vector3<f64>) {
         let t = motion.elapsed;
         let xy = motion.position(t);
-        (Vector3::new(xy[0], xy[1], self.floor_z(&xy) + CAPSULE_RADIUS_M), motion.axis(t))
+        let axis = motion.axis(t);
+        let axis = match (self.config.desired_tilt, axis.xy().try_normalize(1e-9)) {
+            (DesiredTilt::Floor, Some(heading)) => {
+                let slope = self.stomach.swept_rest(&xy, &heading).slope;
+                Vector3::new(heading[0], heading[1], slope).normalize()
+            }
+            _ => axis,
+        };
+        (Vector3::new(xy[0], xy[1], self.floor_z(&xy) + CAPSULE_RADIUS_M), axis)
     }
 
     /// Time since the desired motion in progress started (s): 0 right after a new one is drawn.
