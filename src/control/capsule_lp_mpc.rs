@@ -25,12 +25,12 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use super::capsule_mpc::{Plant, RestModel};
+use super::capsule_mpc::{just_reset, write_action, Plant, RestModel};
 use super::sparse_qp::SparseQp;
 use crate::envs::capsule_track::coils::{Currents, N_COILS};
 use crate::envs::capsule_track::physics::{CapsulePhysics, CapsuleState};
 use crate::envs::capsule_track::stomach::WORKSPACE_Z_M;
-use crate::envs::capsule_track::{ActionMode, CapsuleTrackConfig, CAPSULE_MASS_KG, CAPSULE_RADIUS_M, OBS_SIZE};
+use crate::envs::capsule_track::{CapsuleTrackConfig, CAPSULE_MASS_KG, CAPSULE_RADIUS_M, OBS_SIZE};
 use crate::eval::Actor;
 
 /// The controller's settings (the defaults are what results/paper000-capsule measured).
@@ -452,22 +452,12 @@ impl Actor for LpMpcPolicy {
         while self.rows.len() < n {
             self.add_row().expect("built once in LpMpcPolicy::new");
         }
-        let c = &self.config;
-        let (max, slew_step) = (c.max_current_a, c.slew_rate_a_s / c.control_hz);
         for (i, (o, a)) in obs.chunks_exact(OBS_SIZE).zip(actions.chunks_exact_mut(N_COILS)).enumerate() {
             let (ctl, physics) = &mut self.rows[i];
-            // A row whose currents are all off has just been reset (as in `--policy mpc`).
-            if o[27..27 + N_COILS].iter().all(|&c| c == 0.0) {
+            if just_reset(o) {
                 ctl.reset();
             }
-            let currents = ctl.checked_currents(o, physics);
-            for (k, x) in a.iter_mut().enumerate() {
-                let cmd = match c.action_mode {
-                    ActionMode::Currents => currents[k] / max,
-                    ActionMode::Slew => (currents[k] - f64::from(o[27 + k]) * max) / slew_step,
-                };
-                *x = cmd.clamp(-1.0, 1.0) as f32;
-            }
+            write_action(&self.config, o, &ctl.checked_currents(o, physics), a);
         }
     }
 }

@@ -321,23 +321,32 @@ impl Actor for MpcPolicy {
             let row = CorrectedMpc::new(&self.config, self.settings.clone()).expect("built once in MpcPolicy::new");
             self.rows.push(row);
         }
-        let c = &self.config;
-        let (max, slew_step) = (c.max_current_a, c.slew_rate_a_s / c.control_hz);
         for (i, (o, a)) in obs.chunks_exact(OBS_SIZE).zip(actions.chunks_exact_mut(N_COILS)).enumerate() {
             let mpc = &mut self.rows[i];
-            // A row whose currents are all off has just been reset (no step leaves all nine at
-            // exactly 0 A): what its controller learned belongs to the last episode.
-            if o[27..27 + N_COILS].iter().all(|&c| c == 0.0) {
+            if just_reset(o) {
                 mpc.reset();
             }
-            let currents = mpc.next_currents(o);
-            for (k, x) in a.iter_mut().enumerate() {
-                let cmd = match c.action_mode {
-                    ActionMode::Currents => currents[k] / max,
-                    ActionMode::Slew => (currents[k] - f64::from(o[27 + k]) * max) / slew_step,
-                };
-                *x = cmd.clamp(-1.0, 1.0) as f32;
-            }
+            write_action(&self.config, o, &mpc.next_currents(o), a);
         }
+    }
+}
+
+/// True for an observation row whose currents are all off: its env has just been reset (no
+/// step leaves all nine at exactly 0 A), so what a controller learned belongs to the last
+/// episode.
+pub(crate) fn just_reset(obs: &[f32]) -> bool {
+    obs[27..27 + N_COILS].iter().all(|&c| c == 0.0)
+}
+
+/// Writes the action row that commands `currents` (A) from observation row `obs`, in the
+/// config's action mode, clipped to ±1.
+pub(crate) fn write_action(config: &CapsuleTrackConfig, obs: &[f32], currents: &Currents, action: &mut [f32]) {
+    let (max, slew_step) = (config.max_current_a, config.slew_rate_a_s / config.control_hz);
+    for (k, x) in action.iter_mut().enumerate() {
+        let cmd = match config.action_mode {
+            ActionMode::Currents => currents[k] / max,
+            ActionMode::Slew => (currents[k] - f64::from(obs[27 + k]) * max) / slew_step,
+        };
+        *x = cmd.clamp(-1.0, 1.0) as f32;
     }
 }

@@ -60,19 +60,29 @@ impl Stomach {
 /// beside it holds; it takes the flatter.)
 pub(crate) fn highest_chord(profile: &[(f64, f64)]) -> RestChord {
     let mid = profile.len() / 2;
+    // The height over the middle: the highest chord there, in the arithmetic the controllers'
+    // committed figures were computed with (the chaotic cells move with its rounding).
+    let mut height = f64::NEG_INFINITY;
+    for &(s0, h0) in &profile[..=mid] {
+        for &(s1, h1) in &profile[mid..] {
+            let z = if s1 - s0 < 1e-12 { h0 } else { h0 + (h1 - h0) * (-s0) / (s1 - s0) };
+            height = height.max(z);
+        }
+    }
+    // The tilt: of a chord that high with no station above it.
     let chord = |(s0, h0): (f64, f64), (s1, h1): (f64, f64)| {
         let slope = if s1 - s0 < 1e-12 { 0.0 } else { (h1 - h0) / (s1 - s0) };
-        RestChord { height: h0 - slope * s0, slope, rear_m: -s0, front_m: s1 }
+        RestChord { height, slope, rear_m: -s0, front_m: s1 }
     };
-    let supports = |c: &RestChord| profile.iter().all(|&(s, h)| h <= c.height + c.slope * s + 1e-12);
+    let tol = 1e-12;
+    let supports = |c: &RestChord| profile.iter().all(|&(s, h)| h <= c.height + c.slope * s + tol);
     let mut best: Option<RestChord> = None;
     for &a in &profile[..=mid] {
         for &b in &profile[mid..] {
+            let through_top =
+                (a.1 + (b.1 - a.1) * if b.0 - a.0 < 1e-12 { 0.0 } else { -a.0 / (b.0 - a.0) } - height).abs() < tol;
             let c = chord(a, b);
-            let better = best.is_none_or(|x| {
-                c.height > x.height + 1e-12 || (c.height > x.height - 1e-12 && c.slope.abs() < x.slope.abs())
-            });
-            if supports(&c) && better {
+            if through_top && supports(&c) && best.is_none_or(|x| c.slope.abs() < x.slope.abs()) {
                 best = Some(c);
             }
         }

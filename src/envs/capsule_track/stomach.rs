@@ -384,15 +384,21 @@ impl Stomach {
         if self.heights.is_empty() {
             return 0.0;
         }
+        let (c0, r0, tx, ty) = self.cell_at(x, y);
+        let h = |r: usize, c: usize| self.heights[r * self.ncol + c];
+        (1.0 - ty) * ((1.0 - tx) * h(r0, c0) + tx * h(r0, c0 + 1))
+            + ty * ((1.0 - tx) * h(r0 + 1, c0) + tx * h(r0 + 1, c0 + 1))
+    }
+
+    /// The grid cell under (x, y), clamped onto the grid: its lower column and row, and where
+    /// in it the point lies (each in [0, 1]).
+    fn cell_at(&self, x: f64, y: f64) -> (usize, usize, f64, f64) {
         let fx =
             ((x + self.half_m[0]) / (2.0 * self.half_m[0]) * (self.ncol - 1) as f64).clamp(0.0, (self.ncol - 1) as f64);
         let fy =
             ((y + self.half_m[1]) / (2.0 * self.half_m[1]) * (self.nrow - 1) as f64).clamp(0.0, (self.nrow - 1) as f64);
-        let (c0, r0) = (fx.floor() as usize, fy.floor() as usize);
-        let (c1, r1) = ((c0 + 1).min(self.ncol - 1), (r0 + 1).min(self.nrow - 1));
-        let (tx, ty) = (fx - c0 as f64, fy - r0 as f64);
-        let h = |r: usize, c: usize| self.heights[r * self.ncol + c];
-        (1.0 - ty) * ((1.0 - tx) * h(r0, c0) + tx * h(r0, c1)) + ty * ((1.0 - tx) * h(r1, c0) + tx * h(r1, c1))
+        let (c0, r0) = ((fx.floor() as usize).min(self.ncol - 2), (fy.floor() as usize).min(self.nrow - 2));
+        (c0, r0, fx - c0 as f64, fy - r0 as f64)
     }
 
     /// Height of the floor at (x, y) as MuJoCo collides with it (m above the workspace plane):
@@ -403,12 +409,7 @@ impl Stomach {
         if self.heights.is_empty() {
             return 0.0;
         }
-        let fx =
-            ((x + self.half_m[0]) / (2.0 * self.half_m[0]) * (self.ncol - 1) as f64).clamp(0.0, (self.ncol - 1) as f64);
-        let fy =
-            ((y + self.half_m[1]) / (2.0 * self.half_m[1]) * (self.nrow - 1) as f64).clamp(0.0, (self.nrow - 1) as f64);
-        let (c0, r0) = ((fx.floor() as usize).min(self.ncol - 2), (fy.floor() as usize).min(self.nrow - 2));
-        let (tx, ty) = (fx - c0 as f64, fy - r0 as f64);
+        let (c0, r0, tx, ty) = self.cell_at(x, y);
         let h = |r: usize, c: usize| self.heights[r * self.ncol + c];
         let (h00, h11) = (h(r0, c0), h(r0 + 1, c0 + 1));
         if tx >= ty {
