@@ -1,9 +1,13 @@
 //! The `capsule-track` config: [`CapsuleTrackConfig`] (its fields' doc comments are the schema),
 //! what an action means ([`ActionMode`]), where the observed pose comes from ([`Localization`]),
-//! the checks on it, and the user-defined path it may name.
+//! what the desired axis's tilt follows ([`DesiredTilt`]), the checks on it, and the
+//! user-defined path it may name.
 
 use super::scene::PHYSICS_DT;
 use super::stomach::{StomachName, TissueFriction, WORKSPACE_HALF_M};
+use super::trajectory::{MotionKind, RotationAxes, UserPath};
+use crate::env_config;
+use crate::envs::{ConfigField, EnvConfig};
 
 crate::config_enum! {
     /// What the desired axis's tilt out of the horizontal follows.
@@ -14,9 +18,6 @@ crate::config_enum! {
         Floor = "floor",
     }
 }
-use super::trajectory::{MotionKind, RotationAxes, UserPath};
-use crate::env_config;
-use crate::envs::{ConfigField, EnvConfig};
 
 crate::config_enum! {
     /// What an action means.
@@ -115,7 +116,8 @@ env_config! {
         /// motion turns the heading; what every committed figure used) or "floor" (the tilt of
         /// the chord a capsule resting at the desired position and heading lies on, so that the
         /// desired axis follows the floor as the desired height does). A path's own tilts give
-        /// way to the floor's under "floor".
+        /// way to the floor's under "floor", and the observation's desired axis rate leaves out
+        /// the tilt's change.
         pub desired_tilt: DesiredTilt = DesiredTilt::Start, unit = "none";
         /// Shortest motion (v1: 5).
         pub motion_min_s: f64 = 2.0, unit = "s";
