@@ -4,7 +4,7 @@
 use nalgebra::Vector2;
 
 use super::Plant;
-use crate::envs::capsule_track::rest::{highest_chord, RestChord};
+use crate::envs::capsule_track::rest::{highest_chord, hull_height, RestChord};
 use crate::envs::capsule_track::{CAPSULE_HALF_CYL_M, CAPSULE_RADIUS_M};
 
 /// How a controller's model puts the capsule on the floor's relief.
@@ -26,7 +26,10 @@ impl Plant {
     /// How high the middle of a capsule lying at (x, y) along the horizontal unit `axis` rests
     /// (m above the workspace plane, less its radius), by the plant's [`RestModel`].
     pub fn rest_height(&self, xy: &Vector2<f64>, axis: &Vector2<f64>) -> f64 {
-        self.rest_chord(xy, axis).height
+        match self.rest {
+            RestModel::BottomLine => hull_height(&self.line_profile(xy, axis)),
+            RestModel::Swept => hull_height(&self.stomach.swept_profile(xy, axis)),
+        }
     }
 
     /// The chord a capsule lying at (x, y) along `axis` rests on, by the plant's [`RestModel`].
@@ -41,14 +44,19 @@ impl Plant {
     /// of the floor's profile under it, so the middle is the highest chord between a point
     /// behind and one ahead (9 samples over the capsule's length).
     pub fn line_rest(&self, xy: &Vector2<f64>, axis: &Vector2<f64>) -> RestChord {
+        highest_chord(&self.line_profile(xy, axis))
+    }
+
+    /// The bottom line's heights under the capsule: (station along the axis, floor height) at
+    /// 9 stations over its length, the middle one at 0.
+    fn line_profile(&self, xy: &Vector2<f64>, axis: &Vector2<f64>) -> [(f64, f64); 9] {
         const N: usize = 9;
         let half = CAPSULE_HALF_CYL_M + CAPSULE_RADIUS_M;
-        let profile: [(f64, f64); N] = std::array::from_fn(|i| {
+        std::array::from_fn(|i| {
             let s = -half + 2.0 * half * i as f64 / (N - 1) as f64;
             let at = xy + axis * s;
             (s, self.stomach.height_at(at[0], at[1]))
-        });
-        highest_chord(&profile)
+        })
     }
 
     /// The slope gravity pulls the capsule along at (x, y), lying along `axis`: the gradient of

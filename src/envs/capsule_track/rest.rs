@@ -32,12 +32,18 @@ impl Stomach {
     /// tests/capsule_rest.rs by under 1 % there, and matter where the relief curves across the
     /// axis on the capsule's scale.
     pub fn swept_rest(&self, xy: &Vector2<f64>, axis: &Vector2<f64>) -> RestChord {
+        highest_chord(&self.swept_profile(xy, axis))
+    }
+
+    /// The support heights [`swept_rest`](Self::swept_rest) rests the capsule on: (station
+    /// along the axis, support) at 9 stations, the middle one at 0.
+    pub(crate) fn swept_profile(&self, xy: &Vector2<f64>, axis: &Vector2<f64>) -> [(f64, f64); 9] {
         const N: usize = 9;
         const M: usize = 9;
         let (lc, r) = (CAPSULE_HALF_CYL_M, CAPSULE_RADIUS_M);
         let half = lc + r;
         let normal = Vector2::new(-axis[1], axis[0]);
-        let profile: [(f64, f64); N] = std::array::from_fn(|i| {
+        std::array::from_fn(|i| {
             let s = -half + 2.0 * half * i as f64 / (N - 1) as f64;
             let rho = if s.abs() <= lc { r } else { (r * r - (s.abs() - lc).powi(2)).max(0.0).sqrt() };
             let support = (0..M)
@@ -48,9 +54,24 @@ impl Stomach {
                 })
                 .fold(f64::NEG_INFINITY, f64::max);
             (s, support)
-        });
-        highest_chord(&profile)
+        })
     }
+}
+
+/// The height over the middle station (s = 0) of a profile's upper hull: the highest chord
+/// there between a station behind and one ahead, in the arithmetic the controllers' committed
+/// figures were computed with (the chaotic cells move with its rounding). Alone, it is what
+/// the controllers' gravity pull needs, without the tilt.
+pub(crate) fn hull_height(profile: &[(f64, f64)]) -> f64 {
+    let mid = profile.len() / 2;
+    let mut height = f64::NEG_INFINITY;
+    for &(s0, h0) in &profile[..=mid] {
+        for &(s1, h1) in &profile[mid..] {
+            let z = if s1 - s0 < 1e-12 { h0 } else { h0 + (h1 - h0) * (-s0) / (s1 - s0) };
+            height = height.max(z);
+        }
+    }
+    height
 }
 
 /// Where a straight capsule rests on a profile of (station s along its axis, support height)
@@ -60,15 +81,7 @@ impl Stomach {
 /// beside it holds; it takes the flatter.)
 pub(crate) fn highest_chord(profile: &[(f64, f64)]) -> RestChord {
     let mid = profile.len() / 2;
-    // The height over the middle: the highest chord there, in the arithmetic the controllers'
-    // committed figures were computed with (the chaotic cells move with its rounding).
-    let mut height = f64::NEG_INFINITY;
-    for &(s0, h0) in &profile[..=mid] {
-        for &(s1, h1) in &profile[mid..] {
-            let z = if s1 - s0 < 1e-12 { h0 } else { h0 + (h1 - h0) * (-s0) / (s1 - s0) };
-            height = height.max(z);
-        }
-    }
+    let height = hull_height(profile);
     // The tilt: of a chord that high with no station above it.
     let chord = |(s0, h0): (f64, f64), (s1, h1): (f64, f64)| {
         let slope = if s1 - s0 < 1e-12 { 0.0 } else { (h1 - h0) / (s1 - s0) };
